@@ -1,0 +1,16 @@
+//! The one place every default of the paper's setup is defined (Weisz & Allen 2012).
+//! Python reads these through the binding layer; nothing else restates them.
+
+/// Coulomb friction coefficient: GraspIt!'s rubber-on-rubber, used for every link (Sec. III).
+pub const MU: f64 = 2.0;
+/// Friction-cone edges per point contact (GraspIt!'s linearisation).
+pub const CONE_EDGES: usize = 8;
+/// Force-closure margin: P(fc) = P(epsilon > DELTA) (Sec. III).
+pub const FC_DELTA: f64 = 0.001;
+/// Contact threshold of GraspIt! 2012: link-object gaps below this are contacts (metres).
+pub const CONTACT_THRESHOLD_M: f64 = 1.0e-4;
+/// Pose-error grid of the paper: x, y in [-10, 10] mm, theta in [-20, 20] deg, 1 mm / 1 deg steps.
+pub const GRID_XY_HALF_RANGE_MM: f64 = 10.0;
+pub const GRID_XY_STEP_MM: f64 = 1.0;
+pub const GRID_THETA_HALF_RANGE_DEG: f64 = 20.0;
+pub const GRID_THETA_STEP_DEG: f64 = 1.0;
