@@ -1,9 +1,25 @@
 //! Contact wrenches and grasp quality (paper Sec. I-A): the epsilon of Ferrari and Canny,
 //! computed exactly without enumerating the convex hull of the wrenches.
+//!
+//! - [`wrench`]: GraspIt!-compatible contact wrenches;
+//! - [`epsilon`]: epsilon, its certificate and the force-closure test;
+//! - [`expanding_polytope`]: the exact search behind them;
+//! - [`min_norm`]: the distance to the wrench space when the origin is outside;
+//! - [`support`]: wrench sets as support functions (linearised and exact cones).
 
+pub mod epsilon;
+pub mod expanding_polytope;
 pub mod linalg;
+pub mod min_norm;
+pub mod support;
+pub mod synthetic;
 pub mod wrench;
 
+pub use epsilon::{
+    epsilon, epsilon_batch, force_closure, force_closure_batch, grasp_quality, graspit_epsilon, Quality, QualityOptions,
+    QualityStatus,
+};
+pub use support::{DiscSet, PointSet, SupportSet};
 pub use wrench::{contact_map, contact_wrenches, tangents, Contact, TorqueScale, Wrench};
 
 /// Errors of the quality engine: always about the caller's input.

@@ -1,0 +1,304 @@
+//! The epsilon quality and the force-closure test of a wrench set (paper Sec. I-A, III).
+//!
+//! Sign convention (one number for every case): for a force-closure set, epsilon is the
+//! distance from the origin to the nearest facet of conv W; otherwise it is minus the
+//! distance from the origin to conv W (0.0 when the origin lies on it). GraspIt! reports
+//! -1 for every non-force-closure set: see [`graspit_epsilon`].
+
+use rayon::prelude::*;
+
+use super::expanding_polytope::{expand, Bracket, Outcome, Stop, Tolerances};
+use super::linalg::{dot6, hash_unit};
+use super::min_norm::min_norm_point;
+use super::support::{PointSet, SupportSet};
+use super::{QualityError, Wrench};
+
+/// How a quality was decided.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QualityStatus {
+    /// The origin is strictly inside conv W; epsilon > 0 is the nearest-facet distance.
+    ForceClosure,
+    /// The origin is outside conv W; epsilon = -distance.
+    OriginOutside,
+    /// The origin lies on the boundary of conv W (to rounding); epsilon = 0.
+    OriginOnBoundary,
+    /// conv W has dimension < 6 (e.g. one contact, or frictionless contacts); epsilon is
+    /// minus the distance to it (0 when it contains the origin).
+    LowerDimensional,
+    /// No wrenches: epsilon = -inf.
+    Empty,
+    /// Converged only to the bracket [lower, upper] (curved exact cones at the iteration
+    /// cap); epsilon reports the certified upper bound.
+    Bracketed,
+}
+
+impl QualityStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            QualityStatus::ForceClosure => "force_closure",
+            QualityStatus::OriginOutside => "origin_outside",
+            QualityStatus::OriginOnBoundary => "origin_on_boundary",
+            QualityStatus::LowerDimensional => "lower_dimensional",
+            QualityStatus::Empty => "empty",
+            QualityStatus::Bracketed => "bracketed",
+        }
+    }
+}
+
+/// Epsilon with its certificate.
+#[derive(Clone, Copy, Debug)]
+pub struct Quality {
+    /// Signed epsilon (see the module doc).
+    pub epsilon: f64,
+    pub force_closure: bool,
+    /// Certificate direction u (unit): max_i u.w_i = epsilon up to rounding. For force
+    /// closure it is the outward normal of the nearest facet; otherwise it points from the
+    /// nearest point of conv W toward the origin.
+    pub normal: Wrench,
+    /// Certified bounds: lower <= true epsilon <= upper.
+    pub lower: f64,
+    pub upper: f64,
+    pub status: QualityStatus,
+    /// Expanding-polytope iterations, points and live facets of the inner polytope at the end.
+    pub iterations: u32,
+    pub vertices: u32,
+    pub facets: u32,
+    /// Whether the points had to be joggled (by at most `joggle` per coordinate) to get past
+    /// rounding-level degeneracy; the reported epsilon is then re-evaluated on the input.
+    pub joggle: f64,
+}
+
+/// Options of the epsilon search.
+#[derive(Clone, Copy, Debug)]
+pub struct QualityOptions {
+    pub tolerances: Tolerances,
+}
+
+impl Default for QualityOptions {
+    fn default() -> Self {
+        QualityOptions { tolerances: Tolerances::default() }
+    }
+}
+
+/// Joggle sizes tried after a rounding failure, relative to the set's scale.
+const JOGGLES: [f64; 4] = [1e-11, 1e-10, 1e-9, 1e-8];
+
+fn check(w: &[Wrench]) -> Result<(), QualityError> {
+    for (i, r) in w.iter().enumerate() {
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(QualityError::InvalidInput(format!("wrench {i} has a non-finite component")));
+        }
+    }
+    Ok(())
+}
+
+/// Deterministic joggle: each coordinate moved by at most `size` (same on every run).
+fn joggled(w: &[Wrench], size: f64, round: u64) -> Vec<Wrench> {
+    w.iter()
+        .enumerate()
+        .map(|(i, r)| std::array::from_fn(|k| r[k] + size * hash_unit(i as u64 * 6 + k as u64, round)))
+        .collect()
+}
+
+/// Epsilon of a wrench set with its certificate (the exact expanding-polytope search).
+pub fn grasp_quality(w: &[Wrench], opts: &QualityOptions) -> Result<Quality, QualityError> {
+    check(w)?;
+    Ok(quality_of(&PointSet::new(w), w, opts))
+}
+
+/// Epsilon of any support set (point sets, exact cones). `points` are the set's points when
+/// it is finite (for the joggled retry), empty otherwise.
+pub fn quality_of<S: SupportSet>(set: &S, points: &[Wrench], opts: &QualityOptions) -> Quality {
+    let tol = &opts.tolerances;
+    let scale = set.scale();
+    let empty = Quality {
+        epsilon: f64::NEG_INFINITY,
+        force_closure: false,
+        normal: [0.0; 6],
+        lower: f64::NEG_INFINITY,
+        upper: f64::NEG_INFINITY,
+        status: QualityStatus::Empty,
+        iterations: 0,
+        vertices: 0,
+        facets: 0,
+        joggle: 0.0,
+    };
+    if set.seed_points().is_empty() {
+        return empty;
+    }
+    let mut joggle = 0.0;
+    let mut outcome = expand(set, Stop::Converge, tol);
+    if matches!(outcome, Outcome::Failed(_)) && !points.is_empty() {
+        for (round, rel) in JOGGLES.iter().enumerate() {
+            joggle = rel * scale;
+            let jp = joggled(points, joggle, round as u64);
+            outcome = expand(&PointSet::new(&jp), Stop::Converge, tol);
+            if !matches!(outcome, Outcome::Failed(_)) {
+                break;
+            }
+        }
+    }
+    let gap = tol.gap_rel * scale;
+    match outcome {
+        Outcome::Converged(br) | Outcome::MaxIterations(br) | Outcome::Failed(br) => {
+            let converged = matches!(outcome, Outcome::Converged(_));
+            // Re-evaluate the certificate on the caller's set (matters after a joggle).
+            let (normal, upper) = if joggle > 0.0 { polish(set, points, br.normal, gap) } else { (br.normal, br.upper) };
+            let slack = joggle * 6f64.sqrt();
+            let lower = br.lower - slack;
+            if lower > gap && converged {
+                return Quality {
+                    epsilon: upper,
+                    force_closure: true,
+                    normal,
+                    lower,
+                    upper,
+                    status: QualityStatus::ForceClosure,
+                    iterations: br.iterations,
+                    vertices: br.vertices,
+                    facets: br.facets,
+                    joggle,
+                };
+            }
+            if converged || upper <= gap {
+                return outside(set, tol, br, joggle, QualityStatus::OriginOutside);
+            }
+            // Curved set at the cap (or a joggle that never resolved): report the bracket.
+            Quality {
+                epsilon: upper,
+                force_closure: br.lower > gap,
+                normal,
+                lower,
+                upper,
+                status: QualityStatus::Bracketed,
+                iterations: br.iterations,
+                vertices: br.vertices,
+                facets: br.facets,
+                joggle,
+            }
+        }
+        Outcome::LowerDimensional { .. } => {
+            let br = Bracket { lower: 0.0, upper: 0.0, normal: [0.0; 6], iterations: 0, vertices: 0, facets: 0 };
+            outside(set, tol, br, 0.0, QualityStatus::LowerDimensional)
+        }
+        Outcome::Decided { .. } => unreachable!("Stop::Converge never decides early"),
+    }
+}
+
+/// The origin is not strictly inside: epsilon = -distance from Wolfe's method.
+fn outside<S: SupportSet>(set: &S, tol: &Tolerances, br: Bracket, joggle: f64, status: QualityStatus) -> Quality {
+    let mn = min_norm_point(set, 1e-15, tol.max_iterations);
+    let scale = set.scale();
+    let on_boundary = mn.distance <= tol.gap_rel * scale;
+    let d = if on_boundary { 0.0 } else { mn.distance };
+    let normal = if d > 0.0 { std::array::from_fn(|k| -mn.point[k] / mn.distance) } else { br.normal };
+    let status = if status == QualityStatus::LowerDimensional {
+        status
+    } else if on_boundary {
+        QualityStatus::OriginOnBoundary
+    } else {
+        status
+    };
+    Quality {
+        epsilon: if d > 0.0 { -d } else { 0.0 },
+        force_closure: false,
+        normal,
+        lower: -mn.distance,
+        upper: -mn.lower.min(mn.distance),
+        status,
+        iterations: br.iterations + mn.iterations,
+        vertices: br.vertices,
+        facets: br.facets,
+        joggle,
+    }
+}
+
+/// After a joggled search: fit the true facet through the input points active at the
+/// joggled normal, and keep whichever normal gives the smaller (still certified) h_W.
+fn polish<S: SupportSet>(set: &S, points: &[Wrench], n0: Wrench, gap: f64) -> (Wrench, f64) {
+    let (_, h0) = set.support(&n0);
+    let band = 1e-7 * set.scale().max(gap);
+    let active: Vec<Wrench> = points.iter().copied().filter(|w| dot6(&n0, w) >= h0 - band).collect();
+    if active.len() < 6 {
+        return (n0, h0);
+    }
+    let m = active.len();
+    let mut mean = [0.0; 6];
+    for w in &active {
+        for k in 0..6 {
+            mean[k] += w[k] / m as f64;
+        }
+    }
+    let mat = nalgebra::DMatrix::from_fn(m, 6, |i, k| active[i][k] - mean[k]);
+    let svd = nalgebra::linalg::SVD::new(mat, false, true);
+    let Some(vt) = svd.v_t else { return (n0, h0) };
+    let (mut kmin, mut smin) = (0, f64::INFINITY);
+    for (k, s) in svd.singular_values.iter().enumerate() {
+        if *s < smin {
+            smin = *s;
+            kmin = k;
+        }
+    }
+    let mut n: Wrench = std::array::from_fn(|k| vt[(kmin, k)]);
+    if dot6(&n, &n0) < 0.0 {
+        n.iter_mut().for_each(|c| *c = -*c);
+    }
+    let (_, h) = set.support(&n);
+    if h < h0 {
+        (n, h)
+    } else {
+        (n0, h0)
+    }
+}
+
+/// Signed epsilon of a wrench set (see the module doc for the sign convention).
+pub fn epsilon(w: &[Wrench]) -> Result<f64, QualityError> {
+    Ok(grasp_quality(w, &QualityOptions::default())?.epsilon)
+}
+
+/// GraspIt!'s convention: epsilon for force closure, -1.0 for everything else.
+pub fn graspit_epsilon(q: &Quality) -> f64 {
+    if q.force_closure {
+        q.epsilon
+    } else {
+        -1.0
+    }
+}
+
+/// Force closure with margin: is epsilon > delta? Stops as soon as either side is
+/// certified, which is what makes it cheaper than the full epsilon.
+pub fn force_closure(w: &[Wrench], delta: f64) -> Result<bool, QualityError> {
+    check(w)?;
+    if !delta.is_finite() {
+        return Err(QualityError::InvalidInput(format!("delta must be finite, got {delta}")));
+    }
+    Ok(force_closure_of(&PointSet::new(w), w, delta, &QualityOptions::default()))
+}
+
+/// The force-closure test on any support set (see [`force_closure`]).
+pub fn force_closure_of<S: SupportSet>(set: &S, points: &[Wrench], delta: f64, opts: &QualityOptions) -> bool {
+    if set.seed_points().is_empty() {
+        return false;
+    }
+    match expand(set, Stop::Threshold(delta), &opts.tolerances) {
+        Outcome::Decided { above, .. } => above,
+        Outcome::Converged(br) => br.lower > delta.max(opts.tolerances.gap_rel * set.scale()),
+        Outcome::LowerDimensional { .. } => false,
+        // Rare rounding trouble: decide on the full (joggled, re-certified) epsilon.
+        Outcome::Failed(_) | Outcome::MaxIterations(_) => {
+            let q = quality_of(set, points, opts);
+            q.force_closure && q.epsilon > delta
+        }
+    }
+}
+
+/// Epsilon of many wrench sets in parallel (rayon); results in input order.
+pub fn epsilon_batch(sets: &[Vec<Wrench>]) -> Vec<Result<Quality, QualityError>> {
+    let opts = QualityOptions::default();
+    sets.par_iter().map(|w| grasp_quality(w, &opts)).collect()
+}
+
+/// Force-closure tests of many wrench sets in parallel (rayon); results in input order.
+pub fn force_closure_batch(sets: &[Vec<Wrench>], delta: f64) -> Vec<Result<bool, QualityError>> {
+    sets.par_iter().map(|w| force_closure(w, delta)).collect()
+}

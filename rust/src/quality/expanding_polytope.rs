@@ -1,0 +1,425 @@
+//! The support-driven expanding inner polytope (the GJK/EPA idea in 6-D; Zheng, T-RO 2013).
+//!
+//! Q = conv(S), S a growing subset of the wrench set W. At every step the facet F of Q
+//! nearest the origin (unit outward normal n, offset b) gives a certified bracket
+//! b <= eps(W) <= h_W(n) once the origin is inside Q (then B(0, b) is in Q, which is in
+//! conv W, while h_W(n) bounds the support function's minimum from above). When
+//! h_W(n) - b falls to the tolerance, F is a facet of conv W and b is epsilon. Otherwise
+//! the support point argmax n.w is added and Q is updated locally (beneath-beyond).
+//! Facets are simplices (6 vertices); geometry that rounding cannot resolve is reported
+//! as `Failed`, and the caller retries on a joggled copy of the input.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::linalg::{dot6, hyperplane_normal, norm6, orthogonalize, sub6};
+use super::support::SupportSet;
+use super::Wrench;
+
+/// When the search may stop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stop {
+    /// Run to convergence: epsilon itself.
+    Converge,
+    /// Stop as soon as eps > delta or eps < delta is certified (the force-closure test).
+    Threshold(f64),
+}
+
+/// What the search ended with. Bounds are on the signed epsilon of the caller's set.
+#[derive(Clone, Copy, Debug)]
+pub enum Outcome {
+    /// h_W(n) - b <= tol: `lower` = b, `upper` = h_W(n), `normal` = n.
+    Converged(Bracket),
+    /// Threshold mode only: `above` says whether eps > delta.
+    Decided { above: bool, bracket: Bracket },
+    /// conv W is not full-dimensional: affine rank of the set.
+    LowerDimensional { rank: usize },
+    /// Rounding made the local update inconsistent; the bracket so far (upper only).
+    Failed(Bracket),
+    /// The iteration cap was hit (only possible with curved sets, e.g. exact cones).
+    MaxIterations(Bracket),
+}
+
+/// A bracket [lower, upper] of epsilon with the facet normal that attains `upper`, and the
+/// work it took. `lower` is a certified lower bound only when it is positive (origin in Q).
+#[derive(Clone, Copy, Debug)]
+pub struct Bracket {
+    pub lower: f64,
+    pub upper: f64,
+    pub normal: Wrench,
+    pub iterations: u32,
+    pub vertices: u32,
+    pub facets: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Facet {
+    v: [u32; 6],
+    /// nb[k]: the facet across the ridge opposite v[k].
+    nb: [u32; 6],
+    n: Wrench,
+    b: f64,
+    alive: bool,
+    seen: u32,
+    visible: u32,
+}
+
+#[derive(PartialEq)]
+struct Nearest(f64, u32);
+impl Eq for Nearest {}
+impl PartialOrd for Nearest {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Nearest {
+    // Min-heap on b, ties by facet id, so the order never depends on anything but input.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+    }
+}
+
+/// Tolerances of one search, relative to the set's scale (largest wrench norm).
+#[derive(Clone, Copy, Debug)]
+pub struct Tolerances {
+    /// Convergence gap h_W(n) - b and the visibility margin of a point beyond a facet.
+    pub gap_rel: f64,
+    /// Relative residual below which points are taken as affinely dependent.
+    pub rank_rel: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Tolerances { gap_rel: 1e-12, rank_rel: 1e-10, max_iterations: 4096 }
+    }
+}
+
+struct Polytope {
+    verts: Vec<Wrench>,
+    facets: Vec<Facet>,
+    heap: BinaryHeap<Nearest>,
+    interior: Wrench,
+    eps: f64,
+    epoch: u32,
+    alive: u32,
+    // Scratch reused by every update (no allocation per added point).
+    visible: Vec<u32>,
+    horizon: Vec<(u32, u8, u32, u8)>,
+    links: LinkTable,
+}
+
+/// Run the expanding polytope on `set` (see the module doc).
+pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
+    let scale = set.scale().max(f64::MIN_POSITIVE);
+    let simplex = match initial_simplex(set.seed_points(), tol.rank_rel * scale) {
+        Ok(s) => s,
+        Err(rank) => return Outcome::LowerDimensional { rank },
+    };
+    let mut q = match Polytope::new(simplex, tol.gap_rel * scale, tol.rank_rel) {
+        Some(q) => q,
+        None => return Outcome::LowerDimensional { rank: 6 },
+    };
+    let mut best = Bracket { lower: f64::NEG_INFINITY, upper: f64::INFINITY, normal: [0.0; 6], iterations: 0, vertices: 7, facets: 7 };
+    for it in 1..=tol.max_iterations as u32 {
+        let f = q.nearest();
+        let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
+        let (p, h) = set.support(&n);
+        best.iterations = it;
+        best.lower = b;
+        best.vertices = q.verts.len() as u32;
+        best.facets = q.alive;
+        if h < best.upper {
+            best.upper = h;
+            best.normal = n;
+        }
+        if let Stop::Threshold(delta) = stop {
+            // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
+            if b > delta && b > 0.0 {
+                return Outcome::Decided { above: true, bracket: best };
+            }
+            if best.upper < delta {
+                return Outcome::Decided { above: false, bracket: best };
+            }
+        }
+        if h - b <= q.eps {
+            return Outcome::Converged(Bracket { upper: h, normal: n, ..best });
+        }
+        if !q.add_point(f, p) {
+            return Outcome::Failed(best);
+        }
+    }
+    Outcome::MaxIterations(best)
+}
+
+/// Greedy simplex of 7 affinely independent seed points (each next point farthest from the
+/// affine hull of the previous ones), or the affine rank reached when there is none.
+fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
+    if pts.is_empty() {
+        return Err(0);
+    }
+    let mut mean = [0.0; 6];
+    for p in pts {
+        for k in 0..6 {
+            mean[k] += p[k] / pts.len() as f64;
+        }
+    }
+    let far = |from: &Wrench| -> (usize, f64) {
+        let mut best = (0, -1.0);
+        for (i, p) in pts.iter().enumerate() {
+            let d = norm6(&sub6(p, from));
+            if d > best.1 {
+                best = (i, d);
+            }
+        }
+        best
+    };
+    let mut chosen = [[0.0; 6]; 7];
+    chosen[0] = pts[far(&mean).0];
+    let mut basis: Vec<Wrench> = Vec::with_capacity(6);
+    for k in 1..7 {
+        let mut best = (0usize, -1.0f64, [0.0; 6]);
+        for (i, p) in pts.iter().enumerate() {
+            let mut e = sub6(p, &chosen[0]);
+            orthogonalize(&mut e, &basis);
+            let r = norm6(&e);
+            if r > best.1 {
+                best = (i, r, e);
+            }
+        }
+        if best.1 <= abs_tol {
+            return Err(k);
+        }
+        chosen[k] = pts[best.0];
+        let mut e = best.2;
+        for c in e.iter_mut() {
+            *c /= best.1;
+        }
+        basis.push(e);
+    }
+    Ok(chosen)
+}
+
+impl Polytope {
+    fn new(s: [Wrench; 7], eps: f64, rank_rel: f64) -> Option<Self> {
+        let mut interior = [0.0; 6];
+        for p in &s {
+            for k in 0..6 {
+                interior[k] += p[k] / 7.0;
+            }
+        }
+        let mut q = Polytope { verts: s.to_vec(), facets: Vec::with_capacity(256), heap: BinaryHeap::with_capacity(256), interior, eps, epoch: 0, alive: 0, visible: Vec::with_capacity(64), horizon: Vec::with_capacity(64), links: LinkTable::new() };
+        // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
+        for k in 0..7u32 {
+            let mut v = [0u32; 6];
+            let mut nb = [0u32; 6];
+            let mut m = 0;
+            for j in 0..7u32 {
+                if j != k {
+                    v[m] = j;
+                    nb[m] = j;
+                    m += 1;
+                }
+            }
+            let (n, b) = q.plane(&v, rank_rel)?;
+            q.push(Facet { v, nb, n, b, alive: true, seen: 0, visible: 0 });
+        }
+        Some(q)
+    }
+
+    /// Outward unit normal and offset of the hyperplane through a facet's vertices.
+    fn plane(&self, v: &[u32; 6], rank_rel: f64) -> Option<(Wrench, f64)> {
+        let p: [Wrench; 6] = std::array::from_fn(|k| self.verts[v[k] as usize]);
+        let mut n = hyperplane_normal(&p, rank_rel)?;
+        let mut b = p.iter().map(|x| dot6(&n, x)).sum::<f64>() / 6.0;
+        let side = dot6(&n, &self.interior) - b;
+        if side.abs() <= self.eps {
+            return None;
+        }
+        if side > 0.0 {
+            n.iter_mut().for_each(|c| *c = -*c);
+            b = -b;
+        }
+        Some((n, b))
+    }
+
+    fn push(&mut self, f: Facet) -> u32 {
+        let id = self.facets.len() as u32;
+        self.heap.push(Nearest(f.b, id));
+        self.facets.push(f);
+        self.alive += 1;
+        id
+    }
+
+    fn nearest(&mut self) -> u32 {
+        loop {
+            let top = self.heap.peek().expect("a closed polytope always has live facets").1;
+            if self.facets[top as usize].alive {
+                return top;
+            }
+            self.heap.pop();
+        }
+    }
+
+    /// Beneath-beyond update with point p, which lies beyond facet `from`. Returns false when
+    /// rounding makes the update inconsistent (degenerate new facet, non-convex horizon, or a
+    /// horizon that is not a closed 4-manifold); Q is then unusable.
+    fn add_point(&mut self, from: u32, p: Wrench) -> bool {
+        self.epoch += 1;
+        let ep = self.epoch;
+        let pid = self.verts.len() as u32;
+        self.verts.push(p);
+        let mut visible = std::mem::take(&mut self.visible);
+        let mut horizon = std::mem::take(&mut self.horizon);
+        visible.clear();
+        horizon.clear();
+        visible.push(from);
+        self.facets[from as usize].seen = ep;
+        self.facets[from as usize].visible = ep;
+        let mut i = 0;
+        while i < visible.len() {
+            let nb = self.facets[visible[i] as usize].nb;
+            i += 1;
+            for h in nb {
+                let fh = &mut self.facets[h as usize];
+                if fh.seen == ep {
+                    continue;
+                }
+                fh.seen = ep;
+                if dot6(&fh.n, &p) - fh.b > self.eps {
+                    fh.visible = ep;
+                    visible.push(h);
+                }
+            }
+        }
+        // The horizon: sides of visible facets that face a hidden facet.
+        for &g in &visible {
+            let nb = self.facets[g as usize].nb;
+            for (m, &h) in nb.iter().enumerate() {
+                let hf = &self.facets[h as usize];
+                if hf.visible != ep {
+                    let Some(j) = hf.nb.iter().position(|&x| x == g) else { return false };
+                    horizon.push((g, m as u8, h, j as u8));
+                }
+            }
+        }
+        // One new facet per horizon ridge. Its hyperplane contains the ridge, so its normal
+        // lies in the span of the two facets' normals: n ~ a n_H - c n_G with
+        // a = n_G.p - b_G > 0 and c = n_H.p - b_H <= 0. This is well conditioned (|n| >= a)
+        // and outward by construction, unlike a fresh solve through six nearly coplanar points.
+        self.links.reset(horizon.len() * 5);
+        let first_new = self.facets.len() as u32;
+        for &(g, m, h, j) in &horizon {
+            let (gf, hf) = (&self.facets[g as usize], &self.facets[h as usize]);
+            let a = dot6(&gf.n, &p) - gf.b;
+            let c = (dot6(&hf.n, &p) - hf.b).min(0.0);
+            let mut n: Wrench = std::array::from_fn(|k| a * hf.n[k] - c * gf.n[k]);
+            let len = norm6(&n);
+            if !(len > 0.0) {
+                return false;
+            }
+            n.iter_mut().for_each(|x| *x /= len);
+            let b = dot6(&n, &p);
+            let mut v = gf.v;
+            let m = m as usize;
+            v[m] = pid;
+            let mut nb = [u32::MAX; 6];
+            nb[m] = h;
+            let id = self.facets.len() as u32;
+            self.facets.push(Facet { v, nb, n, b, alive: true, seen: 0, visible: 0 });
+            self.facets[h as usize].nb[j as usize] = id;
+            // The facet's other ridges contain p; each is keyed by its four horizon vertices
+            // and must be shared with exactly one other new facet.
+            for k in 0..6 {
+                if k == m {
+                    continue;
+                }
+                let mut key = [0u32; 4];
+                let mut t = 0;
+                for (l, &x) in v.iter().enumerate() {
+                    if l != k && l != m {
+                        key[t] = x;
+                        t += 1;
+                    }
+                }
+                key.sort_unstable();
+                match self.links.insert(key, id, k as u8) {
+                    Link::First => {}
+                    Link::Pair(other, ok) => {
+                        self.facets[id as usize].nb[k] = other;
+                        self.facets[other as usize].nb[ok as usize] = id;
+                    }
+                    Link::Overfull => return false,
+                }
+            }
+        }
+        if self.links.unpaired != 0 {
+            return false;
+        }
+        for &g in &visible {
+            self.facets[g as usize].alive = false;
+        }
+        self.alive -= visible.len() as u32;
+        for id in first_new..self.facets.len() as u32 {
+            self.heap.push(Nearest(self.facets[id as usize].b, id));
+            self.alive += 1;
+        }
+        self.visible = visible;
+        self.horizon = horizon;
+        true
+    }
+}
+
+enum Link {
+    First,
+    Pair(u32, u8),
+    Overfull,
+}
+
+/// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids).
+struct LinkTable {
+    slots: Vec<(u128, u32, u8, u8)>,
+    mask: usize,
+    unpaired: usize,
+}
+
+impl LinkTable {
+    const EMPTY: u8 = 0;
+    const WAITING: u8 = 1;
+    const PAIRED: u8 = 2;
+
+    fn new() -> Self {
+        LinkTable { slots: Vec::new(), mask: 0, unpaired: 0 }
+    }
+
+    /// Empty the table, sized for `n` keys at load factor <= 1/2.
+    fn reset(&mut self, n: usize) {
+        let cap = (2 * n.max(8)).next_power_of_two();
+        self.slots.clear();
+        self.slots.resize(cap, (0, 0, 0, Self::EMPTY));
+        self.mask = cap - 1;
+        self.unpaired = 0;
+    }
+
+    fn insert(&mut self, key: [u32; 4], facet: u32, k: u8) -> Link {
+        let packed = (key[0] as u128) << 96 | (key[1] as u128) << 64 | (key[2] as u128) << 32 | key[3] as u128;
+        let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & self.mask;
+        loop {
+            let slot = &mut self.slots[i];
+            if slot.3 == Self::EMPTY {
+                *slot = (packed, facet, k, Self::WAITING);
+                self.unpaired += 1;
+                return Link::First;
+            }
+            if slot.0 == packed {
+                if slot.3 == Self::PAIRED {
+                    return Link::Overfull;
+                }
+                slot.3 = Self::PAIRED;
+                self.unpaired -= 1;
+                return Link::Pair(slot.1, slot.2);
+            }
+            i = (i + 1) & self.mask;
+        }
+    }
+}
