@@ -1,6 +1,7 @@
 //! Contact wrenches and grasp quality (paper Sec. I-A): the epsilon of Ferrari and Canny,
 //! computed exactly without enumerating the convex hull of the wrenches.
 
+pub mod conic;
 pub mod linalg;
 pub mod wrench;
 
