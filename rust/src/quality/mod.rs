@@ -5,8 +5,10 @@
 //! - [`epsilon`]: epsilon, its certificate and the force-closure test;
 //! - [`expanding_polytope`]: the exact search behind them;
 //! - [`min_norm`]: the distance to the wrench space when the origin is outside;
-//! - [`support`]: wrench sets as support functions (linearised and exact cones).
+//! - [`support`]: wrench sets as support functions (linearised and exact cones);
+//! - [`conic`]: Clarabel's second-order-cone programs (exact cones, reference distances).
 
+pub mod conic;
 pub mod epsilon;
 pub mod expanding_polytope;
 pub mod linalg;
