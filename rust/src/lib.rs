@@ -9,4 +9,5 @@
 //! that say so (`*_mm`, `*_deg`).
 
 pub mod defaults;
+pub mod hand;
 pub mod quality;
