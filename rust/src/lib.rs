@@ -9,4 +9,6 @@
 //! that say so (`*_mm`, `*_deg`).
 
 pub mod defaults;
+pub mod object;
+pub mod pipeline;
 pub mod quality;

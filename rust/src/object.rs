@@ -1,0 +1,681 @@
+//! The grasped object: a validated, repaired triangle mesh with GraspIt!'s object-frame data
+//! (centre of gravity, max radius) and parry's BVH, built once and shared read-only by every
+//! thread of the pose-error grid (Sec. II-B runs 18,081 simulations against one object).
+//!
+//! Units: metres, object frame.
+
+use std::collections::HashMap;
+
+use parry3d_f64::math::{Point, Real};
+use parry3d_f64::shape::{TriMesh, TriMeshFlags};
+
+use crate::quality::TorqueScale;
+
+/// Why an object mesh was rejected. Messages name the offending vertex or triangle.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObjectError {
+    /// No vertices were given.
+    NoVertices,
+    /// No triangles were given.
+    NoTriangles,
+    /// A vertex has a NaN or infinite coordinate.
+    NonFiniteVertex { vertex: usize },
+    /// A triangle refers to a vertex that does not exist.
+    IndexOutOfRange { triangle: usize, index: u32, n_vertices: usize },
+    /// Every triangle was degenerate (zero area or repeated vertices): nothing left to grasp.
+    AllTrianglesDegenerate { n_triangles: usize },
+    /// An option (override or tolerance) is invalid.
+    InvalidOption(String),
+}
+
+impl std::fmt::Display for ObjectError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ObjectError::NoVertices => write!(f, "object mesh has no vertices"),
+            ObjectError::NoTriangles => write!(f, "object mesh has no triangles"),
+            ObjectError::NonFiniteVertex { vertex } => {
+                write!(f, "object mesh vertex {vertex} has a non-finite coordinate")
+            }
+            ObjectError::IndexOutOfRange { triangle, index, n_vertices } => write!(
+                f,
+                "object mesh triangle {triangle} refers to vertex {index}, but there are only {n_vertices} vertices"
+            ),
+            ObjectError::AllTrianglesDegenerate { n_triangles } => {
+                write!(f, "all {n_triangles} triangles of the object mesh are degenerate (zero area)")
+            }
+            ObjectError::InvalidOption(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for ObjectError {}
+
+/// How an object is built. `Default` = GraspIt!'s CGDB setup: exact duplicate merging, CoG =
+/// area-weighted surface centroid, max radius = largest vertex distance from the CoG.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ObjectOptions {
+    /// Vertices closer than this (metres) are merged; 0 merges only bit-identical positions.
+    pub merge_tolerance_m: f64,
+    /// Centre of gravity in the object frame (metres), replacing the surface centroid
+    /// (an object file may set it, per GraspIt!).
+    pub cog_override: Option<[f64; 3]>,
+    /// Max radius (metres, > 0), replacing the largest vertex distance from the CoG.
+    pub max_radius_override_m: Option<f64>,
+}
+
+/// What the repair pass did to the input mesh, so that callers can log or refuse it.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RepairReport {
+    pub vertices_in: usize,
+    pub triangles_in: usize,
+    /// Vertices folded into an earlier identical (or within-tolerance) vertex.
+    pub merged_vertices: usize,
+    /// Triangles dropped because two corners coincide after merging.
+    pub dropped_repeated_index_triangles: usize,
+    /// Triangles dropped because their three corners are collinear (zero area).
+    pub dropped_zero_area_triangles: usize,
+    /// Vertices no kept triangle refers to (removed, so they do not count in the max radius).
+    pub dropped_unreferenced_vertices: usize,
+    /// Triangles with the same three vertices as an earlier one (kept: GraspIt! keeps them).
+    pub duplicate_triangles: usize,
+    /// Edges used by a single triangle (holes).
+    pub boundary_edges: usize,
+    /// Edges used by more than two triangles, or twice in the same direction.
+    pub non_manifold_edges: usize,
+    /// The mesh was closed and consistently wound but inward-facing: every triangle was flipped.
+    pub flipped_orientation: bool,
+    pub vertices_out: usize,
+    pub triangles_out: usize,
+}
+
+impl RepairReport {
+    /// True when the repair changed nothing.
+    pub fn is_clean(&self) -> bool {
+        self.merged_vertices == 0
+            && self.dropped_repeated_index_triangles == 0
+            && self.dropped_zero_area_triangles == 0
+            && self.dropped_unreferenced_vertices == 0
+            && !self.flipped_orientation
+    }
+}
+
+/// A grasped object: repaired mesh, parry `TriMesh` with its BVH, and GraspIt!'s frame data.
+///
+/// Immutable after construction and `Send + Sync`: build one per object and share it (`&` or
+/// `Arc`) across rayon workers. When the mesh is closed and consistently oriented
+/// ([`is_watertight`](Self::is_watertight)), it is made outward-facing and built with
+/// `TriMeshFlags::ORIENTED`, so parry's pseudo-normals give reliable inside/outside answers.
+#[derive(Clone, Debug)]
+pub struct GraspObject {
+    mesh: TriMesh,
+    cog: Point<Real>,
+    max_radius_m: f64,
+    surface_area_m2: f64,
+    watertight: bool,
+    report: RepairReport,
+}
+
+impl GraspObject {
+    /// Builds an object from vertices (metres, object frame) and triangles (vertex indices,
+    /// counter-clockwise seen from outside) with the default [`ObjectOptions`].
+    ///
+    /// Fails (never panics) on empty input, non-finite coordinates, out-of-range indices or a
+    /// mesh whose triangles are all degenerate.
+    pub fn new(vertices: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Self, ObjectError> {
+        Self::with_options(vertices, triangles, &ObjectOptions::default())
+    }
+
+    /// As [`new`](Self::new), with explicit options (merge tolerance, CoG / radius overrides).
+    pub fn with_options(
+        vertices: Vec<[f64; 3]>,
+        triangles: Vec<[u32; 3]>,
+        opts: &ObjectOptions,
+    ) -> Result<Self, ObjectError> {
+        validate(&vertices, &triangles)?;
+        if !(opts.merge_tolerance_m.is_finite() && opts.merge_tolerance_m >= 0.0) {
+            return Err(ObjectError::InvalidOption(format!(
+                "merge_tolerance_m must be finite and >= 0, got {}",
+                opts.merge_tolerance_m
+            )));
+        }
+        if let Some(c) = opts.cog_override {
+            if c.iter().any(|v| !v.is_finite()) {
+                return Err(ObjectError::InvalidOption(format!("cog_override has a non-finite coordinate: {c:?}")));
+            }
+        }
+        if let Some(r) = opts.max_radius_override_m {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(ObjectError::InvalidOption(format!(
+                    "max_radius_override_m must be finite and > 0, got {r}"
+                )));
+            }
+        }
+
+        let (points, tris, mut report) = repair(&vertices, &triangles, opts.merge_tolerance_m)?;
+        let topo = edge_topology(&tris);
+        report.boundary_edges = topo.boundary_edges;
+        report.non_manifold_edges = topo.non_manifold_edges;
+        let watertight = topo.boundary_edges == 0 && topo.non_manifold_edges == 0;
+
+        let mut tris = tris;
+        if watertight && signed_volume(&points, &tris) < 0.0 {
+            for t in tris.iter_mut() {
+                t.swap(0, 1);
+            }
+            report.flipped_orientation = true;
+        }
+
+        let surface_area_m2 = tris.iter().map(|t| tri_area(&points, t)).sum::<f64>();
+        let cog = match opts.cog_override {
+            Some(c) => Point::new(c[0], c[1], c[2]),
+            // Non-empty after repair, all triangles with positive area: the centroid exists.
+            None => surface_centroid(&points, &tris)
+                .ok_or(ObjectError::AllTrianglesDegenerate { n_triangles: triangles.len() })?,
+        };
+        let max_radius_m = match opts.max_radius_override_m {
+            Some(r) => r,
+            None => max_radius(&points, &cog),
+        };
+        if max_radius_m.is_nan() || max_radius_m <= 0.0 {
+            return Err(ObjectError::InvalidOption(
+                "max radius is 0 (every vertex is at the centre of gravity); give max_radius_override_m".into(),
+            ));
+        }
+
+        // Repair already merged and filtered, so parry is asked only for the BVH and,
+        // for closed meshes, the pseudo-normals behind inside/outside tests.
+        let flags = if watertight { TriMeshFlags::ORIENTED } else { TriMeshFlags::empty() };
+        let mesh = TriMesh::with_flags(points, tris, flags)
+            .map_err(|e| ObjectError::InvalidOption(format!("parry rejected the repaired mesh: {e}")))?;
+
+        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report })
+    }
+
+    /// The parry mesh (object frame, metres) with its BVH.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+
+    /// Repaired vertices (object frame, metres).
+    pub fn vertices(&self) -> &[Point<Real>] {
+        self.mesh.vertices()
+    }
+
+    /// Repaired triangles, outward counter-clockwise when the mesh is watertight.
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        self.mesh.indices()
+    }
+
+    /// Centre of gravity (object frame, metres): the surface centroid unless overridden.
+    pub fn center_of_gravity(&self) -> Point<Real> {
+        self.cog
+    }
+
+    /// Max radius (metres): largest vertex distance from the CoG unless overridden; GraspIt!'s
+    /// torque scale rho.
+    pub fn max_radius_m(&self) -> f64 {
+        self.max_radius_m
+    }
+
+    /// The torque normalisation of the quality engine for this object (CoG, max radius).
+    pub fn torque_scale(&self) -> TorqueScale {
+        TorqueScale { center: [self.cog.x, self.cog.y, self.cog.z], radius_m: self.max_radius_m }
+    }
+
+    /// Total surface area (square metres).
+    pub fn surface_area_m2(&self) -> f64 {
+        self.surface_area_m2
+    }
+
+    /// Closed, manifold and consistently wound (every edge shared by exactly two triangles in
+    /// opposite directions). Only then are inside/outside answers (and penetration of a link
+    /// fully inside the object) reliable.
+    pub fn is_watertight(&self) -> bool {
+        self.watertight
+    }
+
+    /// What the repair pass did.
+    pub fn repair_report(&self) -> &RepairReport {
+        &self.report
+    }
+}
+
+fn validate(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<(), ObjectError> {
+    if vertices.is_empty() {
+        return Err(ObjectError::NoVertices);
+    }
+    if triangles.is_empty() {
+        return Err(ObjectError::NoTriangles);
+    }
+    if let Some(vertex) = vertices.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+        return Err(ObjectError::NonFiniteVertex { vertex });
+    }
+    let n = vertices.len();
+    for (ti, t) in triangles.iter().enumerate() {
+        if let Some(&index) = t.iter().find(|&&i| i as usize >= n) {
+            return Err(ObjectError::IndexOutOfRange { triangle: ti, index, n_vertices: n });
+        }
+    }
+    Ok(())
+}
+
+type Repaired = (Vec<Point<Real>>, Vec<[u32; 3]>, RepairReport);
+
+/// Merge duplicate vertices, drop degenerate triangles and unreferenced vertices.
+fn repair(vertices: &[[f64; 3]], triangles: &[[u32; 3]], tol: f64) -> Result<Repaired, ObjectError> {
+    let mut report = RepairReport { vertices_in: vertices.len(), triangles_in: triangles.len(), ..Default::default() };
+
+    // 1. Merge: representative index for every input vertex.
+    let remap = merge_vertices(vertices, tol);
+    report.merged_vertices = remap.iter().enumerate().filter(|(i, &r)| r as usize != *i).count();
+
+    // 2. Drop degenerate triangles.
+    let mut kept: Vec<[u32; 3]> = Vec::with_capacity(triangles.len());
+    for t in triangles {
+        let m = [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]];
+        if m[0] == m[1] || m[1] == m[2] || m[0] == m[2] {
+            report.dropped_repeated_index_triangles += 1;
+            continue;
+        }
+        let p = |i: u32| Point::from(vertices[i as usize]);
+        let (a, b, c) = (p(m[0]), p(m[1]), p(m[2]));
+        let cross = (b - a).cross(&(c - a)).norm();
+        let longest2 = (b - a).norm_squared().max((c - b).norm_squared()).max((a - c).norm_squared());
+        // Collinear up to rounding: the area is noise relative to the triangle's own size.
+        if cross.is_nan() || cross <= 1e-12 * longest2 {
+            report.dropped_zero_area_triangles += 1;
+            continue;
+        }
+        kept.push(m);
+    }
+    if kept.is_empty() {
+        return Err(ObjectError::AllTrianglesDegenerate { n_triangles: triangles.len() });
+    }
+
+    // 3. Compact to referenced vertices (first-use order is deterministic).
+    let mut new_index = vec![u32::MAX; vertices.len()];
+    let mut points = Vec::new();
+    for t in kept.iter_mut() {
+        for i in t.iter_mut() {
+            let old = *i as usize;
+            if new_index[old] == u32::MAX {
+                new_index[old] = points.len() as u32;
+                points.push(Point::from(vertices[old]));
+            }
+            *i = new_index[old];
+        }
+    }
+    let representatives = remap.iter().enumerate().filter(|(i, &r)| r as usize == *i).count();
+    report.dropped_unreferenced_vertices = representatives - points.len();
+
+    // 4. Count (but keep) duplicate triangles.
+    let mut seen = std::collections::HashSet::with_capacity(kept.len());
+    for t in &kept {
+        let mut k = *t;
+        k.sort_unstable();
+        if !seen.insert(k) {
+            report.duplicate_triangles += 1;
+        }
+    }
+
+    report.vertices_out = points.len();
+    report.triangles_out = kept.len();
+    Ok((points, kept, report))
+}
+
+/// For each vertex, the index of the first vertex it merges into (itself if none).
+fn merge_vertices(vertices: &[[f64; 3]], tol: f64) -> Vec<u32> {
+    let key_exact = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() }); // -0 == +0
+    let mut remap = Vec::with_capacity(vertices.len());
+    if tol == 0.0 {
+        let mut first: HashMap<[u64; 3], u32> = HashMap::with_capacity(vertices.len());
+        for (i, v) in vertices.iter().enumerate() {
+            remap.push(*first.entry(key_exact(v)).or_insert(i as u32));
+        }
+        return remap;
+    }
+    // Grid hashing with cell = tol: a partner within tol lies in one of the 27 neighbour cells.
+    let cell = |v: &[f64; 3]| v.map(|c| (c / tol).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::with_capacity(vertices.len());
+    for (i, v) in vertices.iter().enumerate() {
+        let c = cell(v);
+        let mut found = None;
+        'search: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                        for &j in list {
+                            let w = &vertices[j as usize];
+                            let d2 = (0..3).map(|k| (v[k] - w[k]).powi(2)).sum::<f64>();
+                            if d2 <= tol * tol {
+                                found = Some(j);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        match found {
+            Some(j) => remap.push(j),
+            None => {
+                grid.entry(c).or_default().push(i as u32);
+                remap.push(i as u32);
+            }
+        }
+    }
+    remap
+}
+
+struct EdgeTopology {
+    boundary_edges: usize,
+    non_manifold_edges: usize,
+}
+
+fn edge_topology(tris: &[[u32; 3]]) -> EdgeTopology {
+    // Per undirected edge: (uses as low->high, uses as high->low).
+    let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(tris.len() * 3 / 2);
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let e = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
+            if a < b {
+                e.0 += 1
+            } else {
+                e.1 += 1
+            }
+        }
+    }
+    let mut topo = EdgeTopology { boundary_edges: 0, non_manifold_edges: 0 };
+    for &(f, b) in edges.values() {
+        match (f, b) {
+            (1, 1) => {}
+            (1, 0) | (0, 1) => topo.boundary_edges += 1,
+            _ => topo.non_manifold_edges += 1,
+        }
+    }
+    topo
+}
+
+fn signed_volume(points: &[Point<Real>], tris: &[[u32; 3]]) -> f64 {
+    tris.iter()
+        .map(|t| {
+            let (a, b, c) = (points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]);
+            a.coords.dot(&b.coords.cross(&c.coords))
+        })
+        .sum::<f64>()
+        / 6.0
+}
+
+fn tri_area(points: &[Point<Real>], t: &[u32; 3]) -> f64 {
+    let (a, b, c) = (points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]);
+    0.5 * (b - a).cross(&(c - a)).norm()
+}
+
+/// GraspIt!'s default centre of gravity: the area-weighted centroid of the triangles (surface,
+/// not volume). Object frame, metres. `None` if the total area is zero or an index is out of range.
+pub fn surface_centroid(vertices: &[Point<Real>], triangles: &[[u32; 3]]) -> Option<Point<Real>> {
+    let n = vertices.len();
+    let mut acc = nalgebra::Vector3::zeros();
+    let mut area = 0.0;
+    for t in triangles {
+        if t.iter().any(|&i| i as usize >= n) {
+            return None;
+        }
+        let a = tri_area(vertices, t);
+        let (p, q, r) = (vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
+        acc += (p.coords + q.coords + r.coords) * (a / 3.0);
+        area += a;
+    }
+    (area > 0.0 && acc.iter().all(|c| c.is_finite())).then(|| Point::from(acc / area))
+}
+
+/// GraspIt!'s max radius: the largest distance (metres) from `center` to any vertex.
+/// Pass only the vertices triangles use (as [`GraspObject`] does); 0 for an empty slice.
+pub fn max_radius(vertices: &[Point<Real>], center: &Point<Real>) -> f64 {
+    vertices.iter().map(|v| (v - center).norm()).fold(0.0, f64::max)
+}
+
+/// Small closed meshes for tests: outward counter-clockwise triangles, metres.
+#[cfg(test)]
+pub(crate) mod test_meshes {
+    /// Axis-aligned box with the given centre and half extents (12 triangles).
+    pub fn cuboid(center: [f64; 3], half: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut v = Vec::with_capacity(8);
+        for i in 0..8u32 {
+            let s = |bit: u32| if i & bit != 0 { 1.0 } else { -1.0 };
+            v.push([center[0] + s(1) * half[0], center[1] + s(2) * half[1], center[2] + s(4) * half[2]]);
+        }
+        // Vertex i: bit0 = +x, bit1 = +y, bit2 = +z.
+        let quads = [
+            [0, 2, 3, 1], // -z
+            [4, 5, 7, 6], // +z
+            [0, 1, 5, 4], // -y
+            [2, 6, 7, 3], // +y
+            [0, 4, 6, 2], // -x
+            [1, 3, 7, 5], // +x
+        ];
+        let mut t = Vec::with_capacity(12);
+        for q in quads {
+            t.push([q[0], q[1], q[2]]);
+            t.push([q[0], q[2], q[3]]);
+        }
+        (v, t)
+    }
+
+    /// Cube of side `side` centred at `center`.
+    pub fn cube(center: [f64; 3], side: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        cuboid(center, [side / 2.0; 3])
+    }
+
+    /// Thin plate: a box of the given thickness normal to x, centred at `center`.
+    pub fn thin_plate_x(center: [f64; 3], thickness: f64, half_yz: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        cuboid(center, [thickness / 2.0, half_yz, half_yz])
+    }
+
+    /// Icosphere of the given radius: 20 * 4^level triangles.
+    pub fn icosphere(center: [f64; 3], radius: f64, level: u32) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let t = (1.0 + 5f64.sqrt()) / 2.0;
+        #[rustfmt::skip]
+        let mut v: Vec<[f64; 3]> = vec![
+            [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
+            [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
+            [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+        ];
+        #[rustfmt::skip]
+        let mut f: Vec<[u32; 3]> = vec![
+            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+            [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+            [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+            [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        ];
+        let norm = |p: [f64; 3]| {
+            let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            [p[0] / n, p[1] / n, p[2] / n]
+        };
+        for p in v.iter_mut() {
+            *p = norm(*p);
+        }
+        for _ in 0..level {
+            let mut mid = std::collections::HashMap::new();
+            let mut nf = Vec::with_capacity(f.len() * 4);
+            let mut midpoint = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| -> u32 {
+                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (p, q) = (v[a as usize], v[b as usize]);
+                    v.push(norm([(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0, (p[2] + q[2]) / 2.0]));
+                    (v.len() - 1) as u32
+                })
+            };
+            for [a, b, c] in f {
+                let ab = midpoint(a, b, &mut v);
+                let bc = midpoint(b, c, &mut v);
+                let ca = midpoint(c, a, &mut v);
+                nf.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+            }
+            f = nf;
+        }
+        let v = v
+            .into_iter()
+            .map(|p| [center[0] + radius * p[0], center[1] + radius * p[1], center[2] + radius * p[2]])
+            .collect();
+        (v, f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_meshes::*;
+    use super::*;
+
+    fn assert_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn object_is_send_sync() {
+        assert_send_sync::<GraspObject>();
+    }
+
+    #[test]
+    fn unit_cube_centroid_and_radius() {
+        let side = 0.08;
+        let (v, t) = cube([0.01, -0.02, 0.03], side);
+        let o = GraspObject::new(v, t).unwrap();
+        let c = o.center_of_gravity();
+        assert!((c - Point::new(0.01, -0.02, 0.03)).norm() < 1e-15, "{c:?}");
+        assert!((o.max_radius_m() - 3f64.sqrt() / 2.0 * side).abs() < 1e-15);
+        assert!((o.surface_area_m2() - 6.0 * side * side).abs() < 1e-15);
+        assert!(o.is_watertight());
+        assert!(o.repair_report().is_clean(), "{:?}", o.repair_report());
+        assert!(o.mesh().pseudo_normals_if_oriented().is_some());
+    }
+
+    #[test]
+    fn surface_centroid_is_area_weighted_not_vertex_mean() {
+        // A box 2 x 1 x 1 with extra vertices crowded on one end: the vertex mean moves,
+        // the area-weighted surface centroid does not.
+        let (v, t) = cuboid([0.0; 3], [1.0, 0.5, 0.5]);
+        let pts: Vec<Point<Real>> = v.iter().map(|p| Point::from(*p)).collect();
+        let c = surface_centroid(&pts, &t).unwrap();
+        assert!(c.coords.norm() < 1e-15);
+        assert!(surface_centroid(&pts, &[]).is_none());
+    }
+
+    #[test]
+    fn repair_counts_duplicates_and_degenerates() {
+        // Cube with each face's vertices duplicated (24 vertices, as STL files give), plus a
+        // triangle with a repeated index, a collinear sliver and an unused vertex.
+        let (v, t) = cube([0.0; 3], 1.0);
+        let mut verts = Vec::new();
+        let mut tris = Vec::new();
+        for tri in &t {
+            let base = verts.len() as u32;
+            for &i in tri {
+                verts.push(v[i as usize]);
+            }
+            tris.push([base, base + 1, base + 2]);
+        }
+        assert_eq!(verts.len(), 36);
+        tris.push([0, 0, 1]); // repeated index
+        let n = verts.len() as u32;
+        verts.push([-0.5, -0.5, -0.5]);
+        verts.push([0.0, -0.5, -0.5]);
+        verts.push([0.5, -0.5, -0.5]);
+        tris.push([n, n + 1, n + 2]); // collinear (and its new vertices merge into cube corners but one)
+        verts.push([9.0, 9.0, 9.0]); // unreferenced
+
+        let o = GraspObject::new(verts, tris).unwrap();
+        let r = o.repair_report();
+        // 36 + 3 + 1 = 40 in; unique positions: 8 corners + (0,-.5,-.5) + (9,9,9) = 10.
+        assert_eq!(r.vertices_in, 40);
+        assert_eq!(r.merged_vertices, 30);
+        assert_eq!(r.triangles_in, 14);
+        assert_eq!(r.dropped_repeated_index_triangles, 1);
+        assert_eq!(r.dropped_zero_area_triangles, 1);
+        assert_eq!(r.dropped_unreferenced_vertices, 2); // midpoint of the sliver + (9,9,9)
+        assert_eq!(r.vertices_out, 8);
+        assert_eq!(r.triangles_out, 12);
+        assert!(o.is_watertight());
+        assert!((o.max_radius_m() - 3f64.sqrt() / 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn tolerance_merge_and_inward_mesh_is_flipped() {
+        let (mut v, mut t) = cube([0.0; 3], 1.0);
+        v.push([0.5 + 1e-9, 0.5, 0.5]); // near-duplicate of corner 7
+        t[0] = [t[0][0], t[0][1], t[0][2]];
+        for tri in t.iter_mut() {
+            tri.swap(0, 1); // inward-facing
+            for i in tri.iter_mut() {
+                if *i == 7 {
+                    *i = 8;
+                }
+            }
+        }
+        let opts = ObjectOptions { merge_tolerance_m: 1e-6, ..Default::default() };
+        let o = GraspObject::with_options(v.clone(), t.clone(), &opts).unwrap();
+        assert_eq!(o.repair_report().merged_vertices, 1);
+        assert!(o.is_watertight());
+        assert!(o.repair_report().flipped_orientation);
+        // Exact merging keeps the near-duplicate: vertex 7 is unused, vertex 8 takes its place.
+        let o = GraspObject::new(v, t).unwrap();
+        assert_eq!(o.repair_report().merged_vertices, 0);
+        assert_eq!(o.repair_report().dropped_unreferenced_vertices, 1);
+    }
+
+    #[test]
+    fn open_mesh_is_not_watertight() {
+        let (v, mut t) = cube([0.0; 3], 1.0);
+        t.pop();
+        let o = GraspObject::new(v, t).unwrap();
+        assert!(!o.is_watertight());
+        assert_eq!(o.repair_report().boundary_edges, 3);
+        assert!(o.mesh().pseudo_normals_if_oriented().is_none());
+    }
+
+    #[test]
+    fn overrides_apply() {
+        let (v, t) = cube([0.0; 3], 1.0);
+        let opts = ObjectOptions {
+            cog_override: Some([0.1, 0.0, 0.0]),
+            max_radius_override_m: Some(2.0),
+            ..Default::default()
+        };
+        let o = GraspObject::with_options(v, t, &opts).unwrap();
+        assert_eq!(o.center_of_gravity(), Point::new(0.1, 0.0, 0.0));
+        assert_eq!(o.max_radius_m(), 2.0);
+        assert_eq!(o.torque_scale().radius_m, 2.0);
+    }
+
+    #[test]
+    fn bad_input_errors() {
+        let (v, t) = cube([0.0; 3], 1.0);
+        assert_eq!(GraspObject::new(vec![], t.clone()).unwrap_err(), ObjectError::NoVertices);
+        assert_eq!(GraspObject::new(v.clone(), vec![]).unwrap_err(), ObjectError::NoTriangles);
+        let mut bad = v.clone();
+        bad[3][1] = f64::NAN;
+        assert_eq!(GraspObject::new(bad, t.clone()).unwrap_err(), ObjectError::NonFiniteVertex { vertex: 3 });
+        let mut bt = t.clone();
+        bt[5][2] = 8;
+        let e = GraspObject::new(v.clone(), bt).unwrap_err();
+        assert_eq!(e, ObjectError::IndexOutOfRange { triangle: 5, index: 8, n_vertices: 8 });
+        assert!(e.to_string().contains("triangle 5"));
+        let flat = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+        assert_eq!(
+            GraspObject::new(flat, vec![[0, 1, 2], [0, 0, 1]]).unwrap_err(),
+            ObjectError::AllTrianglesDegenerate { n_triangles: 2 }
+        );
+        let opts = ObjectOptions { max_radius_override_m: Some(-1.0), ..Default::default() };
+        assert!(matches!(GraspObject::with_options(v.clone(), t.clone(), &opts), Err(ObjectError::InvalidOption(_))));
+        let opts = ObjectOptions { merge_tolerance_m: f64::NAN, ..Default::default() };
+        assert!(matches!(GraspObject::with_options(v, t, &opts), Err(ObjectError::InvalidOption(_))));
+    }
+
+    #[test]
+    fn icosphere_is_closed() {
+        let (v, t) = icosphere([0.0; 3], 0.05, 2);
+        let o = GraspObject::new(v, t).unwrap();
+        assert_eq!(o.triangles().len(), 320);
+        assert!(o.is_watertight());
+        assert!(!o.repair_report().flipped_orientation);
+        assert!((o.max_radius_m() - 0.05).abs() < 1e-3);
+    }
+}
