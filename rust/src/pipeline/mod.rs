@@ -22,3 +22,6 @@ pub use close::FingerStop;
 pub use grasp::{ErrorFrame, Grasp, GraspError, Perturbation, PlannedContact};
 pub use scene::{SUPPORT_PLANE_HALF_EXTENT_M, SUPPORT_PLANE_THICKNESS_M};
 pub use simulate::{simulate, FingerResult, Phase2b, PhaseTimes, SimContact, SimOptions, SimResult, SimStatus};
+
+#[cfg(test)]
+mod tests;

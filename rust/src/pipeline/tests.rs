@@ -1,0 +1,359 @@
+//! Tests of the whole pipeline (phases 1a-3) on small closed meshes.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use std::f64::consts::PI;
+
+use super::collision::penetration_depth;
+use super::*;
+use crate::hand::barrett_bh8_280;
+use crate::object::test_meshes::{cube, cuboid, icosphere};
+use crate::object::GraspObject;
+
+fn obj((v, t): (Vec<[f64; 3]>, Vec<[u32; 3]>)) -> GraspObject {
+    GraspObject::new(v, t).unwrap()
+}
+
+/// Palm looking down (-z of the object) from height `z`, approach = -z.
+fn from_above(z: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::new(0.0, 0.0, z), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
+}
+
+fn grasp(pose: Isometry3<f64>, dofs: [f64; 4]) -> Grasp {
+    Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs.to_vec(), final_dofs: None, planned_contacts: vec![] }
+}
+
+fn show(r: &SimResult) -> String {
+    let mut s = format!(
+        "status {} '{}' eps {:.4} fc {} shortfall {:.4} 2b {} ({:.4}) dofs {:?}\n",
+        r.status.as_str(),
+        r.message,
+        r.epsilon,
+        r.force_closure,
+        r.pregrasp_shortfall_m,
+        r.phase2b_ran,
+        r.phase2b_travel_m,
+        r.dofs.iter().map(|d| (d.to_degrees() * 10.0).round() / 10.0).collect::<Vec<_>>()
+    );
+    for f in &r.fingers {
+        s += &format!("  finger {} {} links {:?} breakaway {:.3}\n", f.chain, f.stop.as_str(), f.contact_links, f.breakaway_rad);
+    }
+    for c in &r.contacts {
+        s += &format!(
+            "  contact link {} at {:?} mm n {:?} gap {:.2e}\n",
+            c.link,
+            (c.point.coords * 1000.0).map(|v| (v * 10.0).round() / 10.0).as_slice(),
+            c.normal.map(|v| (v * 100.0).round() / 100.0).as_slice(),
+            c.gap_m
+        );
+    }
+    s
+}
+
+fn opts() -> SimOptions {
+    SimOptions { check_penetration: true, ..Default::default() }
+}
+
+fn never_2b() -> SimOptions {
+    SimOptions { phase2b: Phase2b::Never, ..opts() }
+}
+
+const MM: f64 = 1e-3;
+
+/// Contacts of links `a` and `b` mirror each other through x = 0 (fingers 1 and 2), each point
+/// within `tol_m` of a mirrored one, both ways. (The per-link 3 mm merge of near-equal gaps may
+/// keep different, nearby, candidates on the two sides: `tol_m` up to 2 x 3 mm covers it.)
+fn assert_mirrored(r: &SimResult, a: &[usize], b: &[usize], tol_m: f64) {
+    let pa: Vec<_> = r.contacts.iter().filter(|c| a.contains(&c.link)).collect();
+    let pb: Vec<_> = r.contacts.iter().filter(|c| b.contains(&c.link)).collect();
+    assert!(!pa.is_empty() && !pb.is_empty(), "{}", show(r));
+    for (from, to) in [(&pa, &pb), (&pb, &pa)] {
+        for c in from.iter() {
+            let m = Point3::new(-c.point.x, c.point.y, c.point.z);
+            assert!(to.iter().any(|d| (d.point - m).norm() < tol_m), "no mirror of {:?}\n{}", c.point, show(r));
+        }
+    }
+}
+
+/// Every finger touches the object (some link within the threshold) or has every closing
+/// joint at its limit; and nothing penetrates more than 0.5 mm.
+fn assert_settled(hand: &crate::hand::HandModel, o: &GraspObject, r: &SimResult) {
+    assert!(r.max_penetration_m.unwrap() <= 0.5 * MM, "penetration {:?}\n{}", r.max_penetration_m, show(r));
+    let poses = hand.link_poses_from_joints(&r.joints).unwrap();
+    for (c, ch) in hand.chains().iter().enumerate() {
+        let mut gap = f64::INFINITY;
+        for k in 0..ch.joints.len() {
+            let l = hand.link_index(c, k).unwrap();
+            for part in hand.link(l).unwrap().parts() {
+                let pose = r.palm_pose * poses[l] * part.collider_pose();
+                let d = parry3d_f64::query::distance(&Isometry3::identity(), o.mesh(), &pose, part.collider().as_ref()).unwrap();
+                gap = gap.min(d);
+            }
+        }
+        let g0 = hand.joint_index(c, 0).unwrap();
+        let at_limits = ch.joints.iter().enumerate().all(|(i, j)| {
+            !hand.dofs()[j.dof].closes || (r.joints[g0 + i] - j.limits.1).abs() < 1e-9
+        });
+        assert!(gap <= CONTACT_THRESHOLD_M || at_limits, "finger {c}: gap {gap}, joints not at limits\n{}", show(r));
+        if gap <= CONTACT_THRESHOLD_M {
+            assert!(gap > 0.0, "finger {c} overlaps the object");
+        }
+    }
+}
+
+use crate::defaults::CONTACT_THRESHOLD_M;
+
+/// A 60 x 60 x 120 mm box, top face at z = 0, grasped from above: the palm lands on the top
+/// face, fingers 1 and 2 close on the y = -30 mm face and the thumb on y = +30 mm.
+#[test]
+fn pipeline_box_contacts_on_side_faces() {
+    let hand = barrett_bh8_280();
+    let o = obj(cuboid([0.0, 0.0, -0.06], [0.03, 0.03, 0.06]));
+    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert!(r.force_closure && r.epsilon > 0.1, "{}", show(&r));
+    assert!(r.phase2b_ran && (r.phase2b_travel_m - 0.05).abs() < 0.2 * MM, "{}", show(&r));
+    for c in &r.contacts {
+        let (p, n) = (c.point, c.normal.into_inner());
+        match c.link {
+            0 => assert!(p.z.abs() < 1e-6 && n.z < -0.999, "palm {c:?}"),
+            3 | 6 => assert!((p.y + 0.03).abs() < 1e-6 && n.y > 0.999, "finger 1/2 {c:?}"),
+            8 => assert!((p.y - 0.03).abs() < 1e-6 && n.y < -0.999, "thumb {c:?}"),
+            l => panic!("unexpected contact on link {l}: {}", show(&r)),
+        }
+    }
+    for l in [0, 3, 6, 8] {
+        assert!(r.contacts.iter().any(|c| c.link == l), "no contact on link {l}\n{}", show(&r));
+    }
+    assert!(r.fingers.iter().all(|f| f.stop == FingerStop::ContactDistal));
+    assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 0.2 * MM);
+    assert_settled(&hand, &o, &r);
+    // Symmetric closure: fingers 1 and 2 stop at the same DOF value.
+    assert!((r.dofs[1] - r.dofs[2]).abs() < 1e-9);
+}
+
+/// A 60 mm cube from above: shorter than the proximal links, so they close on its bottom
+/// edges after the palm lands on the top face; force closure, mirror-symmetric.
+#[test]
+fn pipeline_cube_60mm_from_above() {
+    let hand = barrett_bh8_280();
+    let o = obj(cube([0.0; 3], 0.06));
+    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &opts());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert!(r.force_closure, "{}", show(&r));
+    for c in &r.contacts {
+        let m = c.point.coords.abs().max();
+        assert!((m - 0.03).abs() < 1e-6, "contact off the cube surface: {c:?}");
+    }
+    assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 6.0 * MM);
+    assert_settled(&hand, &o, &r);
+}
+
+/// A 40 mm-radius sphere from above: palm on the pole, every finger on the sphere; normals
+/// point to the centre.
+#[test]
+fn pipeline_sphere_from_above() {
+    let hand = barrett_bh8_280();
+    let o = obj(icosphere([0.0; 3], 0.04, 3));
+    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &opts());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert!(r.force_closure, "{}", show(&r));
+    for c in &r.contacts {
+        let d = c.point.coords.norm();
+        assert!(d <= 0.04 + 1e-9 && d > 0.039, "contact off the sphere: {c:?}");
+        assert!(c.normal.dot(&(-c.point.coords / d)) > 0.95, "normal not toward the centre: {c:?}");
+    }
+    assert!(r.contacts.iter().any(|c| c.link == 0 && (c.point.z - 0.04).abs() < 1e-6));
+    for f in &r.fingers {
+        assert_eq!(f.stop, FingerStop::ContactDistal, "{}", show(&r));
+    }
+    assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 6.0 * MM);
+    assert_settled(&hand, &o, &r);
+}
+
+/// A 2 mm plate across the closing path of fingers 1 and 2: they stop on its outer side,
+/// never through it.
+#[test]
+fn pipeline_no_tunnelling_through_2mm_plate() {
+    let hand = barrett_bh8_280();
+    let o = obj(cuboid([0.0, 0.1, 0.14], [0.1, 0.001, 0.07]));
+    let r = simulate(&hand, &o, &grasp(Isometry3::identity(), [0.0; 4]), &Perturbation::none(), &never_2b());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert_eq!(r.pregrasp_shortfall_m, 0.0);
+    assert_eq!(r.fingers[0].stop, FingerStop::ContactDistal, "{}", show(&r));
+    assert_eq!(r.fingers[1].stop, FingerStop::ContactDistal, "{}", show(&r));
+    assert_eq!(r.fingers[2].stop, FingerStop::JointLimit, "{}", show(&r));
+    let poses = hand.link_poses_from_joints(&r.joints).unwrap();
+    for tip in [3, 6] {
+        let (v, _) = hand.link(tip).unwrap().mesh();
+        let min_y = v.iter().map(|p| (poses[tip] * p).y).fold(f64::INFINITY, f64::min);
+        assert!(min_y > 0.101 - 1e-9 || r.contacts.iter().all(|c| c.point.y > 0.1009), "finger went through: {min_y}");
+    }
+    assert!(r.contacts.iter().all(|c| (c.point.y - 0.101).abs() < 1e-6 && c.normal.y < -0.9), "{}", show(&r));
+    assert_settled(&hand, &o, &r);
+}
+
+/// A bar just above the thumb's proximal link: the proximal link touches it first and the
+/// distal joint closes on alone (breakaway) to its limit.
+#[test]
+fn pipeline_breakaway_after_proximal_contact() {
+    let hand = barrett_bh8_280();
+    let o = obj(cuboid([0.0, -0.085, 0.035], [0.008, 0.01, 0.005]));
+    let r = simulate(&hand, &o, &grasp(Isometry3::identity(), [0.0; 4]), &Perturbation::none(), &never_2b());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    let f3 = &r.fingers[2];
+    assert_eq!(f3.stop, FingerStop::ContactProximal, "{}", show(&r));
+    assert_eq!(f3.contact_links, vec![7]);
+    assert!(f3.breakaway_rad > 0.5, "{}", show(&r));
+    // The proximal joint stopped; the distal one left the 1:3 coupling and reached its limit.
+    let (q_prox, q_dist) = (r.joints[6], r.joints[7]);
+    assert!(q_prox < 0.5 && (q_dist - 48f64.to_radians()).abs() < 1e-9 && q_dist > q_prox / 3.0 + 0.5);
+    assert!((r.dofs[3] - q_prox).abs() < 1e-12);
+    assert!(r.fingers[0].stop == FingerStop::JointLimit && r.fingers[1].stop == FingerStop::JointLimit);
+    assert_settled(&hand, &o, &r);
+}
+
+/// Perturbed grasps of a sphere and a cube: every finger settles (touching or at its limits)
+/// without penetrating, and the object frame follows the perturbation.
+#[test]
+fn pipeline_perturbed_grasps_settle() {
+    let hand = barrett_bh8_280();
+    let objects = [obj(icosphere([0.0; 3], 0.04, 2)), obj(cube([0.0; 3], 0.06))];
+    for o in &objects {
+        let g = grasp(from_above(0.1), [0.3, 0.2, 0.2, 0.2]);
+        let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
+        for (dx, dy, dth) in [(0.01, 0.0, 0.0), (-0.01, 0.01, 0.35), (0.004, -0.007, -0.2)] {
+            let p = Perturbation::new(frame, dx, dy, dth);
+            let r = simulate(&hand, o, &g, &p, &opts());
+            assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+            assert_settled(&hand, o, &r);
+            assert!(r.contacts.iter().all(|c| c.normal.norm() > 0.999));
+        }
+    }
+}
+
+/// Same input, same output (bit for bit).
+#[test]
+fn pipeline_is_deterministic() {
+    let hand = barrett_bh8_280();
+    let o = obj(icosphere([0.0; 3], 0.04, 2));
+    let g = grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.3]);
+    let p = Perturbation::new(ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap(), 0.003, -0.002, 0.1);
+    let a = simulate(&hand, &o, &g, &p, &opts());
+    let b = simulate(&hand, &o, &g, &p, &opts());
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+}
+
+#[test]
+fn pipeline_bad_input_is_a_status() {
+    let hand = barrett_bh8_280();
+    let o = obj(cube([0.0; 3], 0.06));
+    let none = Perturbation::none();
+    let bad = |g: &Grasp, p: &Perturbation| {
+        let r = simulate(&hand, &o, g, p, &opts());
+        assert_eq!(r.status, SimStatus::InvalidInput, "{}", show(&r));
+        assert!(!r.message.is_empty());
+    };
+    let mut g = grasp(from_above(0.1), [0.0; 4]);
+    g.pregrasp_pose.translation.vector.x = f64::NAN;
+    bad(&g, &none);
+    let mut g = grasp(from_above(0.1), [0.0; 4]);
+    g.pregrasp_pose.rotation = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(1.0, 0.1, 0.0, 0.0));
+    bad(&g, &none);
+    bad(&Grasp { pregrasp_dofs: vec![0.0; 3], ..grasp(from_above(0.1), [0.0; 4]) }, &none);
+    bad(&grasp(from_above(0.1), [0.0, 3.0, 0.0, 0.0]), &none);
+    bad(&grasp(from_above(0.1), [0.0, f64::NAN, 0.0, 0.0]), &none);
+    let mut g = grasp(from_above(0.1), [0.0; 4]);
+    g.planned_contacts.push(PlannedContact { point: Point3::origin(), link: Some(99) });
+    bad(&g, &none);
+    bad(&grasp(from_above(0.1), [0.0; 4]), &Perturbation { dx_m: f64::NAN, ..none });
+    assert!(Grasp::from_position_quaternion([0.0; 3], [1.0, 0.1, 0.0, 0.0], vec![0.0; 4]).is_err());
+    assert!(Grasp::from_position_quaternion([0.0, f64::INFINITY, 0.0], [1.0, 0.0, 0.0, 0.0], vec![0.0; 4]).is_err());
+    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &none, &SimOptions { threshold_m: -1.0, ..opts() });
+    assert_eq!(r.status, SimStatus::InvalidInput);
+
+    // A pre-grasp with the palm inside the object is not an error: phase 1b stops at the
+    // first contact, short of it (the paper's stop).
+    let r = simulate(&hand, &o, &grasp(from_above(0.0), [0.0; 4]), &none, &opts());
+    assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "{}", show(&r));
+    assert!(r.pregrasp_shortfall_m > 0.02 && r.approach_contact_link.is_some(), "{}", show(&r));
+    assert_settled(&hand, &o, &r);
+}
+
+/// Phase 2b runs only for grasps with non-fingertip planned contacts (or unknown ones).
+#[test]
+fn pipeline_phase2b_policy() {
+    let hand = barrett_bh8_280();
+    let o = obj(cuboid([0.0, 0.0, -0.06], [0.03, 0.03, 0.06]));
+    let mut g = grasp(from_above(0.05), [0.0; 4]);
+    for l in [3, 6, 8] {
+        g.planned_contacts.push(PlannedContact { point: Point3::new(0.0, 0.0, -0.05), link: Some(l) });
+    }
+    let r = simulate(&hand, &o, &g, &Perturbation::none(), &opts());
+    assert!(!r.phase2b_ran, "{}", show(&r));
+    assert!(r.contacts.iter().all(|c| c.link != 0));
+    g.planned_contacts.push(PlannedContact { point: Point3::new(0.0, 0.0, 0.0), link: Some(0) });
+    let r = simulate(&hand, &o, &g, &Perturbation::none(), &opts());
+    assert!(r.phase2b_ran && r.contacts.iter().any(|c| c.link == 0), "{}", show(&r));
+    let r = simulate(&hand, &o, &g, &Perturbation::none(), &never_2b());
+    assert!(!r.phase2b_ran);
+    // Unknown links, inferred from the planned final DOFs: a point at the palm centre is a palm contact.
+    let g2 = Grasp {
+        final_dofs: Some(vec![0.0, 1.0, 1.0, 1.0]),
+        planned_contacts: vec![PlannedContact { point: Point3::new(0.0, 0.0, 0.049), link: None }],
+        ..g
+    };
+    assert!(simulate(&hand, &o, &g2, &Perturbation::none(), &opts()).phase2b_ran);
+}
+
+/// Phase 1a: an open pre-grasp starts open; a curled one opens until the tips clear the knuckles.
+#[test]
+fn pipeline_initial_posture() {
+    let hand = barrett_bh8_280();
+    assert_eq!(approach::initial_posture(&hand, &[0.3, 0.0, 0.0, 0.0]).unwrap(), vec![0.3, 0.0, 0.0, 0.0]);
+    let pre = [0.0, 1.5, 1.5, 1.5];
+    let init = approach::initial_posture(&hand, &pre).unwrap();
+    assert_eq!(init[0], 0.0);
+    for d in 1..4 {
+        assert!(init[d] < pre[d] - 0.1 && init[d] >= 0.0, "{init:?}");
+    }
+    // The criterion opening q satisfies init = 0.9 q; slightly less open, the tip is still inside.
+    let q = init[1] / 0.9;
+    assert!(q < 1.5);
+    let tip = |dofs: &[f64]| {
+        let p = hand.link_poses(dofs).unwrap();
+        (p[3] * approach::fingertip_point(&hand, 0)).coords.xy().norm()
+    };
+    let knuckle_max = {
+        let p = hand.link_poses(&pre).unwrap();
+        let (v, _) = hand.link(2).unwrap().mesh();
+        v.iter().map(|x| (p[2] * x).coords.xy().norm()).fold(0.0, f64::max)
+    };
+    assert!(tip(&[0.0, q, q, q]) > 0.5 * knuckle_max);
+    let init2 = approach::initial_posture(&hand, &[0.0, 2.5, 0.0, 0.0]).unwrap();
+    assert!(init2[1] < 2.5 && init2[2] == 0.0);
+}
+
+/// The support plane stops fingers; an initial pose inside it is a status.
+#[test]
+fn pipeline_support_plane() {
+    let hand = barrett_bh8_280();
+    let o = obj(cube([0.0; 3], 0.06));
+    let on = SimOptions { support_plane: true, ..opts() };
+    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &on);
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    // Without the table the proximal links reach the cube's bottom edges (z = -30 mm); with it
+    // they cannot go below the table top, also at z = -30 mm.
+    let poses = hand.link_poses_from_joints(&r.joints).unwrap();
+    for l in 1..hand.num_links() {
+        let (v, _) = hand.link(l).unwrap().mesh();
+        let low = v.iter().map(|p| (r.palm_pose * poses[l] * p).z).fold(f64::INFINITY, f64::min);
+        assert!(low > -0.03 - 0.5 * MM, "link {l} below the table: {low}");
+    }
+    // Approaching sideways at table height: the backed-off hand is in the table.
+    let side = Isometry3::from_parts(
+        Translation3::new(0.1, 0.0, -0.04),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -PI / 2.0),
+    );
+    let r = simulate(&hand, &o, &grasp(side, [0.0; 4]), &Perturbation::none(), &on);
+    assert_eq!(r.status, SimStatus::InitialPoseInCollision, "{}", show(&r));
+}
