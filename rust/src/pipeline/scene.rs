@@ -8,8 +8,9 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Shape, SharedShape};
 
-use super::collision::{self, CastHit, CollisionError, CollisionOptions, StartState};
+use super::collision::{CastHit, CollisionError, CollisionOptions, StartState};
 use crate::hand::{dh_transform, HandError, HandModel};
 use crate::object::GraspObject;
 
@@ -163,6 +164,193 @@ impl HandState {
     }
 }
 
+/// Gap (metres) above which the cheap box-separation bound is trusted for advancing, below
+/// which the exact (GJK) gap is computed.
+const NEAR_M: f64 = 1.0e-3;
+
+/// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
+/// overlap), by a best-first walk of the mesh's BVH.
+///
+/// Bounds: for every node, the larger of the box-to-box distance (world axes, as parry's own
+/// composite distance) and the separation along the part's own box axes (its oriented local
+/// AABB against the node's box); for every triangle the same separation before GJK. parry's
+/// composite distance bounds nodes by the part's world AABB only, which for a rotated finger
+/// link admits hundreds of triangles near the surface; this visits a few dozen.
+/// `exact = false` skips GJK and returns the smallest triangle separation: a cheap lower bound
+/// on the gap, tight for box-like links. `hint` carries the last closest triangle between
+/// calls (warm start).
+fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &mut u32, exact: bool) -> f64 {
+    let mesh = obs.mesh();
+    let aabb = shape.compute_aabb(pose);
+    let (shift, margin) = (-aabb.center().coords, aabb.half_extents());
+    let inv = pose.inverse();
+    let rot = inv.rotation.to_rotation_matrix().into_inner();
+    let local = shape.compute_local_aabb();
+    let id = Isometry3::identity();
+    let tri_cost = |tri: u32, best: f64| -> Option<f64> {
+        let t = mesh.triangle(tri);
+        let v = [inv * t.a, inv * t.b, inv * t.c];
+        let mut sep: f64 = 0.0;
+        for a in 0..3 {
+            let (lo, hi) = (v[0][a].min(v[1][a]).min(v[2][a]), v[0][a].max(v[1][a]).max(v[2][a]));
+            sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
+        }
+        if !exact {
+            return Some(sep);
+        }
+        if sep >= best {
+            return None;
+        }
+        parry3d_f64::query::distance(&id, &t, pose, shape).ok()
+    };
+    // Warm start: the previous closest triangle bounds the search from the first node.
+    let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+    if start <= 0.0 {
+        return 0.0;
+    }
+    let best = mesh.bvh().find_best(
+        start,
+        |node: &parry3d_f64::partitioning::BvhNode, best: f64| {
+            let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
+            let box_d = msum.distance_to_origin();
+            if box_d >= best {
+                return box_d;
+            }
+            let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+            let cl = inv.transform_point(&c);
+            let mut sep: f64 = box_d;
+            for a in 0..3 {
+                let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+                sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
+            }
+            sep
+        },
+        |tri, best| tri_cost(tri, best),
+    );
+    match best {
+        Some((tri, d)) => {
+            *hint = tri;
+            d
+        }
+        None => start,
+    }
+}
+
+/// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
+fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
+    use parry3d_f64::query::PointQueryWithLocation;
+    if !obs.is_watertight() {
+        return false;
+    }
+    let Some(sm) = shape.as_support_map() else { return false };
+    let p = pose * sm.local_support_point(&Vector3::x());
+    obs.mesh().project_local_point_and_get_location(&p, true).0.is_inside
+}
+
+/// How a part moves with the parameter `t` (object frame).
+#[derive(Clone, Copy)]
+enum Motion<'m> {
+    /// `pose0` translated by `t` along the unit `dir` (metres).
+    Translate { dir: Vector3<f64> },
+    /// `pose0` turned by `rate * t` radians about the axis through `pivot` along unit `axis`;
+    /// `lever` bounds the distance of the part's points from the axis.
+    Rotate { pivot: Point3<f64>, axis: Vector3<f64>, rate: f64, lever: f64 },
+    /// Any path with a bound on point speed (metres per unit t).
+    Path { pose_at: &'m dyn Fn(f64) -> Isometry3<f64>, speed: f64 },
+}
+
+impl Motion<'_> {
+    fn pose(&self, pose0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
+        match *self {
+            Motion::Translate { dir } => nalgebra::Translation3::from(dir * t) * pose0,
+            Motion::Rotate { pivot, axis, rate, .. } => {
+                let q = nalgebra::UnitQuaternion::from_scaled_axis(axis * (rate * t));
+                Isometry3::rotation_wrt_point(q, pivot) * pose0
+            }
+            Motion::Path { pose_at, .. } => pose_at(t),
+        }
+    }
+
+    /// Largest safe step: no point of the part moves more than `excess` (metres).
+    fn step(&self, excess: f64) -> f64 {
+        match *self {
+            Motion::Translate { .. } => excess,
+            // Chord bound: a turn by a moves points at most 2 R sin(a / 2).
+            Motion::Rotate { rate, lever, .. } if excess < 2.0 * lever => 2.0 * (excess / (2.0 * lever)).asin() / rate.abs(),
+            Motion::Rotate { rate, lever, .. } => excess / (rate.abs() * lever),
+            Motion::Path { speed, .. } => excess / speed,
+        }
+    }
+
+    fn moves(&self) -> bool {
+        match *self {
+            Motion::Translate { .. } => true,
+            Motion::Rotate { rate, lever, .. } => rate != 0.0 && lever > 0.0,
+            Motion::Path { speed, .. } => speed > 0.0,
+        }
+    }
+}
+
+/// One part against one obstacle over `t` in `[0, t_max]`, by conservative advancement: steps
+/// bounded by the cheap separation bound while it exceeds [`NEAR_M`], by the exact gap below,
+/// until the gap is in `[target, target + tolerance]` (the semantics of `collision`'s casts:
+/// every configuration passed keeps the gap >= target, so nothing is tunnelled).
+/// Returns the hit and its `t`, or `None` when the range is free.
+fn cast_part(
+    scene: &Scene,
+    obs: &GraspObject,
+    shape: &SharedShape,
+    pose0: &Isometry3<f64>,
+    motion: Motion,
+    t_max: f64,
+) -> Result<Option<(CastHit, f64)>, CollisionError> {
+    if !t_max.is_finite() {
+        return Err(CollisionError::InvalidInput(format!("motion range {t_max}")));
+    }
+    let o = &scene.copts;
+    let slack = 1e-3 * o.gap_tolerance_m;
+    let shape = shape.as_ref();
+    let mut hint = u32::MAX;
+    let mut t = 0.0;
+    let mut first_exact = true;
+    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize| {
+        Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
+    };
+    for it in 1..=o.max_iterations {
+        let pose = motion.pose(pose0, t);
+        let lb = mesh_gap(obs, shape, &pose, &mut hint, false);
+        let g = if lb > NEAR_M {
+            lb
+        } else {
+            let g = mesh_gap(obs, shape, &pose, &mut hint, true);
+            if first_exact {
+                first_exact = false;
+                if g <= 0.0 || enclosed(obs, shape, &pose) {
+                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it);
+                }
+                if t == 0.0 && g <= o.target_gap_m + o.gap_tolerance_m {
+                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it);
+                }
+            }
+            let excess = g - o.target_gap_m;
+            if excess <= o.gap_tolerance_m {
+                return hit(t, g, StartState::Clear, excess >= -slack, it);
+            }
+            g
+        };
+        if !motion.moves() {
+            return Ok(None);
+        }
+        let dt = motion.step(g - o.target_gap_m);
+        if t + dt >= t_max {
+            return Ok(None);
+        }
+        t += dt;
+    }
+    let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
+    hit(t, g, StartState::Clear, false, o.max_iterations)
+}
+
 /// The whole hand (every link with parts) translating by up to `max_m` along `dir` (object
 /// frame, unit): the first stop over all links and obstacles, or `None` when free.
 pub(crate) fn cast_hand_translation(
@@ -173,22 +361,21 @@ pub(crate) fn cast_hand_translation(
 ) -> Result<Option<MotionHit>, CollisionError> {
     let hand = scene.hand;
     let mut best: Option<MotionHit> = None;
-    let id = Isometry3::identity();
     for l in 0..hand.num_links() {
         let lp = state.link_pose(l);
         for part in hand.link(l).expect("link").parts() {
             let pose = lp * part.collider_pose();
             let shape = part.collider();
-            let a0 = shape.compute_aabb(&pose);
             let far = best.map_or(max_m, |b| b.t);
+            let a0 = shape.compute_aabb(&pose);
             let swept = a0.merged(&a0.transform_by(&Isometry3::translation(dir.x * far, dir.y * far, dir.z * far)));
             for (oi, obs, aabb) in scene.obstacles() {
                 if !swept.intersects(aabb) {
                     continue;
                 }
                 let limit = best.map_or(max_m, |b| b.t);
-                if let Some(h) = collision::cast_translation(obs, &id, shape, &pose, dir, limit, &scene.copts)? {
-                    take_min(&mut best, h, h.travel, l, oi);
+                if let Some((h, t)) = cast_part(scene, obs, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                    take_min(&mut best, h, t, l, oi);
                 }
             }
         }
@@ -202,7 +389,8 @@ fn take_min(best: &mut Option<MotionHit>, h: CastHit, t: f64, link: usize, obsta
     }
 }
 
-/// Joint values of chain `c` at parameter `t`: `start[i] + rates[i] * t` (chain-local order).
+/// Pose of chain `c`'s link `k` in the palm frame with joint values `start[i] + rates[i] * t`
+/// (chain-local order).
 #[inline]
 fn chain_link_pose_at(
     hand: &HandModel,
@@ -223,8 +411,8 @@ fn chain_link_pose_at(
 /// Chain `c`'s joints turning at constant `rates` (radians per unit of `t`, chain-local
 /// order; 0 for joints held still) from `state.joints`, for `t` in `[0, t_max]`: the first
 /// stop over the chain's moving links and all obstacles, or `None` when free. A link turned
-/// by one joint only is cast as a rotation (exact lever arm); one turned by several, by
-/// conservative advancement bounded by `sum |rate_i| * reach_i`.
+/// by one joint only is cast as a rotation; one turned by several, by conservative
+/// advancement bounded by `sum |rate_i| * reach_i`.
 pub(crate) fn cast_chain_motion(
     scene: &Scene,
     state: &HandState,
@@ -241,7 +429,7 @@ pub(crate) fn cast_chain_motion(
     // The first moving joint's origin stays put: every moving link stays in a ball around it.
     let f_first = state.joint_frame(hand, c, first);
     let pivot = Point3::from(f_first.translation.vector);
-    let id = Isometry3::identity();
+    let axis = f_first.rotation * Vector3::z();
     let mut best: Option<MotionHit> = None;
     for k in first..n {
         let l = hand.link_index(c, k).expect("chain link");
@@ -253,27 +441,23 @@ pub(crate) fn cast_chain_motion(
         let nonzero = (0..=k).filter(|&i| rates[i] != 0.0).count();
         let ball_r = reach[first];
         let lp = state.link_pose(l);
+        let palm = state.palm;
         for part in parts {
             let shape = part.collider();
+            let cp = *part.collider_pose();
+            let pose0 = lp * cp;
+            let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
+            let motion = if nonzero == 1 {
+                Motion::Rotate { pivot, axis, rate: rates[first], lever: ball_r }
+            } else {
+                Motion::Path { pose_at: &pose_at, speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum() }
+            };
             for (oi, obs, aabb) in scene.obstacles() {
                 if aabb.distance_to_local_point(&pivot, true) > ball_r {
                     continue;
                 }
                 let limit = best.map_or(t_max, |b| b.t);
-                let hit = if nonzero == 1 {
-                    let axis = f_first.rotation * Vector3::z();
-                    let pose = lp * part.collider_pose();
-                    let r = rates[first];
-                    collision::cast_rotation(obs, &id, shape, &pose, &pivot, &axis, r * limit, &scene.copts)?
-                        .map(|h| (h, h.travel / r))
-                } else {
-                    let speed: f64 = (0..=k).map(|i| rates[i].abs() * reach[i]).sum();
-                    let palm = state.palm;
-                    let cp = *part.collider_pose();
-                    let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
-                    collision::cast_path(obs, &id, shape, &pose_at, limit, speed, &scene.copts)?.map(|h| (h, h.travel))
-                };
-                if let Some((h, t)) = hit {
+                if let Some((h, t)) = cast_part(scene, obs, shape, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }

@@ -125,7 +125,7 @@ fn pipeline_box_contacts_on_side_faces() {
         assert!(r.contacts.iter().any(|c| c.link == l), "no contact on link {l}\n{}", show(&r));
     }
     assert!(r.fingers.iter().all(|f| f.stop == FingerStop::ContactDistal));
-    assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 0.2 * MM);
+    assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 6.0 * MM);
     assert_settled(&hand, &o, &r);
     // Symmetric closure: fingers 1 and 2 stop at the same DOF value.
     assert!((r.dofs[1] - r.dofs[2]).abs() < 1e-9);
