@@ -309,6 +309,32 @@ pub fn contacts(
     shape_pose: &Isometry<Real>,
     threshold_m: f64,
 ) -> Result<Vec<ContactPoint>, CollisionError> {
+    contacts_impl(obj, obj_pose, shape, shape_pose, threshold_m, None)
+}
+
+/// [`contacts`] for a caller that has already found the link within `threshold_m` of the object
+/// and the mesh triangles that can be within `threshold_m` of it (indices into the object's
+/// triangles; any superset is fine): skips the gap test and the triangle search. Same result
+/// as [`contacts`] when `triangles` holds every triangle within the threshold.
+pub fn contacts_near_triangles(
+    obj: &GraspObject,
+    obj_pose: &Isometry<Real>,
+    shape: &SharedShape,
+    shape_pose: &Isometry<Real>,
+    threshold_m: f64,
+    triangles: &[u32],
+) -> Result<Vec<ContactPoint>, CollisionError> {
+    contacts_impl(obj, obj_pose, shape, shape_pose, threshold_m, Some(triangles))
+}
+
+fn contacts_impl(
+    obj: &GraspObject,
+    obj_pose: &Isometry<Real>,
+    shape: &SharedShape,
+    shape_pose: &Isometry<Real>,
+    threshold_m: f64,
+    near: Option<&[u32]>,
+) -> Result<Vec<ContactPoint>, CollisionError> {
     guarded("contacts", || {
         check_pose("obj_pose", obj_pose)?;
         check_pose("shape_pose", shape_pose)?;
@@ -321,7 +347,7 @@ pub fn contacts(
         let pose = obj_pose.inv_mul(shape_pose);
         let shape = shape.as_ref();
         let mesh = obj.mesh();
-        if gap(obj, &pose, shape)? > threshold_m {
+        if near.is_none() && gap(obj, &pose, shape)? > threshold_m {
             return Ok(Vec::new());
         }
         let id = Isometry::identity();
@@ -354,8 +380,10 @@ pub fn contacts(
         }
 
         // (2) and (3): mesh triangles near the link.
-        let aabb = shape.compute_aabb(&pose).loosened(threshold_m);
-        let tris: Vec<u32> = mesh.bvh().intersect_aabb(&aabb).collect();
+        let tris: Vec<u32> = match near {
+            Some(t) => t.to_vec(),
+            None => mesh.bvh().intersect_aabb(&shape.compute_aabb(&pose).loosened(threshold_m)).collect(),
+        };
         let mut seen_vertex = std::collections::HashSet::new();
         for &ti in &tris {
             let idx = mesh.indices()[ti as usize];

@@ -236,6 +236,38 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     }
 }
 
+/// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
+/// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
+pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, dist_m: f64, out: &mut Vec<u32>) {
+    let mesh = obs.mesh();
+    let aabb = shape.compute_aabb(pose).loosened(dist_m);
+    let inv = pose.inverse();
+    let rot = inv.rotation.to_rotation_matrix().into_inner();
+    let local = shape.compute_local_aabb().loosened(dist_m);
+    let sep_ok = |c: Point3<f64>, h: Vector3<f64>| {
+        let cl = inv.transform_point(&c);
+        (0..3).all(|a| {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
+        })
+    };
+    for tri in mesh.bvh().leaves(|node: &parry3d_f64::partitioning::BvhNode| {
+        let nb = Aabb { mins: node.mins(), maxs: node.maxs() };
+        nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
+    }) {
+        out.push(tri);
+    }
+}
+
+/// Exact gap (metres) of a part to an obstacle (0 when overlapping); see [`mesh_gap`].
+pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> f64 {
+    let mut hint = u32::MAX;
+    if mesh_gap(obs, shape, pose, &mut hint, false) > NEAR_M {
+        return NEAR_M; // far: the cheap bound says > 1 mm
+    }
+    mesh_gap(obs, shape, pose, &mut hint, true)
+}
+
 /// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
 fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
     use parry3d_f64::query::PointQueryWithLocation;

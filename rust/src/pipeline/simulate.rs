@@ -17,7 +17,7 @@ use super::close::{phase3_close, CloseOutcome, FingerStop};
 use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
-use super::scene::{HandState, Scene};
+use super::scene::{part_gap, triangles_near, HandState, Scene};
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA};
 use crate::hand::HandModel;
 use crate::object::GraspObject;
@@ -507,19 +507,37 @@ fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, 
 }
 
 /// Every link-object contact within the threshold, merged per link within 3 mm (closer kept).
+/// Parts farther than the threshold (exact gap) are skipped; for the others only the
+/// triangles that can be within the threshold are examined.
 fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, collision::CollisionError> {
     let id = Isometry3::identity();
     let (obj, aabb) = (scene.object, obj_aabb(scene));
+    let th = scene.copts.threshold_m;
     let mut out: Vec<SimContact> = Vec::new();
+    let mut tris = Vec::new();
     for l in 0..scene.hand.num_links() {
         let lp = state.link_pose(l);
         let first = out.len();
         for part in scene.hand.link(l).expect("link").parts() {
             let pose = lp * part.collider_pose();
-            if !part.collider().compute_aabb(&pose).intersects(&aabb) {
+            let shape = part.collider();
+            if !shape.compute_aabb(&pose).intersects(&aabb) || part_gap(obj, shape.as_ref(), &pose) > th {
                 continue;
             }
-            for c in collision::contacts(obj, &id, part.collider(), &pose, scene.copts.threshold_m)? {
+            // collision::contacts takes polyhedral / round-swept links only: a cylinder (the
+            // Barrett wrist) is replaced by a circumscribed 64-gon prism (at most 0.12% of its
+            // radius larger), built only when it touches.
+            let proxy;
+            let shape = match shape.as_cylinder() {
+                Some(cyl) => {
+                    proxy = cylinder_proxy(cyl.half_height, cyl.radius);
+                    &proxy
+                }
+                None => shape,
+            };
+            tris.clear();
+            triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
+            for c in collision::contacts_near_triangles(obj, &id, shape, &pose, th, &tris)? {
                 let new = SimContact { point: c.point_on_object, normal: c.normal_into_object, link: l, gap_m: c.gap_m };
                 match out[first..].iter().position(|o| (o.point - new.point).norm() < CONTACT_MERGE_DISTANCE_M) {
                     Some(i) if out[first + i].gap_m <= new.gap_m => {}
@@ -530,6 +548,19 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
         }
     }
     Ok(out)
+}
+
+/// A prism circumscribing parry's cylinder (axis y), 64 sides.
+fn cylinder_proxy(half_height: f64, radius: f64) -> parry3d_f64::shape::SharedShape {
+    const N: usize = 64;
+    let r = radius / (std::f64::consts::PI / N as f64).cos();
+    let pts: Vec<Point3<f64>> = (0..N)
+        .flat_map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / N as f64;
+            [Point3::new(r * a.cos(), -half_height, r * a.sin()), Point3::new(r * a.cos(), half_height, r * a.sin())]
+        })
+        .collect();
+    parry3d_f64::shape::SharedShape::convex_hull(&pts).expect("a prism is a valid hull")
 }
 
 fn obj_aabb(scene: &Scene) -> parry3d_f64::bounding_volume::Aabb {

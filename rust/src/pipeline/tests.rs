@@ -357,3 +357,37 @@ fn pipeline_support_plane() {
     let r = simulate(&hand, &o, &grasp(side, [0.0; 4]), &Perturbation::none(), &on);
     assert_eq!(r.status, SimStatus::InitialPoseInCollision, "{}", show(&r));
 }
+
+/// The pipeline's contact search (exact gap + pruned triangles) gives the same contacts as
+/// `collision::contacts` at final configurations.
+#[test]
+fn pipeline_fast_contacts_match_reference() {
+    use super::collision::{contacts, contacts_near_triangles};
+    let hand = barrett_bh8_280();
+    for o in [obj(icosphere([0.0; 3], 0.04, 3)), obj(cube([0.0; 3], 0.06))] {
+        let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.1]), &Perturbation::none(), &opts());
+        let poses = hand.link_poses_from_joints(&r.joints).unwrap();
+        let id = Isometry3::identity();
+        let mut n = 0;
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let pose = r.palm_pose * poses[l] * part.collider_pose();
+                if part.collider().as_cylinder().is_some() {
+                    continue; // collision::contacts has no cylinder support (the pipeline uses a proxy)
+                }
+                let reference = contacts(&o, &id, part.collider(), &pose, CONTACT_THRESHOLD_M).unwrap();
+                let mut tris = Vec::new();
+                super::scene::triangles_near(&o, part.collider().as_ref(), &pose, CONTACT_THRESHOLD_M, &mut tris);
+                let gap = super::scene::part_gap(&o, part.collider().as_ref(), &pose);
+                let fast = if gap > CONTACT_THRESHOLD_M {
+                    vec![]
+                } else {
+                    contacts_near_triangles(&o, &id, part.collider(), &pose, CONTACT_THRESHOLD_M, &tris).unwrap()
+                };
+                assert_eq!(fast, reference, "link {l}");
+                n += reference.len();
+            }
+        }
+        assert!(n >= 3);
+    }
+}
