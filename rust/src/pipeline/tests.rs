@@ -391,3 +391,44 @@ fn pipeline_fast_contacts_match_reference() {
         assert!(n >= 3);
     }
 }
+
+/// Timing probe on a ~10k-triangle handle: `cargo test --release -p pfc_rs --lib timing_handle -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn timing_handle() {
+    let (a, b, c) = (0.12, 0.018, 0.025);
+    let (nu, nv) = (100, 50);
+    let se = |t: f64, e: f64| t.signum() * t.abs().powf(e);
+    let mut v = vec![[-a, 0.0, 0.0]];
+    for j in 1..nv {
+        let th = PI * j as f64 / nv as f64;
+        for i in 0..nu {
+            let ph = 2.0 * PI * i as f64 / nu as f64;
+            let r = se(th.sin(), 0.6);
+            v.push([-a * se(th.cos(), 0.8), b * r * se(ph.cos(), 0.6), c * r * se(ph.sin(), 0.6)]);
+        }
+    }
+    v.push([a, 0.0, 0.0]);
+    let last = (v.len() - 1) as u32;
+    let idx = |j: usize, i: usize| (1 + (j - 1) * nu + i % nu) as u32;
+    let mut t = Vec::new();
+    for i in 0..nu {
+        t.push([0, idx(1, i + 1), idx(1, i)]);
+        t.push([last, idx(nv - 1, i), idx(nv - 1, i + 1)]);
+    }
+    for j in 1..nv - 1 {
+        for i in 0..nu {
+            t.push([idx(j, i), idx(j, i + 1), idx(j + 1, i + 1)]);
+            t.push([idx(j, i), idx(j + 1, i + 1), idx(j + 1, i)]);
+        }
+    }
+    let o = GraspObject::new(v, t).unwrap();
+    let hand = barrett_bh8_280();
+    let pose = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.065), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
+    let mut g = grasp(pose, [0.0, 0.3, 0.3, 0.3]);
+    g.planned_contacts.push(PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) });
+    for _ in 0..3 {
+        let r = simulate(&hand, &o, &g, &Perturbation::none(), &SimOptions { timing: true, ..Default::default() });
+        eprintln!("{:?} contacts {}", r.times, r.contacts.len());
+    }
+}
