@@ -7,6 +7,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod pipeline;
+
 use pfc_rs::defaults;
 use pfc_rs::quality::{self, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
 
@@ -160,5 +162,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(epsilon_batch, m)?)?;
     m.add_function(wrap_pyfunction!(force_closure_batch, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_quality, m)?)?;
+    pipeline::register(m)?;
     Ok(())
 }
