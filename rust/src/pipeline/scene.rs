@@ -7,6 +7,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry3d_f64::partitioning::TraversalAction;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Shape, SharedShape};
 
@@ -167,6 +168,9 @@ impl HandState {
 /// Gap (metres) above which the cheap box-separation bound is trusted for advancing, below
 /// which the exact (GJK) gap is computed.
 const NEAR_M: f64 = 1.0e-3;
+/// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
+/// distance bound is not opened (the bound then errs by at most a factor 2).
+const LB_NODE_RATIO: f64 = 0.5;
 
 /// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
 /// overlap), by a best-first walk of the mesh's BVH.
@@ -203,30 +207,51 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         }
         parry3d_f64::query::distance(&id, &t, pose, shape).ok()
     };
+    let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
+        let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
+        let box_d = msum.distance_to_origin();
+        let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        if box_d >= best {
+            return (box_d, h.norm());
+        }
+        let cl = inv.transform_point(&c);
+        let mut sep: f64 = box_d;
+        for a in 0..3 {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
+        }
+        (sep, h.norm())
+    };
+    if !exact {
+        // Lower bound only: depth-first, and a node small next to its own bound stands for its
+        // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
+        let mut best = f64::MAX;
+        mesh.bvh().traverse(|node| {
+            let (b, r) = node_bound(node, best);
+            if b >= best {
+                return TraversalAction::Prune;
+            }
+            if let Some(tri) = node.leaf_data() {
+                best = best.min(tri_cost(tri, best).unwrap_or(b));
+                return TraversalAction::Prune;
+            }
+            if r <= LB_NODE_RATIO * b {
+                best = b;
+                return TraversalAction::Prune;
+            }
+            if best <= 0.0 {
+                return TraversalAction::EarlyExit;
+            }
+            TraversalAction::Continue
+        });
+        return best.max(0.0);
+    }
     // Warm start: the previous closest triangle bounds the search from the first node.
     let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
     if start <= 0.0 {
         return 0.0;
     }
-    let best = mesh.bvh().find_best(
-        start,
-        |node: &parry3d_f64::partitioning::BvhNode, best: f64| {
-            let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
-            let box_d = msum.distance_to_origin();
-            if box_d >= best {
-                return box_d;
-            }
-            let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
-            let cl = inv.transform_point(&c);
-            let mut sep: f64 = box_d;
-            for a in 0..3 {
-                let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
-                sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
-            }
-            sep
-        },
-        |tri, best| tri_cost(tri, best),
-    );
+    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, |tri, best| tri_cost(tri, best));
     match best {
         Some((tri, d)) => {
             *hint = tri;
@@ -345,15 +370,17 @@ fn cast_part(
     let mut hint = u32::MAX;
     let mut t = 0.0;
     let mut first_exact = true;
+    let mut near = false;
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize| {
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
     };
     for it in 1..=o.max_iterations {
         let pose = motion.pose(pose0, t);
-        let lb = mesh_gap(obs, shape, &pose, &mut hint, false);
+        let lb = if near { 0.0 } else { mesh_gap(obs, shape, &pose, &mut hint, false) };
         let g = if lb > NEAR_M {
             lb
         } else {
+            near = true;
             let g = mesh_gap(obs, shape, &pose, &mut hint, true);
             if first_exact {
                 first_exact = false;
@@ -463,7 +490,8 @@ pub(crate) fn cast_chain_motion(
     let pivot = Point3::from(f_first.translation.vector);
     let axis = f_first.rotation * Vector3::z();
     let mut best: Option<MotionHit> = None;
-    for k in first..n {
+    // Distal links first: fingertips usually touch first, and later casts stop at the best hit so far.
+    for k in (first..n).rev() {
         let l = hand.link_index(c, k).expect("chain link");
         let parts = hand.link(l).expect("link").parts();
         if parts.is_empty() {
