@@ -353,9 +353,25 @@ fn contacts_impl(
         let id = Isometry::identity();
         let mut cands: Vec<Candidate> = Vec::new();
 
+        // With a candidate list, link points farther than threshold + radius from the box of
+        // every candidate triangle cannot be within reach of any triangle: skip their search.
+        let near_box = match near {
+            Some([]) => return Ok(Vec::new()),
+            Some(t) => {
+                let mut b = mesh.triangle(t[0]).local_aabb();
+                for &ti in &t[1..] {
+                    b.merge(&mesh.triangle(ti).local_aabb());
+                }
+                Some(b.loosened(threshold_m + link.radius))
+            }
+            None => None,
+        };
         // (1) Link vertices (or capsule / ball sample centres) onto the mesh.
         for lp in &link.points {
             let c = pose * lp;
+            if near_box.is_some_and(|b| !b.contains_local_point(&c)) {
+                continue;
+            }
             let Some((proj, (tri, loc))) =
                 mesh.project_local_point_and_get_location_with_max_dist(&c, true, threshold_m + link.radius)
             else {

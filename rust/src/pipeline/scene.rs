@@ -35,6 +35,10 @@ pub(crate) struct Scene<'a> {
     pub reach: Vec<Vec<f64>>,
     /// Obstacle AABBs (object frame) loosened by the contact threshold.
     aabbs: [Aabb; 2],
+    /// Closest triangle last found per (part, obstacle): warm starts for later gap queries.
+    hints: Vec<std::cell::Cell<u32>>,
+    /// Index of each link's first part in `hints` / 2.
+    part_offset: Vec<usize>,
 }
 
 /// A motion stopped by an obstacle: the motion parameter reached, the link and obstacle
@@ -63,7 +67,19 @@ impl<'a> Scene<'a> {
         let loose = |a: Aabb| a.loosened(copts.threshold_m);
         let obj_aabb = loose(object.mesh().local_aabb());
         let table_aabb = table.as_ref().map(|t| loose(t.mesh().local_aabb())).unwrap_or(obj_aabb);
-        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb] })
+        let mut part_offset = Vec::with_capacity(hand.num_links());
+        let mut n = 0;
+        for l in 0..hand.num_links() {
+            part_offset.push(n);
+            n += hand.link(l).expect("link").parts().len();
+        }
+        let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
+        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb], hints, part_offset })
+    }
+
+    /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
+    pub fn hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<u32> {
+        &self.hints[2 * (self.part_offset[link] + part) + obstacle]
     }
 
     /// The obstacles in order: (index, mesh, loosened AABB).
@@ -225,7 +241,10 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     if !exact {
         // Lower bound only: depth-first, and a node small next to its own bound stands for its
         // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
-        let mut best = f64::MAX;
+        let mut best = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+        if best <= 0.0 {
+            return 0.0;
+        }
         mesh.bvh().traverse(|node| {
             let (b, r) = node_bound(node, best);
             if b >= best {
@@ -356,6 +375,7 @@ impl Motion<'_> {
 fn cast_part(
     scene: &Scene,
     obs: &GraspObject,
+    hint_slot: &std::cell::Cell<u32>,
     shape: &SharedShape,
     pose0: &Isometry3<f64>,
     motion: Motion,
@@ -367,11 +387,12 @@ fn cast_part(
     let o = &scene.copts;
     let slack = 1e-3 * o.gap_tolerance_m;
     let shape = shape.as_ref();
-    let mut hint = u32::MAX;
+    let mut hint = hint_slot.get();
     let mut t = 0.0;
     let mut first_exact = true;
     let mut near = false;
-    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize| {
+    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
+        hint_slot.set(hint);
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
     };
     for it in 1..=o.max_iterations {
@@ -385,29 +406,31 @@ fn cast_part(
             if first_exact {
                 first_exact = false;
                 if g <= 0.0 || enclosed(obs, shape, &pose) {
-                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it);
+                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
                 }
                 if t == 0.0 && g <= o.target_gap_m + o.gap_tolerance_m {
-                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it);
+                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it, hint);
                 }
             }
             let excess = g - o.target_gap_m;
             if excess <= o.gap_tolerance_m {
-                return hit(t, g, StartState::Clear, excess >= -slack, it);
+                return hit(t, g, StartState::Clear, excess >= -slack, it, hint);
             }
             g
         };
         if !motion.moves() {
+            hint_slot.set(hint);
             return Ok(None);
         }
         let dt = motion.step(g - o.target_gap_m);
         if t + dt >= t_max {
+            hint_slot.set(hint);
             return Ok(None);
         }
         t += dt;
     }
     let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
-    hit(t, g, StartState::Clear, false, o.max_iterations)
+    hit(t, g, StartState::Clear, false, o.max_iterations, hint)
 }
 
 /// The whole hand (every link with parts) translating by up to `max_m` along `dir` (object
@@ -422,7 +445,7 @@ pub(crate) fn cast_hand_translation(
     let mut best: Option<MotionHit> = None;
     for l in 0..hand.num_links() {
         let lp = state.link_pose(l);
-        for part in hand.link(l).expect("link").parts() {
+        for (pi, part) in hand.link(l).expect("link").parts().iter().enumerate() {
             let pose = lp * part.collider_pose();
             let shape = part.collider();
             let far = best.map_or(max_m, |b| b.t);
@@ -433,7 +456,8 @@ pub(crate) fn cast_hand_translation(
                     continue;
                 }
                 let limit = best.map_or(max_m, |b| b.t);
-                if let Some((h, t)) = cast_part(scene, obs, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                let slot = scene.hint(l, pi, oi);
+                if let Some((h, t)) = cast_part(scene, obs, slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
                     take_min(&mut best, h, t, l, oi);
                 }
             }
@@ -502,7 +526,7 @@ pub(crate) fn cast_chain_motion(
         let ball_r = reach[first];
         let lp = state.link_pose(l);
         let palm = state.palm;
-        for part in parts {
+        for (pi, part) in parts.iter().enumerate() {
             let shape = part.collider();
             let cp = *part.collider_pose();
             let pose0 = lp * cp;
@@ -517,7 +541,7 @@ pub(crate) fn cast_chain_motion(
                     continue;
                 }
                 let limit = best.map_or(t_max, |b| b.t);
-                if let Some((h, t)) = cast_part(scene, obs, shape, &pose0, motion, limit)? {
+                if let Some((h, t)) = cast_part(scene, obs, scene.hint(l, pi, oi), shape, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }
