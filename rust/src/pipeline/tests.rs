@@ -431,4 +431,45 @@ fn timing_handle() {
         let r = simulate(&hand, &o, &g, &Perturbation::none(), &SimOptions { timing: true, ..Default::default() });
         eprintln!("{:?} contacts {}", r.times, r.contacts.len());
     }
+    let frame = ErrorFrame::for_grasp(&g, Vector3::z(), o.center_of_gravity()).unwrap();
+    let mut rows = Vec::new();
+    if std::env::var("PFC_K").is_ok() {
+        let k: usize = std::env::var("PFC_K").unwrap().parse().unwrap();
+        let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
+        let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
+        let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
+        std::env::set_var("PFC_DEBUG", "1");
+        let r = simulate(&hand, &o, &g, &p, &SimOptions { timing: true, ..Default::default() });
+        eprintln!("{}", show(&r));
+        return;
+    }
+    for k in 0..64 {
+        let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
+        let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
+        let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
+        let r = simulate(&hand, &o, &g, &p, &SimOptions { timing: true, ..Default::default() });
+        let t = r.times.unwrap();
+        rows.push((t.phase3_ns, k, r.contacts.len(), r.fingers.iter().map(|f| f.stop.as_str()).collect::<Vec<_>>(), t.contacts_ns));
+    }
+    rows.sort_by_key(|r| r.0);
+    // CPU time (not wall clock: the machine is shared) of 5 x 64 simulations.
+    let cpu = || {
+        let st = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+        let f: Vec<&str> = st.rsplit(')').next().unwrap().split_whitespace().collect();
+        (f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap()) * 10 // ms at 100 Hz
+    };
+    let c0 = cpu();
+    let mut fc = 0;
+    for _ in 0..5 {
+        for k in 0..64 {
+            let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
+            let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
+            let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
+            fc += simulate(&hand, &o, &g, &p, &SimOptions::default()).force_closure as usize;
+        }
+    }
+    eprintln!("cpu per simulation: {:.0} us (fc {fc}/320)", (cpu() - c0) as f64 * 1000.0 / 320.0);
+    for r in rows.iter().step_by(8).chain(rows.last()) {
+        eprintln!("{r:?}");
+    }
 }
