@@ -312,6 +312,11 @@ pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
     mesh_gap(obs, shape, pose, &mut hint, true)
 }
 
+/// Is the part entirely inside the (closed) obstacle? Meaningful when its gap is positive.
+pub(crate) fn part_enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
+    enclosed(obs, shape, pose)
+}
+
 /// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
 fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
     use parry3d_f64::query::PointQueryWithLocation;

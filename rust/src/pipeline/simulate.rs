@@ -17,7 +17,7 @@ use super::close::{phase3_close, CloseOutcome, FingerStop};
 use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
-use super::scene::{part_gap, triangles_near, HandState, Scene};
+use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA};
 use crate::hand::HandModel;
 use crate::object::GraspObject;
@@ -483,7 +483,6 @@ fn nearest_link(hand: &HandModel, grasp: &Grasp, p: &Point3<f64>) -> Option<usiz
 
 /// Is any link within the contact threshold of obstacle `which` (or penetrating it)?
 fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, collision::CollisionError> {
-    let id = Isometry3::identity();
     for (oi, obs, aabb) in scene.obstacles() {
         if oi != which {
             continue;
@@ -492,11 +491,9 @@ fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, 
             let lp = state.link_pose(l);
             for part in scene.hand.link(l).expect("link").parts() {
                 let pose = lp * part.collider_pose();
-                if !part.collider().compute_aabb(&pose).intersects(aabb) {
-                    continue;
-                }
-                if collision::penetration_depth(obs, &id, part.collider(), &pose)? > 0.0
-                    || !collision::contacts(obs, &id, part.collider(), &pose, scene.copts.threshold_m)?.is_empty()
+                let shape = part.collider().as_ref();
+                if shape.compute_aabb(&pose).intersects(aabb)
+                    && (part_gap(obs, shape, &pose) <= scene.copts.threshold_m || part_enclosed(obs, shape, &pose))
                 {
                     return Ok(true);
                 }
@@ -576,12 +573,47 @@ fn max_penetration(scene: &Scene, state: &HandState) -> Result<f64, collision::C
         let lp = state.link_pose(l);
         for part in scene.hand.link(l).expect("link").parts() {
             let pose = lp * part.collider_pose();
-            if part.collider().compute_aabb(&pose).intersects(&aabb) {
-                worst = worst.max(collision::penetration_depth(scene.object, &id, part.collider(), &pose)?);
+            let shape = part.collider();
+            if !shape.compute_aabb(&pose).intersects(&aabb)
+                || (part_gap(scene.object, shape.as_ref(), &pose) > 0.0 && !part_enclosed(scene.object, shape.as_ref(), &pose))
+            {
+                continue;
             }
+            let proxy;
+            let shape = match shape.as_cylinder() {
+                Some(cyl) => {
+                    proxy = cylinder_proxy(cyl.half_height, cyl.radius);
+                    &proxy
+                }
+                None => shape,
+            };
+            worst = worst.max(collision::penetration_depth(scene.object, &id, shape, &pose)?);
         }
     }
     Ok(worst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d_f64::query::PointQuery;
+
+    /// The cylinder proxy contains the cylinder and exceeds it by at most 0.12% of its radius.
+    #[test]
+    fn cylinder_proxy_circumscribes() {
+        let (hh, r) = (0.0355, 0.045);
+        let proxy = cylinder_proxy(hh, r);
+        let cyl = parry3d_f64::shape::Cylinder::new(hh, r);
+        let id = Isometry3::identity();
+        for i in 0..360 {
+            let a = (i as f64).to_radians();
+            let rim = Point3::new(r * a.cos(), hh * (i % 3) as f64 / 2.0 - hh / 2.0, r * a.sin());
+            assert!(proxy.contains_point(&id, &rim), "rim point {i} outside the proxy");
+            let out = Point3::new(1.0013 * r * a.cos(), 0.0, 1.0013 * r * a.sin());
+            assert!(!proxy.contains_point(&id, &out), "proxy too large at {i}");
+        }
+        assert!(cyl.contains_local_point(&Point3::new(0.0, hh * 0.99, 0.0)));
+    }
 }
 
 #[allow(dead_code)]
