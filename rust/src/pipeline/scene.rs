@@ -270,7 +270,7 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     if start <= 0.0 {
         return 0.0;
     }
-    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, |tri, best| tri_cost(tri, best));
+    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, tri_cost);
     match best {
         Some((tri, d)) => {
             *hint = tri;

@@ -6,6 +6,20 @@
 //! so every result (palm pose, contacts) is in the perturbed object's own frame. Every failure
 //! is a [`SimStatus`], never a panic or an `Err`. `simulate` only reads its inputs (`&`), so
 //! one object and hand can be shared by rayon workers; identical inputs give identical output.
+//!
+//! Choices where the paper is silent (each documented at its phase):
+//! - 1a: "outside the knuckles" = the fingertip point projected along the approach lies
+//!   outside the projected pre-grasp second-most-distal link and farther from the palm axis
+//!   than its centroid; the hand is backed off until its bounding spheres clear the object's.
+//! - 1b stopping short of the pre-grasp at a contact is the paper's stop, not a failure
+//!   (`pregrasp_shortfall_m` says how short).
+//! - 2b for grasps of unknown type (no planned contacts, or links unknown and no final DOFs
+//!   to infer them): runs ([`Phase2b::Auto`]); 2b goes at most past the far side of the
+//!   object's bounding sphere.
+//! - 3: fingers close one after the other (no hand self-collision, so the order does not
+//!   matter); the support plane stops links but gives no grasp contacts.
+//! - Every motion stops with a gap in `[threshold/4, threshold/2]` (default 25-50 um), so the
+//!   stopped link is in contact and never overlapping.
 
 use std::time::Instant;
 
@@ -264,7 +278,8 @@ fn simulate_inner(
         return invalid(format!("planned contact {i}: link {:?} is not a link of the hand", c.link));
     }
     let mu = opts.mu.unwrap_or(hand.mu());
-    if !(opts.threshold_m.is_finite() && opts.threshold_m > 0.0) || !(mu.is_finite() && mu >= 0.0) || opts.cone_edges == 0 {
+    let ok = opts.threshold_m.is_finite() && opts.threshold_m > 0.0 && mu.is_finite() && mu >= 0.0 && opts.cone_edges > 0;
+    if !ok {
         return invalid(format!(
             "options: threshold_m must be > 0, mu >= 0 and cone_edges >= 1 (got {}, {mu}, {})",
             opts.threshold_m, opts.cone_edges
