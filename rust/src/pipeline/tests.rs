@@ -473,3 +473,56 @@ fn timing_handle() {
         eprintln!("{r:?}");
     }
 }
+
+/// Random grasps (palm on a sphere of directions around the object, random spread and
+/// pre-shape, random perturbations) on a sphere, a box and a thin plate: no failure status,
+/// nothing penetrates, every finger settles. 300 simulations: run with --release.
+#[test]
+#[ignore]
+fn pipeline_random_grasps_sweep() {
+    let hand = barrett_bh8_280();
+    let objects = [
+        obj(icosphere([0.0; 3], 0.035, 4)),
+        obj(cuboid([0.0; 3], [0.05, 0.02, 0.03])),
+        obj(cuboid([0.0; 3], [0.001, 0.06, 0.04])),
+    ];
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut counts = std::collections::BTreeMap::new();
+    for (oi, o) in objects.iter().enumerate() {
+        for _ in 0..100 {
+            let (u, v) = (rnd(), rnd());
+            let (th, ph) = ((1.0 - 2.0 * u).acos(), 2.0 * PI * v);
+            let dir = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+            let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-dir).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 2.0 * PI * rnd());
+            let pose = Isometry3::from_parts(Translation3::from(dir * (0.08 + 0.05 * rnd())), rot);
+            let dofs = [PI * rnd(), 1.2 * rnd(), 1.2 * rnd(), 1.2 * rnd()];
+            let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
+            let p = Perturbation::new(frame, 0.02 * rnd() - 0.01, 0.02 * rnd() - 0.01, 0.7 * rnd() - 0.35);
+            let r = simulate(&hand, o, &grasp(pose, dofs), &p, &opts());
+            *counts.entry((oi, r.status.as_str())).or_insert(0) += 1;
+            assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "object {oi}: {}", show(&r));
+            assert_settled(&hand, o, &r);
+        }
+    }
+    eprintln!("{counts:?}");
+}
+
+/// Shared read-only across rayon workers: the same results as sequentially, in any order.
+#[test]
+fn pipeline_parallel_matches_sequential() {
+    use rayon::prelude::*;
+    let hand = barrett_bh8_280();
+    let o = obj(icosphere([0.0; 3], 0.04, 2));
+    let g = grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.1]);
+    let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
+    let ps: Vec<Perturbation> =
+        (0..12).map(|k| Perturbation::new(frame, 0.002 * (k % 4) as f64 - 0.003, 0.001 * k as f64 - 0.005, 0.05 * k as f64 - 0.3)).collect();
+    let seq: Vec<String> = ps.iter().map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts()))).collect();
+    let par: Vec<String> = ps.par_iter().map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts()))).collect();
+    assert_eq!(seq, par);
+}
