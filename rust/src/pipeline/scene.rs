@@ -184,6 +184,15 @@ impl HandState {
 /// Gap (metres) above which the cheap box-separation bound is trusted for advancing, below
 /// which the exact (GJK) gap is computed.
 const NEAR_M: f64 = 1.0e-3;
+/// The exact gap is computed to within this (metres) from above a triangle or BVH node is
+/// skipped when it cannot beat the best so far by more (far below the 25 um cast tolerance;
+/// it spares the GJK calls of a link lying flat on a finely meshed surface).
+pub(crate) const GAP_EPS_M: f64 = 2.0e-6;
+/// How far (metres) above the true gap a [`mesh_gap`] result may be.
+#[inline]
+fn gap_eps(_b: f64) -> f64 {
+    GAP_EPS_M
+}
 /// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
 /// distance bound is not opened (the bound then errs by at most a factor 2).
 const LB_NODE_RATIO: f64 = 0.5;
@@ -218,7 +227,7 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         if !exact {
             return Some(sep);
         }
-        if sep >= best {
+        if sep + gap_eps(best) >= best {
             return None;
         }
         parry3d_f64::query::distance(&id, &t, pose, shape).ok()
@@ -270,7 +279,9 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     if start <= 0.0 {
         return 0.0;
     }
-    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, tri_cost);
+    // Nodes and triangles that cannot beat the best by gap_eps(best) are skipped: the result b
+    // is at most gap_eps(b) above the true gap (callers subtract it for a safe lower bound).
+    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0 + gap_eps(best), tri_cost);
     match best {
         Some((tri, d)) => {
             *hint = tri;
@@ -309,7 +320,8 @@ pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
     if mesh_gap(obs, shape, pose, &mut hint, false) > NEAR_M {
         return NEAR_M; // far: the cheap bound says > 1 mm
     }
-    mesh_gap(obs, shape, pose, &mut hint, true)
+    let b = mesh_gap(obs, shape, pose, &mut hint, true);
+    b - gap_eps(b)
 }
 
 /// Is the part entirely inside the (closed) obstacle? Meaningful when its gap is positive.
@@ -406,22 +418,26 @@ fn cast_part(
         let g = if lb > NEAR_M {
             lb
         } else {
-            near = true;
-            let g = mesh_gap(obs, shape, &pose, &mut hint, true);
+            // At most gap_eps above the true gap: steps use the lower end, the stop the upper.
+            let g_hi = mesh_gap(obs, shape, &pose, &mut hint, true);
             if first_exact {
                 first_exact = false;
-                if g <= 0.0 || enclosed(obs, shape, &pose) {
+                if g_hi <= 0.0 || enclosed(obs, shape, &pose) {
                     return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
                 }
-                if t == 0.0 && g <= o.target_gap_m + o.gap_tolerance_m {
-                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it, hint);
+                if t == 0.0 && g_hi <= o.target_gap_m + o.gap_tolerance_m {
+                    return hit(t, g_hi, StartState::InContact, g_hi >= o.target_gap_m - slack, it, hint);
                 }
             }
-            let excess = g - o.target_gap_m;
+            let excess = g_hi - o.target_gap_m;
+            // Every step kept the true gap >= target, so a bracket top in the window is a stop.
             if excess <= o.gap_tolerance_m {
-                return hit(t, g, StartState::Clear, excess >= -slack, it, hint);
+                return hit(t, g_hi, StartState::Clear, excess >= -slack, it, hint);
             }
-            g
+            // Exact queries cost more the farther the part is: back to the cheap bound when
+            // the part is not actually near (the bound was loose, or it moves along the surface).
+            near = g_hi <= NEAR_M;
+            g_hi - gap_eps(g_hi)
         };
         if !motion.moves() {
             hint_slot.set(hint);

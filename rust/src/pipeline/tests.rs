@@ -347,7 +347,7 @@ fn pipeline_support_plane() {
     for l in 1..hand.num_links() {
         let (v, _) = hand.link(l).unwrap().mesh();
         let low = v.iter().map(|p| (r.palm_pose * poses[l] * p).z).fold(f64::INFINITY, f64::min);
-        assert!(low > -0.03 - 0.5 * MM, "link {l} below the table: {low}");
+        assert!(low > -0.03 - 0.5 * MM, "link {l} below the table: {low}\n{}", show(&r));
     }
     // Approaching sideways at table height: the backed-off hand is in the table.
     let side = Isometry3::from_parts(
@@ -433,16 +433,6 @@ fn timing_handle() {
     }
     let frame = ErrorFrame::for_grasp(&g, Vector3::z(), o.center_of_gravity()).unwrap();
     let mut rows = Vec::new();
-    if std::env::var("PFC_K").is_ok() {
-        let k: usize = std::env::var("PFC_K").unwrap().parse().unwrap();
-        let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
-        let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
-        let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
-        std::env::set_var("PFC_DEBUG", "1");
-        let r = simulate(&hand, &o, &g, &p, &SimOptions { timing: true, ..Default::default() });
-        eprintln!("{}", show(&r));
-        return;
-    }
     for k in 0..64 {
         let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
         let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
