@@ -516,3 +516,17 @@ fn pipeline_parallel_matches_sequential() {
     let par: Vec<String> = ps.par_iter().map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts()))).collect();
     assert_eq!(seq, par);
 }
+
+/// An open (non-watertight) mesh: a box without its bottom face. Still simulated, no failure.
+#[test]
+fn pipeline_open_mesh() {
+    let hand = barrett_bh8_280();
+    let (v, mut t) = cuboid([0.0, 0.0, -0.06], [0.03, 0.03, 0.06]);
+    t.drain(0..2); // the -z face
+    let o = GraspObject::new(v, t).unwrap();
+    assert!(!o.is_watertight());
+    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert!(r.force_closure, "{}", show(&r));
+    assert_settled(&hand, &o, &r);
+}
