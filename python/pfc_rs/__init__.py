@@ -1,0 +1,54 @@
+"""pfc_rs: fast, exact pose-error robustness of preplanned robot grasps.
+
+Weisz & Allen (ICRA 2012) rank preplanned grasps by P(fc), the probability of a
+force-closure grasp when the object is not quite where the planner thought. This package
+computes the pieces of that analysis with a Rust core:
+
+- :mod:`pfc_rs.quality` - GraspIt!-compatible contact wrenches and the exact epsilon
+  (Ferrari-Canny) quality, force-closure tests, exact-cone (SOCP) variants;
+- :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects.
+
+Units: metres in the core; mm and degrees only where a name says so.
+"""
+
+from pfc_rs._core import (
+    CONE_EDGES,
+    CONTACT_THRESHOLD_M,
+    FC_DELTA,
+    MU,
+    __version__,
+)
+from pfc_rs.quality import (
+    Quality,
+    conic_distance,
+    contact_quality,
+    contact_wrenches,
+    epsilon,
+    epsilon_batch,
+    exact_cone_distance,
+    exact_cone_fc,
+    fc,
+    fc_batch,
+    grasp_quality,
+    torque_scale,
+)
+
+__all__ = [
+    "CONE_EDGES",
+    "CONTACT_THRESHOLD_M",
+    "FC_DELTA",
+    "MU",
+    "Quality",
+    "__version__",
+    "conic_distance",
+    "contact_quality",
+    "contact_wrenches",
+    "epsilon",
+    "epsilon_batch",
+    "exact_cone_distance",
+    "exact_cone_fc",
+    "fc",
+    "fc_batch",
+    "grasp_quality",
+    "torque_scale",
+]

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use pfc_rs::defaults;
-use pfc_rs::quality::{self, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
+use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
 
 fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -143,6 +143,68 @@ fn exact_cone_quality<'py>(
     quality_dict(py, &q)
 }
 
+fn conic_dict<'py>(py: Python<'py>, d: &conic::ConicDistance) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("distance", d.distance)?;
+    out.set_item("lower_bound", d.lower_bound)?;
+    out.set_item("point", PyArray1::from_slice(py, &d.point))?;
+    out.set_item("status", conic_status(&d.status))?;
+    out.set_item("iterations", d.iterations)?;
+    Ok(out)
+}
+
+fn conic_status(s: &conic::ConicStatus) -> String {
+    match s {
+        conic::ConicStatus::Solved => "solved".into(),
+        conic::ConicStatus::AlmostSolved => "almost_solved".into(),
+        conic::ConicStatus::Failed(m) => format!("failed: {m}"),
+    }
+}
+
+/// Clarabel SOCP: distance from the origin to conv(W) (an independent reference).
+#[pyfunction]
+fn conic_distance<'py>(py: Python<'py>, wrenches: PyReadonlyArray2<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let w = rows::<6>(&wrenches, "wrenches")?;
+    let d = py.allow_threads(|| conic::min_norm_distance(&w)).map_err(value_error)?;
+    conic_dict(py, &d)
+}
+
+/// Clarabel SOCP: distance from the origin to the exact-cone wrench space.
+#[pyfunction]
+fn exact_cone_distance<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<f64>,
+    normals: PyReadonlyArray2<f64>,
+    mu: f64,
+    center: PyReadonlyArray1<f64>,
+    radius: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let contacts = contacts_of(&points, &normals)?;
+    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
+    let d = py.allow_threads(|| conic::exact_cone_distance(&contacts, mu, &scale)).map_err(value_error)?;
+    conic_dict(py, &d)
+}
+
+/// Clarabel SOCPs: exact-cone force closure (12 axis rays).
+#[pyfunction]
+fn exact_cone_force_closure<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<f64>,
+    normals: PyReadonlyArray2<f64>,
+    mu: f64,
+    center: PyReadonlyArray1<f64>,
+    radius: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let contacts = contacts_of(&points, &normals)?;
+    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
+    let r = py.allow_threads(|| conic::exact_cone_force_closure(&contacts, mu, &scale)).map_err(value_error)?;
+    let out = PyDict::new(py);
+    out.set_item("force_closure", r.force_closure)?;
+    out.set_item("margin", r.margin)?;
+    out.set_item("status", conic_status(&r.status))?;
+    Ok(out)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MU", defaults::MU)?;
@@ -160,5 +222,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(epsilon_batch, m)?)?;
     m.add_function(wrap_pyfunction!(force_closure_batch, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_quality, m)?)?;
+    m.add_function(wrap_pyfunction!(conic_distance, m)?)?;
+    m.add_function(wrap_pyfunction!(exact_cone_distance, m)?)?;
+    m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -187,7 +187,7 @@ pub fn quality_of<S: SupportSet>(set: &S, points: &[Wrench], opts: &QualityOptio
 
 /// The origin is not strictly inside: epsilon = -distance from Wolfe's method.
 fn outside<S: SupportSet>(set: &S, tol: &Tolerances, br: Bracket, joggle: f64, status: QualityStatus) -> Quality {
-    let mn = min_norm_point(set, 1e-15, tol.max_iterations);
+    let mn = min_norm_point(set, 1e-13, tol.max_iterations);
     let scale = set.scale();
     let on_boundary = mn.distance <= tol.gap_rel * scale;
     let d = if on_boundary { 0.0 } else { mn.distance };
@@ -265,8 +265,9 @@ pub fn graspit_epsilon(q: &Quality) -> f64 {
     }
 }
 
-/// Force closure with margin: is epsilon > delta? Stops as soon as either side is
-/// certified, which is what makes it cheaper than the full epsilon.
+/// Force closure with margin: is epsilon > delta? For delta > 0 (the paper's 0.001) it
+/// stops as soon as either side is certified, which is what makes it cheaper than the full
+/// epsilon; a delta <= 0 is answered from the full signed epsilon.
 pub fn force_closure(w: &[Wrench], delta: f64) -> Result<bool, QualityError> {
     check(w)?;
     if !delta.is_finite() {
@@ -279,6 +280,11 @@ pub fn force_closure(w: &[Wrench], delta: f64) -> Result<bool, QualityError> {
 pub fn force_closure_of<S: SupportSet>(set: &S, points: &[Wrench], delta: f64, opts: &QualityOptions) -> bool {
     if set.seed_points().is_empty() {
         return false;
+    }
+    if delta <= 0.0 {
+        // The early stops certify only positive margins; a non-positive delta asks about the
+        // distance to the hull, so decide on the full signed epsilon.
+        return quality_of(set, points, opts).epsilon > delta;
     }
     match expand(set, Stop::Threshold(delta), &opts.tolerances) {
         Outcome::Decided { above, .. } => above,
@@ -301,4 +307,94 @@ pub fn epsilon_batch(sets: &[Vec<Wrench>]) -> Vec<Result<Quality, QualityError>>
 /// Force-closure tests of many wrench sets in parallel (rayon); results in input order.
 pub fn force_closure_batch(sets: &[Vec<Wrench>], delta: f64) -> Vec<Result<bool, QualityError>> {
     sets.par_iter().map(|w| force_closure(w, delta)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quality::synthetic;
+
+    fn axes(scale: f64) -> Vec<Wrench> {
+        let mut pts = Vec::new();
+        for k in 0..6 {
+            for s in [-1.0, 1.0] {
+                let mut w = [0.0; 6];
+                w[k] = s * scale;
+                pts.push(w);
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn cross_polytope_and_cube_have_known_epsilon() {
+        // conv{+-e_k}: every facet sum |x_k| = 1 is 1/sqrt(6) away.
+        let q = grasp_quality(&axes(1.0), &QualityOptions::default()).unwrap();
+        assert_eq!(q.status, QualityStatus::ForceClosure);
+        assert!((q.epsilon - 1.0 / 6f64.sqrt()).abs() < 1e-14, "{q:?}");
+        // the cube [-1, 1]^6 (64 vertices, heavily degenerate facets): epsilon = 1.
+        let cube: Vec<Wrench> = (0..64u32).map(|i| std::array::from_fn(|k| if i >> k & 1 == 1 { 1.0 } else { -1.0 })).collect();
+        let q = grasp_quality(&cube, &QualityOptions::default()).unwrap();
+        assert!((q.epsilon - 1.0).abs() < 1e-12, "{q:?}");
+        assert!(force_closure(&cube, 0.999).unwrap() && !force_closure(&cube, 1.001).unwrap());
+    }
+
+    #[test]
+    fn shifted_set_gives_minus_its_distance() {
+        let pts: Vec<Wrench> = axes(1.0).iter().map(|w| { let mut v = *w; v[0] += 3.0; v }).collect();
+        let q = grasp_quality(&pts, &QualityOptions::default()).unwrap();
+        assert_eq!(q.status, QualityStatus::OriginOutside);
+        assert!((q.epsilon + 2.0).abs() < 1e-12, "{q:?}");
+        assert!(!force_closure(&pts, 0.001).unwrap());
+        // on the boundary: shift by exactly one
+        let pts: Vec<Wrench> = axes(1.0).iter().map(|w| { let mut v = *w; v[0] += 1.0; v }).collect();
+        let q = grasp_quality(&pts, &QualityOptions::default()).unwrap();
+        assert_eq!(q.epsilon, 0.0);
+        assert_eq!(q.status, QualityStatus::OriginOnBoundary);
+    }
+
+    #[test]
+    fn certificate_and_bracket_hold_on_synthetic_grasps() {
+        for w in synthetic::wrench_sets(300, 5, 1.0, 8, 3) {
+            let q = grasp_quality(&w, &QualityOptions::default()).unwrap();
+            let h = w.iter().map(|x| dot6(x, &q.normal)).fold(f64::NEG_INFINITY, f64::max);
+            assert!((h - q.epsilon).abs() < 1e-12, "{q:?}");
+            assert!(q.lower <= q.epsilon + 1e-15 && q.epsilon <= q.upper + 1e-15);
+            assert_eq!(force_closure(&w, 0.001).unwrap(), q.epsilon > 0.001);
+        }
+    }
+
+    #[test]
+    fn nan_is_an_error_and_empty_is_minus_infinity() {
+        let mut w = axes(1.0);
+        w[3][2] = f64::NAN;
+        assert!(grasp_quality(&w, &QualityOptions::default()).is_err());
+        assert!(force_closure(&w, 0.001).is_err());
+        let q = grasp_quality(&[], &QualityOptions::default()).unwrap();
+        assert_eq!(q.status, QualityStatus::Empty);
+        assert_eq!(q.epsilon, f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn batch_is_bit_identical_for_any_thread_count() {
+        let sets = synthetic::wrench_sets(200, 6, 2.0, 8, 9);
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| epsilon_batch(&sets).into_iter().map(|q| q.unwrap().epsilon.to_bits()).collect::<Vec<_>>())
+        };
+        assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn exact_cones_bound_the_linearised_epsilon() {
+        use crate::quality::{contact_wrenches, DiscSet};
+        for seed in 0..20 {
+            let (c, scale) = synthetic::ellipsoid_contacts(5, [0.05, 0.04, 0.03], seed);
+            let lin = grasp_quality(&contact_wrenches(&c, 1.0, 8, &scale).unwrap(), &QualityOptions::default()).unwrap();
+            let exact = quality_of(&DiscSet::new(&c, 1.0, &scale, 8), &[], &QualityOptions::default());
+            if lin.force_closure {
+                assert!(exact.force_closure && exact.epsilon >= lin.epsilon - 1e-12, "{lin:?} {exact:?}");
+            }
+        }
+    }
 }

@@ -208,7 +208,7 @@ impl Polytope {
                 interior[k] += p[k] / 7.0;
             }
         }
-        let mut q = Polytope { verts: s.to_vec(), facets: Vec::with_capacity(256), heap: BinaryHeap::with_capacity(256), interior, eps, epoch: 0, alive: 0, visible: Vec::with_capacity(64), horizon: Vec::with_capacity(64), links: LinkTable::new() };
+        let mut q = Polytope { verts: s.to_vec(), facets: Vec::with_capacity(1024), heap: BinaryHeap::with_capacity(1024), interior, eps, epoch: 0, alive: 0, visible: Vec::with_capacity(64), horizon: Vec::with_capacity(64), links: LinkTable::new() };
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -320,29 +320,32 @@ impl Polytope {
             }
             n.iter_mut().for_each(|x| *x /= len);
             let b = dot6(&n, &p);
-            let mut v = gf.v;
+            // Vertex lists stay sorted by id and p has the largest id, so the new facet is
+            // the ridge followed by p, and every sub-ridge key below comes out sorted.
             let m = m as usize;
-            v[m] = pid;
+            let mut v = [0u32; 6];
+            let mut t = 0;
+            for (l, &x) in gf.v.iter().enumerate() {
+                if l != m {
+                    v[t] = x;
+                    t += 1;
+                }
+            }
+            v[5] = pid;
             let mut nb = [u32::MAX; 6];
-            nb[m] = h;
+            nb[5] = h;
             let id = self.facets.len() as u32;
             self.facets.push(Facet { v, nb, n, b, alive: true, seen: 0, visible: 0 });
             self.facets[h as usize].nb[j as usize] = id;
             // The facet's other ridges contain p; each is keyed by its four horizon vertices
             // and must be shared with exactly one other new facet.
-            for k in 0..6 {
-                if k == m {
-                    continue;
-                }
-                let mut key = [0u32; 4];
-                let mut t = 0;
-                for (l, &x) in v.iter().enumerate() {
-                    if l != k && l != m {
-                        key[t] = x;
-                        t += 1;
+            for k in 0..5 {
+                let mut key = 0u128;
+                for (l, &x) in v[..5].iter().enumerate() {
+                    if l != k {
+                        key = key << 32 | x as u128;
                     }
                 }
-                key.sort_unstable();
                 match self.links.insert(key, id, k as u8) {
                     Link::First => {}
                     Link::Pair(other, ok) => {
@@ -401,8 +404,7 @@ impl LinkTable {
         self.unpaired = 0;
     }
 
-    fn insert(&mut self, key: [u32; 4], facet: u32, k: u8) -> Link {
-        let packed = (key[0] as u128) << 96 | (key[1] as u128) << 64 | (key[2] as u128) << 32 | key[3] as u128;
+    fn insert(&mut self, packed: u128, facet: u32, k: u8) -> Link {
         let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & self.mask;
         loop {
             let slot = &mut self.slots[i];

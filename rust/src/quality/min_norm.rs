@@ -37,8 +37,15 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
     let mut lambda: Vec<f64> = vec![1.0];
     let mut x = start;
     let mut lower = 0.0f64;
+    let mut best = x;
     for it in 1..=max_iter as u32 {
         let xx = dot6(&x, &x);
+        // Wolfe's iterates decrease strictly in exact arithmetic; a rise is rounding noise
+        // at the optimum, so stop there with the best point seen.
+        if xx >= dot6(&best, &best) && it > 1 {
+            return MinNorm { distance: norm6(&best), point: best, lower: lower.max(0.0), iterations: it, converged: true };
+        }
+        best = x;
         if xx.sqrt() <= 1e-14 * s {
             return MinNorm { distance: 0.0, point: x, lower: 0.0, iterations: it, converged: true };
         }

@@ -1,0 +1,43 @@
+"""Type stubs of the compiled extension (the binding layer over the Rust core)."""
+
+import numpy as np
+from numpy.typing import NDArray
+
+MU: float
+CONE_EDGES: int
+FC_DELTA: float
+CONTACT_THRESHOLD_M: float
+GRID_XY_HALF_RANGE_MM: float
+GRID_XY_STEP_MM: float
+GRID_THETA_HALF_RANGE_DEG: float
+GRID_THETA_STEP_DEG: float
+__version__: str
+
+def contact_wrenches(
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    mu: float,
+    cone_edges: int,
+    center: NDArray[np.float64],
+    radius: float,
+) -> NDArray[np.float64]: ...
+def grasp_quality(wrenches: NDArray[np.float64]) -> dict: ...
+def epsilon(wrenches: NDArray[np.float64]) -> float: ...
+def force_closure(wrenches: NDArray[np.float64], delta: float) -> bool: ...
+def epsilon_batch(sets: list[NDArray[np.float64]]) -> NDArray[np.float64]: ...
+def force_closure_batch(sets: list[NDArray[np.float64]], delta: float) -> NDArray[np.bool_]: ...
+def exact_cone_quality(
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    mu: float,
+    center: NDArray[np.float64],
+    radius: float,
+    max_iterations: int,
+) -> dict: ...
+def conic_distance(wrenches: NDArray[np.float64]) -> dict: ...
+def exact_cone_distance(
+    points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
+) -> dict: ...
+def exact_cone_force_closure(
+    points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
+) -> dict: ...

@@ -1,0 +1,146 @@
+"""Exact epsilon against independent references: scipy's qhull (force closure) and a
+Clarabel second-order-cone program (distance when not force closure)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, QhullError
+
+import pfc_rs
+from conftest import ellipsoid_contacts, reference_wrenches
+
+
+def qhull_epsilon(w):
+    """min over facets of -offset, or None when qhull finds no full-dimensional hull."""
+    try:
+        h = ConvexHull(w)
+    except (QhullError, ValueError):
+        return None
+    return float(-h.equations[:, -1].max())
+
+
+def random_set(rng):
+    k = int(rng.integers(2, 11))
+    mu = float(rng.uniform(0.2, 2.0))
+    p, n, c, r = ellipsoid_contacts(rng, k)
+    return pfc_rs.contact_wrenches(p, n, mu=mu, center=c, radius=r)
+
+
+def test_contact_wrenches_match_graspit_formula(rng):
+    for _ in range(50):
+        k = int(rng.integers(1, 8))
+        p, n, c, r = ellipsoid_contacts(rng, k)
+        n = n * rng.uniform(0.5, 2.0, (k, 1))  # renormalised by the API
+        mu = float(rng.uniform(0, 2))
+        edges = int(rng.integers(3, 17))
+        got = pfc_rs.contact_wrenches(p, n, mu=mu, cone_edges=edges, center=c, radius=r)
+        want = reference_wrenches(p, n, mu, edges, c, r)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+    # the axis-parallel normal takes GraspIt!'s fallback tangent
+    w = pfc_rs.contact_wrenches([[0, 0, 0]], [[1, 0, 0]], mu=1.0, cone_edges=4, radius=1.0)
+    np.testing.assert_allclose(w[0, :3], [1.0, -1.0, 0.0], atol=1e-15)
+
+
+def test_epsilon_matches_qhull_on_2000_force_closure_sets():
+    rng = np.random.default_rng(2012)
+    n_fc, worst, tried = 0, 0.0, 0
+    while n_fc < 2000:
+        tried += 1
+        assert tried < 5000
+        w = random_set(rng)
+        ref = qhull_epsilon(w)
+        if ref is None or ref <= 1e-9:
+            continue
+        q = pfc_rs.grasp_quality(w)
+        assert q.force_closure and q.status == "force_closure"
+        err = abs(q.epsilon - ref)
+        worst = max(worst, err)
+        assert err <= 1e-9, (ref, q)
+        # the certificate: max_i n.w_i equals epsilon, and the bracket holds it
+        assert abs((w @ q.normal).max() - q.epsilon) <= 1e-12
+        assert q.lower - 1e-12 <= ref <= q.upper + 1e-12
+        n_fc += 1
+    print(f"worst |epsilon - qhull| over {n_fc} sets: {worst:.2e}")
+
+
+def test_not_force_closure_sign_and_distance_match_clarabel():
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(3000):
+        k = int(rng.integers(1, 5))
+        p, n, c, r = ellipsoid_contacts(rng, k)
+        # contacts on one side of the object rarely close: bias them
+        p[:, 0] = np.abs(p[:, 0])
+        mu = float(rng.uniform(0.1, 0.8))
+        w = pfc_rs.contact_wrenches(p, n, mu=mu, center=c, radius=r)
+        ref = qhull_epsilon(w)
+        if ref is not None and ref > 1e-9:
+            continue
+        q = pfc_rs.grasp_quality(w)
+        assert not q.force_closure
+        assert q.epsilon <= 0
+        d = pfc_rs.conic_distance(w)
+        assert d["status"] in ("solved", "almost_solved")
+        assert d["lower_bound"] - 1e-9 <= -q.epsilon <= d["distance"] + 1e-9, (q, d)
+        if q.epsilon < 0:
+            # the certificate direction separates the origin from the hull
+            assert abs((w @ q.normal).max() - q.epsilon) <= 1e-9
+        checked += 1
+        if checked >= 300:
+            break
+    assert checked >= 300
+
+
+def test_graspit_convention():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        w = random_set(rng)
+        q = pfc_rs.grasp_quality(w)
+        g = pfc_rs.epsilon(w, convention="graspit")
+        assert g == (q.epsilon if q.force_closure else -1.0)
+    with pytest.raises(ValueError, match="convention"):
+        pfc_rs.epsilon(w, convention="qhull")
+
+
+def test_fc_agrees_with_epsilon_and_delta():
+    rng = np.random.default_rng(11)
+    for _ in range(1500):
+        w = random_set(rng)
+        e = pfc_rs.epsilon(w)
+        for delta in (pfc_rs.FC_DELTA, float(rng.uniform(-0.2, 0.5))):
+            if abs(e - delta) < 1e-9:
+                continue
+            assert pfc_rs.fc(w, delta) == (e > delta), (e, delta)
+
+
+def test_batch_equals_singles_and_is_thread_count_independent():
+    rng = np.random.default_rng(5)
+    sets = [random_set(rng) for _ in range(300)]
+    eps = pfc_rs.epsilon_batch(sets)
+    assert eps.tolist() == [pfc_rs.epsilon(w) for w in sets]
+    assert pfc_rs.fc_batch(sets).tolist() == [pfc_rs.fc(w) for w in sets]
+    code = (
+        "import numpy as np, pfc_rs, sys;"
+        "sets=[np.load(sys.argv[1])[i] for i in range(300)];"
+        "print(pfc_rs.epsilon_batch(sets).tobytes().hex())"
+    )
+    padded = np.zeros((300, 80, 6))
+    # pad with copies of the first row: a repeated point changes neither hull nor epsilon
+    for i, w in enumerate(sets):
+        padded[i, : len(w)] = w
+        padded[i, len(w):] = w[0]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "sets.npy")
+        np.save(path, padded)
+        outs = []
+        for threads in ("1", "2"):
+            env = dict(os.environ, RAYON_NUM_THREADS=threads)
+            r = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True, text=True, check=True)
+            outs.append(r.stdout)
+    assert outs[0] == outs[1]
+    np.testing.assert_allclose(np.frombuffer(bytes.fromhex(outs[0].strip())), eps, rtol=0, atol=1e-12)
