@@ -144,3 +144,37 @@ def test_batch_equals_singles_and_is_thread_count_independent():
             outs.append(r.stdout)
     assert outs[0] == outs[1]
     np.testing.assert_allclose(np.frombuffer(bytes.fromhex(outs[0].strip())), eps, rtol=0, atol=1e-12)
+
+
+def test_box_face_contacts_massively_coplanar():
+    """Contacts on the faces of a box: parallel normals, coplanar points, repeated contacts,
+    zero friction. Every force-closure set matches qhull; every other one Clarabel."""
+    rng = np.random.default_rng(1)
+    half = np.array([0.03, 0.02, 0.05])
+    n_fc = n_out = 0
+    for _ in range(600):
+        k = int(rng.integers(2, 9))
+        face = rng.integers(0, 6, k)
+        p = rng.uniform(-1, 1, (k, 3)) * half
+        if rng.random() < 0.5:
+            p = np.round(p * 100) / 100  # grid-snapped: exact coincidences
+        ax, sg = face // 2, np.where(face % 2 == 0, 1.0, -1.0)
+        p[np.arange(k), ax] = sg * half[ax]
+        nrm = np.zeros((k, 3))
+        nrm[np.arange(k), ax] = -sg
+        if rng.random() < 0.3:
+            p, nrm = np.vstack([p, p[:1]]), np.vstack([nrm, nrm[:1]])
+        mu = float(rng.choice([0.0, 0.2, 0.5, 1.0, 2.0]))
+        w = pfc_rs.contact_wrenches(p, nrm, mu=mu, radius=float(np.linalg.norm(half)))
+        q = pfc_rs.grasp_quality(w)
+        ref = qhull_epsilon(w)
+        if ref is not None and ref > 1e-9:
+            assert q.force_closure and abs(q.epsilon - ref) <= 1e-9, (ref, q)
+            n_fc += 1
+        else:
+            assert not q.force_closure
+            if q.status == "origin_outside" and n_out < 150:
+                d = pfc_rs.conic_distance(w)
+                assert d["lower_bound"] - 1e-9 <= -q.epsilon <= d["distance"] + 1e-9
+                n_out += 1
+    assert n_fc > 150 and n_out > 50

@@ -38,7 +38,7 @@ CONE_EDGES: int = _core.CONE_EDGES
 FC_DELTA: float = _core.FC_DELTA
 
 
-def _array(x, name: str, cols: int, *, allow_empty: bool = True) -> np.ndarray:
+def _array(x, name: str, cols: int, *, allow_empty: bool = True, check_finite: bool = True) -> np.ndarray:
     try:
         a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
     except (TypeError, ValueError) as e:
@@ -51,7 +51,7 @@ def _array(x, name: str, cols: int, *, allow_empty: bool = True) -> np.ndarray:
         raise ValueError(f"{name} must have shape (n, {cols}), got {a.shape}")
     if not allow_empty and a.shape[0] == 0:
         raise ValueError(f"{name} is empty")
-    if not np.isfinite(a).all():
+    if check_finite and not np.isfinite(a).all():
         bad = int(np.argwhere(~np.isfinite(a))[0][0])
         raise ValueError(f"{name} has a NaN or Inf in row {bad}")
     return a
@@ -185,6 +185,11 @@ def contact_wrenches(
     return _core.contact_wrenches(p, n, float(mu), int(cone_edges), c, r)
 
 
+def _wrenches(x, name: str = "wrenches") -> np.ndarray:
+    # The core rejects NaN/Inf itself (naming the row), so the hot calls skip a numpy pass.
+    return _array(x, name, 6, check_finite=False)
+
+
 def _quality(d: dict) -> Quality:
     return Quality(**d)
 
@@ -196,7 +201,7 @@ def grasp_quality(wrenches) -> Quality:
     ----------
     wrenches : array_like, shape (m, 6)
     """
-    return _quality(_core.grasp_quality(_array(wrenches, "wrenches", 6)))
+    return _quality(_core.grasp_quality(_wrenches(wrenches)))
 
 
 def epsilon(wrenches, convention: Literal["signed", "graspit"] = "signed") -> float:
@@ -205,7 +210,7 @@ def epsilon(wrenches, convention: Literal["signed", "graspit"] = "signed") -> fl
     ``convention="signed"`` (default): see the module doc. ``"graspit"``: epsilon for force
     closure, -1.0 otherwise (GraspIt!'s quality).
     """
-    w = _array(wrenches, "wrenches", 6)
+    w = _wrenches(wrenches)
     if convention == "signed":
         return _core.epsilon(w)
     if convention == "graspit":
@@ -221,11 +226,11 @@ def fc(wrenches, delta: float = FC_DELTA) -> bool:
     """
     if not np.isfinite(delta):
         raise ValueError(f"delta must be finite, got {delta}")
-    return _core.force_closure(_array(wrenches, "wrenches", 6), float(delta))
+    return _core.force_closure(_wrenches(wrenches), float(delta))
 
 
 def _sets(sets: Iterable) -> list[np.ndarray]:
-    return [_array(w, f"wrench set {i}", 6) for i, w in enumerate(sets)]
+    return [_wrenches(w, f"wrench set {i}") for i, w in enumerate(sets)]
 
 
 def epsilon_batch(sets: Sequence) -> np.ndarray:

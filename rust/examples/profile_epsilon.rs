@@ -3,7 +3,7 @@ use pfc_rs::quality::{self, synthetic};
 fn main() {
     let a: Vec<usize> = std::env::args().skip(1).map(|s| s.parse().unwrap()).collect();
     let (k, count) = (a.first().copied().unwrap_or(6), a.get(1).copied().unwrap_or(2000));
-    let sets = synthetic::wrench_sets(count, k, 1.0, 8, 7);
+    let sets = synthetic::wrench_sets(count, k, 2.0, 8, 7);
     let t = std::time::Instant::now();
     let mut fc = 0;
     let mut it = 0;

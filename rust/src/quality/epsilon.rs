@@ -86,7 +86,7 @@ const JOGGLES: [f64; 4] = [1e-11, 1e-10, 1e-9, 1e-8];
 fn check(w: &[Wrench]) -> Result<(), QualityError> {
     for (i, r) in w.iter().enumerate() {
         if r.iter().any(|v| !v.is_finite()) {
-            return Err(QualityError::InvalidInput(format!("wrench {i} has a non-finite component")));
+            return Err(QualityError::InvalidInput(format!("wrench {i} has a NaN or Inf component")));
         }
     }
     Ok(())

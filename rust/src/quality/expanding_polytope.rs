@@ -179,19 +179,27 @@ fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
     let mut basis: Vec<Wrench> = Vec::with_capacity(6);
     for k in 1..7 {
         let mut best = (0usize, -1.0f64, [0.0; 6]);
+        // One Gram-Schmidt pass ranks the candidates; the chosen one is re-orthogonalised.
         for (i, p) in pts.iter().enumerate() {
             let mut e = sub6(p, &chosen[0]);
-            orthogonalize(&mut e, &basis);
-            let r = norm6(&e);
+            for q in &basis {
+                let c = dot6(&e, q);
+                for j in 0..6 {
+                    e[j] -= c * q[j];
+                }
+            }
+            let r = dot6(&e, &e);
             if r > best.1 {
                 best = (i, r, e);
             }
         }
+        let mut e = sub6(&pts[best.0], &chosen[0]);
+        orthogonalize(&mut e, &basis);
+        best.1 = norm6(&e);
         if best.1 <= abs_tol {
             return Err(k);
         }
         chosen[k] = pts[best.0];
-        let mut e = best.2;
         for c in e.iter_mut() {
             *c /= best.1;
         }
