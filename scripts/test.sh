@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 
 echo "== cargo test (Rust core, no Python needed)"
-cargo test --locked 2>&1 | tail -n 25
+cargo test --locked
 
 echo "== pip install .[test] into .venv"
 [ -x .venv/bin/python ] || "$PY" -m venv .venv

@@ -878,14 +878,7 @@ mod tests {
 
     #[test]
     fn random_sets_are_consistent_small() {
-        random_sets_are_consistent(6);
+        random_sets_are_consistent(40);
     }
 
-    /// The 150-set sweep the tolerances were chosen on (~15 s in debug): `cargo test -p
-    /// pfc_rs --release quality::conic -- --ignored`.
-    #[test]
-    #[ignore]
-    fn random_sets_are_consistent_sweep() {
-        random_sets_are_consistent(150);
-    }
 }
