@@ -6,7 +6,9 @@ computes the pieces of that analysis with a Rust core:
 
 - :mod:`pfc_rs.quality` - GraspIt!-compatible contact wrenches and the exact epsilon
   (Ferrari-Canny) quality, force-closure tests, exact-cone (SOCP) variants;
-- :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects.
+- :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects;
+- :mod:`pfc_rs.graspdb` - the grasp database record (JSON / Parquet, schema version 1);
+- :mod:`pfc_rs.graspit_io` - GraspIt! world files and CGDB records to and from it.
 
 Units: metres in the core; mm and degrees only where a name says so.
 """
