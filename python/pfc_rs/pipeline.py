@@ -1,0 +1,226 @@
+"""The grasping pipeline of Weisz & Allen (2012, Sec. II-A), simulated by the Rust core.
+
+Phases: 1a initial pose far back along the approach with the fingers opened (Fig. 2),
+1b approach to the pre-grasp pose stopping at contact, 2a interpolate the fingers to the
+pre-grasp posture (each stops at contact), 2b keep approaching for non-fingertip grasps,
+3 close with breakaway. Then contacts, wrenches and epsilon.
+
+Frames and units: the palm pose of a grasp is given in the OBJECT frame, metres; DOFs in
+radians (Barrett: spread, finger 1, finger 2, finger 3). A perturbation moves the object
+by (dx_m, dy_m) in its support plane and turns it by dtheta_rad about ``up`` through the
+planned contacts' centroid (the paper's error model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pfc_rs import _core
+from pfc_rs.objects import LoadedObject, prepare
+
+
+class Hand:
+    """A hand model (the Rust core's declarative description). Use :meth:`barrett`."""
+
+    def __init__(self, core):
+        self._core = core
+
+    @classmethod
+    def barrett(cls) -> "Hand":
+        """The built-in Barrett BH8-280 (4 DOFs, mu = 2.0)."""
+        return cls(_core.Hand.barrett())
+
+    @property
+    def name(self) -> str:
+        return self._core.name()
+
+    @property
+    def dof_names(self) -> list[str]:
+        return self._core.dof_names()
+
+    @property
+    def dof_limits(self) -> np.ndarray:
+        """(n_dofs, 2) [min, max] in radians."""
+        return self._core.dof_limits()
+
+    @property
+    def link_names(self) -> list[str]:
+        return self._core.link_names()
+
+    def fk(self, dofs=None, joints=None) -> np.ndarray:
+        """(n_links, 4, 4) palm-frame link poses at DOF values (or explicit joint values)."""
+        return self._core.fk(_opt1(dofs), _opt1(joints))
+
+    def hand_mesh(self, dofs=None, palm_pose=None, joints=None):
+        """The collision geometry at a configuration as a ``trimesh.Trimesh`` (metres)."""
+        import trimesh
+
+        pose = None if palm_pose is None else np.ascontiguousarray(palm_pose, dtype=np.float64)
+        v, f = self._core.hand_mesh(_opt1(dofs), pose, _opt1(joints))
+        return trimesh.Trimesh(v, f, process=False)
+
+    def initial_posture(self, pregrasp_dofs) -> np.ndarray:
+        """Phase 1a's opened posture for given pre-grasp DOFs (paper Fig. 2)."""
+        return self._core.initial_posture(np.ascontiguousarray(pregrasp_dofs, dtype=np.float64))
+
+    def __repr__(self) -> str:
+        return repr(self._core)
+
+
+def _opt1(x):
+    return None if x is None else np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+
+
+class GraspObject:
+    """An object ready for simulation: the repaired mesh, its BVH (built once in Rust and
+    shared read-only by every thread) and its support-surface ``up`` axis."""
+
+    def __init__(self, loaded: LoadedObject):
+        self.loaded = loaded
+        self.up = np.asarray(loaded.up, dtype=np.float64)
+        self._core = _core.Object(
+            loaded.vertices,
+            np.ascontiguousarray(loaded.faces, dtype=np.int64),
+            cog=[float(c) for c in loaded.center_of_gravity],
+            max_radius_m=float(loaded.max_radius_m),
+        )
+
+    @classmethod
+    def from_mesh(cls, mesh, name: str = "object", **kw) -> "GraspObject":
+        """From a trimesh mesh (see :func:`pfc_rs.objects.prepare` for ``units``, ``up``, ...)."""
+        return cls(prepare(mesh, name, **kw))
+
+    @property
+    def name(self) -> str:
+        return self.loaded.name
+
+    @property
+    def mesh(self):
+        return self.loaded.mesh
+
+    @property
+    def center_of_gravity(self) -> np.ndarray:
+        return self._core.cog()
+
+    @property
+    def max_radius_m(self) -> float:
+        return self._core.max_radius()
+
+    def repair_report(self) -> dict:
+        return self._core.repair_report()
+
+
+@dataclass
+class PlannedGrasp:
+    """A preplanned grasp: pre-grasp palm pose in the object frame and pre-grasp DOFs.
+
+    ``pose`` is a 4x4 homogeneous matrix (metres); alternatively give ``position`` (3,) and
+    ``quaternion`` (w, x, y, z). ``contacts`` (k, 3, object frame, metres) and
+    ``contact_links`` (k,) are the planned contacts, when known.
+    """
+
+    dofs: np.ndarray
+    pose: np.ndarray | None = None
+    position: np.ndarray | None = None
+    quaternion: np.ndarray | None = None
+    final_dofs: np.ndarray | None = None
+    contacts: np.ndarray | None = None
+    contact_links: np.ndarray | None = None
+    grasp_id: str = "grasp"
+
+    def to_core(self) -> dict:
+        d: dict = {"dofs": [float(x) for x in np.asarray(self.dofs, dtype=np.float64).reshape(-1)]}
+        if self.pose is not None:
+            d["pose"] = np.ascontiguousarray(self.pose, dtype=np.float64)
+        else:
+            if self.position is None or self.quaternion is None:
+                raise ValueError("a grasp needs pose (4x4) or position + quaternion (w, x, y, z)")
+            d["position"] = [float(x) for x in np.asarray(self.position).reshape(-1)]
+            d["quaternion"] = [float(x) for x in np.asarray(self.quaternion).reshape(-1)]
+        if self.final_dofs is not None:
+            d["final_dofs"] = [float(x) for x in np.asarray(self.final_dofs).reshape(-1)]
+        if self.contacts is not None and len(self.contacts):
+            d["contacts"] = np.ascontiguousarray(self.contacts, dtype=np.float64).reshape(-1, 3)
+            if self.contact_links is not None:
+                d["contact_links"] = [int(x) for x in self.contact_links]
+        return d
+
+
+@dataclass
+class SimResult:
+    """One simulation's outcome (see the Rust `SimResult`). ``status`` is ``ok`` or the
+    failure (``initial_pose_in_collision``, ``no_contact``, ``invalid_input``, ...);
+    ``contacts`` holds ``points``/``normals`` (object frame, normals into the object),
+    ``links`` and ``gaps_m``."""
+
+    status: str
+    epsilon: float
+    force_closure: bool
+    palm_pose: np.ndarray
+    dofs: np.ndarray
+    joints: np.ndarray
+    fingers: list
+    contacts: dict
+    raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def n_contacts(self) -> int:
+        return len(self.contacts["points"])
+
+
+def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.0, 0.0, 0.0), *,
+             center=None, options: dict | None = None) -> SimResult:
+    """Run the grasping pipeline once.
+
+    Parameters
+    ----------
+    perturbation : (dx_m, dy_m, dtheta_rad)
+        Object pose error in the support plane (normal ``obj.up``), rotation about ``up``
+        through ``center`` (default: planned contacts' centroid, else the CoG).
+    options : dict, optional
+        ``threshold_m`` (0.1 mm), ``mu`` (2.0), ``cone_edges`` (8), ``phase2b``
+        (``auto``/``always``/``never``), ``support_plane`` (False), ``compute_quality``,
+        ``check_penetration``, ``timing``.
+    """
+    p = tuple(float(x) for x in perturbation)
+    if len(p) != 3 or not np.isfinite(p).all():
+        raise ValueError(f"perturbation must be 3 finite numbers (dx_m, dy_m, dtheta_rad), got {perturbation!r}")
+    c = None if center is None else [float(x) for x in np.asarray(center).reshape(3)]
+    r = _core.simulate(hand._core, obj._core, grasp.to_core(), p, up=[float(u) for u in obj.up], center=c,
+                       options=options)
+    return SimResult(r["status"], r["epsilon"], r["force_closure"], r["palm_pose"], r["dofs"], r["joints"],
+                     r["fingers"], r["contacts"], r)
+
+
+def simulate_many(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbations, *, center=None,
+                  options: dict | None = None) -> dict:
+    """Many perturbations ((n, 3): dx_m, dy_m, dtheta_rad) in parallel (rayon, GIL released).
+    Returns arrays ``epsilon``, ``force_closure``, ``n_contacts`` and a list ``status``."""
+    ps = np.ascontiguousarray(perturbations, dtype=np.float64).reshape(-1, 3)
+    c = None if center is None else [float(x) for x in np.asarray(center).reshape(3)]
+    return _core.simulate_many(hand._core, obj._core, grasp.to_core(), ps, up=[float(u) for u in obj.up],
+                               center=c, options=options)
+
+
+def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0, dofs=(0.0, 0.0, 0.0, 0.0),
+                  grasp_id: str = "grasp") -> PlannedGrasp:
+    """A pre-grasp looking at ``target`` (object frame, metres).
+
+    ``direction`` points from the target toward the palm; the palm normal (+z, the approach)
+    points back along ``-direction``. The palm sits ``standoff_m`` from the target, rolled by
+    ``roll_rad`` about the approach."""
+    d = np.asarray(direction, dtype=np.float64).reshape(3)
+    d = d / np.linalg.norm(d)
+    z = -d  # palm normal points from the palm toward the object
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    c, s = np.cos(roll_rad), np.sin(roll_rad)
+    x, y = c * x + s * y, -s * x + c * y
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2] = x, y, z
+    pose[:3, 3] = np.asarray(target, dtype=np.float64).reshape(3) + standoff_m * d
+    return PlannedGrasp(dofs=np.asarray(dofs, dtype=np.float64), pose=pose, grasp_id=grasp_id)

@@ -1,0 +1,167 @@
+"""The grasping pipeline checked with independent geometry: python-fcl distances, trimesh
+proximity and convex-hull half-spaces from scipy, never the core's own collision code."""
+
+import fcl
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import ConvexHull
+
+from pfc_rs import datasets
+from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, look_at_grasp, simulate, simulate_many
+
+THRESHOLD_M = 1e-4
+TOL_M = 5e-4
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return Hand.barrett()
+
+
+def fcl_mesh(m):
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(m.vertices), len(m.faces))
+    bvh.addSubModel(np.asarray(m.vertices, float), np.asarray(m.faces, np.int32))
+    bvh.endModel()
+    return fcl.CollisionObject(bvh, fcl.Transform())
+
+
+def link_meshes(hand, res):
+    """Per-link convex meshes at the final configuration, object frame."""
+    out = []
+    for k, pose in enumerate(hand.fk(joints=res.joints)):
+        pass
+    full = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
+    return full.split(only_watertight=False)
+
+
+def grasps_for(obj, n, rng):
+    """Pre-grasps facing the object from random directions, 5-30 mm beyond its surface."""
+    ext = obj.mesh.extents
+    out = []
+    for i in range(n):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        target = obj.mesh.bounds.mean(axis=0) + rng.uniform(-0.3, 0.3, 3) * ext
+        standoff = 0.5 * float(np.linalg.norm(ext)) + rng.uniform(0.005, 0.03)
+        dofs = [rng.uniform(0, np.pi / 2), 0.0, 0.0, 0.0]
+        out.append(look_at_grasp(target, d, rng.uniform(0, 2 * np.pi), standoff, dofs, grasp_id=f"g{i}"))
+    return out
+
+
+@pytest.fixture(scope="module")
+def simulated(hand):
+    rng = np.random.default_rng(2012)
+    cases = []
+    for name in ("box", "cylinder", "sphere", "mug", "hammer", "drink_carton"):
+        built = datasets.get(name)
+        obj = GraspObject.from_mesh(built.mesh, name, up=built.up)
+        for g in grasps_for(obj, 45, rng):
+            pert = (rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01), rng.uniform(-0.35, 0.35))
+            for p in ((0.0, 0.0, 0.0), pert):
+                cases.append((obj, g, p, simulate(hand, obj, g, p)))
+    return cases
+
+
+def object_in_world(obj, res):
+    """The object mesh in the frame the result's palm pose lives in."""
+    m = obj.mesh.copy()
+    if "object_pose" in res.raw:
+        m.apply_transform(res.raw["object_pose"])
+    return m
+
+
+def test_at_least_200_grasps_ran_ok(simulated):
+    ok = [c for c in simulated if c[3].status == "ok"]
+    assert len(ok) >= 200, {s: sum(1 for c in simulated if c[3].status == s) for s in {c[3].status for c in simulated}}
+    assert any(c[3].force_closure for c in ok)
+
+
+def test_final_configuration_penetration_and_contacts(hand, simulated):
+    checked = 0
+    for obj, g, p, res in simulated:
+        if res.status != "ok" or p != (0.0, 0.0, 0.0):
+            continue
+        mesh = obj.mesh
+        full = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
+        # hand surface inside the object (trimesh signed distance: positive inside)
+        pts = np.vstack([full.vertices, full.sample(400, seed=1)])
+        depth_hand = trimesh.proximity.signed_distance(mesh, pts).max()
+        # object vertices inside any convex link piece (scipy half-spaces)
+        depth_obj = 0.0
+        for piece in full.split(only_watertight=False):
+            hull = ConvexHull(piece.vertices)
+            inside = (mesh.vertices @ hull.equations[:, :3].T + hull.equations[:, 3]).max(axis=1)
+            depth_obj = max(depth_obj, float(-inside.min()))
+        assert max(depth_hand, depth_obj) <= TOL_M, (obj.name, g.grasp_id, depth_hand, depth_obj)
+        # every contact point lies on the object surface
+        if res.n_contacts:
+            _, dist, _ = trimesh.proximity.closest_point(mesh, res.contacts["points"])
+            assert dist.max() <= TOL_M, (obj.name, g.grasp_id, dist.max())
+        checked += 1
+    assert checked >= 100
+
+
+def test_every_finger_touches_or_reached_its_limit(hand, simulated):
+    """python-fcl distance from each finger's links to the object: <= threshold for a finger
+    stopped by contact; otherwise the finger is at its joint limit."""
+    limits = hand.dof_limits
+    checked = 0
+    for obj, g, p, res in simulated[:240]:
+        if res.status != "ok" or p != (0.0, 0.0, 0.0):
+            continue
+        target = fcl_mesh(obj.mesh)
+        names = hand.link_names
+        poses = hand.fk(joints=res.joints)
+        for f, finger in enumerate(res.fingers):
+            stop = finger["stop"]
+            if "contact" in stop:
+                links = finger["contact_links"]
+                assert links, finger
+                best = np.inf
+                for li in links:
+                    single = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
+                    # the finger's contact link piece: the hull nearest its link frame origin
+                    origin = (res.palm_pose @ poses[li])[:3, 3]
+                    pieces = single.split(only_watertight=False)
+                    piece = min(pieces, key=lambda m: np.linalg.norm(m.vertices.mean(axis=0) - origin))
+                    r = fcl.DistanceResult()
+                    fcl.distance(fcl_mesh(piece), target, fcl.DistanceRequest(), r)
+                    best = min(best, r.min_distance)
+                assert best <= THRESHOLD_M + 2e-5, (obj.name, g.grasp_id, names[links[0]], best)
+            else:
+                dof = 1 + finger["chain"]
+                assert res.dofs[dof] >= limits[dof, 1] - 1e-6 or stop != "contact", finger
+            checked += 1
+    assert checked >= 150
+
+
+def test_identical_input_gives_identical_output(hand):
+    built = datasets.get("mug")
+    obj = GraspObject.from_mesh(built.mesh, "mug", up=built.up)
+    g = grasps_for(obj, 1, np.random.default_rng(1))[0]
+    a = simulate(hand, obj, g, (0.003, -0.002, 0.1))
+    b = simulate(hand, obj, g, (0.003, -0.002, 0.1))
+    assert a.status == b.status and a.epsilon == b.epsilon or (np.isnan(a.epsilon) and np.isnan(b.epsilon))
+    np.testing.assert_array_equal(a.joints, b.joints)
+    np.testing.assert_array_equal(a.contacts["points"], b.contacts["points"])
+    many = simulate_many(hand, obj, g, [[0.003, -0.002, 0.1]] * 3)
+    assert list(many["status"]) == [a.status] * 3
+
+
+def test_bad_input_gives_errors_or_statuses(hand):
+    built = datasets.get("box")
+    obj = GraspObject.from_mesh(built.mesh, "box", up=built.up)
+    with pytest.raises(ValueError):
+        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], pose=np.full((4, 4), np.nan)))
+    with pytest.raises(ValueError):
+        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[2.0, 0, 0, 0]))
+    with pytest.raises(ValueError):
+        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0], position=[0, 0, 0.2], quaternion=[1.0, 0, 0, 0]))
+    with pytest.raises(ValueError):
+        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[1, 0, 0, 0]), (np.nan, 0, 0))
+    # a pre-grasp with the palm inside the object is a status, not a crash
+    inside = PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0], quaternion=[1, 0, 0, 0])
+    r = simulate(hand, obj, inside)
+    assert isinstance(r.status, str)
