@@ -1,0 +1,551 @@
+//! What every phase shares: the obstacles (the object, and the optional support plane), the
+//! hand's state (palm pose in the object frame, joint values, link poses), and the two motion
+//! casts the phases are made of: the whole hand translating (phases 1b, 2b) and one finger's
+//! joints turning at constant rates (phases 2a, 3).
+//!
+//! Frames: the object sits at the identity; the palm pose is in the object frame (metres).
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry3d_f64::partitioning::TraversalAction;
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Shape, SharedShape};
+
+use super::collision::{CastHit, CollisionError, CollisionOptions, StartState};
+use crate::hand::{dh_transform, HandError, HandModel};
+use crate::object::GraspObject;
+
+/// Half extent (metres) of the support-plane box in the plane, and its thickness.
+pub const SUPPORT_PLANE_HALF_EXTENT_M: f64 = 2.0;
+pub const SUPPORT_PLANE_THICKNESS_M: f64 = 0.02;
+
+/// Casts that return unconverged (iteration budget spent, safe but short of contact) are
+/// resumed at most this many times before the motion is declared stuck where it is.
+pub(crate) const MAX_CAST_RESUMES: usize = 50;
+
+/// The obstacles of one simulation and per-hand bounds used to skip far-away queries.
+pub(crate) struct Scene<'a> {
+    pub hand: &'a HandModel,
+    pub object: &'a GraspObject,
+    /// Support plane (table) as a thin closed box, object frame; `None` when off.
+    pub table: Option<GraspObject>,
+    pub copts: CollisionOptions,
+    /// `reach[link][i]`: upper bound (metres) on the distance from the origin of the `i`-th
+    /// joint of the link's chain to any point of the link (rigid chain lengths + link size).
+    pub reach: Vec<Vec<f64>>,
+    /// Obstacle AABBs (object frame) loosened by the contact threshold.
+    aabbs: [Aabb; 2],
+    /// Closest triangle last found per (part, obstacle): warm starts for later gap queries.
+    hints: Vec<std::cell::Cell<u32>>,
+    /// Index of each link's first part in `hints` / 2.
+    part_offset: Vec<usize>,
+}
+
+/// A motion stopped by an obstacle: the motion parameter reached, the link and obstacle
+/// (0 = object, 1 = support plane), and whether the gap is on target (a contact).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct MotionHit {
+    pub t: f64,
+    pub link: usize,
+    pub obstacle: usize,
+    pub converged: bool,
+    pub start: StartState,
+}
+
+impl<'a> Scene<'a> {
+    /// `up`: the support surface's normal (object frame), used only for the table.
+    pub fn new(
+        hand: &'a HandModel,
+        object: &'a GraspObject,
+        copts: CollisionOptions,
+        table_up: Option<Vector3<f64>>,
+    ) -> Result<Self, String> {
+        let table = match table_up {
+            None => None,
+            Some(up) => Some(support_plane(object, &up)?),
+        };
+        let loose = |a: Aabb| a.loosened(copts.threshold_m);
+        let obj_aabb = loose(object.mesh().local_aabb());
+        let table_aabb = table.as_ref().map(|t| loose(t.mesh().local_aabb())).unwrap_or(obj_aabb);
+        let mut part_offset = Vec::with_capacity(hand.num_links());
+        let mut n = 0;
+        for l in 0..hand.num_links() {
+            part_offset.push(n);
+            n += hand.link(l).expect("link").parts().len();
+        }
+        let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
+        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb], hints, part_offset })
+    }
+
+    /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
+    pub fn hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<u32> {
+        &self.hints[2 * (self.part_offset[link] + part) + obstacle]
+    }
+
+    /// The obstacles in order: (index, mesh, loosened AABB).
+    pub fn obstacles(&self) -> impl Iterator<Item = (usize, &GraspObject, &Aabb)> {
+        std::iter::once((0, self.object, &self.aabbs[0])).chain(self.table.as_ref().map(|t| (1, t, &self.aabbs[1])))
+    }
+}
+
+/// The support plane: a thin box just under the object's lowest point along `up`, 2 m wide.
+fn support_plane(object: &GraspObject, up: &Vector3<f64>) -> Result<GraspObject, String> {
+    let up = up.try_normalize(1e-12).ok_or("support plane needs a non-zero up axis")?;
+    let low = object.vertices().iter().map(|v| v.coords.dot(&up)).fold(f64::INFINITY, f64::min);
+    let c = object.center_of_gravity().coords;
+    let c = c - up * (c.dot(&up) - low) - up * (SUPPORT_PLANE_THICKNESS_M / 2.0);
+    let a = if up.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let e1 = (a - up * a.dot(&up)).normalize();
+    let e2 = up.cross(&e1);
+    let (h, t) = (SUPPORT_PLANE_HALF_EXTENT_M, SUPPORT_PLANE_THICKNESS_M / 2.0);
+    let mut v = Vec::with_capacity(8);
+    for i in 0..8u32 {
+        let s = |bit: u32| if i & bit != 0 { 1.0 } else { -1.0 };
+        let p = c + e1 * (s(1) * h) + e2 * (s(2) * h) + up * (s(4) * t);
+        v.push([p.x, p.y, p.z]);
+    }
+    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+    let tris = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    GraspObject::new(v, tris).map_err(|e| format!("support plane: {e}"))
+}
+
+/// Largest distance (metres) from `p` (link frame) to any collider of global link `l`.
+fn part_radius_about(hand: &HandModel, l: usize, p: &Point3<f64>) -> f64 {
+    let link = hand.link(l).expect("link index in range");
+    link.parts()
+        .iter()
+        .map(|part| {
+            let s = part.collider().compute_local_bounding_sphere();
+            (part.collider_pose() * s.center - p).norm() + s.radius
+        })
+        .fold(0.0, f64::max)
+}
+
+fn reach_bounds(hand: &HandModel) -> Vec<Vec<f64>> {
+    let mut out = vec![Vec::new(); hand.num_links()];
+    for (c, ch) in hand.chains().iter().enumerate() {
+        for k in 0..ch.joints.len() {
+            let l = hand.link_index(c, k).expect("chain link");
+            // Origin of joint k in link k's frame: the DH transform at theta = 0 moves it the
+            // same distance as at any theta (Rz is about that origin).
+            let dh = dh_transform(&ch.joints[k].dh, -ch.joints[k].dh.theta_offset);
+            let own = part_radius_about(hand, l, &dh.inverse_transform_point(&Point3::origin()));
+            let mut r = vec![0.0; k + 1];
+            let mut acc = own;
+            for i in (0..=k).rev() {
+                r[i] = acc;
+                if i > 0 {
+                    let p = &ch.joints[i - 1].dh;
+                    acc += (p.a * p.a + p.d * p.d).sqrt();
+                }
+            }
+            out[l] = r;
+        }
+    }
+    out
+}
+
+/// The hand's configuration: palm pose in the object frame, joint values (global order,
+/// radians) and the palm-frame link poses they give.
+#[derive(Clone, Debug)]
+pub(crate) struct HandState {
+    pub palm: Isometry3<f64>,
+    pub joints: Vec<f64>,
+    pub poses: Vec<Isometry3<f64>>,
+}
+
+impl HandState {
+    pub fn new(hand: &HandModel, palm: Isometry3<f64>, joints: Vec<f64>) -> Result<Self, HandError> {
+        let mut s = HandState { palm, joints, poses: Vec::with_capacity(hand.num_links()) };
+        s.refresh(hand)?;
+        Ok(s)
+    }
+
+    /// Recomputes the link poses after the joints changed.
+    pub fn refresh(&mut self, hand: &HandModel) -> Result<(), HandError> {
+        hand.link_poses_from_joints_into(&self.joints, &mut self.poses)
+    }
+
+    /// Object-frame pose of a link's frame.
+    pub fn link_pose(&self, link: usize) -> Isometry3<f64> {
+        self.palm * self.poses[link]
+    }
+
+    /// Object-frame pose of the frame of chain `c`'s joint `k` (before its DH transform).
+    pub fn joint_frame(&self, hand: &HandModel, c: usize, k: usize) -> Isometry3<f64> {
+        if k == 0 {
+            self.palm * hand.chains()[c].base
+        } else {
+            self.link_pose(hand.link_index(c, k - 1).expect("chain link"))
+        }
+    }
+}
+
+/// Gap (metres) above which the cheap box-separation bound is trusted for advancing, below
+/// which the exact (GJK) gap is computed.
+const NEAR_M: f64 = 1.0e-3;
+/// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
+/// distance bound is not opened (the bound then errs by at most a factor 2).
+const LB_NODE_RATIO: f64 = 0.5;
+
+/// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
+/// overlap), by a best-first walk of the mesh's BVH.
+///
+/// Bounds: for every node, the larger of the box-to-box distance (world axes, as parry's own
+/// composite distance) and the separation along the part's own box axes (its oriented local
+/// AABB against the node's box); for every triangle the same separation before GJK. parry's
+/// composite distance bounds nodes by the part's world AABB only, which for a rotated finger
+/// link admits hundreds of triangles near the surface; this visits a few dozen.
+/// `exact = false` skips GJK and returns the smallest triangle separation: a cheap lower bound
+/// on the gap, tight for box-like links. `hint` carries the last closest triangle between
+/// calls (warm start).
+fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &mut u32, exact: bool) -> f64 {
+    let mesh = obs.mesh();
+    let aabb = shape.compute_aabb(pose);
+    let (shift, margin) = (-aabb.center().coords, aabb.half_extents());
+    let inv = pose.inverse();
+    let rot = inv.rotation.to_rotation_matrix().into_inner();
+    let local = shape.compute_local_aabb();
+    let id = Isometry3::identity();
+    let tri_cost = |tri: u32, best: f64| -> Option<f64> {
+        let t = mesh.triangle(tri);
+        let v = [inv * t.a, inv * t.b, inv * t.c];
+        let mut sep: f64 = 0.0;
+        for a in 0..3 {
+            let (lo, hi) = (v[0][a].min(v[1][a]).min(v[2][a]), v[0][a].max(v[1][a]).max(v[2][a]));
+            sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
+        }
+        if !exact {
+            return Some(sep);
+        }
+        if sep >= best {
+            return None;
+        }
+        parry3d_f64::query::distance(&id, &t, pose, shape).ok()
+    };
+    let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
+        let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
+        let box_d = msum.distance_to_origin();
+        let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        if box_d >= best {
+            return (box_d, h.norm());
+        }
+        let cl = inv.transform_point(&c);
+        let mut sep: f64 = box_d;
+        for a in 0..3 {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
+        }
+        (sep, h.norm())
+    };
+    if !exact {
+        // Lower bound only: depth-first, and a node small next to its own bound stands for its
+        // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
+        let mut best = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+        if best <= 0.0 {
+            return 0.0;
+        }
+        mesh.bvh().traverse(|node| {
+            let (b, r) = node_bound(node, best);
+            if b >= best {
+                return TraversalAction::Prune;
+            }
+            if let Some(tri) = node.leaf_data() {
+                best = best.min(tri_cost(tri, best).unwrap_or(b));
+                return TraversalAction::Prune;
+            }
+            if r <= LB_NODE_RATIO * b {
+                best = b;
+                return TraversalAction::Prune;
+            }
+            if best <= 0.0 {
+                return TraversalAction::EarlyExit;
+            }
+            TraversalAction::Continue
+        });
+        return best.max(0.0);
+    }
+    // Warm start: the previous closest triangle bounds the search from the first node.
+    let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+    if start <= 0.0 {
+        return 0.0;
+    }
+    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, |tri, best| tri_cost(tri, best));
+    match best {
+        Some((tri, d)) => {
+            *hint = tri;
+            d
+        }
+        None => start,
+    }
+}
+
+/// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
+/// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
+pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, dist_m: f64, out: &mut Vec<u32>) {
+    let mesh = obs.mesh();
+    let aabb = shape.compute_aabb(pose).loosened(dist_m);
+    let inv = pose.inverse();
+    let rot = inv.rotation.to_rotation_matrix().into_inner();
+    let local = shape.compute_local_aabb().loosened(dist_m);
+    let sep_ok = |c: Point3<f64>, h: Vector3<f64>| {
+        let cl = inv.transform_point(&c);
+        (0..3).all(|a| {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
+        })
+    };
+    for tri in mesh.bvh().leaves(|node: &parry3d_f64::partitioning::BvhNode| {
+        let nb = Aabb { mins: node.mins(), maxs: node.maxs() };
+        nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
+    }) {
+        out.push(tri);
+    }
+}
+
+/// Exact gap (metres) of a part to an obstacle (0 when overlapping); see [`mesh_gap`].
+pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> f64 {
+    let mut hint = u32::MAX;
+    if mesh_gap(obs, shape, pose, &mut hint, false) > NEAR_M {
+        return NEAR_M; // far: the cheap bound says > 1 mm
+    }
+    mesh_gap(obs, shape, pose, &mut hint, true)
+}
+
+/// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
+fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
+    use parry3d_f64::query::PointQueryWithLocation;
+    if !obs.is_watertight() {
+        return false;
+    }
+    let Some(sm) = shape.as_support_map() else { return false };
+    let p = pose * sm.local_support_point(&Vector3::x());
+    obs.mesh().project_local_point_and_get_location(&p, true).0.is_inside
+}
+
+/// How a part moves with the parameter `t` (object frame).
+#[derive(Clone, Copy)]
+enum Motion<'m> {
+    /// `pose0` translated by `t` along the unit `dir` (metres).
+    Translate { dir: Vector3<f64> },
+    /// `pose0` turned by `rate * t` radians about the axis through `pivot` along unit `axis`;
+    /// `lever` bounds the distance of the part's points from the axis.
+    Rotate { pivot: Point3<f64>, axis: Vector3<f64>, rate: f64, lever: f64 },
+    /// Any path with a bound on point speed (metres per unit t).
+    Path { pose_at: &'m dyn Fn(f64) -> Isometry3<f64>, speed: f64 },
+}
+
+impl Motion<'_> {
+    fn pose(&self, pose0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
+        match *self {
+            Motion::Translate { dir } => nalgebra::Translation3::from(dir * t) * pose0,
+            Motion::Rotate { pivot, axis, rate, .. } => {
+                let q = nalgebra::UnitQuaternion::from_scaled_axis(axis * (rate * t));
+                Isometry3::rotation_wrt_point(q, pivot) * pose0
+            }
+            Motion::Path { pose_at, .. } => pose_at(t),
+        }
+    }
+
+    /// Largest safe step: no point of the part moves more than `excess` (metres).
+    fn step(&self, excess: f64) -> f64 {
+        match *self {
+            Motion::Translate { .. } => excess,
+            // Chord bound: a turn by a moves points at most 2 R sin(a / 2).
+            Motion::Rotate { rate, lever, .. } if excess < 2.0 * lever => 2.0 * (excess / (2.0 * lever)).asin() / rate.abs(),
+            Motion::Rotate { rate, lever, .. } => excess / (rate.abs() * lever),
+            Motion::Path { speed, .. } => excess / speed,
+        }
+    }
+
+    fn moves(&self) -> bool {
+        match *self {
+            Motion::Translate { .. } => true,
+            Motion::Rotate { rate, lever, .. } => rate != 0.0 && lever > 0.0,
+            Motion::Path { speed, .. } => speed > 0.0,
+        }
+    }
+}
+
+/// One part against one obstacle over `t` in `[0, t_max]`, by conservative advancement: steps
+/// bounded by the cheap separation bound while it exceeds [`NEAR_M`], by the exact gap below,
+/// until the gap is in `[target, target + tolerance]` (the semantics of `collision`'s casts:
+/// every configuration passed keeps the gap >= target, so nothing is tunnelled).
+/// Returns the hit and its `t`, or `None` when the range is free.
+fn cast_part(
+    scene: &Scene,
+    obs: &GraspObject,
+    hint_slot: &std::cell::Cell<u32>,
+    shape: &SharedShape,
+    pose0: &Isometry3<f64>,
+    motion: Motion,
+    t_max: f64,
+) -> Result<Option<(CastHit, f64)>, CollisionError> {
+    if !t_max.is_finite() {
+        return Err(CollisionError::InvalidInput(format!("motion range {t_max}")));
+    }
+    let o = &scene.copts;
+    let slack = 1e-3 * o.gap_tolerance_m;
+    let shape = shape.as_ref();
+    let mut hint = hint_slot.get();
+    let mut t = 0.0;
+    let mut first_exact = true;
+    let mut near = false;
+    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
+        hint_slot.set(hint);
+        Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
+    };
+    for it in 1..=o.max_iterations {
+        let pose = motion.pose(pose0, t);
+        let lb = if near { 0.0 } else { mesh_gap(obs, shape, &pose, &mut hint, false) };
+        let g = if lb > NEAR_M {
+            lb
+        } else {
+            near = true;
+            let g = mesh_gap(obs, shape, &pose, &mut hint, true);
+            if first_exact {
+                first_exact = false;
+                if g <= 0.0 || enclosed(obs, shape, &pose) {
+                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
+                }
+                if t == 0.0 && g <= o.target_gap_m + o.gap_tolerance_m {
+                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it, hint);
+                }
+            }
+            let excess = g - o.target_gap_m;
+            if excess <= o.gap_tolerance_m {
+                return hit(t, g, StartState::Clear, excess >= -slack, it, hint);
+            }
+            g
+        };
+        if !motion.moves() {
+            hint_slot.set(hint);
+            return Ok(None);
+        }
+        let dt = motion.step(g - o.target_gap_m);
+        if t + dt >= t_max {
+            hint_slot.set(hint);
+            return Ok(None);
+        }
+        t += dt;
+    }
+    let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
+    hit(t, g, StartState::Clear, false, o.max_iterations, hint)
+}
+
+/// The whole hand (every link with parts) translating by up to `max_m` along `dir` (object
+/// frame, unit): the first stop over all links and obstacles, or `None` when free.
+pub(crate) fn cast_hand_translation(
+    scene: &Scene,
+    state: &HandState,
+    dir: &Vector3<f64>,
+    max_m: f64,
+) -> Result<Option<MotionHit>, CollisionError> {
+    let hand = scene.hand;
+    let mut best: Option<MotionHit> = None;
+    for l in 0..hand.num_links() {
+        let lp = state.link_pose(l);
+        for (pi, part) in hand.link(l).expect("link").parts().iter().enumerate() {
+            let pose = lp * part.collider_pose();
+            let shape = part.collider();
+            let far = best.map_or(max_m, |b| b.t);
+            let a0 = shape.compute_aabb(&pose);
+            let swept = a0.merged(&a0.transform_by(&Isometry3::translation(dir.x * far, dir.y * far, dir.z * far)));
+            for (oi, obs, aabb) in scene.obstacles() {
+                if !swept.intersects(aabb) {
+                    continue;
+                }
+                let limit = best.map_or(max_m, |b| b.t);
+                let slot = scene.hint(l, pi, oi);
+                if let Some((h, t)) = cast_part(scene, obs, slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                    take_min(&mut best, h, t, l, oi);
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+fn take_min(best: &mut Option<MotionHit>, h: CastHit, t: f64, link: usize, obstacle: usize) {
+    if best.map_or(true, |b| t < b.t) {
+        *best = Some(MotionHit { t, link, obstacle, converged: h.converged, start: h.start });
+    }
+}
+
+/// Pose of chain `c`'s link `k` in the palm frame with joint values `start[i] + rates[i] * t`
+/// (chain-local order).
+#[inline]
+fn chain_link_pose_at(
+    hand: &HandModel,
+    c: usize,
+    k: usize,
+    start: &[f64],
+    rates: &[f64],
+    t: f64,
+) -> Isometry3<f64> {
+    let ch = &hand.chains()[c];
+    let mut f = ch.base;
+    for i in 0..=k {
+        f *= dh_transform(&ch.joints[i].dh, start[i] + rates[i] * t);
+    }
+    f
+}
+
+/// Chain `c`'s joints turning at constant `rates` (radians per unit of `t`, chain-local
+/// order; 0 for joints held still) from `state.joints`, for `t` in `[0, t_max]`: the first
+/// stop over the chain's moving links and all obstacles, or `None` when free. A link turned
+/// by one joint only is cast as a rotation; one turned by several, by conservative
+/// advancement bounded by `sum |rate_i| * reach_i`.
+pub(crate) fn cast_chain_motion(
+    scene: &Scene,
+    state: &HandState,
+    c: usize,
+    rates: &[f64],
+    t_max: f64,
+) -> Result<Option<MotionHit>, CollisionError> {
+    let hand = scene.hand;
+    let ch = &hand.chains()[c];
+    let n = ch.joints.len();
+    let g0 = hand.joint_index(c, 0).expect("chain has joints");
+    let start = &state.joints[g0..g0 + n];
+    let Some(first) = rates.iter().position(|r| *r != 0.0) else { return Ok(None) };
+    // The first moving joint's origin stays put: every moving link stays in a ball around it.
+    let f_first = state.joint_frame(hand, c, first);
+    let pivot = Point3::from(f_first.translation.vector);
+    let axis = f_first.rotation * Vector3::z();
+    let mut best: Option<MotionHit> = None;
+    // Distal links first: fingertips usually touch first, and later casts stop at the best hit so far.
+    for k in (first..n).rev() {
+        let l = hand.link_index(c, k).expect("chain link");
+        let parts = hand.link(l).expect("link").parts();
+        if parts.is_empty() {
+            continue;
+        }
+        let reach = &scene.reach[l];
+        let nonzero = (0..=k).filter(|&i| rates[i] != 0.0).count();
+        let ball_r = reach[first];
+        let lp = state.link_pose(l);
+        let palm = state.palm;
+        for (pi, part) in parts.iter().enumerate() {
+            let shape = part.collider();
+            let cp = *part.collider_pose();
+            let pose0 = lp * cp;
+            let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
+            let motion = if nonzero == 1 {
+                Motion::Rotate { pivot, axis, rate: rates[first], lever: ball_r }
+            } else {
+                Motion::Path { pose_at: &pose_at, speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum() }
+            };
+            for (oi, obs, aabb) in scene.obstacles() {
+                if aabb.distance_to_local_point(&pivot, true) > ball_r {
+                    continue;
+                }
+                let limit = best.map_or(t_max, |b| b.t);
+                if let Some((h, t)) = cast_part(scene, obs, scene.hint(l, pi, oi), shape, &pose0, motion, limit)? {
+                    take_min(&mut best, h, t.max(0.0), l, oi);
+                }
+            }
+        }
+    }
+    Ok(best)
+}
