@@ -27,15 +27,6 @@ def fcl_mesh(m):
     return fcl.CollisionObject(bvh, fcl.Transform())
 
 
-def link_meshes(hand, res):
-    """Per-link convex meshes at the final configuration, object frame."""
-    out = []
-    for k, pose in enumerate(hand.fk(joints=res.joints)):
-        pass
-    full = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
-    return full.split(only_watertight=False)
-
-
 def grasps_for(obj, n, rng):
     """Pre-grasps facing the object from random directions, 5-30 mm beyond its surface."""
     ext = obj.mesh.extents
@@ -62,14 +53,6 @@ def simulated(hand):
             for p in ((0.0, 0.0, 0.0), pert):
                 cases.append((obj, g, p, simulate(hand, obj, g, p)))
     return cases
-
-
-def object_in_world(obj, res):
-    """The object mesh in the frame the result's palm pose lives in."""
-    m = obj.mesh.copy()
-    if "object_pose" in res.raw:
-        m.apply_transform(res.raw["object_pose"])
-    return m
 
 
 def test_at_least_200_grasps_ran_ok(simulated):
@@ -113,7 +96,7 @@ def test_every_finger_touches_or_reached_its_limit(hand, simulated):
             continue
         target = fcl_mesh(obj.mesh)
         names = hand.link_names
-        poses = hand.fk(joints=res.joints)
+        links_now = hand.link_meshes(res.joints, res.palm_pose)
         for f, finger in enumerate(res.fingers):
             stop = finger["stop"]
             if "contact" in stop:
@@ -121,13 +104,8 @@ def test_every_finger_touches_or_reached_its_limit(hand, simulated):
                 assert links, finger
                 best = np.inf
                 for li in links:
-                    single = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
-                    # the finger's contact link piece: the hull nearest its link frame origin
-                    origin = (res.palm_pose @ poses[li])[:3, 3]
-                    pieces = single.split(only_watertight=False)
-                    piece = min(pieces, key=lambda m: np.linalg.norm(m.vertices.mean(axis=0) - origin))
                     r = fcl.DistanceResult()
-                    fcl.distance(fcl_mesh(piece), target, fcl.DistanceRequest(), r)
+                    fcl.distance(fcl_mesh(links_now[li]), target, fcl.DistanceRequest(), r)
                     best = min(best, r.min_distance)
                 assert best <= THRESHOLD_M + 2e-5, (obj.name, g.grasp_id, names[links[0]], best)
             else:
@@ -157,11 +135,12 @@ def test_bad_input_gives_errors_or_statuses(hand):
         simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], pose=np.full((4, 4), np.nan)))
     with pytest.raises(ValueError):
         simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[2.0, 0, 0, 0]))
-    with pytest.raises(ValueError):
-        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0], position=[0, 0, 0.2], quaternion=[1.0, 0, 0, 0]))
+    r = simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0], position=[0, 0, 0.2], quaternion=[1.0, 0, 0, 0]))
+    assert r.status == "invalid_input" and "DOF" in r.raw["message"]
     with pytest.raises(ValueError):
         simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[1, 0, 0, 0]), (np.nan, 0, 0))
-    # a pre-grasp with the palm inside the object is a status, not a crash
+    # a pre-grasp with the palm inside the object: phase 1b stops at first contact, as in
+    # the paper, so the hand ends outside (ok) - never a crash
     inside = PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0], quaternion=[1, 0, 0, 0])
     r = simulate(hand, obj, inside)
-    assert isinstance(r.status, str)
+    assert r.status == "ok" and r.raw["pregrasp_shortfall_m"] > 0

@@ -41,3 +41,61 @@ def exact_cone_distance(
 def exact_cone_force_closure(
     points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
 ) -> dict: ...
+
+class Hand:
+    @staticmethod
+    def barrett() -> "Hand": ...
+    name: str
+    dof_names: list[str]
+    dof_limits: NDArray[np.float64]
+    link_names: list[str]
+    fingertips: list[int]
+    approach: NDArray[np.float64]
+    mu: float
+    def joint_values(self, dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def fk(self, dofs: NDArray[np.float64] | None = None, joints: NDArray[np.float64] | None = None) -> NDArray[np.float64]: ...
+    def hand_mesh(
+        self,
+        dofs: NDArray[np.float64] | None = None,
+        palm_pose: NDArray[np.float64] | None = None,
+        joints: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
+    def link_meshes(
+        self, joints: NDArray[np.float64], palm_pose: NDArray[np.float64] | None = None
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.int64]]]: ...
+    def initial_posture(self, pregrasp_dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+class Object:
+    def __init__(
+        self,
+        vertices: NDArray[np.float64],
+        faces: NDArray[np.int64],
+        merge_tolerance_m: float | None = None,
+        cog: NDArray[np.float64] | None = None,
+        max_radius_m: float | None = None,
+    ) -> None: ...
+    repair_report: dict
+    cog: NDArray[np.float64]
+    max_radius: float
+    is_watertight: bool
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+
+def simulate(
+    hand: Hand,
+    obj: Object,
+    grasp: dict,
+    perturbation: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    up: list[float] | None = None,
+    center: list[float] | None = None,
+    options: dict | None = None,
+) -> dict: ...
+def simulate_many(
+    hand: Hand,
+    obj: Object,
+    grasp: dict,
+    perturbations: NDArray[np.float64],
+    up: list[float] | None = None,
+    center: list[float] | None = None,
+    options: dict | None = None,
+) -> dict: ...

@@ -34,20 +34,20 @@ class Hand:
 
     @property
     def name(self) -> str:
-        return self._core.name()
+        return self._core.name
 
     @property
     def dof_names(self) -> list[str]:
-        return self._core.dof_names()
+        return self._core.dof_names
 
     @property
     def dof_limits(self) -> np.ndarray:
         """(n_dofs, 2) [min, max] in radians."""
-        return self._core.dof_limits()
+        return self._core.dof_limits
 
     @property
     def link_names(self) -> list[str]:
-        return self._core.link_names()
+        return self._core.link_names
 
     def fk(self, dofs=None, joints=None) -> np.ndarray:
         """(n_links, 4, 4) palm-frame link poses at DOF values (or explicit joint values)."""
@@ -60,6 +60,13 @@ class Hand:
         pose = None if palm_pose is None else np.ascontiguousarray(palm_pose, dtype=np.float64)
         v, f = self._core.hand_mesh(_opt1(dofs), pose, _opt1(joints))
         return trimesh.Trimesh(v, f, process=False)
+
+    def link_meshes(self, joints, palm_pose=None) -> list:
+        """One ``trimesh.Trimesh`` per link (palm first) at explicit joint values."""
+        import trimesh
+
+        pose = None if palm_pose is None else np.ascontiguousarray(palm_pose, dtype=np.float64)
+        return [trimesh.Trimesh(v, f, process=False) for v, f in self._core.link_meshes(_opt1(joints), pose)]
 
     def initial_posture(self, pregrasp_dofs) -> np.ndarray:
         """Phase 1a's opened posture for given pre-grasp DOFs (paper Fig. 2)."""
@@ -83,7 +90,7 @@ class GraspObject:
         self._core = _core.Object(
             loaded.vertices,
             np.ascontiguousarray(loaded.faces, dtype=np.int64),
-            cog=[float(c) for c in loaded.center_of_gravity],
+            cog=np.ascontiguousarray(loaded.center_of_gravity, dtype=np.float64),
             max_radius_m=float(loaded.max_radius_m),
         )
 
@@ -102,14 +109,14 @@ class GraspObject:
 
     @property
     def center_of_gravity(self) -> np.ndarray:
-        return self._core.cog()
+        return self._core.cog
 
     @property
     def max_radius_m(self) -> float:
-        return self._core.max_radius()
+        return self._core.max_radius
 
     def repair_report(self) -> dict:
-        return self._core.repair_report()
+        return self._core.repair_report
 
 
 @dataclass

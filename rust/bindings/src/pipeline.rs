@@ -193,6 +193,29 @@ impl Hand {
         Ok((points_array(py, v.into_iter()), faces))
     }
 
+    /// One mesh per link (global link order), like `hand_mesh` but kept apart: a list of
+    /// (vertices (n, 3) metres, faces (m, 3)) pairs, for per-link checks.
+    #[pyo3(signature = (joints, palm_pose=None))]
+    fn link_meshes<'py>(
+        &self,
+        py: Python<'py>,
+        joints: PyReadonlyArray1<f64>,
+        palm_pose: Option<PyReadonlyArray2<f64>>,
+    ) -> PyResult<Vec<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)>> {
+        let pose = match palm_pose {
+            Some(p) => pose_of_matrix(&p, "palm_pose")?,
+            None => Isometry3::identity(),
+        };
+        let meshes = self.inner.link_meshes(&vec_f64(&joints), &pose).map_err(value_error)?;
+        Ok(meshes
+            .into_iter()
+            .map(|(v, t)| {
+                let faces = Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
+                (points_array(py, v.into_iter()), faces)
+            })
+            .collect())
+    }
+
     /// Phase 1a's initial posture (DOFs, radians) for pre-grasp DOFs (paper Fig. 2).
     fn initial_posture<'py>(&self, py: Python<'py>, pregrasp_dofs: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let d = approach::initial_posture(&self.inner, &vec_f64(&pregrasp_dofs)).map_err(value_error)?;
