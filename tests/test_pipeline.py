@@ -62,9 +62,10 @@ def test_at_least_200_grasps_ran_ok(simulated):
 
 
 def test_final_configuration_penetration_and_contacts(hand, simulated):
+    # Results are in the object's own frame, perturbed or not, so every run is checked.
     checked = 0
     for obj, g, p, res in simulated:
-        if res.status != "ok" or p != (0.0, 0.0, 0.0):
+        if res.status != "ok":
             continue
         mesh = obj.mesh
         full = hand.hand_mesh(joints=res.joints, palm_pose=res.palm_pose)
@@ -83,7 +84,7 @@ def test_final_configuration_penetration_and_contacts(hand, simulated):
             _, dist, _ = trimesh.proximity.closest_point(mesh, res.contacts["points"])
             assert dist.max() <= TOL_M, (obj.name, g.grasp_id, dist.max())
         checked += 1
-    assert checked >= 100
+    assert checked >= 200
 
 
 def test_every_finger_touches_or_reached_its_limit(hand, simulated):
@@ -91,8 +92,8 @@ def test_every_finger_touches_or_reached_its_limit(hand, simulated):
     stopped by contact; otherwise the finger is at its joint limit."""
     limits = hand.dof_limits
     checked = 0
-    for obj, g, p, res in simulated[:240]:
-        if res.status != "ok" or p != (0.0, 0.0, 0.0):
+    for obj, g, p, res in simulated[::2]:
+        if res.status != "ok":
             continue
         target = fcl_mesh(obj.mesh)
         names = hand.link_names
