@@ -14,3 +14,9 @@ pub const GRID_XY_HALF_RANGE_MM: f64 = 10.0;
 pub const GRID_XY_STEP_MM: f64 = 1.0;
 pub const GRID_THETA_HALF_RANGE_DEG: f64 = 20.0;
 pub const GRID_THETA_STEP_DEG: f64 = 1.0;
+/// Random sampling of the error model (our addition, Dex-Net style): Gaussian standard
+/// deviations, half the paper's half-ranges, so the grid's box is +-2 sigma on every axis.
+pub const GAUSSIAN_SIGMA_XY_MM: f64 = 5.0;
+pub const GAUSSIAN_SIGMA_THETA_DEG: f64 = 10.0;
+/// Robustness radius: poses visited in batches of this many (parallel within a batch).
+pub const ROBUSTNESS_BATCH: usize = 64;

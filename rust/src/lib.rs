@@ -5,11 +5,13 @@
 //! - [`object`]: the object mesh with its BVH and GraspIt!'s object frame data;
 //! - [`hand`]: the declarative hand model, forward kinematics, the built-in Barrett BH8-280;
 //! - [`pipeline`]: the grasping pipeline of Sec. II-A and its continuous collision queries.
+//! - [`grid`]: the pose-error grid of Sec. II-B, P(fc) (Sec. III) and the robustness radius (Sec. V).
 //!
 //! Units: metres and radians in the core; the paper's mm and degrees appear only in names
 //! that say so (`*_mm`, `*_deg`).
 
 pub mod defaults;
+pub mod grid;
 pub mod hand;
 pub mod object;
 pub mod pipeline;
