@@ -7,6 +7,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod grid;
+
 use pfc_rs::defaults;
 use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
 
@@ -225,6 +227,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conic_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
+    grid::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

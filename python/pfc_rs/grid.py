@@ -1,0 +1,531 @@
+"""Pose-error grids, P(fc) and the robustness radius (Weisz & Allen 2012, Sec. II-B, III, V).
+
+Each planned grasp is simulated (the kinematic pipeline of Sec. II-A, in Rust, all cores,
+GIL released) at every pose of an error model: the object moved by ``(dx, dy)`` on its
+support surface and turned by ``dtheta`` about the up axis through the centroid of the
+planned contacts. The default model is the paper's: x, y in [-10, 10] mm, theta in
+[-20, 20] deg, 1 mm / 1 deg steps, 21 x 21 x 41 = 18,081 poses.
+
+Per-pose columns (:func:`evaluate` with ``per_pose=True``):
+
+=============  ========  ====================================================================
+column         dtype     meaning
+=============  ========  ====================================================================
+grasp_id       any       the grasp's id (``grasp["grasp_id"]``, else its position in ``grasps``)
+dx_mm          Float64   translation along the error frame's x axis (mm)
+dy_mm          Float64   translation along its y axis (mm)
+dtheta_deg     Float64   rotation about the up axis through the rotation centre (degrees)
+epsilon        Float64   signed epsilon (GraspIt!-scaled wrench space; -inf without contacts);
+                         null where not computed (``mode="fc"``)
+fc             Boolean   force closure with margin: epsilon > delta (0.001)
+n_contacts     UInt32    contacts at the final configuration
+status         Enum      simulation outcome, one of :data:`STATUS_NAMES`
+=============  ========  ====================================================================
+
+Per-grasp summary columns: ``grasp_id, mode, n_poses, n_fc, p_fc`` (P(fc) = n_fc / n_poses,
+failed simulations count as not force closure), ``planned_epsilon, planned_fc,
+planned_status, planned_n_contacts`` (the unperturbed simulation, always the full epsilon),
+``n_epsilon, mean_epsilon, epsilon_q05, epsilon_q25, epsilon_q50, epsilon_q75, epsilon_q95``
+(over the poses with a finite epsilon; epsilon mode only, else null),
+``share_<status>`` for every status, ``center_x_m, center_y_m, center_z_m`` (rotation centre,
+object frame).
+
+Database runs (``out_dir=...``) stream to Parquet: one part file per finished grasp
+(written to a temporary name, fsynced, renamed) and a line in ``manifest.jsonl`` with its
+SHA-256 and summary. A rerun with the same inputs skips every grasp whose part file checks
+out and recomputes the others, including truncated or corrupted ones. Ctrl-C or a kill loses
+at most the grasp in progress. Memory holds one grasp's per-pose table at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import re
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import polars as pl
+
+from pfc_rs import _core
+from pfc_rs.progress import Progress
+
+#: Simulation outcomes, in the order of the core's status codes.
+STATUS_NAMES: tuple[str, ...] = tuple(_core.STATUS_NAMES)
+STATUS_DTYPE = pl.Enum(list(STATUS_NAMES))
+#: Per-pose columns and dtypes (``grasp_id`` keeps the caller's type).
+POSE_COLUMNS = ("grasp_id", "dx_mm", "dy_mm", "dtheta_deg", "epsilon", "fc", "n_contacts", "status")
+
+_MANIFEST = "manifest.jsonl"
+_CONFIG = "config.json"
+_PARTS = "parts"
+_SUMMARY = "summary.parquet"
+
+
+@dataclasses.dataclass(frozen=True)
+class ErrorModel:
+    """The error model: grid ranges ``(min, max, step)`` in mm and degrees, or random samples.
+
+    Grid values are the multiples ``i * step`` inside ``[min, max]`` (exact, 0 included).
+    ``sampling="uniform"`` draws ``n`` poses uniformly in the box; ``"gaussian"`` draws
+    zero-mean Gaussians with ``sigma_xy_mm`` / ``sigma_theta_deg`` (Dex-Net style, not
+    truncated). Random samples depend only on ``(seed, k)``: reproducible on any machine.
+    Defaults come from the Rust core (``pfc_rs._core.GRID_*``).
+    """
+
+    x_mm: tuple[float, float, float] = (-_core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_STEP_MM)
+    y_mm: tuple[float, float, float] = (-_core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_STEP_MM)
+    theta_deg: tuple[float, float, float] = (
+        -_core.GRID_THETA_HALF_RANGE_DEG,
+        _core.GRID_THETA_HALF_RANGE_DEG,
+        _core.GRID_THETA_STEP_DEG,
+    )
+    sampling: Literal["grid", "uniform", "gaussian"] = "grid"
+    n: int = 0
+    seed: int = 0
+    sigma_xy_mm: float = _core.GAUSSIAN_SIGMA_XY_MM
+    sigma_theta_deg: float = _core.GAUSSIAN_SIGMA_THETA_DEG
+
+    @classmethod
+    def grid(cls, xy_half_mm: float, xy_step_mm: float, theta_half_deg: float, theta_step_deg: float) -> "ErrorModel":
+        """A symmetric grid: x, y in [-xy_half_mm, xy_half_mm], theta in [-theta_half_deg, theta_half_deg]."""
+        xy = (-float(xy_half_mm), float(xy_half_mm), float(xy_step_mm))
+        return cls(x_mm=xy, y_mm=xy, theta_deg=(-float(theta_half_deg), float(theta_half_deg), float(theta_step_deg)))
+
+    @classmethod
+    def uniform(cls, n: int, seed: int = 0) -> "ErrorModel":
+        """``n`` poses uniform in the paper's box."""
+        return cls(sampling="uniform", n=int(n), seed=int(seed))
+
+    @classmethod
+    def gaussian(cls, n: int, seed: int = 0, sigma_xy_mm: float | None = None, sigma_theta_deg: float | None = None) -> "ErrorModel":
+        """``n`` Gaussian poses (defaults: sigma = half the paper's half-ranges, 5 mm and 10 deg)."""
+        d = cls()
+        return cls(
+            sampling="gaussian",
+            n=int(n),
+            seed=int(seed),
+            sigma_xy_mm=d.sigma_xy_mm if sigma_xy_mm is None else float(sigma_xy_mm),
+            sigma_theta_deg=d.sigma_theta_deg if sigma_theta_deg is None else float(sigma_theta_deg),
+        )
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        for k in ("x_mm", "y_mm", "theta_deg"):
+            d[k] = tuple(float(v) for v in d[k])
+        return d
+
+    def poses(self) -> pl.DataFrame:
+        """The poses in evaluation order: columns dx_mm, dy_mm, dtheta_deg (grid: x slowest, theta fastest)."""
+        dx, dy, dt = _core.grid_poses(self.to_dict())
+        return pl.DataFrame({"dx_mm": dx, "dy_mm": dy, "dtheta_deg": dt})
+
+    def __len__(self) -> int:
+        return len(_core.grid_poses(self.to_dict())[0])
+
+
+# ---------------------------------------------------------------------------
+# inputs
+
+
+def scene(hand: Any = "barrett", obj: Any = None) -> "_core.GridScene":
+    """A hand + object ready for simulation (the object's BVH is built once).
+
+    ``obj``: a ``trimesh.Trimesh``, a :class:`pfc_rs.datasets.BuiltinObject`, a
+    ``(vertices, faces)`` pair (metres) or an existing scene. ``hand``: ``"barrett"``.
+    """
+    if isinstance(obj, _core.GridScene):
+        return obj
+    v, f = _mesh_arrays(obj)
+    return _core.GridScene(v, f, str(hand or "barrett"))
+
+
+def _mesh_arrays(obj: Any) -> tuple[np.ndarray, np.ndarray]:
+    if obj is None:
+        raise ValueError("obj: an object mesh is required")
+    mesh = getattr(obj, "mesh", obj)
+    if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
+        v, f = mesh.vertices, mesh.faces
+    elif isinstance(obj, (tuple, list)) and len(obj) == 2:
+        v, f = obj
+    else:
+        raise ValueError(f"obj: expected a trimesh.Trimesh, BuiltinObject or (vertices, faces), got {type(obj).__name__}")
+    v = np.ascontiguousarray(np.asarray(v, dtype=np.float64))
+    f = np.ascontiguousarray(np.asarray(f, dtype=np.int64))
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"obj: vertices and faces must have shape (n, 3), got {v.shape} and {f.shape}")
+    return v, f
+
+
+def _up_of(obj: Any, up) -> list[float]:
+    if up is None:
+        up = getattr(obj, "up", (0.0, 0.0, 1.0))
+    u = np.asarray(up, dtype=np.float64).reshape(-1)
+    if u.shape != (3,) or not np.isfinite(u).all() or not np.linalg.norm(u) > 0:
+        raise ValueError(f"up must be a non-zero finite 3-vector, got {up!r}")
+    return [float(x) for x in u]
+
+
+_GRASP_KEYS = ("position_m", "quaternion_wxyz", "pregrasp_dofs", "final_dofs", "contact_points_m", "contact_links")
+
+
+def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
+    """``(grasp_id, core dict)`` from a mapping or an object with the same attributes."""
+    get = (lambda k: g.get(k)) if isinstance(g, Mapping) else (lambda k: getattr(g, k, None))
+    out: dict = {}
+    for k in _GRASP_KEYS:
+        v = get(k)
+        if v is None:
+            continue
+        a = np.asarray(v)
+        if k == "contact_links":
+            out[k] = [int(x) for x in a.reshape(-1)]
+        elif k == "contact_points_m":
+            out[k] = [tuple(float(c) for c in row) for row in a.reshape(-1, 3)]
+        else:
+            out[k] = [float(x) for x in a.reshape(-1)]
+    for k in ("position_m", "quaternion_wxyz", "pregrasp_dofs"):
+        if k not in out:
+            raise ValueError(f"grasps[{i}]: missing {k!r} (a grasp needs position_m, quaternion_wxyz, pregrasp_dofs)")
+    gid = get("grasp_id")
+    return (i if gid is None else gid), out
+
+
+def _grasp_list(grasps: Any) -> list[tuple[Any, dict]]:
+    if isinstance(grasps, pl.DataFrame):
+        grasps = grasps.iter_rows(named=True)
+    elif isinstance(grasps, Mapping) or hasattr(grasps, "position_m"):
+        grasps = [grasps]
+    out = [_grasp_dict(g, i) for i, g in enumerate(grasps)]
+    ids = [gid for gid, _ in out]
+    if len(set(map(repr, ids))) != len(ids):
+        raise ValueError("grasps: grasp_id values must be unique")
+    return out
+
+
+def _options(mode: str, up, center, sim: Mapping | None) -> dict:
+    if mode not in ("fc", "epsilon"):
+        raise ValueError(f'mode must be "fc" or "epsilon", got {mode!r}')
+    o = {"mode": mode, "up": up}
+    if center is not None:
+        o["center"] = [float(x) for x in np.asarray(center, dtype=np.float64).reshape(3)]
+    for k, v in (sim or {}).items():
+        if k not in ("mu", "fc_delta", "cone_edges", "threshold_m", "support_plane", "phase2b"):
+            raise ValueError(f"sim_options: unknown option {k!r}")
+        o[k] = v
+    return o
+
+
+# ---------------------------------------------------------------------------
+# one grasp
+
+
+def _pose_frame(gid: Any, cols: dict) -> pl.DataFrame:
+    n = len(cols["dx_mm"])
+    eps = pl.Series("epsilon", cols["epsilon"], dtype=pl.Float64).fill_nan(None)
+    status = pl.Series("status", np.asarray(STATUS_NAMES, dtype=object)[cols["status"]].tolist(), dtype=STATUS_DTYPE)
+    return pl.DataFrame(
+        [
+            pl.Series("grasp_id", [gid] * n),
+            pl.Series("dx_mm", cols["dx_mm"], dtype=pl.Float64),
+            pl.Series("dy_mm", cols["dy_mm"], dtype=pl.Float64),
+            pl.Series("dtheta_deg", cols["dtheta_deg"], dtype=pl.Float64),
+            eps,
+            pl.Series("fc", cols["fc"], dtype=pl.Boolean),
+            pl.Series("n_contacts", cols["n_contacts"], dtype=pl.UInt32),
+            status,
+        ]
+    )
+
+
+def _summary_row(gid: Any, mode: str, s: dict) -> dict:
+    row: dict = {"grasp_id": gid, "mode": mode}
+    for k, v in s.items():
+        if k == "center_m":
+            row.update(center_x_m=float(v[0]), center_y_m=float(v[1]), center_z_m=float(v[2]))
+        elif isinstance(v, float) and np.isnan(v):
+            row[k] = None
+        else:
+            row[k] = v
+    return row
+
+
+def _summary_frame(rows: list[dict]) -> pl.DataFrame:
+    df = pl.DataFrame(rows, infer_schema_length=None)
+    casts = {c: pl.Float64 for c in df.columns if c.startswith(("epsilon_q", "share_")) or c in ("mean_epsilon", "p_fc", "planned_epsilon")}
+    return df.with_columns([pl.col(c).cast(t) for c, t in casts.items()])
+
+
+# ---------------------------------------------------------------------------
+# database runs on disk
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _part_name(gid: Any) -> str:
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", str(gid))[:80]
+    tag = hashlib.sha1(repr(gid).encode()).hexdigest()[:8]
+    return f"grasp_{safe}_{tag}.parquet"
+
+
+def _fsync_dir(d: Path) -> None:
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _load_manifest(out: Path) -> dict[str, dict]:
+    """Entries of the manifest whose part file exists, matches its checksum and reads back."""
+    done: dict[str, dict] = {}
+    path = out / _MANIFEST
+    if not path.exists():
+        return done
+    for line in path.read_text().splitlines():
+        try:
+            e = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut by a kill mid-write
+        part = out / _PARTS / e["file"]
+        ok = part.exists() and _sha256(part) == e["sha256"]
+        if ok:
+            try:
+                ok = pl.read_parquet_schema(part) is not None and pl.scan_parquet(part).select(pl.len()).collect().item() == e["rows"]
+            except Exception:  # noqa: BLE001 - any read failure means "not trusted"
+                ok = False
+        if ok:
+            done[e["key"]] = e
+        else:
+            done.pop(e["key"], None)
+            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; its grasp is recomputed", stacklevel=3)
+    return done
+
+
+def _check_config(out: Path, config: dict) -> None:
+    path = out / _CONFIG
+    text = json.dumps(config, sort_keys=True, default=str)
+    if path.exists():
+        old = path.read_text()
+        if old != text:
+            raise ValueError(
+                f"out_dir {str(out)!r} holds a run with a different configuration (error model, mode, options or object);"
+                " use another directory or delete it"
+            )
+        return
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _write_part(out: Path, key: str, gid: Any, df: pl.DataFrame, summary: dict) -> dict:
+    parts = out / _PARTS
+    name = _part_name(gid)
+    tmp = parts / (name + ".tmp")
+    df.write_parquet(tmp, statistics=True)
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, parts / name)
+    _fsync_dir(parts)
+    entry = {"key": key, "file": name, "sha256": _sha256(parts / name), "rows": df.height, "summary": summary}
+    with open(out / _MANIFEST, "a") as fh:
+        fh.write(json.dumps(entry, default=str) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    return entry
+
+
+# ---------------------------------------------------------------------------
+# public API
+
+
+def evaluate(
+    hand: Any,
+    obj: Any,
+    grasps: Any,
+    error_model: ErrorModel | None = None,
+    mode: Literal["fc", "epsilon"] = "fc",
+    per_pose: bool = False,
+    threads: int | None = None,
+    progress: bool | Callable[[int, int], Any] | None = None,
+    *,
+    out_dir: str | os.PathLike | None = None,
+    up=None,
+    center=None,
+    sim_options: Mapping | None = None,
+    chunk: int = 2048,
+):
+    """P(fc) and epsilon statistics of planned grasps under an error model.
+
+    Parameters
+    ----------
+    hand : str
+        ``"barrett"`` (the built-in BH8-280).
+    obj : trimesh.Trimesh, BuiltinObject, (vertices, faces) or scene
+        The object mesh (metres, object frame).
+    grasps : iterable of mappings (or objects, or a polars DataFrame)
+        Each with ``position_m`` (3,), ``quaternion_wxyz`` (4,), ``pregrasp_dofs`` (4,) (radians)
+        and optionally ``final_dofs``, ``contact_points_m`` (k, 3), ``contact_links`` (k,),
+        ``grasp_id``. Planned contacts set the rotation centre; without them the centroid of
+        the unperturbed simulation's contacts is used.
+    error_model : ErrorModel
+        Default: the paper's 18,081-pose grid.
+    mode : "fc" or "epsilon"
+        ``"fc"``: the certified epsilon > delta test per pose (fast; epsilon column null);
+        ``"epsilon"``: the exact epsilon per pose (distribution statistics).
+    per_pose : bool
+        Also return the per-pose table (in memory, or a LazyFrame over the part files when
+        ``out_dir`` is given).
+    threads : int, optional
+        Worker threads (default: all cores). Results do not depend on it.
+    progress : None, bool or callable
+        None: a bar on a terminal only; False: quiet; True: always; a callable is called as
+        ``progress(done_simulations, total_simulations)`` after each chunk (raising from it
+        stops the run; finished grasps stay on disk).
+    out_dir : path, optional
+        Stream a database run to Parquet (see the module doc); resumes a previous run.
+    up : (3,), optional
+        Support-surface normal in the object frame (default: ``obj.up`` or +z).
+    center : (3,), optional
+        Override of the rotation centre (metres, object frame).
+    sim_options : mapping, optional
+        ``mu, fc_delta, cone_edges, threshold_m, support_plane, phase2b``.
+
+    Returns
+    -------
+    summary : polars.DataFrame, one row per grasp (input order); ``(summary, per_pose)`` when
+    ``per_pose=True``.
+    """
+    model = error_model or ErrorModel()
+    if not isinstance(model, ErrorModel):
+        raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
+    if threads is not None and (int(threads) < 1):
+        raise ValueError(f"threads must be >= 1 or None, got {threads}")
+    upv = _up_of(obj, up)
+    opts = _options(mode, upv, center, sim_options)
+    glist = _grasp_list(grasps)
+    sc = scene(hand, obj)
+    model_d = model.to_dict()
+    n_poses = len(model)
+
+    out = Path(out_dir) if out_dir is not None else None
+    done: dict[str, dict] = {}
+    if out is not None:
+        (out / _PARTS).mkdir(parents=True, exist_ok=True)
+        v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
+        fingerprint = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
+        _check_config(out, {"error_model": model_d, "options": opts, "hand": str(hand), "object_sha256": fingerprint})
+        done = _load_manifest(out)
+
+    todo = [(gid, g) for gid, g in glist if repr(gid) not in done]
+    total = len(todo) * n_poses
+    callback = progress if callable(progress) else None
+    quiet = None if progress is None else (not progress if not callable(progress) else None)
+    summaries: dict[str, dict] = {k: e["summary"] for k, e in done.items()}
+    frames: list[pl.DataFrame] = []
+    with Progress(total, "sims", quiet=quiet) as bar:
+        base = 0
+        for gid, g in todo:
+            last = [0]
+
+            def tick(n_done: int, _last=last, _base=base) -> None:
+                bar.update(n_done - _last[0])
+                _last[0] = n_done
+                if callback is not None:
+                    callback(_base + n_done, total)
+
+            cols, s = _core.grid_evaluate(sc, g, model_d, opts, threads, int(chunk), tick)
+            row = _summary_row(gid, mode, s)
+            df = _pose_frame(gid, cols)
+            if out is not None:
+                _write_part(out, repr(gid), gid, df, row)
+            elif per_pose:
+                frames.append(df)
+            summaries[repr(gid)] = row
+            base += n_poses
+            del df, cols
+
+    summary = _summary_frame([summaries[repr(gid)] for gid, _ in glist])
+    if out is not None:
+        tmp = out / (_SUMMARY + ".tmp")
+        summary.write_parquet(tmp)
+        os.replace(tmp, out / _SUMMARY)
+    if not per_pose:
+        return summary
+    if out is not None:
+        files = [str(out / _PARTS / _part_name(gid)) for gid, _ in glist]
+        return summary, pl.scan_parquet(files)
+    return summary, (pl.concat(frames) if frames else _pose_frame(0, {k: [] for k in ("dx_mm", "dy_mm", "dtheta_deg", "epsilon", "fc", "n_contacts")} | {"status": np.zeros(0, np.uint8)}).clear())
+
+
+def robustness_radius(
+    hand: Any,
+    obj: Any,
+    grasps: Any,
+    error_model: ErrorModel | None = None,
+    threads: int | None = None,
+    *,
+    up=None,
+    center=None,
+    sim_options: Mapping | None = None,
+    batch: int | None = None,
+) -> pl.DataFrame:
+    """The robustness radius of each grasp (the paper's proposed pose-error analog of epsilon).
+
+    The smallest normalised pose error ``||(dx / 10 mm, dy / 10 mm, dtheta / 20 deg)||_2`` of
+    the model's poses at which the grasp is not force closure: poses are visited by increasing
+    norm (ties by pose order) and the search stops at the first failure. Each axis is divided
+    by the paper's half-range, so the model's box is the unit cube and one unit is a full-range
+    error on any axis (the paper sized the ranges so each moves the contacts by >= 10 mm);
+    Euclidean because simultaneous errors compound.
+
+    Columns: grasp_id, radius (+inf when no pose fails: then the radius exceeds
+    ``max_norm_evaluated``), within_box (the failure's ball lies inside the model's box),
+    n_evaluated, fail_dx_mm, fail_dy_mm, fail_dtheta_deg, fail_n_contacts, fail_status.
+    """
+    model = error_model or ErrorModel()
+    opts = _options("fc", _up_of(obj, up), center, sim_options)
+    sc = scene(hand, obj)
+    rows = []
+    for gid, g in _grasp_list(grasps):
+        r = _core.grid_robustness(sc, g, model.to_dict(), opts, threads, batch)
+        f = r["failing"] or {}
+        rows.append(
+            {
+                "grasp_id": gid,
+                "radius": r["radius"],
+                "within_box": r["within_box"],
+                "max_norm_evaluated": r["max_norm_evaluated"],
+                "n_evaluated": r["n_evaluated"],
+                "fail_dx_mm": f.get("dx_mm"),
+                "fail_dy_mm": f.get("dy_mm"),
+                "fail_dtheta_deg": f.get("dtheta_deg"),
+                "fail_n_contacts": f.get("n_contacts"),
+                "fail_status": f.get("status"),
+            }
+        )
+    return pl.DataFrame(rows, infer_schema_length=None)
+
+
+def read_run(out_dir: str | os.PathLike) -> tuple[pl.DataFrame, pl.LazyFrame]:
+    """``(summary, per_pose)`` of a finished (or partial) database run in ``out_dir``: the
+    summaries from the manifest's verified entries and a LazyFrame over their part files."""
+    out = Path(out_dir)
+    done = _load_manifest(out)
+    summary = _summary_frame([e["summary"] for e in done.values()]) if done else pl.DataFrame()
+    files = [str(out / _PARTS / e["file"]) for e in done.values()]
+    return summary, (pl.scan_parquet(files) if files else pl.LazyFrame())
