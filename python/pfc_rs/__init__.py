@@ -7,6 +7,7 @@ computes the pieces of that analysis with a Rust core:
 - :mod:`pfc_rs.quality` - GraspIt!-compatible contact wrenches and the exact epsilon
   (Ferrari-Canny) quality, force-closure tests, exact-cone (SOCP) variants;
 - :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects.
+- :mod:`pfc_rs.grid` - pose-error grids, P(fc) per grasp, robustness radius, Parquet runs.
 
 Units: metres in the core; mm and degrees only where a name says so.
 """
@@ -33,7 +34,12 @@ from pfc_rs.quality import (
     torque_scale,
 )
 
+from pfc_rs.grid import ErrorModel, evaluate, robustness_radius
+
 __all__ = [
+    "ErrorModel",
+    "evaluate",
+    "robustness_radius",
     "CONE_EDGES",
     "CONTACT_THRESHOLD_M",
     "FC_DELTA",

@@ -41,3 +41,39 @@ def exact_cone_distance(
 def exact_cone_force_closure(
     points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
 ) -> dict: ...
+
+# pose-error grid (rust/bindings/src/grid.rs)
+STATUS_NAMES: list[str]
+GAUSSIAN_SIGMA_XY_MM: float
+GAUSSIAN_SIGMA_THETA_DEG: float
+ROBUSTNESS_BATCH: int
+
+class GridScene:
+    def __init__(self, vertices: NDArray[np.float64], triangles: NDArray[np.int64], hand: str = "barrett") -> None: ...
+    @property
+    def n_triangles(self) -> int: ...
+    @property
+    def center_of_gravity(self) -> list[float]: ...
+    @property
+    def num_dofs(self) -> int: ...
+
+def grid_evaluate(
+    scene: GridScene,
+    grasp: dict,
+    error_model: dict,
+    options: dict,
+    threads: int | None = None,
+    chunk: int = 2048,
+    progress: object | None = None,
+) -> tuple[dict[str, NDArray], dict]: ...
+def grid_robustness(
+    scene: GridScene,
+    grasp: dict,
+    error_model: dict,
+    options: dict,
+    threads: int | None = None,
+    batch: int | None = None,
+    xy_scale_mm: float | None = None,
+    theta_scale_deg: float | None = None,
+) -> dict: ...
+def grid_poses(error_model: dict) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...

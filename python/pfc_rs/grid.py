@@ -243,6 +243,12 @@ def _pose_frame(gid: Any, cols: dict) -> pl.DataFrame:
     )
 
 
+def _empty_poses() -> pl.DataFrame:
+    cols = {k: np.zeros(0) for k in ("dx_mm", "dy_mm", "dtheta_deg", "epsilon")}
+    cols.update(fc=np.zeros(0, bool), n_contacts=np.zeros(0, np.uint32), status=np.zeros(0, np.uint8))
+    return _pose_frame(0, cols)
+
+
 def _summary_row(gid: Any, mode: str, s: dict) -> dict:
     row: dict = {"grasp_id": gid, "mode": mode}
     for k, v in s.items():
@@ -469,7 +475,7 @@ def evaluate(
     if out is not None:
         files = [str(out / _PARTS / _part_name(gid)) for gid, _ in glist]
         return summary, pl.scan_parquet(files)
-    return summary, (pl.concat(frames) if frames else _pose_frame(0, {k: [] for k in ("dx_mm", "dy_mm", "dtheta_deg", "epsilon", "fc", "n_contacts")} | {"status": np.zeros(0, np.uint8)}).clear())
+    return summary, (pl.concat(frames) if frames else _empty_poses())
 
 
 def robustness_radius(

@@ -1,0 +1,182 @@
+"""pfc_rs.grid: P(fc) over pose-error grids, invariance, determinism, Parquet runs and resume."""
+
+import math
+import os
+import warnings
+
+import numpy as np
+import polars as pl
+import pytest
+import trimesh
+from polars.testing import assert_frame_equal
+
+from pfc_rs import _core
+from pfc_rs.grid import ErrorModel, STATUS_NAMES, evaluate, read_run, robustness_radius
+
+# Palm looking down (-z) from above: a rotation of pi about x, quaternion (w, x, y, z) = (0, 1, 0, 0).
+DOWN = [0.0, 1.0, 0.0, 0.0]
+COARSE = ErrorModel.grid(20, 10, 40, 20)  # 5 x 5 x 5 = 125 poses
+
+
+@pytest.fixture(scope="module")
+def box():
+    """A 60 x 60 x 120 mm box, top face at z = 0."""
+    b = trimesh.creation.box((0.06, 0.06, 0.12))
+    b.apply_translation((0.0, 0.0, -0.06))
+    return b
+
+
+def box_grasps(n=3):
+    return [
+        {"grasp_id": f"g{k}", "position_m": [0.004 * k, 0.0, 0.05], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0.0, 0.1 * k, 0.1 * k, 0.0]}
+        for k in range(n)
+    ]
+
+
+def test_grid_defaults_are_the_papers():
+    m = ErrorModel()
+    assert len(m) == 18_081 == 21 * 21 * 41
+    p = m.poses()
+    for col, half in (("dx_mm", 10), ("dy_mm", 10), ("dtheta_deg", 20)):
+        vals = np.unique(p[col].to_numpy())
+        np.testing.assert_array_equal(vals, np.arange(-half, half + 1, dtype=float))  # exact integers
+    assert p.filter((pl.col("dx_mm") == 0) & (pl.col("dy_mm") == 0) & (pl.col("dtheta_deg") == 0)).height == 1
+    assert m.x_mm == (-_core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_STEP_MM)
+    g = ErrorModel.gaussian(50, seed=4)
+    assert_frame_equal(g.poses(), ErrorModel.gaussian(50, seed=4).poses())
+    with pytest.raises(ValueError, match="step"):
+        len(ErrorModel(x_mm=(-1.0, 1.0, 0.0)))
+
+
+def test_grid_pfc_in_unit_interval_and_equals_per_pose_mean(box):
+    summary, poses = evaluate("barrett", box, box_grasps(2), COARSE, mode="epsilon", per_pose=True, progress=False)
+    assert summary.height == 2 and poses.height == 2 * len(COARSE)
+    assert list(poses.columns) == ["grasp_id", "dx_mm", "dy_mm", "dtheta_deg", "epsilon", "fc", "n_contacts", "status"]
+    per = poses.group_by("grasp_id", maintain_order=True).agg(pl.col("fc").mean().alias("mean_fc"))
+    joined = summary.join(per, on="grasp_id")
+    assert ((joined["p_fc"] >= 0) & (joined["p_fc"] <= 1)).all()
+    np.testing.assert_array_equal(joined["p_fc"].to_numpy(), joined["mean_fc"].to_numpy())
+    # fc is epsilon > delta pose by pose; shares sum to 1; the unperturbed pose is the planned one.
+    assert (poses["fc"] == (poses["epsilon"] > _core.FC_DELTA)).all()
+    shares = summary.select([f"share_{s}" for s in STATUS_NAMES]).sum_horizontal()
+    np.testing.assert_allclose(shares.to_numpy(), 1.0)
+    zero = poses.filter((pl.col("dx_mm") == 0) & (pl.col("dy_mm") == 0) & (pl.col("dtheta_deg") == 0))
+    assert zero["epsilon"].to_list() == summary["planned_epsilon"].to_list()
+    q = summary.select("epsilon_q05", "epsilon_q25", "epsilon_q50", "epsilon_q75", "epsilon_q95").to_numpy()
+    assert (np.diff(q, axis=1) >= 0).all()
+    # fc mode: same fc column, epsilon not computed (null) except -inf without contacts.
+    s_fc, p_fc = evaluate("barrett", box, box_grasps(2), COARSE, mode="fc", per_pose=True, progress=False)
+    assert_frame_equal(p_fc.drop("epsilon"), poses.drop("epsilon"))
+    assert p_fc.filter(pl.col("status") == "ok")["epsilon"].null_count() == p_fc.filter(pl.col("status") == "ok").height
+    assert s_fc["p_fc"].to_list() == summary["p_fc"].to_list()
+
+
+def test_grid_deterministic_across_threads(box):
+    a = evaluate("barrett", box, box_grasps(1), COARSE, mode="epsilon", per_pose=True, threads=1, progress=False)
+    b = evaluate("barrett", box, box_grasps(1), COARSE, mode="epsilon", per_pose=True, threads=2, progress=False, chunk=7)
+    assert_frame_equal(a[0], b[0])
+    assert_frame_equal(a[1], b[1])
+
+
+def test_grid_sphere_outcome_independent_of_theta():
+    """A sphere turned about its own centre is the same sphere: at a given (dx, dy) every theta
+    must give the same outcome. Only the tessellation breaks the symmetry: on a level-5
+    icosphere (20,480 faces, r = 40 mm) facet normals are within ~1.2 deg of the sphere's and
+    the faceted surface within 0.01 mm of it, which moves each contact wrench by ~2% of its
+    norm; the discrete contact selection (3 mm per-link merge, stop band of the contact
+    threshold) adds jumps between nearby contact sets. Measured spread of epsilon over theta
+    is <= 0.10 (epsilon up to 1.5 here); we allow 0.15, and allow fc to differ only where
+    epsilon is within that band of delta."""
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.04)
+    grasp = {"position_m": [0.0, 0.0, 0.1], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0.0] * 4}
+    model = ErrorModel(x_mm=(0.0, 50.0, 10.0), y_mm=(0.0, 50.0, 10.0), theta_deg=(-40.0, 40.0, 20.0))
+    _, poses = evaluate("barrett", sphere, [grasp], model, mode="epsilon", per_pose=True, center=(0, 0, 0), progress=False)
+    band = 0.15
+    agg = poses.group_by("dx_mm", "dy_mm").agg(
+        pl.col("fc").n_unique().alias("n_outcomes"),
+        (pl.col("epsilon").max() - pl.col("epsilon").min()).alias("spread"),
+        (pl.col("epsilon") - _core.FC_DELTA).abs().min().alias("margin"),
+        pl.col("status").n_unique().alias("n_status"),
+    )
+    assert (agg["n_status"] == 1).all()
+    assert agg["spread"].max() <= band, agg.sort("spread").tail(3)
+    flips = agg.filter(pl.col("n_outcomes") > 1)
+    assert (flips["margin"] < band).all(), flips
+    # Both outcomes occur across (dx, dy): the test is not vacuous.
+    assert 0 < poses["fc"].mean() < 1
+
+
+def test_grid_robustness_radius_matches_scan(box):
+    model = ErrorModel.grid(30, 10, 60, 20)
+    r = robustness_radius("barrett", box, box_grasps(1), model, batch=5)
+    _, poses = evaluate("barrett", box, box_grasps(1), model, per_pose=True, progress=False)
+    norm = ((pl.col("dx_mm") / 10) ** 2 + (pl.col("dy_mm") / 10) ** 2 + (pl.col("dtheta_deg") / 20) ** 2).sqrt()
+    fails = poses.with_row_index("k").with_columns(norm.alias("norm")).filter(~pl.col("fc")).sort("norm", "k")
+    assert fails.height > 0
+    assert r["radius"][0] == pytest.approx(fails["norm"][0], rel=0, abs=1e-12)
+    assert (r["fail_dx_mm"][0], r["fail_dy_mm"][0], r["fail_dtheta_deg"][0]) == (fails["dx_mm"][0], fails["dy_mm"][0], fails["dtheta_deg"][0])
+
+
+def test_grid_resume_after_interruption_equals_full_run(box, tmp_path):
+    grasps = box_grasps(3)
+    full, full_poses = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path / "full", per_pose=True, progress=False)
+    n = len(COARSE)
+
+    class Stop(Exception):
+        pass
+
+    def interrupt(done, total):
+        if done > 1.5 * n:  # grasp 0 written, grasp 1 half done
+            raise Stop
+
+    with pytest.raises(Stop):
+        evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path / "run", progress=interrupt, chunk=10)
+    parts = os.listdir(tmp_path / "run" / "parts")
+    assert len([p for p in parts if p.endswith(".parquet")]) == 1
+    partial, _ = read_run(tmp_path / "run")
+    assert partial["grasp_id"].to_list() == ["g0"]
+    totals = []
+    resumed, resumed_poses = evaluate(
+        "barrett", box, grasps, COARSE, out_dir=tmp_path / "run", per_pose=True, progress=lambda d, t: totals.append(t)
+    )
+    assert set(totals) == {2 * n}  # only the two unfinished grasps were simulated
+    assert_frame_equal(resumed, full)
+    assert_frame_equal(resumed_poses.collect(), full_poses.collect())
+    # A finished run resumes to a no-op.
+    again = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path / "run", progress=lambda d, t: pytest.fail("recomputed"))
+    assert_frame_equal(again, full)
+    with pytest.raises(ValueError, match="different configuration"):
+        evaluate("barrett", box, grasps, COARSE, mode="epsilon", out_dir=tmp_path / "run", progress=False)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip"])
+def test_grid_corrupted_part_is_detected_and_recomputed(box, tmp_path, damage):
+    grasps = box_grasps(2)
+    full = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path, progress=False)
+    part = sorted((tmp_path / "parts").glob("*.parquet"))[0]
+    data = bytearray(part.read_bytes())
+    if damage == "truncate":
+        data = data[: len(data) // 2]
+    else:
+        data[len(data) // 2] ^= 0xFF
+    part.write_bytes(bytes(data))
+    totals = []
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        again = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path, progress=lambda d, t: totals.append(t))
+    assert any("corrupted" in str(x.message) for x in w)
+    assert set(totals) == {len(COARSE)}  # exactly one grasp recomputed
+    assert_frame_equal(again, full)
+    assert pl.read_parquet(part).height == len(COARSE)
+
+
+def test_grid_bad_arguments_name_the_argument(box):
+    with pytest.raises(ValueError, match="mode"):
+        evaluate("barrett", box, box_grasps(1), COARSE, mode="fast")
+    with pytest.raises(ValueError, match="quaternion_wxyz"):
+        evaluate("barrett", box, [{"position_m": [0, 0, 0.1], "pregrasp_dofs": [0.0] * 4}], COARSE)
+    with pytest.raises(ValueError, match="hand"):
+        evaluate("shadow", box, box_grasps(1), COARSE)
+    with pytest.raises(ValueError, match="unique"):
+        evaluate("barrett", box, box_grasps(1) * 2, COARSE)
+    assert math.isinf(robustness_radius("barrett", box, box_grasps(1), ErrorModel.grid(0, 1, 0, 1))["radius"][0])
