@@ -180,3 +180,16 @@ def test_grid_bad_arguments_name_the_argument(box):
     with pytest.raises(ValueError, match="unique"):
         evaluate("barrett", box, box_grasps(1) * 2, COARSE)
     assert math.isinf(robustness_radius("barrett", box, box_grasps(1), ErrorModel.grid(0, 1, 0, 1))["radius"][0])
+
+
+def test_grid_torn_manifest_line_is_ignored(box, tmp_path):
+    grasps = box_grasps(2)
+    full = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path, progress=False)
+    m = tmp_path / "manifest.jsonl"
+    lines = m.read_text().splitlines()
+    m.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # killed mid-append
+    totals = []
+    again = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path, progress=lambda d, t: totals.append(t))
+    assert set(totals) == {len(COARSE)}
+    assert_frame_equal(again, full)
+    assert len(read_run(tmp_path)[0]) == 2

@@ -348,8 +348,15 @@ def _write_part(out: Path, key: str, gid: Any, df: pl.DataFrame, summary: dict) 
     os.replace(tmp, parts / name)
     _fsync_dir(parts)
     entry = {"key": key, "file": name, "sha256": _sha256(parts / name), "rows": df.height, "summary": summary}
-    with open(out / _MANIFEST, "a") as fh:
-        fh.write(json.dumps(entry, default=str) + "\n")
+    manifest = out / _MANIFEST
+    # A kill mid-append can leave a line without its newline: start on a fresh line.
+    torn = False
+    if manifest.exists() and manifest.stat().st_size > 0:
+        with open(manifest, "rb") as fh:
+            fh.seek(-1, os.SEEK_END)
+            torn = fh.read(1) != b"\n"
+    with open(manifest, "a") as fh:
+        fh.write(("\n" if torn else "") + json.dumps(entry, default=str) + "\n")
         fh.flush()
         os.fsync(fh.fileno())
     return entry
