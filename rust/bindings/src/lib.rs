@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 mod grid;
+mod pipeline;
 
 use pfc_rs::defaults;
 use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
@@ -227,6 +228,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conic_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
+    pipeline::register(m)?;
     grid::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

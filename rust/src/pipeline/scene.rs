@@ -7,6 +7,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry3d_f64::partitioning::TraversalAction;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Shape, SharedShape};
 
@@ -34,6 +35,10 @@ pub(crate) struct Scene<'a> {
     pub reach: Vec<Vec<f64>>,
     /// Obstacle AABBs (object frame) loosened by the contact threshold.
     aabbs: [Aabb; 2],
+    /// Closest triangle last found per (part, obstacle): warm starts for later gap queries.
+    hints: Vec<std::cell::Cell<u32>>,
+    /// Index of each link's first part in `hints` / 2.
+    part_offset: Vec<usize>,
 }
 
 /// A motion stopped by an obstacle: the motion parameter reached, the link and obstacle
@@ -62,7 +67,19 @@ impl<'a> Scene<'a> {
         let loose = |a: Aabb| a.loosened(copts.threshold_m);
         let obj_aabb = loose(object.mesh().local_aabb());
         let table_aabb = table.as_ref().map(|t| loose(t.mesh().local_aabb())).unwrap_or(obj_aabb);
-        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb] })
+        let mut part_offset = Vec::with_capacity(hand.num_links());
+        let mut n = 0;
+        for l in 0..hand.num_links() {
+            part_offset.push(n);
+            n += hand.link(l).expect("link").parts().len();
+        }
+        let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
+        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb], hints, part_offset })
+    }
+
+    /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
+    pub fn hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<u32> {
+        &self.hints[2 * (self.part_offset[link] + part) + obstacle]
     }
 
     /// The obstacles in order: (index, mesh, loosened AABB).
@@ -167,6 +184,9 @@ impl HandState {
 /// Gap (metres) above which the cheap box-separation bound is trusted for advancing, below
 /// which the exact (GJK) gap is computed.
 const NEAR_M: f64 = 1.0e-3;
+/// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
+/// distance bound is not opened (the bound then errs by at most a factor 2).
+const LB_NODE_RATIO: f64 = 0.5;
 
 /// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
 /// overlap), by a best-first walk of the mesh's BVH.
@@ -203,30 +223,54 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         }
         parry3d_f64::query::distance(&id, &t, pose, shape).ok()
     };
+    let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
+        let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
+        let box_d = msum.distance_to_origin();
+        let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        if box_d >= best {
+            return (box_d, h.norm());
+        }
+        let cl = inv.transform_point(&c);
+        let mut sep: f64 = box_d;
+        for a in 0..3 {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
+        }
+        (sep, h.norm())
+    };
+    if !exact {
+        // Lower bound only: depth-first, and a node small next to its own bound stands for its
+        // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
+        let mut best = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+        if best <= 0.0 {
+            return 0.0;
+        }
+        mesh.bvh().traverse(|node| {
+            let (b, r) = node_bound(node, best);
+            if b >= best {
+                return TraversalAction::Prune;
+            }
+            if let Some(tri) = node.leaf_data() {
+                best = best.min(tri_cost(tri, best).unwrap_or(b));
+                return TraversalAction::Prune;
+            }
+            if r <= LB_NODE_RATIO * b {
+                best = b;
+                return TraversalAction::Prune;
+            }
+            if best <= 0.0 {
+                return TraversalAction::EarlyExit;
+            }
+            TraversalAction::Continue
+        });
+        return best.max(0.0);
+    }
     // Warm start: the previous closest triangle bounds the search from the first node.
     let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
     if start <= 0.0 {
         return 0.0;
     }
-    let best = mesh.bvh().find_best(
-        start,
-        |node: &parry3d_f64::partitioning::BvhNode, best: f64| {
-            let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
-            let box_d = msum.distance_to_origin();
-            if box_d >= best {
-                return box_d;
-            }
-            let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
-            let cl = inv.transform_point(&c);
-            let mut sep: f64 = box_d;
-            for a in 0..3 {
-                let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
-                sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
-            }
-            sep
-        },
-        |tri, best| tri_cost(tri, best),
-    );
+    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0, |tri, best| tri_cost(tri, best));
     match best {
         Some((tri, d)) => {
             *hint = tri;
@@ -266,6 +310,11 @@ pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
         return NEAR_M; // far: the cheap bound says > 1 mm
     }
     mesh_gap(obs, shape, pose, &mut hint, true)
+}
+
+/// Is the part entirely inside the (closed) obstacle? Meaningful when its gap is positive.
+pub(crate) fn part_enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
+    enclosed(obs, shape, pose)
 }
 
 /// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
@@ -331,6 +380,7 @@ impl Motion<'_> {
 fn cast_part(
     scene: &Scene,
     obs: &GraspObject,
+    hint_slot: &std::cell::Cell<u32>,
     shape: &SharedShape,
     pose0: &Isometry3<f64>,
     motion: Motion,
@@ -342,45 +392,50 @@ fn cast_part(
     let o = &scene.copts;
     let slack = 1e-3 * o.gap_tolerance_m;
     let shape = shape.as_ref();
-    let mut hint = u32::MAX;
+    let mut hint = hint_slot.get();
     let mut t = 0.0;
     let mut first_exact = true;
-    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize| {
+    let mut near = false;
+    let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
+        hint_slot.set(hint);
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
     };
     for it in 1..=o.max_iterations {
         let pose = motion.pose(pose0, t);
-        let lb = mesh_gap(obs, shape, &pose, &mut hint, false);
+        let lb = if near { 0.0 } else { mesh_gap(obs, shape, &pose, &mut hint, false) };
         let g = if lb > NEAR_M {
             lb
         } else {
+            near = true;
             let g = mesh_gap(obs, shape, &pose, &mut hint, true);
             if first_exact {
                 first_exact = false;
                 if g <= 0.0 || enclosed(obs, shape, &pose) {
-                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it);
+                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
                 }
                 if t == 0.0 && g <= o.target_gap_m + o.gap_tolerance_m {
-                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it);
+                    return hit(t, g, StartState::InContact, g >= o.target_gap_m - slack, it, hint);
                 }
             }
             let excess = g - o.target_gap_m;
             if excess <= o.gap_tolerance_m {
-                return hit(t, g, StartState::Clear, excess >= -slack, it);
+                return hit(t, g, StartState::Clear, excess >= -slack, it, hint);
             }
             g
         };
         if !motion.moves() {
+            hint_slot.set(hint);
             return Ok(None);
         }
         let dt = motion.step(g - o.target_gap_m);
         if t + dt >= t_max {
+            hint_slot.set(hint);
             return Ok(None);
         }
         t += dt;
     }
     let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
-    hit(t, g, StartState::Clear, false, o.max_iterations)
+    hit(t, g, StartState::Clear, false, o.max_iterations, hint)
 }
 
 /// The whole hand (every link with parts) translating by up to `max_m` along `dir` (object
@@ -395,7 +450,7 @@ pub(crate) fn cast_hand_translation(
     let mut best: Option<MotionHit> = None;
     for l in 0..hand.num_links() {
         let lp = state.link_pose(l);
-        for part in hand.link(l).expect("link").parts() {
+        for (pi, part) in hand.link(l).expect("link").parts().iter().enumerate() {
             let pose = lp * part.collider_pose();
             let shape = part.collider();
             let far = best.map_or(max_m, |b| b.t);
@@ -406,7 +461,8 @@ pub(crate) fn cast_hand_translation(
                     continue;
                 }
                 let limit = best.map_or(max_m, |b| b.t);
-                if let Some((h, t)) = cast_part(scene, obs, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                let slot = scene.hint(l, pi, oi);
+                if let Some((h, t)) = cast_part(scene, obs, slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
                     take_min(&mut best, h, t, l, oi);
                 }
             }
@@ -463,7 +519,8 @@ pub(crate) fn cast_chain_motion(
     let pivot = Point3::from(f_first.translation.vector);
     let axis = f_first.rotation * Vector3::z();
     let mut best: Option<MotionHit> = None;
-    for k in first..n {
+    // Distal links first: fingertips usually touch first, and later casts stop at the best hit so far.
+    for k in (first..n).rev() {
         let l = hand.link_index(c, k).expect("chain link");
         let parts = hand.link(l).expect("link").parts();
         if parts.is_empty() {
@@ -474,7 +531,7 @@ pub(crate) fn cast_chain_motion(
         let ball_r = reach[first];
         let lp = state.link_pose(l);
         let palm = state.palm;
-        for part in parts {
+        for (pi, part) in parts.iter().enumerate() {
             let shape = part.collider();
             let cp = *part.collider_pose();
             let pose0 = lp * cp;
@@ -489,7 +546,7 @@ pub(crate) fn cast_chain_motion(
                     continue;
                 }
                 let limit = best.map_or(t_max, |b| b.t);
-                if let Some((h, t)) = cast_part(scene, obs, shape, &pose0, motion, limit)? {
+                if let Some((h, t)) = cast_part(scene, obs, scene.hint(l, pi, oi), shape, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }
