@@ -61,17 +61,29 @@ fn setup() -> (HandModel, GraspObject, Grasp) {
     (barrett_bh8_280(), handle(100, 50), grasp)
 }
 
+/// CPU seconds (user + system) of this process, from /proc (0 where unavailable): the
+/// machine is shared, so wall time alone overstates the cost.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = rest.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    // After the command name (state is not numeric): ppid .. cmajflt, then utime, stime.
+    if f.len() > 11 { (f[10] + f[11]) / 100.0 } else { 0.0 }
+}
+
 fn full_grid_once() {
     let (hand, obj, grasp) = setup();
     let model = ErrorModel::default();
     println!("\nfull grid ({} poses, {} triangles, {} threads):", model.len(), obj.triangles().len(), rayon::current_num_threads());
     for mode in [EvalMode::Fc, EvalMode::Epsilon] {
-        let t = Instant::now();
+        let (t, c0) = (Instant::now(), cpu_seconds());
         let e = evaluate_grasp(&hand, &obj, &grasp, &model, &EvalOptions { mode, ..Default::default() }).unwrap();
         let s = t.elapsed().as_secs_f64();
+        let cpu = cpu_seconds() - c0;
         println!(
-            "  {:>7}: {s:6.2} s wall, {:7.0} poses/s, P(fc) = {:.4}, planned epsilon = {:.4}, status counts {:?}",
+            "  {:>7}: {s:6.2} s wall, {cpu:6.2} s CPU ({:.0} us CPU/pose), {:7.0} poses/s, P(fc) = {:.4}, planned epsilon = {:.4}, status counts {:?}",
             mode.as_str(),
+            1e6 * cpu / model.len() as f64,
             model.len() as f64 / s,
             e.summary.p_fc,
             e.summary.planned_epsilon,

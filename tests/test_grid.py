@@ -193,3 +193,13 @@ def test_grid_torn_manifest_line_is_ignored(box, tmp_path):
     assert set(totals) == {len(COARSE)}
     assert_frame_equal(again, full)
     assert len(read_run(tmp_path)[0]) == 2
+
+
+def test_grid_accepts_the_pipeline_binding_grasp_keys(box):
+    a = evaluate("barrett", box, box_grasps(1), COARSE, per_pose=True, progress=False)[1]
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # rotation of pi about x
+    pose[:3, 3] = [0.0, 0.0, 0.05]
+    g = {"grasp_id": "g0", "pose": pose, "dofs": [0.0] * 4}
+    b = evaluate("barrett", box, [g], COARSE, per_pose=True, progress=False)[1]
+    assert_frame_equal(a, b)

@@ -142,7 +142,13 @@ def scene(hand: Any = "barrett", obj: Any = None) -> "_core.GridScene":
     if isinstance(obj, _core.GridScene):
         return obj
     v, f = _mesh_arrays(obj)
-    return _core.GridScene(v, f, str(hand or "barrett"))
+    return _core.GridScene(v, f, _hand_name(hand))
+
+
+def _hand_name(hand: Any) -> str:
+    """``"barrett"`` for the name or for a ``pfc_rs._core.Hand`` of the built-in Barrett."""
+    name = str(getattr(hand, "name", hand) or "barrett")
+    return "barrett" if "barrett" in name.lower() else name
 
 
 def _mesh_arrays(obj: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -172,13 +178,51 @@ def _up_of(obj: Any, up) -> list[float]:
 
 
 _GRASP_KEYS = ("position_m", "quaternion_wxyz", "pregrasp_dofs", "final_dofs", "contact_points_m", "contact_links")
+#: The pipeline binding's names (``pfc_rs._core.simulate``) for the same fields.
+_ALIASES = {"position_m": "position", "quaternion_wxyz": "quaternion", "pregrasp_dofs": "dofs", "contact_points_m": "contacts"}
+
+
+def _quaternion_wxyz(m: np.ndarray) -> list[float]:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    t = np.trace(m)
+    if t > 0:
+        s = 2.0 * np.sqrt(t + 1.0)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        q = [0.0] * 4
+        q[0] = (m[k, j] - m[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (m[j, i] + m[i, j]) / s
+        q[1 + k] = (m[k, i] + m[i, k]) / s
+    q = np.asarray(q) / np.linalg.norm(q)
+    return [float(x) for x in q]
 
 
 def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
-    """``(grasp_id, core dict)`` from a mapping or an object with the same attributes."""
-    get = (lambda k: g.get(k)) if isinstance(g, Mapping) else (lambda k: getattr(g, k, None))
+    """``(grasp_id, core dict)`` from a mapping or an object with the same attributes. Keys:
+    ``position_m, quaternion_wxyz, pregrasp_dofs, contact_points_m`` or the pipeline binding's
+    ``position, quaternion, dofs, contacts`` (or ``pose``, a 4x4 matrix), plus
+    ``final_dofs, contact_links, grasp_id``."""
+    raw = (lambda k: g.get(k)) if isinstance(g, Mapping) else (lambda k: getattr(g, k, None))
+
+    def get(k):
+        v = raw(k)
+        return raw(_ALIASES[k]) if v is None and k in _ALIASES else v
+
     out: dict = {}
+    pose = raw("pose")
+    if pose is not None and get("position_m") is None:
+        m = np.asarray(pose, dtype=np.float64)
+        if m.shape != (4, 4):
+            raise ValueError(f"grasps[{i}]: pose must be a 4x4 matrix, got shape {m.shape}")
+        out["position_m"] = [float(x) for x in m[:3, 3]]
+        out["quaternion_wxyz"] = _quaternion_wxyz(m[:3, :3])
     for k in _GRASP_KEYS:
+        if k in out:
+            continue
         v = get(k)
         if v is None:
             continue
