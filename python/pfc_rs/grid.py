@@ -237,6 +237,8 @@ def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
         if k not in out:
             raise ValueError(f"grasps[{i}]: missing {k!r} (a grasp needs position_m, quaternion_wxyz, pregrasp_dofs)")
     gid = get("grasp_id")
+    if isinstance(gid, np.generic):
+        gid = gid.item()  # numpy scalars as plain Python values (JSON manifest, repr keys)
     return (i if gid is None else gid), out
 
 
