@@ -140,12 +140,12 @@ fn model_of(d: &Bound<'_, PyDict>) -> PyResult<ErrorModel> {
 /// Options from a dict: mode ("fc" | "epsilon"), up (3), center (3 or None), mu, fc_delta,
 /// cone_edges, threshold_m, support_plane, phase2b ("auto" | "always" | "never").
 fn options_of(d: &Bound<'_, PyDict>) -> PyResult<EvalOptions> {
-    let mut o = EvalOptions::default();
-    o.mode = match get::<String>(d, "mode", "options")?.as_deref().unwrap_or("fc") {
+    let mode = match get::<String>(d, "mode", "options")?.as_deref().unwrap_or("fc") {
         "fc" => EvalMode::Fc,
         "epsilon" => EvalMode::Epsilon,
         m => return Err(PyValueError::new_err(format!("mode must be \"fc\" or \"epsilon\", got {m:?}"))),
     };
+    let mut o = EvalOptions { mode, ..Default::default() };
     if let Some(u) = get::<[f64; 3]>(d, "up", "options")? {
         o.up = Vector3::from(u);
     }
@@ -210,6 +210,7 @@ fn records_dict<'py>(py: Python<'py>, recs: &[PoseRecord]) -> PyResult<Bound<'py
 /// exception from it stops the evaluation) and Ctrl-C is checked.
 #[pyfunction]
 #[pyo3(signature = (scene, grasp, error_model, options, threads=None, chunk=2048, progress=None))]
+#[allow(clippy::too_many_arguments)]
 fn grid_evaluate<'py>(
     py: Python<'py>,
     scene: &Bound<'py, GridScene>,
@@ -314,12 +315,14 @@ fn grid_robustness<'py>(
     Ok(d)
 }
 
+type Columns3<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// The poses of an error model as numpy columns `(dx_mm, dy_mm, dtheta_deg)` (model order).
 #[pyfunction]
 fn grid_poses<'py>(
     py: Python<'py>,
     error_model: &Bound<'py, PyDict>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Columns3<'py>> {
     let m = model_of(error_model)?;
     let p = m.poses();
     Ok((

@@ -61,7 +61,7 @@ impl GridAxis {
         if self.min > self.max {
             return Err(format!("{name}: min {} > max {}", self.min, self.max));
         }
-        if self.len() == 0 {
+        if self.is_empty() {
             return Err(format!("{name}: no multiple of step {} in [{}, {}]", self.step, self.min, self.max));
         }
         if self.len() > 1_000_000 {
@@ -157,7 +157,7 @@ impl ErrorModel {
                     return Err("grid has more than 1e8 poses".into());
                 }
             }
-            Sampling::Uniform { n, .. } if n == 0 => return Err("uniform sampling: n must be >= 1".into()),
+            Sampling::Uniform { n: 0, .. } => return Err("uniform sampling: n must be >= 1".into()),
             Sampling::Gaussian { n, sigma_xy_mm, sigma_theta_deg, .. } => {
                 if n == 0 {
                     return Err("gaussian sampling: n must be >= 1".into());
@@ -284,7 +284,7 @@ mod tests {
         assert_eq!(a.value(0), -3.0 * 0.1);
         assert_eq!(a.value(3), 0.0);
         let m = ErrorModel { x_mm: GridAxis::symmetric(2.0, 2.0), y_mm: GridAxis::symmetric(0.0, 1.0), theta_deg: GridAxis { min: 5.0, max: 15.0, step: 5.0 }, sampling: Sampling::Grid };
-        assert_eq!(m.len(), 3 * 1 * 3);
+        assert_eq!(m.len(), 9); // 3 x 1 x 3
         assert_eq!(m.zero_index(), None);
         assert!(ErrorModel { x_mm: GridAxis { min: 1.0, max: 0.0, step: 1.0 }, ..Default::default() }.validate().is_err());
         assert!(ErrorModel { x_mm: GridAxis { min: 0.1, max: 0.2, step: 1.0 }, ..Default::default() }.validate().is_err());
