@@ -203,3 +203,56 @@ def test_grid_accepts_the_pipeline_binding_grasp_keys(box):
     g = {"grasp_id": "g0", "pose": pose, "dofs": [0.0] * 4}
     b = evaluate("barrett", box, [g], COARSE, per_pose=True, progress=False)[1]
     assert_frame_equal(a, b)
+
+
+def test_grid_monte_carlo_interval_covers_the_grid_value(box):
+    model = ErrorModel(x_mm=(-40.0, 40.0, 10.0), y_mm=(-40.0, 40.0, 10.0), theta_deg=(-60.0, 60.0, 30.0))
+    exact = evaluate("barrett", box, box_grasps(1), model, progress=False)
+    assert exact["p_fc_ci95_low"].is_null().all()
+    mc = evaluate("barrett", box, box_grasps(1), ErrorModel(x_mm=model.x_mm, y_mm=model.y_mm, theta_deg=model.theta_deg, sampling="uniform", n=400, seed=1), progress=False)
+    lo, hi, p = mc["p_fc_ci95_low"][0], mc["p_fc_ci95_high"][0], mc["p_fc"][0]
+    assert 0 <= lo <= p <= hi <= 1 and hi - lo < 0.12
+    # The uniform continuous box and the grid are different models, but close: a loose check.
+    assert abs(exact["p_fc"][0] - p) < 0.15
+
+
+_RUNNER = """
+import sys, trimesh
+from pfc_rs.grid import ErrorModel, evaluate
+box = trimesh.creation.box((0.06, 0.06, 0.12)); box.apply_translation((0.0, 0.0, -0.06))
+grasps = [{"grasp_id": f"g{k}", "position_m": [0.0005 * k, 0.0, 0.05], "quaternion_wxyz": [0.0, 1.0, 0.0, 0.0],
+           "pregrasp_dofs": [0.0, 0.0, 0.0, 0.0]} for k in range(int(sys.argv[2]))]
+evaluate("barrett", box, grasps, ErrorModel.grid(20, 10, 40, 20), out_dir=sys.argv[1], progress=False, chunk=16)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGKILL"])
+def test_grid_killed_run_keeps_finished_grasps_and_resumes(tmp_path, sig):
+    """A real Ctrl-C (SIGINT) or kill -9 of a database run in another process: the grasps it
+    finished stay on disk and verified, and the resumed run equals an uninterrupted one."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    n = 40
+    out = tmp_path / "run"
+    env = dict(os.environ)
+    proc = subprocess.Popen([sys.executable, "-c", _RUNNER, str(out), str(n)], env=env, stderr=subprocess.PIPE)
+    manifest = out / "manifest.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (manifest.exists() and len(manifest.read_text().splitlines()) >= 2):
+        time.sleep(0.02)
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0, "the run finished before it was interrupted: make it longer"
+    if sig == "SIGINT":
+        assert b"KeyboardInterrupt" in err
+    done, _ = read_run(out)
+    assert 2 <= done.height < n
+    subprocess.run([sys.executable, "-c", _RUNNER, str(out), str(n)], env=env, check=True)
+    subprocess.run([sys.executable, "-c", _RUNNER, str(tmp_path / "full"), str(n)], env=env, check=True)
+    a, pa = read_run(out)
+    b, pb = read_run(tmp_path / "full")
+    assert_frame_equal(a.sort("grasp_id"), b.sort("grasp_id"))
+    assert_frame_equal(pa.collect().sort("grasp_id", maintain_order=True), pb.collect().sort("grasp_id", maintain_order=True))

@@ -28,7 +28,8 @@ planned_status, planned_n_contacts`` (the unperturbed simulation, always the ful
 ``n_epsilon, mean_epsilon, epsilon_q05, epsilon_q25, epsilon_q50, epsilon_q75, epsilon_q95``
 (over the poses with a finite epsilon; epsilon mode only, else null),
 ``share_<status>`` for every status, ``center_x_m, center_y_m, center_z_m`` (rotation centre,
-object frame).
+object frame), ``p_fc_ci95_low, p_fc_ci95_high`` (Wilson 95 % interval of P(fc) for random
+sampling; null on a grid, whose P(fc) is exact for the model).
 
 Database runs (``out_dir=...``) stream to Parquet: one part file per finished grasp
 (written to a temporary name, fsynced, renamed) and a line in ``manifest.jsonl`` with its
@@ -295,8 +296,28 @@ def _empty_poses() -> pl.DataFrame:
     return _pose_frame(0, cols)
 
 
-def _summary_row(gid: Any, mode: str, s: dict) -> dict:
+#: z of the two-sided 95 % normal quantile, for the Wilson interval of P(fc).
+_Z95 = 1.959963984540054
+
+
+def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (default 95 %): the Monte Carlo
+    confidence interval of P(fc) under random sampling of the error model."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def _summary_row(gid: Any, mode: str, s: dict, sampling: str = "grid") -> dict:
     row: dict = {"grasp_id": gid, "mode": mode}
+    # Random sampling estimates P(fc) under the model: give its 95 % interval. A grid is
+    # the model itself (its P(fc) is exact for it): no interval.
+    lo, hi = wilson_interval(s["n_fc"], s["n_poses"]) if sampling != "grid" else (None, None)
+    s = dict(s, p_fc_ci95_low=lo, p_fc_ci95_high=hi)
     for k, v in s.items():
         if k == "center_m":
             row.update(center_x_m=float(v[0]), center_y_m=float(v[1]), center_z_m=float(v[2]))
@@ -309,7 +330,7 @@ def _summary_row(gid: Any, mode: str, s: dict) -> dict:
 
 def _summary_frame(rows: list[dict]) -> pl.DataFrame:
     df = pl.DataFrame(rows, infer_schema_length=None)
-    casts = {c: pl.Float64 for c in df.columns if c.startswith(("epsilon_q", "share_")) or c in ("mean_epsilon", "p_fc", "planned_epsilon")}
+    casts = {c: pl.Float64 for c in df.columns if c.startswith(("epsilon_q", "share_")) or c in ("mean_epsilon", "p_fc", "planned_epsilon", "p_fc_ci95_low", "p_fc_ci95_high")}
     return df.with_columns([pl.col(c).cast(t) for c, t in casts.items()])
 
 
@@ -508,7 +529,7 @@ def evaluate(
                     callback(_base + n_done, total)
 
             cols, s = _core.grid_evaluate(sc, g, model_d, opts, threads, int(chunk), tick)
-            row = _summary_row(gid, mode, s)
+            row = _summary_row(gid, mode, s, model.sampling)
             df = _pose_frame(gid, cols)
             if out is not None:
                 _write_part(out, repr(gid), gid, df, row)
