@@ -508,7 +508,7 @@ def evaluate(
         (out / _PARTS).mkdir(parents=True, exist_ok=True)
         v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
         fingerprint = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
-        _check_config(out, {"error_model": model_d, "options": opts, "hand": str(hand), "object_sha256": fingerprint})
+        _check_config(out, {"error_model": model_d, "options": opts, "hand": _hand_name(hand), "object_sha256": fingerprint})
         done = _load_manifest(out)
 
     todo = [(gid, g) for gid, g in glist if repr(gid) not in done]
