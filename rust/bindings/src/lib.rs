@@ -7,6 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod grid;
 mod pipeline;
 
 use pfc_rs::defaults;
@@ -227,7 +228,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conic_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
-    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pipeline::register(m)?;
+    grid::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
