@@ -1,0 +1,137 @@
+"""Type stubs of the compiled extension (the binding layer over the Rust core)."""
+
+import numpy as np
+from numpy.typing import NDArray
+
+MU: float
+CONE_EDGES: int
+FC_DELTA: float
+CONTACT_THRESHOLD_M: float
+GRID_XY_HALF_RANGE_MM: float
+GRID_XY_STEP_MM: float
+GRID_THETA_HALF_RANGE_DEG: float
+GRID_THETA_STEP_DEG: float
+__version__: str
+
+def contact_wrenches(
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    mu: float,
+    cone_edges: int,
+    center: NDArray[np.float64],
+    radius: float,
+) -> NDArray[np.float64]: ...
+def grasp_quality(wrenches: NDArray[np.float64]) -> dict: ...
+def epsilon(wrenches: NDArray[np.float64]) -> float: ...
+def force_closure(wrenches: NDArray[np.float64], delta: float) -> bool: ...
+def epsilon_batch(sets: list[NDArray[np.float64]]) -> NDArray[np.float64]: ...
+def force_closure_batch(sets: list[NDArray[np.float64]], delta: float) -> NDArray[np.bool_]: ...
+def exact_cone_quality(
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    mu: float,
+    center: NDArray[np.float64],
+    radius: float,
+    max_iterations: int,
+) -> dict: ...
+def conic_distance(wrenches: NDArray[np.float64]) -> dict: ...
+def exact_cone_distance(
+    points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
+) -> dict: ...
+def exact_cone_force_closure(
+    points: NDArray[np.float64], normals: NDArray[np.float64], mu: float, center: NDArray[np.float64], radius: float
+) -> dict: ...
+
+class Hand:
+    @staticmethod
+    def barrett() -> "Hand": ...
+    name: str
+    dof_names: list[str]
+    dof_limits: NDArray[np.float64]
+    link_names: list[str]
+    fingertips: list[int]
+    approach: NDArray[np.float64]
+    mu: float
+    def joint_values(self, dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def fk(self, dofs: NDArray[np.float64] | None = None, joints: NDArray[np.float64] | None = None) -> NDArray[np.float64]: ...
+    def hand_mesh(
+        self,
+        dofs: NDArray[np.float64] | None = None,
+        palm_pose: NDArray[np.float64] | None = None,
+        joints: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
+    def link_meshes(
+        self, joints: NDArray[np.float64], palm_pose: NDArray[np.float64] | None = None
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.int64]]]: ...
+    def initial_posture(self, pregrasp_dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+class Object:
+    def __init__(
+        self,
+        vertices: NDArray[np.float64],
+        faces: NDArray[np.int64],
+        merge_tolerance_m: float | None = None,
+        cog: NDArray[np.float64] | None = None,
+        max_radius_m: float | None = None,
+    ) -> None: ...
+    repair_report: dict
+    cog: NDArray[np.float64]
+    max_radius: float
+    is_watertight: bool
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+
+def simulate(
+    hand: Hand,
+    obj: Object,
+    grasp: dict,
+    perturbation: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    up: list[float] | None = None,
+    center: list[float] | None = None,
+    options: dict | None = None,
+) -> dict: ...
+def simulate_many(
+    hand: Hand,
+    obj: Object,
+    grasp: dict,
+    perturbations: NDArray[np.float64],
+    up: list[float] | None = None,
+    center: list[float] | None = None,
+    options: dict | None = None,
+) -> dict: ...
+
+# pose-error grid (rust/bindings/src/grid.rs)
+STATUS_NAMES: list[str]
+GAUSSIAN_SIGMA_XY_MM: float
+GAUSSIAN_SIGMA_THETA_DEG: float
+ROBUSTNESS_BATCH: int
+
+class GridScene:
+    def __init__(self, vertices: NDArray[np.float64], triangles: NDArray[np.int64], hand: str = "barrett") -> None: ...
+    @property
+    def n_triangles(self) -> int: ...
+    @property
+    def center_of_gravity(self) -> list[float]: ...
+    @property
+    def num_dofs(self) -> int: ...
+
+def grid_evaluate(
+    scene: GridScene,
+    grasp: dict,
+    error_model: dict,
+    options: dict,
+    threads: int | None = None,
+    chunk: int = 2048,
+    progress: object | None = None,
+) -> tuple[dict[str, NDArray], dict]: ...
+def grid_robustness(
+    scene: GridScene,
+    grasp: dict,
+    error_model: dict,
+    options: dict,
+    threads: int | None = None,
+    batch: int | None = None,
+    xy_scale_mm: float | None = None,
+    theta_scale_deg: float | None = None,
+) -> dict: ...
+def grid_poses(error_model: dict) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
