@@ -14,34 +14,9 @@ use pfc_rs::pipeline::{Grasp, PlannedContact};
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
-/// The pipeline bench's tool handle: a superellipsoid with semi-axes (120, 18, 25) mm,
-/// `nu` x `nv` quads: 2 nu (nv - 1) triangles.
+/// The benchmarks' ~10k-triangle tool handle (`pfc_rs::shapes::tool_handle`).
 fn handle(nu: usize, nv: usize) -> GraspObject {
-    let (a, b, c) = (0.12, 0.018, 0.025);
-    let se = |t: f64, e: f64| t.signum() * t.abs().powf(e);
-    let mut v = vec![[-a, 0.0, 0.0]];
-    for j in 1..nv {
-        let th = PI * j as f64 / nv as f64;
-        for i in 0..nu {
-            let ph = 2.0 * PI * i as f64 / nu as f64;
-            let r = se(th.sin(), 0.6);
-            v.push([-a * se(th.cos(), 0.8), b * r * se(ph.cos(), 0.6), c * r * se(ph.sin(), 0.6)]);
-        }
-    }
-    v.push([a, 0.0, 0.0]);
-    let last = (v.len() - 1) as u32;
-    let idx = |j: usize, i: usize| (1 + (j - 1) * nu + i % nu) as u32;
-    let mut t = Vec::new();
-    for i in 0..nu {
-        t.push([0, idx(1, i + 1), idx(1, i)]);
-        t.push([last, idx(nv - 1, i), idx(nv - 1, i + 1)]);
-    }
-    for j in 1..nv - 1 {
-        for i in 0..nu {
-            t.push([idx(j, i), idx(j, i + 1), idx(j + 1, i + 1)]);
-            t.push([idx(j, i), idx(j + 1, i + 1), idx(j + 1, i)]);
-        }
-    }
+    let (v, t) = pfc_rs::shapes::tool_handle(nu, nv);
     GraspObject::new(v, t).expect("valid handle mesh")
 }
 

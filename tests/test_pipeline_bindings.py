@@ -1,14 +1,11 @@
-"""The grasping pipeline through the compiled extension (rust/bindings/src/pipeline.rs).
-
-Skipped when ``pfc_rs._core`` is not built (``maturin develop``).
-"""
+"""The grasping pipeline through the compiled extension (rust/bindings/src/pipeline.rs)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-core = pytest.importorskip("pfc_rs._core")
+from pfc_rs import _core as core
 
 
 def cube(side=0.06):

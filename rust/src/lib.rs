@@ -16,3 +16,4 @@ pub mod hand;
 pub mod object;
 pub mod pipeline;
 pub mod quality;
+pub mod shapes;

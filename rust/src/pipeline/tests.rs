@@ -3,7 +3,6 @@
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 
-use super::collision::penetration_depth;
 use super::*;
 use crate::hand::barrett_bh8_280;
 use crate::object::test_meshes::{cube, cuboid, icosphere};
@@ -392,84 +391,12 @@ fn pipeline_fast_contacts_match_reference() {
     }
 }
 
-/// Timing probe on a ~10k-triangle handle: `cargo test --release -p pfc_rs --lib timing_handle -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn timing_handle() {
-    let (a, b, c) = (0.12, 0.018, 0.025);
-    let (nu, nv) = (100, 50);
-    let se = |t: f64, e: f64| t.signum() * t.abs().powf(e);
-    let mut v = vec![[-a, 0.0, 0.0]];
-    for j in 1..nv {
-        let th = PI * j as f64 / nv as f64;
-        for i in 0..nu {
-            let ph = 2.0 * PI * i as f64 / nu as f64;
-            let r = se(th.sin(), 0.6);
-            v.push([-a * se(th.cos(), 0.8), b * r * se(ph.cos(), 0.6), c * r * se(ph.sin(), 0.6)]);
-        }
-    }
-    v.push([a, 0.0, 0.0]);
-    let last = (v.len() - 1) as u32;
-    let idx = |j: usize, i: usize| (1 + (j - 1) * nu + i % nu) as u32;
-    let mut t = Vec::new();
-    for i in 0..nu {
-        t.push([0, idx(1, i + 1), idx(1, i)]);
-        t.push([last, idx(nv - 1, i), idx(nv - 1, i + 1)]);
-    }
-    for j in 1..nv - 1 {
-        for i in 0..nu {
-            t.push([idx(j, i), idx(j, i + 1), idx(j + 1, i + 1)]);
-            t.push([idx(j, i), idx(j + 1, i + 1), idx(j + 1, i)]);
-        }
-    }
-    let o = GraspObject::new(v, t).unwrap();
-    let hand = barrett_bh8_280();
-    let pose = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.065), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
-    let mut g = grasp(pose, [0.0, 0.3, 0.3, 0.3]);
-    g.planned_contacts.push(PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) });
-    for _ in 0..3 {
-        let r = simulate(&hand, &o, &g, &Perturbation::none(), &SimOptions { timing: true, ..Default::default() });
-        eprintln!("{:?} contacts {}", r.times, r.contacts.len());
-    }
-    let frame = ErrorFrame::for_grasp(&g, Vector3::z(), o.center_of_gravity()).unwrap();
-    let mut rows = Vec::new();
-    for k in 0..64 {
-        let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
-        let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
-        let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
-        let r = simulate(&hand, &o, &g, &p, &SimOptions { timing: true, ..Default::default() });
-        let t = r.times.unwrap();
-        rows.push((t.phase3_ns, k, r.contacts.len(), r.fingers.iter().map(|f| f.stop.as_str()).collect::<Vec<_>>(), t.contacts_ns));
-    }
-    rows.sort_by_key(|r| r.0);
-    // CPU time (not wall clock: the machine is shared) of 5 x 64 simulations.
-    let cpu = || {
-        let st = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
-        let f: Vec<&str> = st.rsplit(')').next().unwrap().split_whitespace().collect();
-        (f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap()) * 10 // ms at 100 Hz
-    };
-    let c0 = cpu();
-    let mut fc = 0;
-    for _ in 0..5 {
-        for k in 0..64 {
-            let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
-            let f = |n: usize| -1.0 + 2.0 * n as f64 / 3.0;
-            let p = Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l));
-            fc += simulate(&hand, &o, &g, &p, &SimOptions::default()).force_closure as usize;
-        }
-    }
-    eprintln!("cpu per simulation: {:.0} us (fc {fc}/320)", (cpu() - c0) as f64 * 1000.0 / 320.0);
-    for r in rows.iter().step_by(8).chain(rows.last()) {
-        eprintln!("{r:?}");
-    }
-}
-
 /// Random grasps (palm on a sphere of directions around the object, random spread and
 /// pre-shape, random perturbations) on a sphere, a box and a thin plate: no failure status,
-/// nothing penetrates, every finger settles. 300 simulations: run with --release.
+/// nothing penetrates, every finger settles: 300 simulations in release, 45 in debug builds.
 #[test]
-#[ignore]
 fn pipeline_random_grasps_sweep() {
+    let per_object = if cfg!(debug_assertions) { 15 } else { 100 };
     let hand = barrett_bh8_280();
     let objects = [
         obj(icosphere([0.0; 3], 0.035, 4)),
@@ -483,7 +410,7 @@ fn pipeline_random_grasps_sweep() {
     };
     let mut counts = std::collections::BTreeMap::new();
     for (oi, o) in objects.iter().enumerate() {
-        for _ in 0..100 {
+        for _ in 0..per_object {
             let (u, v) = (rnd(), rnd());
             let (th, ph) = ((1.0 - 2.0 * u).acos(), 2.0 * PI * v);
             let dir = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
