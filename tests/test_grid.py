@@ -11,6 +11,7 @@ import trimesh
 from polars.testing import assert_frame_equal
 
 from pfc_rs import _core
+from pfc_rs import grid
 from pfc_rs.grid import ErrorModel, STATUS_NAMES, evaluate, read_run, robustness_radius
 
 # Palm looking down (-z) from above: a rotation of pi about x, quaternion (w, x, y, z) = (0, 1, 0, 0).
@@ -256,3 +257,20 @@ def test_grid_killed_run_keeps_finished_grasps_and_resumes(tmp_path, sig):
     b, pb = read_run(tmp_path / "full")
     assert_frame_equal(a.sort("grasp_id"), b.sort("grasp_id"))
     assert_frame_equal(pa.collect().sort("grasp_id", maintain_order=True), pb.collect().sort("grasp_id", maintain_order=True))
+
+
+def test_grasps_from_pipeline_and_database_types_agree():
+    """A PlannedGrasp, a grasp-database record and a plain dict of one grasp give one table."""
+    from pfc_rs import datasets, graspdb
+    from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp
+
+    mug = datasets.get("mug")
+    obj = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up)
+    g = look_at_grasp([0, 0, 0], [0, 0, 1], 0.0, 0.12, [0.3, 0, 0, 0], grasp_id="top")
+    q = grid._quaternion_wxyz(g.pose[:3, :3])
+    rec = graspdb.Grasp(grasp_id="top", object_id="mug", hand=graspdb.BARRETT, pregrasp_position_m=list(g.pose[:3, 3]),
+                        pregrasp_quaternion_wxyz=q, pregrasp_dofs=[0.3, 0.0, 0.0, 0.0], source="test")
+    plain = {"grasp_id": "top", "position_m": list(g.pose[:3, 3]), "quaternion_wxyz": q, "pregrasp_dofs": [0.3, 0, 0, 0]}
+    em = grid.ErrorModel.grid(10, 5, 20, 10)
+    tables = [grid.evaluate(Hand.barrett(), obj, [x], em) for x in (g, rec, plain)]
+    assert tables[0].equals(tables[1]) and tables[1].equals(tables[2])

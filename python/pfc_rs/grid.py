@@ -179,8 +179,15 @@ def _up_of(obj: Any, up) -> list[float]:
 
 
 _GRASP_KEYS = ("position_m", "quaternion_wxyz", "pregrasp_dofs", "final_dofs", "contact_points_m", "contact_links")
-#: The pipeline binding's names (``pfc_rs._core.simulate``) for the same fields.
-_ALIASES = {"position_m": "position", "quaternion_wxyz": "quaternion", "pregrasp_dofs": "dofs", "contact_points_m": "contacts"}
+#: Other names of the same fields: the pipeline's (``pfc_rs.pipeline.PlannedGrasp``,
+#: ``pfc_rs._core.simulate``) and the grasp database record's (``pfc_rs.graspdb.Grasp``).
+_ALIASES = {
+    "position_m": ("position", "pregrasp_position_m"),
+    "quaternion_wxyz": ("quaternion", "pregrasp_quaternion_wxyz"),
+    "pregrasp_dofs": ("dofs",),
+    "contact_points_m": ("contacts", "planned_contacts_m"),
+    "contact_links": ("planned_contact_links",),
+}
 
 
 def _quaternion_wxyz(m: np.ndarray) -> list[float]:
@@ -211,7 +218,11 @@ def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
 
     def get(k):
         v = raw(k)
-        return raw(_ALIASES[k]) if v is None and k in _ALIASES else v
+        for alt in _ALIASES.get(k, ()):
+            if v is not None:
+                break
+            v = raw(alt)
+        return v
 
     out: dict = {}
     pose = raw("pose")
@@ -246,7 +257,7 @@ def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
 def _grasp_list(grasps: Any) -> list[tuple[Any, dict]]:
     if isinstance(grasps, pl.DataFrame):
         grasps = grasps.iter_rows(named=True)
-    elif isinstance(grasps, Mapping) or hasattr(grasps, "position_m"):
+    elif isinstance(grasps, Mapping) or hasattr(grasps, "position_m") or hasattr(grasps, "pregrasp_dofs") or hasattr(grasps, "dofs"):
         grasps = [grasps]
     out = [_grasp_dict(g, i) for i, g in enumerate(grasps)]
     ids = [gid for gid, _ in out]
