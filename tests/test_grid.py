@@ -267,7 +267,9 @@ def test_grasps_from_pipeline_and_database_types_agree():
     mug = datasets.get("mug")
     obj = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up)
     g = look_at_grasp([0, 0, 0], [0, 0, 1], 0.0, 0.12, [0.3, 0, 0, 0], grasp_id="top")
-    q = grid._quaternion_wxyz(g.pose[:3, :3])
+    from pfc_rs.pipeline import quaternion_wxyz
+
+    q = quaternion_wxyz(g.pose[:3, :3])
     rec = graspdb.Grasp(grasp_id="top", object_id="mug", hand=graspdb.BARRETT, pregrasp_position_m=list(g.pose[:3, 3]),
                         pregrasp_quaternion_wxyz=q, pregrasp_dofs=[0.3, 0.0, 0.0, 0.0], source="test")
     plain = {"grasp_id": "top", "position_m": list(g.pose[:3, 3]), "quaternion_wxyz": q, "pregrasp_dofs": [0.3, 0, 0, 0]}

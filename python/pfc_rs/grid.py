@@ -54,6 +54,7 @@ import numpy as np
 import polars as pl
 
 from pfc_rs import _core
+from pfc_rs.pipeline import quaternion_wxyz as _quaternion_wxyz
 from pfc_rs.progress import Progress
 
 #: Simulation outcomes, in the order of the core's status codes.
@@ -188,25 +189,6 @@ _ALIASES = {
     "contact_points_m": ("contacts", "planned_contacts_m"),
     "contact_links": ("planned_contact_links",),
 }
-
-
-def _quaternion_wxyz(m: np.ndarray) -> list[float]:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    t = np.trace(m)
-    if t > 0:
-        s = 2.0 * np.sqrt(t + 1.0)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0] * 4
-        q[0] = (m[k, j] - m[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (m[j, i] + m[i, j]) / s
-        q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.asarray(q) / np.linalg.norm(q)
-    return [float(x) for x in q]
 
 
 def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:

@@ -126,8 +126,10 @@ def prepare(
     if center_of_gravity is not None:
         cog = np.asarray(center_of_gravity, dtype=np.float64).reshape(3)  # metres, object frame
         radius = float(np.linalg.norm(m.vertices - cog, axis=1).max())
+        repairs["center_of_gravity_given"] = True
     if max_radius_m is not None:
         radius = float(max_radius_m)
+        repairs["max_radius_given"] = True
     if up is None:
         up_v = stable_up(m)
         repairs["up_from"] = "most probable stable pose (trimesh)"

@@ -21,6 +21,39 @@ from pfc_rs import _core
 from pfc_rs.objects import LoadedObject, prepare
 
 
+def quaternion_wxyz(m: np.ndarray) -> list[float]:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    t = np.trace(m)
+    if t > 0:
+        s = 2.0 * np.sqrt(t + 1.0)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        q = [0.0] * 4
+        q[0] = (m[k, j] - m[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (m[j, i] + m[i, j]) / s
+        q[1 + k] = (m[k, i] + m[i, k]) / s
+    q = np.asarray(q) / np.linalg.norm(q)
+    return [float(x) for x in q]
+
+
+
+def pose_matrix(position, quaternion_wxyz) -> np.ndarray:
+    """4x4 pose from a position (metres) and a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in np.asarray(quaternion_wxyz, dtype=np.float64).reshape(4))
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    m = np.eye(4)
+    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    m[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
+    return m
+
+
 class Hand:
     """A hand model (the Rust core's declarative description). Use :meth:`barrett`."""
 
@@ -87,12 +120,13 @@ class GraspObject:
     def __init__(self, loaded: LoadedObject):
         self.loaded = loaded
         self.up = np.asarray(loaded.up, dtype=np.float64)
-        self._core = _core.Object(
-            loaded.vertices,
-            np.ascontiguousarray(loaded.faces, dtype=np.int64),
-            cog=np.ascontiguousarray(loaded.center_of_gravity, dtype=np.float64),
-            max_radius_m=float(loaded.max_radius_m),
-        )
+        # The core computes GraspIt!'s CoG and radius itself unless they were given, so every
+        # path (simulate, grid, planner) sees bit-identical torque scales.
+        r = loaded.repairs
+        cog = np.ascontiguousarray(loaded.center_of_gravity, dtype=np.float64) if r.get("center_of_gravity_given") else None
+        radius = float(loaded.max_radius_m) if (r.get("max_radius_given") or r.get("center_of_gravity_given")) else None
+        self._core = _core.Object(loaded.vertices, np.ascontiguousarray(loaded.faces, dtype=np.int64), cog=cog,
+                                  max_radius_m=radius)
 
     @classmethod
     def from_mesh(cls, mesh, name: str = "object", **kw) -> "GraspObject":

@@ -522,11 +522,31 @@ fn simulate_many<'py>(
     Ok(d)
 }
 
+/// Many grasps, each simulated once unperturbed, in parallel (rayon, GIL released): the
+/// planner's batch. Returns one result dict per grasp, in input order.
+#[pyfunction]
+#[pyo3(signature = (hand, obj, grasps, options=None))]
+fn simulate_grasps<'py>(
+    py: Python<'py>,
+    hand: &Hand,
+    obj: &Object,
+    grasps: Vec<Bound<'py, PyDict>>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let gs: Vec<Grasp> = grasps.iter().map(grasp_of).collect::<PyResult<_>>()?;
+    let o = options_of(options)?;
+    let (h, ob) = (hand.inner.clone(), obj.inner.clone());
+    let results: Vec<_> =
+        py.allow_threads(|| gs.par_iter().map(|g| core_simulate(&h, &ob, g, &Perturbation::none(), &o)).collect());
+    results.iter().map(|r| result_dict(py, r, &hand.inner)).collect()
+}
+
 /// Adds `Hand`, `Object`, `simulate` and `simulate_many` to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Hand>()?;
     m.add_class::<Object>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_grasps, m)?)?;
     Ok(())
 }
