@@ -1,138 +1,484 @@
-"""The ``pfc`` command.
+"""The ``pfc`` command (click): the paper's study from the command line.
 
-``pfc demo`` is the README's main job, the paper's study in miniature on the built-in
-objects: candidate Barrett grasps are simulated through the grasping pipeline, the top
-ones by epsilon are kept, each is evaluated over a grid of object pose errors, and the
-grasps are ranked by epsilon and by P(fc). The epsilon of every kept grasp is cross-checked
-against scipy's qhull when scipy is installed.
+``pfc demo`` is the README's main job: on the built-in objects, plan the top 5 grasps per
+object, evaluate each over a coarse grid of object pose errors (``--full``: the paper's
+18,081 poses), rank by epsilon and by P(fc), print the table and write the report.
+The other commands are its steps on your own data: ``plan``, ``evaluate``, ``rank``,
+``report``, ``show``, ``import-graspit``.
+
+Errors are one line on stderr, ``pfc: error: ...``; exit code 1 for bad input or a failed
+run, 2 for a bad command line. Outputs are written to a temporary name and renamed, so a
+failure leaves no half-written file; an interrupted ``evaluate`` keeps every finished grasp
+and resumes when rerun with the same arguments.
 """
 
 from __future__ import annotations
 
-import argparse
+import json
+import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-import numpy as np
+import click
 
-# The coarse demo grid (the paper's ranges, 5 mm / 5 deg steps); --full gives 1 mm / 1 deg.
-DEMO_STEP_MM, DEMO_STEP_DEG = 5.0, 5.0
+#: The demo's coarse grid: the paper's ranges at 5 mm / 5 deg steps (5 x 5 x 9 = 225 poses).
+DEMO_GRID = (10.0, 5.0, 20.0, 5.0)
+RESULTS_FILE = "results.parquet"
+RUN_FILE = "run.json"
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
 
 
-def _directions(up: np.ndarray) -> list[np.ndarray]:
-    """Approach-from directions: the 26 cube directions that do not come from under the table."""
-    out = []
-    for x in (-1, 0, 1):
-        for y in (-1, 0, 1):
-            for z in (-1, 0, 1):
-                d = np.array([x, y, z], float)
-                if d.any() and d @ up / np.linalg.norm(d) > -0.2:
-                    out.append(d / np.linalg.norm(d))
+class PfcError(click.ClickException):
+    """A user-facing error: printed as one line, exit code 1."""
+
+    exit_code = 1
+
+
+def _say(msg: str) -> None:
+    click.echo(msg, err=True)
+
+
+# ---------------------------------------------------------------------------
+# shared steps (the demo is plan + evaluate + rank + report)
+
+
+def _hand():
+    from pfc_rs.pipeline import Hand
+
+    return Hand.barrett()
+
+
+def _builtin(name: str):
+    from pfc_rs import datasets
+    from pfc_rs.pipeline import GraspObject
+
+    b = datasets.get(name)
+    return GraspObject.from_mesh(b.mesh, b.name, up=b.up)
+
+
+def _mesh_object(path: Path, units: str):
+    from pfc_rs.objects import load_object
+    from pfc_rs.pipeline import GraspObject
+
+    return GraspObject(load_object(path, units=units))
+
+
+def _resolve_objects(object_ids: list[str], objects_dir: Path | None, units_of: dict[str, str]) -> dict[str, Any]:
+    """GraspObjects by id: the mesh file ``<id>.<ext>`` in ``objects_dir`` when given (it
+    must be there: a grasp is never silently evaluated on another mesh), else a built-in."""
+    from pfc_rs import datasets
+
+    files: dict[str, Path] = {}
+    if objects_dir is not None:
+        if not objects_dir.is_dir():
+            raise PfcError(f"--objects {objects_dir}: not a directory")
+        for p in sorted(objects_dir.iterdir()):
+            if p.suffix.lower() in MESH_SUFFIXES:
+                files.setdefault(p.stem, p)
+    out = {}
+    for oid in object_ids:
+        if objects_dir is not None:
+            if oid not in files:
+                raise PfcError(f"object {oid!r}: no mesh file {oid}.stl/.obj/.ply/.off/.glb in {objects_dir}")
+            out[oid] = _mesh_object(files[oid], units_of.get(oid, "m"))
+            continue
+        try:
+            datasets.get(oid)
+        except ValueError:
+            raise PfcError(f"object {oid!r}: not a built-in object; give --objects DIR with {oid}.stl/.obj/...") from None
+        out[oid] = _builtin(oid)
     return out
 
 
-def _grid(full: bool) -> np.ndarray:
-    from pfc_rs import _core
+def _read_db(path: Path) -> list:
+    from pfc_rs import graspdb
 
-    xy_step = _core.GRID_XY_STEP_MM if full else DEMO_STEP_MM
-    th_step = _core.GRID_THETA_STEP_DEG if full else DEMO_STEP_DEG
-    nx = int(round(_core.GRID_XY_HALF_RANGE_MM / xy_step))
-    nt = int(round(_core.GRID_THETA_HALF_RANGE_DEG / th_step))
-    xs = np.arange(-nx, nx + 1) * xy_step
-    ts = np.arange(-nt, nt + 1) * th_step
-    g = np.array([(x, y, t) for x in xs for y in xs for t in ts])
-    return np.c_[g[:, 0] * 1e-3, g[:, 1] * 1e-3, np.radians(g[:, 2])], g
+    if not path.exists():
+        raise PfcError(f"grasp database {path}: no such file")
+    grasps = graspdb.read_database(path)
+    if not grasps:
+        raise PfcError(f"grasp database {path}: empty (no grasps)")
+    return grasps
 
 
-def demo(args: argparse.Namespace) -> int:
+def _atomic_db(path: Path, grasps: list) -> None:
+    from pfc_rs import graspdb
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        graspdb.write_database(tmp, grasps)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool) -> list:
+    from pfc_rs.planner import plan
+
+    hand = _hand()
+    grasps = []
+    for i, (oid, obj) in enumerate(objs.items(), 1):
+        t = time.perf_counter()
+        gs = plan(hand, obj, n_grasps=k, seed=seed, object_id=oid, quiet=True if quiet else None)
+        if not quiet:
+            _say(f"planned {oid} ({i}/{len(objs)}): {len(gs)} grasps, best epsilon "
+                 f"{gs[0].planned_epsilon if gs else float('nan'):.3f}, {time.perf_counter() - t:.1f} s")
+        grasps += gs
+    return grasps
+
+
+def _error_model(full: bool, grid: tuple | None):
+    from pfc_rs.grid import ErrorModel
+
+    if full:
+        return ErrorModel()
+    if grid:
+        return ErrorModel.grid(*grid)
+    return ErrorModel.grid(*DEMO_GRID)
+
+
+def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, quiet: bool, meta: dict) -> "Any":
+    """Evaluate every grasp on its object; one resumable grid run per object under run/grid/."""
     import polars as pl
 
-    from pfc_rs import datasets, quality
-    from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate, simulate_many
-    from pfc_rs.progress import Progress
+    from pfc_rs import analysis, grid
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    hand = Hand.barrett()
-    grid_si, grid_paper = _grid(args.full)
+    hand = _hand()
+    run.mkdir(parents=True, exist_ok=True)
+    tmp = run / (RUN_FILE + ".tmp")
+    tmp.write_text(json.dumps(dict(meta, error_model=model.to_dict(), mode=mode, n_poses=len(model)), indent=2, default=str))
+    os.replace(tmp, run / RUN_FILE)
+    frames = []
+    by_obj: dict[str, list] = {}
+    for g in grasps:
+        by_obj.setdefault(g.object_id, []).append(g)
+    for i, (oid, gs) in enumerate(by_obj.items(), 1):
+        t = time.perf_counter()
+        summary, poses = grid.evaluate(hand, objs[oid], gs, model, mode=mode, per_pose=True, out_dir=run / "grid" / oid,
+                                       progress=False if quiet else None)
+        radius = analysis.radius_from_poses(poses)
+        frames.append(summary.join(radius, on="grasp_id", how="left").with_columns(pl.lit(oid).alias("object")))
+        if not quiet:
+            _say(f"evaluated {oid} ({i}/{len(by_obj)}): {len(gs)} grasps x {len(model)} poses, "
+                 f"{time.perf_counter() - t:.1f} s")
+    res = pl.concat(frames, how="diagonal_relaxed")
+    res = res.select(["object"] + [c for c in res.columns if c != "object"])
+    tmp = run / (RESULTS_FILE + ".tmp")
+    res.write_parquet(tmp)
+    os.replace(tmp, run / RESULTS_FILE)
+    return res
+
+
+def _load_results(path: Path):
+    """The results table of a run directory, or a results Parquet/CSV file."""
+    import polars as pl
+
+    if not path.exists():
+        raise PfcError(f"results {path}: no such file or directory")
+    f = path / RESULTS_FILE if path.is_dir() else path
+    if not f.exists():
+        raise PfcError(f"results {path}: not a run directory (no {RESULTS_FILE}; run `pfc evaluate` first)")
     try:
-        from scipy.spatial import ConvexHull
-    except ImportError:  # the reference is optional at run time
-        ConvexHull = None
-    objects = datasets.default_objects()[: args.objects]
-    rows, checks = [], []
+        df = pl.read_csv(f) if f.suffix.lower() == ".csv" else pl.read_parquet(f)
+    except Exception as e:  # noqa: BLE001 - polars raises several types for a bad file
+        raise PfcError(f"results {f}: not a readable results table ({type(e).__name__})") from None
+    missing = [c for c in ("object", "grasp_id", "planned_epsilon", "p_fc") if c not in df.columns]
+    if missing:
+        raise PfcError(f"results {f}: column(s) {missing} missing; not a pfc results table")
+    if df.height == 0:
+        raise PfcError(f"results {f}: empty (no grasps)")
+    return df
+
+
+def _run_poses(run: Path):
+    """A LazyFrame over every per-pose part file of a run directory, or None."""
+    import polars as pl
+
+    from pfc_rs import grid
+
+    if not (run / "grid").is_dir():
+        return None
+    frames = []
+    for d in sorted((run / "grid").iterdir()):
+        _, lf = grid.read_run(d)
+        if lf.collect_schema().names():
+            frames.append(lf)
+    return pl.concat(frames, how="vertical_relaxed") if frames else None
+
+
+def _print_table(df) -> None:
+    import polars as pl
+
+    cols = [c for c in ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius", "n_poses") if c in df.columns]
+    with pl.Config(tbl_rows=1000, tbl_cols=20, float_precision=3, tbl_width_chars=160, tbl_hide_dataframe_shape=True):
+        click.echo(df.select(cols))
+
+
+def _report(results, out: Path, run: Path | None, scenes_objs: dict | None, grasps: list | None, quiet: bool) -> dict:
+    from pfc_rs import report
+
+    poses = _run_poses(run) if run is not None else None
+    params = {}
+    if run is not None and (run / RUN_FILE).exists():
+        params = json.loads((run / RUN_FILE).read_text())
+    scenes = None
+    if scenes_objs and grasps:
+        hand = _hand()
+        scenes = {oid: (hand, obj, {g.grasp_id: g for g in grasps if g.object_id == oid}) for oid, obj in scenes_objs.items()}
+    return report.write_report(results, out, poses=poses, scenes=scenes, parameters=params)
+
+
+# ---------------------------------------------------------------------------
+# the commands
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="pfc_rs", prog_name="pfc")
+def cli() -> None:
+    """Pose-error robustness of preplanned Barrett grasps: rank grasps by P(fc), the
+    probability of force closure under object pose error (Weisz & Allen, ICRA 2012)."""
+
+
+_quiet = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+_grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="XY_HALF_MM XY_STEP_MM TH_HALF_DEG TH_STEP_DEG",
+                         help="A symmetric grid instead of the default (e.g. 10 2 20 4).")
+
+
+@cli.command()
+@click.option("--out", "out", type=click.Path(path_type=Path), default=Path("out/demo"), show_default=True,
+              help="Output directory (created).")
+@click.option("-k", "--grasps", "k", type=click.IntRange(1, 50), default=5, show_default=True,
+              help="Grasps planned per object (the paper: top 5 by epsilon).")
+@click.option("--objects", "n_objects", type=click.IntRange(1, 6), default=6, show_default=True,
+              help="How many of the built-in default objects.")
+@click.option("--full", is_flag=True, help="The paper's 21 x 21 x 41 grid (18,081 poses) instead of 5 x 5 x 9.")
+@_grid_opt
+@click.option("--seed", type=int, default=0, show_default=True, help="Planner seed.")
+@_quiet
+def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: bool) -> None:
+    """The paper's study in miniature on the built-in objects: plan, evaluate, rank, report."""
+    from pfc_rs import analysis, datasets
+    from pfc_rs.pipeline import GraspObject
+
     t0 = time.perf_counter()
-    with Progress(len(objects) * (1 + args.grasps), "steps", quiet=True if args.quiet else None) as bar:
-        for built in objects:
-            obj = GraspObject.from_mesh(built.mesh, built.name, up=built.up)
-            center = obj.mesh.bounds.mean(axis=0)
-            reach = 0.5 * float(np.linalg.norm(obj.mesh.extents)) + 0.02
-            candidates = []
-            for i, d in enumerate(_directions(obj.up)):
-                for roll in (0.0, np.pi / 2):
-                    for spread in (0.0, np.pi / 3):
-                        g = look_at_grasp(center, d, roll, reach, [spread, 0, 0, 0], grasp_id=f"{built.name}_{len(candidates)}")
-                        r = simulate(hand, obj, g)
-                        if r.status == "ok" and r.force_closure:
-                            candidates.append((r.epsilon, g, r))
-            bar.update()
-            candidates.sort(key=lambda c: -c[0])
-            for eps, g, r in candidates[: args.grasps]:
-                g.contacts = r.contacts["points"]  # planned contacts: the unperturbed simulation's
-                g.contact_links = r.contacts["links"]
-                res = simulate_many(hand, obj, g, grid_si)
-                fc = np.asarray(res["force_closure"])
-                rows.append(dict(object=built.name, grasp_id=g.grasp_id, planned_epsilon=eps,
-                                 n_contacts=r.n_contacts, p_fc=float(fc.mean()), poses=len(fc)))
-                if ConvexHull is not None:
-                    w = quality.contact_wrenches(r.contacts["points"], r.contacts["normals"],
-                                                 center=obj.center_of_gravity, radius=obj.max_radius_m)
-                    try:
-                        checks.append(abs(quality.epsilon(w) + ConvexHull(w).equations[:, -1].max()))
-                    except Exception:
-                        pass
-                bar.update()
-    if not rows:
-        print("pfc: no force-closure grasp found on the built-in objects", file=sys.stderr)
-        return 1
-    df = pl.DataFrame(rows)
-    df.write_csv(out / "grasps.csv")
-    by_eps = df.sort("planned_epsilon", descending=True).group_by("object", maintain_order=True).first()
-    by_pfc = df.sort(["p_fc", "planned_epsilon"], descending=True).group_by("object", maintain_order=True).first()
-    summary = by_eps.select("object", pl.col("grasp_id").alias("best_by_epsilon"), pl.col("planned_epsilon"),
-                            pl.col("p_fc").alias("its_p_fc")).join(
-        by_pfc.select("object", pl.col("grasp_id").alias("best_by_p_fc"), pl.col("p_fc").alias("best_p_fc")), on="object")
-    summary.write_csv(out / "summary.csv")
-    with pl.Config(tbl_rows=100, tbl_cols=20, float_precision=3, tbl_width_chars=140):
-        print(df.sort(["object", "planned_epsilon"], descending=[False, True]))
-        print(summary)
-    gain = (summary["best_p_fc"] - summary["its_p_fc"]).mean()
-    differ = int((summary["best_by_epsilon"] != summary["best_by_p_fc"]).sum())
-    print(f"P(fc) of the P(fc)-best over the epsilon-best grasp: +{gain:.3f} on average; the choices differ on "
-          f"{differ} of {summary.height} objects (paper: +0.19, 72 of 96)")
-    if checks:
-        print(f"epsilon of the {len(checks)} kept grasps vs scipy qhull: max |diff| {max(checks):.1e}")
-    print(f"{len(df)} grasps x {len(grid_si)} poses in {time.perf_counter() - t0:.1f} s; wrote {out}/grasps.csv, {out}/summary.csv")
-    return 0
+    objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
+    grasps = _plan(objs, k, seed, quiet)
+    if not grasps:
+        raise PfcError("the planner found no force-closure grasp on the built-in objects")
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic_db(out / "grasps.parquet", grasps)
+    model = _error_model(full, grid)
+    run = out / "run"
+    res = _evaluate(grasps, objs, run, model, "fc", quiet,
+                    {"database": str(out / "grasps.parquet"), "objects": "built-in", "planner_seed": seed, "k": k})
+    ranked = analysis.rank(res, "pfc")
+    ranked.write_csv(out / "grasps.csv")
+    best = analysis.best_choices(res)
+    best.write_csv(out / "summary.csv")
+    _print_table(ranked)
+    click.echo(analysis.format_statistics(analysis.statistics(res)))
+    _report(res, out / "report", run, objs, grasps, quiet)
+    click.echo(f"{len(res)} grasps x {len(model)} poses in {time.perf_counter() - t0:.0f} s. Outputs in {out}/: "
+               f"grasps.parquet (database), run/ (per-pose results), grasps.csv, summary.csv, "
+               f"report/report.html, report/report.md")
+
+
+@cli.command()
+@click.argument("meshes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
+@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default="m", show_default=True, help="Units of the mesh files.")
+@click.option("-k", "--grasps", "k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Planner seed (results are reproducible).")
+@_quiet
+def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, quiet: bool) -> None:
+    """Plan the top K force-closure grasps of each MESH into a grasp database.
+
+    The object id of each grasp is the mesh file's stem (mug.stl -> mug); `pfc evaluate
+    --objects DIR` finds the mesh again by that name. A MESH may also be a built-in
+    object's name (e.g. hammer)."""
+    import dataclasses
+
+    from pfc_rs import datasets
+
+    objs: dict[str, Any] = {}
+    unit_of: dict[str, str] = {}
+    for m in meshes:
+        if m.exists():
+            if m.stem in objs:
+                raise PfcError(f"two meshes named {m.stem!r}: object ids must be unique")
+            objs[m.stem] = _mesh_object(m, units)
+            unit_of[m.stem] = units
+        elif str(m) in datasets.KINDS:
+            objs[str(m)] = _builtin(str(m))
+        else:
+            raise PfcError(f"mesh {m}: no such file (nor a built-in object name)")
+    grasps = _plan(objs, k, seed, quiet)
+    if not grasps:
+        raise PfcError("the planner found no force-closure grasp; nothing written")
+    grasps = [dataclasses.replace(g, metadata=dict(g.metadata, units=unit_of[g.object_id])) if g.object_id in unit_of else g
+              for g in grasps]
+    _atomic_db(out, grasps)
+    click.echo(f"wrote {len(grasps)} grasps of {len(objs)} objects to {out}")
+
+
+@cli.command()
+@click.argument("db", type=click.Path(path_type=Path))
+@click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
+              help="Directory of the object meshes (<object_id>.stl/.obj/...); default: built-in objects.")
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Run directory (created; a rerun resumes).")
+@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default=None,
+              help="Units of the mesh files (default: as recorded by `pfc plan`, else m).")
+@click.option("--full", is_flag=True, help="The paper's 18,081-pose grid (the default is 5 x 5 x 9 = 225 poses).")
+@_grid_opt
+@click.option("--mode", type=click.Choice(["fc", "epsilon"]), default="fc", show_default=True,
+              help="fc: force-closure test per pose (fast); epsilon: exact epsilon per pose.")
+@_quiet
+def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, full: bool, grid, mode: str, quiet: bool) -> None:
+    """P(fc) of every grasp in DB over the pose-error grid; writes OUT/results.parquet."""
+    grasps = _read_db(db)
+    ids = list(dict.fromkeys(g.object_id for g in grasps))
+    units_of = {g.object_id: units or g.metadata.get("units", "m") for g in grasps}
+    objs = _resolve_objects(ids, objects_dir, units_of)
+    model = _error_model(full, grid)
+    t0 = time.perf_counter()
+    res = _evaluate(grasps, objs, out, model, mode, quiet,
+                    {"database": str(db.resolve()), "objects": str(objects_dir.resolve()) if objects_dir else "built-in",
+                     "units": units})
+    click.echo(f"evaluated {len(res)} grasps x {len(model)} poses in {time.perf_counter() - t0:.1f} s; "
+               f"results in {out / RESULTS_FILE}")
+
+
+@cli.command()
+@click.argument("results", type=click.Path(path_type=Path))
+@click.option("--by", type=click.Choice(["pfc", "epsilon", "radius"]), default="pfc", show_default=True, help="Ranking key.")
+@click.option("--top", type=click.IntRange(1), default=None, help="Only the best N grasps per object.")
+@click.option("--csv", "csv_out", type=click.Path(path_type=Path), default=None, help="Also write the ranked table as CSV.")
+def rank(results: Path, by: str, top: int | None, csv_out: Path | None) -> None:
+    """Rank the grasps of each object in RESULTS (a run directory or results file) and print
+    the paper's statistics."""
+    import polars as pl
+
+    from pfc_rs import analysis
+
+    df = _load_results(results)
+    if by == "radius" and "radius" not in df.columns:
+        raise PfcError(f"results {results}: no radius column; rank by pfc or epsilon")
+    r = analysis.rank(df, by)
+    if top:
+        r = r.filter(pl.col("rank") <= top)
+    _print_table(r)
+    click.echo(analysis.format_statistics(analysis.statistics(df)))
+    if csv_out is not None:
+        csv_out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = csv_out.with_name(csv_out.name + ".tmp")
+        r.write_csv(tmp)
+        os.replace(tmp, csv_out)
+
+
+@cli.command()
+@click.argument("results", type=click.Path(path_type=Path))
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Report directory (created).")
+@click.option("--db", "db", type=click.Path(path_type=Path), default=None,
+              help="Grasp database for renderings (default: the run's, if recorded).")
+@click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
+              help="Object meshes for renderings (default: the run's).")
+@_quiet
+def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, quiet: bool) -> None:
+    """Write OUT/report.html (self-contained) and OUT/report.md with tables and figures."""
+    df = _load_results(results)
+    run = results if results.is_dir() else None
+    meta = json.loads((run / RUN_FILE).read_text()) if run is not None and (run / RUN_FILE).exists() else {}
+    db = db or (Path(meta["database"]) if meta.get("database") else None)
+    objs = grasps = None
+    if db is not None and db.exists():
+        grasps = _read_db(db)
+        if objects_dir is None and meta.get("objects") not in (None, "built-in"):
+            objects_dir = Path(meta["objects"])
+        ids = [o for o in dict.fromkeys(g.object_id for g in grasps) if o in set(df["object"].to_list())]
+        objs = _resolve_objects(ids, objects_dir, {g.object_id: meta.get("units") or g.metadata.get("units", "m") for g in grasps})
+    paths = _report(df, out, run, objs, grasps, quiet)
+    click.echo(f"wrote {paths['html']} (self-contained) and {paths['markdown']}")
+
+
+@cli.command()
+@click.argument("grasp_id")
+@click.option("--db", "db", type=click.Path(path_type=Path), required=True, help="Grasp database.")
+@click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
+              help="Object meshes (default: built-in objects).")
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="PNG to write.")
+@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default=None, help="Units of the mesh file.")
+@click.option("--dx", "dx_mm", type=float, default=10.0, show_default=True, help="Perturbation dx (mm), right panel.")
+@click.option("--dy", "dy_mm", type=float, default=0.0, show_default=True, help="Perturbation dy (mm).")
+@click.option("--dtheta", "dtheta_deg", type=float, default=20.0, show_default=True, help="Perturbation theta (deg).")
+@click.option("--html", "html_out", type=click.Path(path_type=Path), default=None,
+              help="Also write an interactive, self-contained 3-D view (HTML).")
+def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: str | None, dx_mm: float, dy_mm: float,
+         dtheta_deg: float, html_out: Path | None) -> None:
+    """Render grasp GRASP_ID as planned and perturbed (the paper's Fig. 1) to a PNG."""
+    import numpy as np
+
+    from pfc_rs import figures
+
+    grasps = _read_db(db)
+    g = next((x for x in grasps if x.grasp_id == grasp_id), None)
+    if g is None:
+        raise PfcError(f"grasp {grasp_id!r} is not in {db} (it has {', '.join(x.grasp_id for x in grasps[:5])}...)")
+    obj = _resolve_objects([g.object_id], objects_dir, {g.object_id: units or g.metadata.get("units", "m")})[g.object_id]
+    p = (dx_mm * 1e-3, dy_mm * 1e-3, float(np.radians(dtheta_deg)))
+    figures.render_grasp(_hand(), obj, g, out, perturbation=p)
+    msg = f"wrote {out}"
+    if html_out is not None:
+        figures.grasp_html(_hand(), obj, g, html_out)
+        msg += f" and {html_out}"
+    click.echo(msg)
+
+
+@cli.command("import-graspit")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
+@click.option("--allow-other-hands", is_flag=True, help="Accept non-Barrett robots.")
+def import_graspit(files: tuple[Path, ...], out: Path, allow_other_hands: bool) -> None:
+    """Import GraspIt! world files (.xml) and CGDB-style CSV files into a grasp database."""
+    from pfc_rs import graspit_io
+
+    grasps = []
+    for f in files:
+        if not f.exists():
+            raise PfcError(f"{f}: no such file")
+        if f.suffix.lower() == ".csv":
+            grasps += graspit_io.read_cgdb_csv(f)
+        else:
+            grasps.append(graspit_io.read_world(f, allow_other_hands=allow_other_hands))
+    if not grasps:
+        raise PfcError("no grasps in the input files; nothing written")
+    _atomic_db(out, grasps)
+    click.echo(f"wrote {len(grasps)} grasps to {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pfc", description="Pose-error robustness of preplanned grasps")
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="run the main job on the built-in objects")
-    p.add_argument("--grasps", type=int, default=5, help="top grasps per object by epsilon (default 5, as the paper)")
-    p.add_argument("--objects", type=int, default=6, help="how many built-in objects (default 6)")
-    p.add_argument("--full", action="store_true", help="the paper's 21 x 21 x 41 grid instead of the coarse 5 x 5 x 9")
-    p.add_argument("--out", default="out/demo", help="output directory (created)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=demo)
-    args = parser.parse_args(argv)
+    """Entry point of ``pfc`` and ``python -m pfc_rs``: returns the exit code."""
     try:
-        return args.func(args)
-    except (ValueError, OSError) as e:
-        print(f"pfc: error: {e}", file=sys.stderr)
-        return 2
+        rv = cli.main(args=argv, prog_name="pfc", standalone_mode=False)
+        return rv if isinstance(rv, int) else 0
+    except click.exceptions.Exit as e:
+        return e.exit_code
+    except click.ClickException as e:
+        _say(f"pfc: error: {' '.join(e.format_message().split())}")
+        return e.exit_code
+    except click.exceptions.Abort:
+        _say("pfc: interrupted (finished grasps of a run are kept; rerun to resume)")
+        return 130
+    except KeyboardInterrupt:
+        _say("pfc: interrupted (finished grasps of a run are kept; rerun to resume)")
+        return 130
+    except (ValueError, OSError, KeyError) as e:
+        msg = " ".join(str(e).split()) or type(e).__name__
+        _say(f"pfc: error: {msg}")
+        return 1
 
 
 if __name__ == "__main__":
