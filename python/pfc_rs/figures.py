@@ -81,7 +81,7 @@ def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=
     slices = list(dict.fromkeys(float(have[np.argmin(np.abs(have - t))]) for t in thetas_deg))
     xs = np.unique(d["dx_mm"].to_numpy())
     ys = np.unique(d["dy_mm"].to_numpy())
-    fig, axes = plt.subplots(1, len(slices) + 1, figsize=(2.6 * (len(slices) + 1) + 0.6, 2.9),
+    fig, axes = plt.subplots(1, len(slices) + 1, figsize=(2.6 * (len(slices) + 1) + 0.6, 2.9), layout="constrained",
                              gridspec_kw={"width_ratios": [1] * len(slices) + [1.4]})
     from matplotlib.colors import ListedColormap
 

@@ -85,10 +85,13 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         figs: list[tuple[str, str, Path]] = []  # (section, caption, png)
         figs.append(("Fig. 4", "Planned epsilon against P(fc), every grasp (paper's Fig. 4).",
                      figures.fig4(results, figdir / "fig4_epsilon_vs_pfc.png")))
-        chosen = []
+        # The least robust grasp first (the most telling maps), then each object's two choices.
+        worst = results.sort(["p_fc", "planned_epsilon"]).row(0, named=True)
+        chosen = [(worst["object"], worst["grasp_id"])]
         for row in best.iter_rows(named=True):
             for gid in dict.fromkeys((row["best_by_pfc"], row["best_by_epsilon"])):
-                chosen.append((row["object"], gid))
+                if (row["object"], gid) not in chosen:
+                    chosen.append((row["object"], gid))
         if poses is not None:
             for obj_name, gid in chosen[:max_maps]:
                 safe = _safe(f"{gid}")
