@@ -145,6 +145,11 @@ def test_evaluate_resumes(study, capsys):
     assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(study / "run"),
                  "--grid", "10", "10", "20", "20", "-q"]) == 0
     assert manifest.read_text() == before  # nothing recomputed
+    results = (study / "run" / "results.parquet").read_bytes()
+    assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(study / "run"),
+                 "--grid", "10", "5", "20", "20", "-q"]) == 1  # another grid: refused, run untouched
+    assert "another error model" in capsys.readouterr().err
+    assert (study / "run" / "results.parquet").read_bytes() == results and manifest.read_text() == before
 
 
 def test_rank_prints_grasps_and_statistics(study, capsys):

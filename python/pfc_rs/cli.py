@@ -7,7 +7,7 @@ The other commands are its steps on your own data: ``plan``, ``evaluate``, ``ran
 ``report``, ``show``, ``import-graspit``.
 
 Errors are one line on stderr, ``pfc: error: ...``; exit code 1 for bad input or a failed
-run, 2 for a bad command line. Outputs are written to a temporary name and renamed, so a
+run, 2 for a bad command line, 3 for an internal error (``PFC_DEBUG=1`` shows its traceback). Outputs are written to a temporary name and renamed, so a
 failure leaves no half-written file; an interrupted ``evaluate`` keeps every finished grasp
 and resumes when rerun with the same arguments.
 """
@@ -148,10 +148,12 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
     from pfc_rs import analysis, grid
 
     hand = _hand()
+    info = dict(meta, error_model=model.to_dict(), mode=mode, n_poses=len(model))
+    if (run / RUN_FILE).exists():
+        old = json.loads((run / RUN_FILE).read_text())
+        if (old.get("error_model"), old.get("mode")) != (json.loads(json.dumps(info["error_model"])), mode):
+            raise PfcError(f"--out {run} holds a run with another error model or mode; use another directory or delete it")
     run.mkdir(parents=True, exist_ok=True)
-    tmp = run / (RUN_FILE + ".tmp")
-    tmp.write_text(json.dumps(dict(meta, error_model=model.to_dict(), mode=mode, n_poses=len(model)), indent=2, default=str))
-    os.replace(tmp, run / RUN_FILE)
     frames = []
     by_obj: dict[str, list] = {}
     for g in grasps:
@@ -170,6 +172,9 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
     tmp = run / (RESULTS_FILE + ".tmp")
     res.write_parquet(tmp)
     os.replace(tmp, run / RESULTS_FILE)
+    tmp = run / (RUN_FILE + ".tmp")
+    tmp.write_text(json.dumps(info, indent=2, default=str))
+    os.replace(tmp, run / RUN_FILE)
     return res
 
 
@@ -479,6 +484,11 @@ def main(argv: list[str] | None = None) -> int:
         msg = " ".join(str(e).split()) or type(e).__name__
         _say(f"pfc: error: {msg}")
         return 1
+    except Exception as e:  # noqa: BLE001 - a bug: still one line, the traceback on request
+        if os.environ.get("PFC_DEBUG"):
+            raise
+        _say(f"pfc: internal error: {type(e).__name__}: {' '.join(str(e).split())} (PFC_DEBUG=1 for the traceback)")
+        return 3
 
 
 if __name__ == "__main__":
