@@ -245,3 +245,15 @@ def test_bad_input(capsys, tmp_path, study):
     _fails(capsys, ["rank", str(study / "run"), "--by", "nonsense"])  # usage error: still one line
     _fails(capsys, ["nonsense"])
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_demo_small(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--objects", "1", "-k", "2", "--grid", "10", "10", "20", "20", "-q"]) == 0
+    text = capsys.readouterr().out
+    assert f"Outputs in {out}" in text and "hammer_000" in text and "Spearman" in text
+    ranked = pl.read_csv(out / "grasps.csv")
+    assert ranked.height == 2 and ranked["p_fc"].is_between(0, 1).all()
+    assert pl.read_csv(out / "summary.csv")["object"].to_list() == ["hammer"]
+    assert "data:image/png;base64," in (out / "report" / "report.html").read_text()
+    assert len(graspdb.read_database(out / "grasps.parquet")) == 2
