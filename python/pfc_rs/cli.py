@@ -279,7 +279,7 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
     model = _error_model(full, grid)
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
-                    {"database": str(out / "grasps.parquet"), "objects": "built-in", "planner_seed": seed, "k": k})
+                    {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner_seed": seed, "k": k})
     ranked = analysis.rank(res, "pfc")
     ranked.write_csv(out / "grasps.csv")
     best = analysis.best_choices(res)
