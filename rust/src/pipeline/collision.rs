@@ -400,11 +400,17 @@ fn contacts_impl(
             Some(t) => t.to_vec(),
             None => mesh.bvh().intersect_aabb(&shape.compute_aabb(&pose).loosened(threshold_m)).collect(),
         };
+        // Exact prefilters: a mesh vertex or triangle farther than the threshold from the
+        // link's local box (its separation along the box axes, a lower bound on the distance)
+        // cannot give a candidate, so its projection / contact query is skipped.
+        let local = shape.compute_local_aabb().loosened(threshold_m);
+        let inv = pose.inverse();
         let mut seen_vertex = std::collections::HashSet::new();
         for &ti in &tris {
             let idx = mesh.indices()[ti as usize];
+            let vl = idx.map(|vi| inv * mesh.vertices()[vi as usize]);
             for (k, &vi) in idx.iter().enumerate() {
-                if !seen_vertex.insert(vi) {
+                if !local.contains_local_point(&vl[k]) || !seen_vertex.insert(vi) {
                     continue;
                 }
                 let q = mesh.vertices()[vi as usize];
@@ -415,6 +421,13 @@ fn contacts_impl(
                     let loc = TrianglePointLocation::OnVertex(k as u32);
                     cands.push(Candidate { obj_pt: q, link_pt: proj.point, gap: g, class: 1, tri: ti, loc });
                 }
+            }
+            let far = (0..3).any(|a| {
+                let (lo, hi) = (vl[0][a].min(vl[1][a]).min(vl[2][a]), vl[0][a].max(vl[1][a]).max(vl[2][a]));
+                lo > local.maxs[a] || hi < local.mins[a]
+            });
+            if far {
+                continue;
             }
             let tri = mesh.triangle(ti);
             if let Ok(Some(c)) = query::contact(&id, &tri, &pose, shape, threshold_m) {

@@ -216,6 +216,8 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     let rot = inv.rotation.to_rotation_matrix().into_inner();
     let local = shape.compute_local_aabb();
     let id = Isometry3::identity();
+    let support = shape.as_support_map();
+    let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
         let v = [inv * t.a, inv * t.b, inv * t.c];
@@ -230,7 +232,41 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         if sep + gap_eps(best) >= best {
             return None;
         }
-        parry3d_f64::query::distance(&id, &t, pose, shape).ok()
+        // One more separating axis: the direction of the closest pair found so far (the part
+        // lies below its own supporting plane there), which spares GJK on the neighbours of
+        // the closest triangle that cannot beat it.
+        if let Some((u, h)) = axis.get() {
+            let s = t.a.coords.dot(&u).min(t.b.coords.dot(&u)).min(t.c.coords.dot(&u)) - h;
+            if s + gap_eps(best) >= best {
+                return None;
+            }
+        }
+        match support {
+            // GJK started along the triangle's normal toward the part (the closest direction
+            // of a part lying over a surface), not parry's default centre-to-centre axis.
+            Some(sm) => {
+                use parry3d_f64::query::gjk;
+                let n = (t.b - t.a).cross(&(t.c - t.a));
+                let n = if n.dot(&(pose.translation.vector - t.a.coords)) > 0.0 { -n } else { n };
+                let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
+                let mut simplex = gjk::VoronoiSimplex::new();
+                simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
+                match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
+                    gjk::GJKResult::ClosestPoints(p1, p2, _) => {
+                        let d = (p1 - p2).norm();
+                        if d < best && d > 1e-9 {
+                            // The part lies in u . x <= h (its support along u, exact).
+                            let u = (p1 - p2) / d;
+                            let s = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
+                            axis.set(Some((u, u.dot(&s.coords))));
+                        }
+                        Some(d)
+                    }
+                    _ => Some(0.0),
+                }
+            }
+            None => parry3d_f64::query::distance(&id, &t, pose, shape).ok(),
+        }
     };
     let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
         let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
@@ -375,6 +411,15 @@ impl Motion<'_> {
         }
     }
 
+    /// Bound on point speed (metres per unit t); the arc length bounds the rotation's chord.
+    fn speed(&self) -> f64 {
+        match *self {
+            Motion::Translate { .. } => 1.0,
+            Motion::Rotate { rate, lever, .. } => rate.abs() * lever,
+            Motion::Path { speed, .. } => speed,
+        }
+    }
+
     fn moves(&self) -> bool {
         match *self {
             Motion::Translate { .. } => true,
@@ -408,6 +453,14 @@ fn cast_part(
     let mut t = 0.0;
     let mut first_exact = true;
     let mut near = false;
+    let speed = motion.speed();
+    // Two-sided steps: with gap lower bounds g0 at t0 and g1 at t1 and point speed <= `speed`,
+    // the gap on [t0, t1] is >= (g0 + g1 - speed (t1 - t0)) / 2, so a step up to twice the
+    // one-sided one is safe when the far end confirms it. `trial` = (t0, g0, one-sided step)
+    // of a step still to be confirmed; a refuted one is redone one-sided from t0.
+    let mut trial: Option<(f64, f64, f64)> = None;
+    // Last confirmed (t, gap lower bound): the observed closing rate picks the step length.
+    let mut last: Option<(f64, f64)> = None;
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
         hint_slot.set(hint);
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
@@ -415,11 +468,17 @@ fn cast_part(
     for it in 1..=o.max_iterations {
         let pose = motion.pose(pose0, t);
         let lb = if near { 0.0 } else { mesh_gap(obs, shape, &pose, &mut hint, false) };
-        let g = if lb > NEAR_M {
-            lb
-        } else {
+        let exact = (lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true));
+        if let Some((t0, g0, dt0)) = trial.take() {
+            let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
+            let tgt = o.target_gap_m;
+            if !(g1 >= tgt && exact.map_or(true, |g_hi| g_hi > 0.0) && (g0 - tgt) + (g1 - tgt) >= speed * (t - t0)) {
+                t = t0 + dt0;
+                continue;
+            }
+        }
+        let g = if let Some(g_hi) = exact {
             // At most gap_eps above the true gap: steps use the lower end, the stop the upper.
-            let g_hi = mesh_gap(obs, shape, &pose, &mut hint, true);
             if first_exact {
                 first_exact = false;
                 if g_hi <= 0.0 || enclosed(obs, shape, &pose) {
@@ -438,6 +497,8 @@ fn cast_part(
             // the part is not actually near (the bound was loose, or it moves along the surface).
             near = g_hi <= NEAR_M;
             g_hi - gap_eps(g_hi)
+        } else {
+            lb
         };
         if !motion.moves() {
             hint_slot.set(hint);
@@ -448,7 +509,19 @@ fn cast_part(
             hint_slot.set(hint);
             return Ok(None);
         }
-        t += dt;
+        // Closing rate seen since the last confirmed point (none yet: assume the worst).
+        let rate = last.map_or(speed, |(tp, gp)| if t > tp { ((gp - g) / (t - tp)).clamp(0.0, speed) } else { speed });
+        last = Some((t, g));
+        let dt2 = 0.9 * 2.0 * (g - o.target_gap_m) / (speed + rate);
+        if dt2 > 1.2 * dt && t + dt2 < t_max {
+            trial = Some((t, g, dt));
+            t += dt2;
+        } else {
+            t += dt;
+        }
+    }
+    if let Some((t0, _, dt0)) = trial {
+        t = t0 + dt0; // the unconfirmed step is not taken
     }
     let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
     hit(t, g, StartState::Clear, false, o.max_iterations, hint)

@@ -519,8 +519,8 @@ fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, 
 }
 
 /// Every link-object contact within the threshold, merged per link within 3 mm (closer kept).
-/// Parts farther than the threshold (exact gap) are skipped; for the others only the
-/// triangles that can be within the threshold are examined.
+/// Only the triangles that can be within the threshold of a part are examined (parts with
+/// none are skipped).
 fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, collision::CollisionError> {
     let id = Isometry3::identity();
     let (obj, aabb) = (scene.object, obj_aabb(scene));
@@ -533,7 +533,17 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
         for part in scene.hand.link(l).expect("link").parts() {
             let pose = lp * part.collider_pose();
             let shape = part.collider();
-            if !shape.compute_aabb(&pose).intersects(&aabb) || part_gap(obj, shape.as_ref(), &pose) > th {
+            // No exact gap test first: a part with no triangle that can be within the threshold
+            // has no contact, and the contact search keeps only gaps <= the threshold anyway.
+            if !shape.compute_aabb(&pose).intersects(&aabb) {
+                continue;
+            }
+            // (a cylinder's proxy below is at most 0.13% of its radius larger: look that much farther)
+            let extra = shape.as_cylinder().map_or(0.0, |c| 1.3e-3 * c.radius);
+            tris.clear();
+            triangles_near(obj, shape.as_ref(), &pose, th + extra, &mut tris);
+            // (the exact gap still guards the proxy's construction)
+            if tris.is_empty() || (extra > 0.0 && part_gap(obj, shape.as_ref(), &pose) > th) {
                 continue;
             }
             // collision::contacts takes polyhedral / round-swept links only: a cylinder (the
@@ -547,8 +557,10 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
                 }
                 None => shape,
             };
-            tris.clear();
-            triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
+            if extra > 0.0 {
+                tris.clear();
+                triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
+            }
             for c in collision::contacts_near_triangles(obj, &id, shape, &pose, th, &tris)? {
                 let new = SimContact { point: c.point_on_object, normal: c.normal_into_object, link: l, gap_m: c.gap_m };
                 match out[first..].iter().position(|o| (o.point - new.point).norm() < CONTACT_MERGE_DISTANCE_M) {
