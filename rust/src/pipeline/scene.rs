@@ -277,6 +277,9 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         }
         let cl = inv.transform_point(&c);
         let mut sep: f64 = box_d;
+        if let Some((u, hu)) = axis.get() {
+            sep = sep.max(u.dot(&c.coords) - (u.x.abs() * h.x + u.y.abs() * h.y + u.z.abs() * h.z) - hu);
+        }
         for a in 0..3 {
             let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
             sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
