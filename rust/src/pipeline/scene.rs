@@ -218,9 +218,10 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     let id = Isometry3::identity();
     let support = shape.as_support_map();
     let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
+    let tr = inv.translation.vector;
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
-        let v = [inv * t.a, inv * t.b, inv * t.c];
+        let v = [rot * t.a.coords + tr, rot * t.b.coords + tr, rot * t.c.coords + tr];
         let mut sep: f64 = 0.0;
         for a in 0..3 {
             let (lo, hi) = (v[0][a].min(v[1][a]).min(v[2][a]), v[0][a].max(v[1][a]).max(v[2][a]));
@@ -275,7 +276,7 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         if box_d >= best {
             return (box_d, h.norm());
         }
-        let cl = inv.transform_point(&c);
+        let cl = rot * c.coords + tr;
         let mut sep: f64 = box_d;
         if let Some((u, hu)) = axis.get() {
             sep = sep.max(u.dot(&c.coords) - (u.x.abs() * h.x + u.y.abs() * h.y + u.z.abs() * h.z) - hu);
