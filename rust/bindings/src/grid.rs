@@ -17,9 +17,7 @@ use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::GraspObject;
 use pfc_rs::pipeline::{Grasp, Phase2b, PlannedContact};
 
-fn err<E: std::fmt::Display>(e: E) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
+use crate::value_error as err;
 
 /// A hand and an object mesh ready for simulation (the BVH is built once, here).
 #[pyclass(frozen, module = "pfc_rs._core")]

@@ -13,11 +13,13 @@ mod pipeline;
 use pfc_rs::defaults;
 use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
 
-fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
+/// Every core error reaches Python as a ValueError carrying the core's message.
+pub(crate) fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Vec<[f64; N]>> {
+/// Rows of an (n, N) float64 array, or a ValueError naming the argument.
+pub(crate) fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Vec<[f64; N]>> {
     let shape = a.shape();
     if shape[1] != N {
         return Err(PyValueError::new_err(format!("{name} must have shape (n, {N}), got {shape:?}")));

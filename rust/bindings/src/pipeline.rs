@@ -21,17 +21,7 @@ use pfc_rs::pipeline::{
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
-
-fn rows3(a: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
-    let shape = a.shape();
-    if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!("{name} must have shape (n, 3), got {shape:?}")));
-    }
-    Ok(a.as_array().outer_iter().map(|r| [r[0], r[1], r[2]]).collect())
-}
+use crate::{rows, value_error};
 
 fn vec_f64(a: &PyReadonlyArray1<f64>) -> Vec<f64> {
     a.as_array().iter().copied().collect()
@@ -246,7 +236,7 @@ impl Object {
         cog: Option<PyReadonlyArray1<f64>>,
         max_radius_m: Option<f64>,
     ) -> PyResult<Self> {
-        let v = rows3(&vertices, "vertices")?;
+        let v = rows::<3>(&vertices, "vertices")?;
         let f = faces_of(faces)?;
         let mut opts = ObjectOptions::default();
         if let Some(m) = merge_tolerance_m {
@@ -343,7 +333,7 @@ fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
     let mut planned = Vec::new();
     if let Some(c) = get("contacts")? {
         if !c.is_none() {
-            let pts = rows3(&c.extract::<PyReadonlyArray2<f64>>()?, "grasp['contacts']")?;
+            let pts = rows::<3>(&c.extract::<PyReadonlyArray2<f64>>()?, "grasp['contacts']")?;
             let links: Vec<i64> = match get("contact_links")? {
                 Some(l) if !l.is_none() => l.extract()?,
                 _ => vec![-1; pts.len()],
@@ -504,7 +494,7 @@ fn simulate_many<'py>(
     let o = options_of(options)?;
     let frame = frame_of(&g, &obj.inner, up, center)?;
     let ps: Vec<Perturbation> =
-        rows3(&perturbations, "perturbations")?.into_iter().map(|p| Perturbation::new(frame, p[0], p[1], p[2])).collect();
+        rows::<3>(&perturbations, "perturbations")?.into_iter().map(|p| Perturbation::new(frame, p[0], p[1], p[2])).collect();
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
     let out: Vec<(f64, bool, &'static str, i64)> = py.allow_threads(|| {
         ps.par_iter()

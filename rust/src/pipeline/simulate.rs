@@ -546,17 +546,8 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
             if tris.is_empty() || (extra > 0.0 && part_gap(obj, shape.as_ref(), &pose) > th) {
                 continue;
             }
-            // collision::contacts takes polyhedral / round-swept links only: a cylinder (the
-            // Barrett wrist) is replaced by a circumscribed 64-gon prism (at most 0.12% of its
-            // radius larger), built only when it touches.
-            let proxy;
-            let shape = match shape.as_cylinder() {
-                Some(cyl) => {
-                    proxy = cylinder_proxy(cyl.half_height, cyl.radius);
-                    &proxy
-                }
-                None => shape,
-            };
+            let mut proxy = None;
+            let shape = queryable(shape, &mut proxy);
             if extra > 0.0 {
                 tris.clear();
                 triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
@@ -572,6 +563,19 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
         }
     }
     Ok(out)
+}
+
+/// The shape to hand to `collision::contacts` / `penetration_depth`, which take polyhedral
+/// and round-swept links only: a cylinder (the Barrett wrist) becomes a circumscribed 64-gon
+/// prism (at most 0.12% of its radius larger), built only when it is needed.
+fn queryable<'a>(
+    shape: &'a parry3d_f64::shape::SharedShape,
+    proxy: &'a mut Option<parry3d_f64::shape::SharedShape>,
+) -> &'a parry3d_f64::shape::SharedShape {
+    match shape.as_cylinder() {
+        Some(cyl) => proxy.insert(cylinder_proxy(cyl.half_height, cyl.radius)),
+        None => shape,
+    }
 }
 
 /// A prism circumscribing parry's cylinder (axis y), 64 sides.
@@ -606,14 +610,8 @@ fn max_penetration(scene: &Scene, state: &HandState) -> Result<f64, collision::C
             {
                 continue;
             }
-            let proxy;
-            let shape = match shape.as_cylinder() {
-                Some(cyl) => {
-                    proxy = cylinder_proxy(cyl.half_height, cyl.radius);
-                    &proxy
-                }
-                None => shape,
-            };
+            let mut proxy = None;
+            let shape = queryable(shape, &mut proxy);
             worst = worst.max(collision::penetration_depth(scene.object, &id, shape, &pose)?);
         }
     }
