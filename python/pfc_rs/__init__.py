@@ -9,7 +9,8 @@ computes the pieces of that analysis with a Rust core:
 - :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects;
 - :mod:`pfc_rs.graspdb` - the grasp database record (JSON / Parquet, schema version 1);
 - :mod:`pfc_rs.graspit_io` - GraspIt! world files and CGDB records to and from it;
-- :mod:`pfc_rs.grid` - pose-error grids, P(fc) per grasp, robustness radius, Parquet runs.
+- :mod:`pfc_rs.grid` - pose-error grids, P(fc) per grasp, robustness radius, Parquet runs;
+- :mod:`pfc_rs.ray_executor` - the same grids as tasks on a Ray cluster (``executor="ray"``).
 
 Units: metres in the core; mm and degrees only where a name says so.
 """
@@ -36,11 +37,12 @@ from pfc_rs.quality import (
     torque_scale,
 )
 
-from pfc_rs.grid import ErrorModel, evaluate, robustness_radius
+from pfc_rs.grid import ErrorModel, evaluate, evaluate_many, robustness_radius
 
 __all__ = [
     "ErrorModel",
     "evaluate",
+    "evaluate_many",
     "robustness_radius",
     "CONE_EDGES",
     "CONTACT_THRESHOLD_M",

@@ -123,7 +123,9 @@ def grid_evaluate(
     threads: int | None = None,
     chunk: int = 2048,
     progress: object | None = None,
+    pose_range: tuple[int, int] | None = None,
 ) -> tuple[dict[str, NDArray], dict]: ...
+def grid_summarize(columns: dict[str, NDArray]) -> dict: ...
 def grid_robustness(
     scene: GridScene,
     grasp: dict,

@@ -141,8 +141,10 @@ def _error_model(full: bool, grid: tuple | None):
     return ErrorModel.grid(*DEMO_GRID)
 
 
-def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, quiet: bool, meta: dict) -> "Any":
-    """Evaluate every grasp on its object; one resumable grid run per object under run/grid/."""
+def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, quiet: bool, meta: dict,
+              ray_address: str | None = None, cpus_per_task: int = 1) -> "Any":
+    """Evaluate every grasp on its object; one resumable grid run per object under run/grid/.
+    ``ray_address``: run on a Ray cluster ("" = Ray's default address) instead of in-process."""
     import polars as pl
 
     from pfc_rs import analysis, grid
@@ -154,19 +156,18 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
         if (old.get("error_model"), old.get("mode")) != (json.loads(json.dumps(info["error_model"])), mode):
             raise PfcError(f"--out {run} holds a run with another error model or mode; use another directory or delete it")
     run.mkdir(parents=True, exist_ok=True)
-    frames = []
     by_obj: dict[str, list] = {}
     for g in grasps:
         by_obj.setdefault(g.object_id, []).append(g)
-    for i, (oid, gs) in enumerate(by_obj.items(), 1):
-        t = time.perf_counter()
-        summary, poses = grid.evaluate(hand, objs[oid], gs, model, mode=mode, per_pose=True, out_dir=run / "grid" / oid,
-                                       progress=False if quiet else None)
+    ray_opts = {} if ray_address is None else {"executor": "ray", "address": ray_address or None, "cpus_per_task": cpus_per_task}
+    results = grid.evaluate_many(hand, [(objs[oid], gs, run / "grid" / oid) for oid, gs in by_obj.items()], model, mode=mode,
+                                 per_pose=True, progress=False if quiet else None, **ray_opts)
+    frames = []
+    for (oid, gs), (summary, poses) in zip(by_obj.items(), results):
         radius = analysis.radius_from_poses(poses)
         frames.append(summary.join(radius, on="grasp_id", how="left").with_columns(pl.lit(oid).alias("object")))
         if not quiet:
-            _say(f"evaluated {oid} ({i}/{len(by_obj)}): {len(gs)} grasps x {len(model)} poses, "
-                 f"{time.perf_counter() - t:.1f} s")
+            _say(f"evaluated {oid}: {len(gs)} grasps x {len(model)} poses")
     res = pl.concat(frames, how="diagonal_relaxed")
     res = res.select(["object"] + [c for c in res.columns if c != "object"])
     tmp = run / (RESULTS_FILE + ".tmp")
@@ -341,8 +342,14 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, qui
 @_grid_opt
 @click.option("--mode", type=click.Choice(["fc", "epsilon"]), default="fc", show_default=True,
               help="fc: force-closure test per pose (fast); epsilon: exact epsilon per pose.")
+@click.option("--ray", "ray_address", is_flag=False, flag_value="", default=None, metavar="[ADDRESS]",
+              help="Run on a Ray cluster: one task per grasp. ADDRESS: host:port, auto or ray://...; "
+                   "without it, Ray's default (RAY_ADDRESS, else a cluster on this machine, else a new local one).")
+@click.option("--cpus-per-task", type=click.IntRange(1), default=1, show_default=True,
+              help="With --ray: CPUs (evaluator threads) per task.")
 @_quiet
-def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, full: bool, grid, mode: str, quiet: bool) -> None:
+def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, full: bool, grid, mode: str,
+             ray_address: str | None, cpus_per_task: int, quiet: bool) -> None:
     """P(fc) of every grasp in DB over the pose-error grid; writes OUT/results.parquet."""
     grasps = _read_db(db)
     ids = list(dict.fromkeys(g.object_id for g in grasps))
@@ -352,7 +359,7 @@ def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, f
     t0 = time.perf_counter()
     res = _evaluate(grasps, objs, out, model, mode, quiet,
                     {"database": str(db.resolve()), "objects": str(objects_dir.resolve()) if objects_dir else "built-in",
-                     "units": units})
+                     "units": units}, ray_address, cpus_per_task)
     click.echo(f"evaluated {len(res)} grasps x {len(model)} poses in {time.perf_counter() - t0:.1f} s; "
                f"results in {out / RESULTS_FILE}")
 

@@ -426,6 +426,164 @@ def _write_part(out: Path, key: str, gid: Any, df: pl.DataFrame, summary: dict) 
 # public API
 
 
+#: Where a run executes: ``"local"`` (this process, rayon threads) or ``"ray"`` (tasks on a
+#: Ray cluster, :mod:`pfc_rs.ray_executor`).
+EXECUTORS = ("local", "ray")
+
+
+@dataclasses.dataclass
+class _Job:
+    """One object's grasps in a run: its inputs, resume state and the results so far."""
+
+    hand: str
+    obj: Any
+    mode: str
+    model: ErrorModel
+    opts: dict
+    grasps: list[tuple[Any, dict]]
+    out: Path | None
+    per_pose: bool
+    done: dict[str, dict]
+    summaries: dict[str, dict] = dataclasses.field(default_factory=dict)
+    frames: dict[str, pl.DataFrame] = dataclasses.field(default_factory=dict)
+    _scene: Any = None
+    _mesh: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def model_dict(self) -> dict:
+        return self.model.to_dict()
+
+    @property
+    def todo(self) -> list[tuple[Any, dict]]:
+        """Grasps without a verified result, in input order."""
+        return [(gid, g) for gid, g in self.grasps if repr(gid) not in self.summaries]
+
+    def scene(self) -> "_core.GridScene":
+        if self._scene is None:
+            self._scene = scene(self.hand, self.obj)
+        return self._scene
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices, faces) of the object, for executors that ship it to other processes."""
+        if self._mesh is None:
+            if isinstance(self.obj, _core.GridScene):
+                raise ValueError("obj: a cluster run needs the mesh (trimesh.Trimesh, BuiltinObject or (vertices, faces)), not a GridScene")
+            self._mesh = _mesh_arrays(self.obj)
+        return self._mesh
+
+    def record(self, gid: Any, cols: dict, s: dict) -> None:
+        """Stores one finished grasp: its part file and manifest line for a database run."""
+        row = _summary_row(gid, self.mode, s, self.model.sampling)
+        df = _pose_frame(gid, cols)
+        if self.out is not None:
+            _write_part(self.out, repr(gid), gid, df, row)
+        elif self.per_pose:
+            self.frames[repr(gid)] = df
+        self.summaries[repr(gid)] = row
+
+    def finish(self):
+        summary = _summary_frame([self.summaries[repr(gid)] for gid, _ in self.grasps])
+        if self.out is not None:
+            tmp = self.out / (_SUMMARY + ".tmp")
+            summary.write_parquet(tmp)
+            os.replace(tmp, self.out / _SUMMARY)
+        if not self.per_pose:
+            return summary
+        if self.out is not None:
+            files = [str(self.out / _PARTS / _part_name(gid)) for gid, _ in self.grasps]
+            return summary, pl.scan_parquet(files)
+        frames = [self.frames[repr(gid)] for gid, _ in self.grasps]
+        return summary, (pl.concat(frames) if frames else _empty_poses())
+
+
+def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_options) -> _Job:
+    if not isinstance(model, ErrorModel):
+        raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
+    opts = _options(mode, _up_of(obj, up), center, sim_options)
+    job = _Job(_hand_name(hand), obj, mode, model, opts, _grasp_list(grasps), None, per_pose, {})
+    if out_dir is not None:
+        out = job.out = Path(out_dir)
+        (out / _PARTS).mkdir(parents=True, exist_ok=True)
+        v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
+        fingerprint = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
+        _check_config(out, {"error_model": job.model_dict, "options": opts, "hand": job.hand, "object_sha256": fingerprint})
+        job.done = _load_manifest(out)
+        job.summaries = {k: e["summary"] for k, e in job.done.items()}
+    return job
+
+
+def _run_local(jobs: list[_Job], advance: Callable[[int], None], threads: int | None, chunk: int) -> None:
+    """Every job in this process, grasp after grasp, each grid on rayon threads."""
+    for job in jobs:
+        sc, model_d = job.scene(), job.model_dict
+        for gid, g in job.todo:
+            last = [0]
+
+            def tick(n_done: int, _last=last) -> None:
+                advance(n_done - _last[0])
+                _last[0] = n_done
+
+            cols, s = _core.grid_evaluate(sc, g, model_d, job.opts, threads, int(chunk), tick)
+            job.record(gid, cols, s)
+            del cols
+
+
+def evaluate_many(
+    hand: Any,
+    jobs: Iterable[tuple[Any, Any, str | os.PathLike | None]],
+    error_model: ErrorModel | None = None,
+    mode: Literal["fc", "epsilon"] = "fc",
+    per_pose: bool = False,
+    threads: int | None = None,
+    progress: bool | Callable[[int, int], Any] | None = None,
+    *,
+    executor: Literal["local", "ray"] = "local",
+    address: str | None = None,
+    cpus_per_task: int = 1,
+    poses_per_task: int | None = None,
+    sim_options: Mapping | None = None,
+    chunk: int = 2048,
+) -> list:
+    """:func:`evaluate` for several objects in one run: ``jobs`` is a list of
+    ``(obj, grasps, out_dir)`` (``out_dir`` may be None). Returns one :func:`evaluate`
+    result per job, in order. On a cluster (``executor="ray"``) the grasps of all objects
+    share the workers, so the run does not wait for the slowest grasp of each object."""
+    model = error_model or ErrorModel()
+    _check_executor(threads, executor)
+    run = [_job(hand, obj, grasps, model, mode, per_pose, out_dir, None, None, sim_options) for obj, grasps, out_dir in jobs]
+    _execute(run, progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
+    return [j.finish() for j in run]
+
+
+def _check_executor(threads, executor) -> None:
+    if threads is not None and (int(threads) < 1):
+        raise ValueError(f"threads must be >= 1 or None, got {threads}")
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+
+
+def _execute(jobs: list[_Job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk) -> None:
+    n_poses = len(jobs[0].model) if jobs else 0
+    total = sum(len(j.todo) for j in jobs) * n_poses
+    callback = progress if callable(progress) else None
+    quiet = None if progress is None else (not progress if not callable(progress) else None)
+    with Progress(total, "sims", quiet=quiet) as bar:
+        done = [0]
+
+        def advance(n: int) -> None:
+            bar.update(n)
+            done[0] += n
+            if callback is not None:
+                callback(done[0], total)
+
+        if executor == "ray":
+            from pfc_rs import ray_executor
+
+            ray_executor.run(jobs, advance, address=address, cpus_per_task=cpus_per_task, poses_per_task=poses_per_task)
+        else:
+            _run_local(jobs, advance, threads, chunk)
+
+
 def evaluate(
     hand: Any,
     obj: Any,
@@ -441,6 +599,10 @@ def evaluate(
     center=None,
     sim_options: Mapping | None = None,
     chunk: int = 2048,
+    executor: Literal["local", "ray"] = "local",
+    address: str | None = None,
+    cpus_per_task: int = 1,
+    poses_per_task: int | None = None,
 ):
     """P(fc) and epsilon statistics of planned grasps under an error model.
 
@@ -467,7 +629,7 @@ def evaluate(
         Worker threads (default: all cores). Results do not depend on it.
     progress : None, bool or callable
         None: a bar on a terminal only; False: quiet; True: always; a callable is called as
-        ``progress(done_simulations, total_simulations)`` after each chunk (raising from it
+        ``progress(done_simulations, total_simulations)`` as work finishes (raising from it
         stops the run; finished grasps stay on disk).
     out_dir : path, optional
         Stream a database run to Parquet (see the module doc); resumes a previous run.
@@ -477,72 +639,29 @@ def evaluate(
         Override of the rotation centre (metres, object frame).
     sim_options : mapping, optional
         ``mu, fc_delta, cone_edges, threshold_m, support_plane, phase2b``.
+    executor : "local" or "ray"
+        ``"local"`` (default): this process, ``threads`` rayon threads. ``"ray"``: one task
+        per grasp on a Ray cluster (:mod:`pfc_rs.ray_executor`); same results, bit for bit,
+        and the same Parquet layout.
+    address : str, optional
+        Ray cluster address (``"host:port"``, ``"auto"``, ``"ray://..."``); None: Ray's own
+        default (``RAY_ADDRESS``, else a cluster started on this machine, else a new local
+        one). Only with ``executor="ray"``.
+    cpus_per_task : int
+        CPUs each Ray task reserves; it runs that many evaluator threads.
+    poses_per_task : int, optional
+        Split grids larger than this into tasks of this many poses (default:
+        ``pfc_rs.ray_executor.POSES_PER_TASK``; the paper's grid is one task).
 
     Returns
     -------
     summary : polars.DataFrame, one row per grasp (input order); ``(summary, per_pose)`` when
     ``per_pose=True``.
     """
-    model = error_model or ErrorModel()
-    if not isinstance(model, ErrorModel):
-        raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
-    if threads is not None and (int(threads) < 1):
-        raise ValueError(f"threads must be >= 1 or None, got {threads}")
-    upv = _up_of(obj, up)
-    opts = _options(mode, upv, center, sim_options)
-    glist = _grasp_list(grasps)
-    sc = scene(hand, obj)
-    model_d = model.to_dict()
-    n_poses = len(model)
-
-    out = Path(out_dir) if out_dir is not None else None
-    done: dict[str, dict] = {}
-    if out is not None:
-        (out / _PARTS).mkdir(parents=True, exist_ok=True)
-        v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
-        fingerprint = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
-        _check_config(out, {"error_model": model_d, "options": opts, "hand": _hand_name(hand), "object_sha256": fingerprint})
-        done = _load_manifest(out)
-
-    todo = [(gid, g) for gid, g in glist if repr(gid) not in done]
-    total = len(todo) * n_poses
-    callback = progress if callable(progress) else None
-    quiet = None if progress is None else (not progress if not callable(progress) else None)
-    summaries: dict[str, dict] = {k: e["summary"] for k, e in done.items()}
-    frames: list[pl.DataFrame] = []
-    with Progress(total, "sims", quiet=quiet) as bar:
-        base = 0
-        for gid, g in todo:
-            last = [0]
-
-            def tick(n_done: int, _last=last, _base=base) -> None:
-                bar.update(n_done - _last[0])
-                _last[0] = n_done
-                if callback is not None:
-                    callback(_base + n_done, total)
-
-            cols, s = _core.grid_evaluate(sc, g, model_d, opts, threads, int(chunk), tick)
-            row = _summary_row(gid, mode, s, model.sampling)
-            df = _pose_frame(gid, cols)
-            if out is not None:
-                _write_part(out, repr(gid), gid, df, row)
-            elif per_pose:
-                frames.append(df)
-            summaries[repr(gid)] = row
-            base += n_poses
-            del df, cols
-
-    summary = _summary_frame([summaries[repr(gid)] for gid, _ in glist])
-    if out is not None:
-        tmp = out / (_SUMMARY + ".tmp")
-        summary.write_parquet(tmp)
-        os.replace(tmp, out / _SUMMARY)
-    if not per_pose:
-        return summary
-    if out is not None:
-        files = [str(out / _PARTS / _part_name(gid)) for gid, _ in glist]
-        return summary, pl.scan_parquet(files)
-    return summary, (pl.concat(frames) if frames else _empty_poses())
+    _check_executor(threads, executor)
+    job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options)
+    _execute([job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
+    return job.finish()
 
 
 def robustness_radius(

@@ -201,13 +201,33 @@ fn records_dict<'py>(py: Python<'py>, recs: &[PoseRecord]) -> PyResult<Bound<'py
     Ok(d)
 }
 
-/// Evaluates one grasp over the error model. Returns `(columns, summary)`: numpy columns
-/// dx_mm, dy_mm, dtheta_deg, epsilon (NaN = not computed, fc mode), fc, n_contacts, status
-/// (uint8 codes into `STATUS_NAMES`), and a summary dict. Poses are simulated in chunks of
-/// `chunk` with the GIL released; between chunks `progress(n_done_poses)` is called (an
-/// exception from it stops the evaluation) and Ctrl-C is checked.
+/// Adds the pose statistics (n_poses, n_fc, p_fc, n_epsilon, mean_epsilon, epsilon_qNN,
+/// share_<status>) to a summary dict.
+fn statistics_into(d: &Bound<'_, PyDict>, s: &grid::PoseStatistics) -> PyResult<()> {
+    d.set_item("n_poses", s.n_poses)?;
+    d.set_item("n_fc", s.n_fc)?;
+    d.set_item("p_fc", s.p_fc)?;
+    d.set_item("n_epsilon", s.n_epsilon)?;
+    d.set_item("mean_epsilon", s.mean_epsilon)?;
+    for (q, v) in grid::QUANTILES.iter().zip(s.epsilon_quantiles) {
+        d.set_item(format!("epsilon_q{:02}", (q * 100.0).round() as u32), v)?;
+    }
+    let n = s.n_poses;
+    for (st, c) in STATUSES.iter().zip(s.status_counts) {
+        d.set_item(format!("share_{}", st.as_str()), if n > 0 { c as f64 / n as f64 } else { f64::NAN })?;
+    }
+    Ok(())
+}
+
+/// Evaluates one grasp over the error model (or over its poses `pose_range = (lo, hi)`,
+/// model order, for a cluster task holding one chunk of a large grid). Returns
+/// `(columns, summary)`: numpy columns dx_mm, dy_mm, dtheta_deg, epsilon (NaN = not
+/// computed, fc mode), fc, n_contacts, status (uint8 codes into `STATUS_NAMES`), and a
+/// summary dict (of the evaluated poses). Poses are simulated in chunks of `chunk` with the
+/// GIL released; between chunks `progress(n_done_poses)` is called (an exception from it
+/// stops the evaluation) and Ctrl-C is checked.
 #[pyfunction]
-#[pyo3(signature = (scene, grasp, error_model, options, threads=None, chunk=2048, progress=None))]
+#[pyo3(signature = (scene, grasp, error_model, options, threads=None, chunk=2048, progress=None, pose_range=None))]
 #[allow(clippy::too_many_arguments)]
 fn grid_evaluate<'py>(
     py: Python<'py>,
@@ -218,49 +238,89 @@ fn grid_evaluate<'py>(
     threads: Option<usize>,
     chunk: usize,
     progress: Option<Bound<'py, PyAny>>,
+    pose_range: Option<(usize, usize)>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let g = grasp_of(grasp)?;
     let model = model_of(error_model)?;
     let opts = options_of(options)?;
     let pool = thread_pool(threads)?;
     let sc = scene.get();
+    let (start, end) = pose_range.unwrap_or((0, model.len()));
+    if start > end || end > model.len() {
+        return Err(PyValueError::new_err(format!(
+            "pose_range must satisfy 0 <= lo <= hi <= {} (the model's poses), got ({start}, {end})",
+            model.len()
+        )));
+    }
     let (planned, frame) = py
         .allow_threads(|| run(&pool, || grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)))
         .map_err(err)?;
-    let n = model.len();
-    let mut recs: Vec<PoseRecord> = Vec::with_capacity(n);
+    let mut recs: Vec<PoseRecord> = Vec::with_capacity(end - start);
     let step = chunk.max(1);
-    let mut lo = 0;
-    while lo < n {
-        let hi = (lo + step).min(n);
+    let mut lo = start;
+    while lo < end {
+        let hi = (lo + step).min(end);
         let part = py.allow_threads(|| run(&pool, || grid::evaluate_indices(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts)));
         recs.extend(part);
         lo = hi;
         py.check_signals()?;
         if let Some(cb) = &progress {
-            cb.call1((hi,))?;
+            cb.call1((hi - start,))?;
         }
     }
     let s = grid::summarize(&recs, &planned);
     let d = PyDict::new(py);
-    d.set_item("n_poses", s.n_poses)?;
-    d.set_item("n_fc", s.n_fc)?;
-    d.set_item("p_fc", s.p_fc)?;
+    let stats = grid::pose_statistics(&recs);
+    // Key order of the summary table: n_poses, n_fc, p_fc, planned_*, then the rest.
+    d.set_item("n_poses", stats.n_poses)?;
+    d.set_item("n_fc", stats.n_fc)?;
+    d.set_item("p_fc", stats.p_fc)?;
     d.set_item("planned_epsilon", s.planned_epsilon)?;
     d.set_item("planned_fc", s.planned_fc)?;
     d.set_item("planned_status", s.planned_status.as_str())?;
     d.set_item("planned_n_contacts", s.planned_n_contacts)?;
-    d.set_item("n_epsilon", s.n_epsilon)?;
-    d.set_item("mean_epsilon", s.mean_epsilon)?;
-    for (q, v) in grid::QUANTILES.iter().zip(s.epsilon_quantiles) {
-        d.set_item(format!("epsilon_q{:02}", (q * 100.0).round() as u32), v)?;
-    }
-    for (st, c) in STATUSES.iter().zip(s.status_counts) {
-        d.set_item(format!("share_{}", st.as_str()), if n > 0 { c as f64 / n as f64 } else { f64::NAN })?;
-    }
+    statistics_into(&d, &stats)?;
     let c = frame.center;
     d.set_item("center_m", [c.x, c.y, c.z])?;
     Ok((records_dict(py, &recs)?, d))
+}
+
+/// The pose statistics (the summary keys that depend on the poses only) of per-pose
+/// columns as returned by `grid_evaluate`, e.g. of chunks concatenated in pose order: the
+/// same values, bit for bit, as one evaluation of all the poses.
+#[pyfunction]
+fn grid_summarize<'py>(py: Python<'py>, columns: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
+    let recs = records_of(columns)?;
+    let d = PyDict::new(py);
+    statistics_into(&d, &grid::pose_statistics(&recs))?;
+    Ok(d)
+}
+
+/// Per-pose records from the columns of `records_dict` (the inverse).
+fn records_of(columns: &Bound<'_, PyDict>) -> PyResult<Vec<PoseRecord>> {
+    fn col<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Vec<T>> {
+        let v = d.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("columns: missing {key:?}")))?;
+        let a: numpy::PyReadonlyArray1<T> = v.extract().map_err(|_| {
+            PyValueError::new_err(format!("columns[{key:?}]: expected a 1-D numpy array of {}", std::any::type_name::<T>()))
+        })?;
+        Ok(a.as_array().to_vec())
+    }
+    let (dx, dy, dt) = (col::<f64>(columns, "dx_mm")?, col::<f64>(columns, "dy_mm")?, col::<f64>(columns, "dtheta_deg")?);
+    let (eps, fc) = (col::<f64>(columns, "epsilon")?, col::<bool>(columns, "fc")?);
+    let (nc, st) = (col::<u32>(columns, "n_contacts")?, col::<u8>(columns, "status")?);
+    let n = dx.len();
+    if [dy.len(), dt.len(), eps.len(), fc.len(), nc.len(), st.len()].iter().any(|&k| k != n) {
+        return Err(PyValueError::new_err("columns: all columns must have the same length"));
+    }
+    (0..n)
+        .map(|i| {
+            let status = *STATUSES
+                .get(st[i] as usize)
+                .ok_or_else(|| PyValueError::new_err(format!("columns[\"status\"][{i}]: unknown status code {}", st[i])))?;
+            let pose = grid::PoseError { dx_mm: dx[i], dy_mm: dy[i], dtheta_deg: dt[i] };
+            Ok(PoseRecord { pose, epsilon: eps[i], fc: fc[i], n_contacts: nc[i], status })
+        })
+        .collect()
 }
 
 /// The robustness radius of one grasp (see `pfc_rs::grid::robustness`): dict with radius
@@ -336,6 +396,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(grid_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(grid_robustness, m)?)?;
     m.add_function(wrap_pyfunction!(grid_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_summarize, m)?)?;
     m.add("STATUS_NAMES", STATUSES.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     m.add("GAUSSIAN_SIGMA_XY_MM", defaults::GAUSSIAN_SIGMA_XY_MM)?;
     m.add("GAUSSIAN_SIGMA_THETA_DEG", defaults::GAUSSIAN_SIGMA_THETA_DEG)?;

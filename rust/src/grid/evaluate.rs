@@ -195,8 +195,22 @@ fn quantile_sorted(v: &[f64], q: f64) -> f64 {
     v[lo] + (h - lo as f64) * (v[hi] - v[lo])
 }
 
-/// The summary of `records` (in pose order) with the unperturbed simulation `planned`.
-pub fn summarize(records: &[PoseRecord], planned: &SimResult) -> GraspSummary {
+/// Statistics of per-pose records (in pose order): the part of a [`GraspSummary`] that
+/// depends on the poses only, so the records of pose chunks evaluated apart (a cluster run)
+/// and merged in pose order give exactly the statistics of the whole evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseStatistics {
+    pub n_poses: usize,
+    pub n_fc: usize,
+    pub p_fc: f64,
+    pub n_epsilon: usize,
+    pub mean_epsilon: f64,
+    pub epsilon_quantiles: [f64; 5],
+    pub status_counts: [usize; 6],
+}
+
+/// The [`PoseStatistics`] of `records` (a sequential fold in record order).
+pub fn pose_statistics(records: &[PoseRecord]) -> PoseStatistics {
     let n_fc = records.iter().filter(|r| r.fc).count();
     let mut status_counts = [0usize; 6];
     for r in records {
@@ -205,18 +219,32 @@ pub fn summarize(records: &[PoseRecord], planned: &SimResult) -> GraspSummary {
     let mut eps: Vec<f64> = records.iter().map(|r| r.epsilon).filter(|e| e.is_finite()).collect();
     let mean = if eps.is_empty() { f64::NAN } else { eps.iter().sum::<f64>() / eps.len() as f64 };
     eps.sort_by(f64::total_cmp);
-    GraspSummary {
+    PoseStatistics {
         n_poses: records.len(),
         n_fc,
         p_fc: if records.is_empty() { f64::NAN } else { n_fc as f64 / records.len() as f64 },
-        planned_epsilon: planned.epsilon,
-        planned_fc: planned.force_closure,
-        planned_status: planned.status,
-        planned_n_contacts: planned.contacts.len() as u32,
         n_epsilon: eps.len(),
         mean_epsilon: mean,
         epsilon_quantiles: QUANTILES.map(|q| quantile_sorted(&eps, q)),
         status_counts,
+    }
+}
+
+/// The summary of `records` (in pose order) with the unperturbed simulation `planned`.
+pub fn summarize(records: &[PoseRecord], planned: &SimResult) -> GraspSummary {
+    let s = pose_statistics(records);
+    GraspSummary {
+        n_poses: s.n_poses,
+        n_fc: s.n_fc,
+        p_fc: s.p_fc,
+        planned_epsilon: planned.epsilon,
+        planned_fc: planned.force_closure,
+        planned_status: planned.status,
+        planned_n_contacts: planned.contacts.len() as u32,
+        n_epsilon: s.n_epsilon,
+        mean_epsilon: s.mean_epsilon,
+        epsilon_quantiles: s.epsilon_quantiles,
+        status_counts: s.status_counts,
     }
 }
 
