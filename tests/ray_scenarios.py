@@ -171,6 +171,11 @@ def main() -> None:
         report["done_before_resume"] = read_run(out / "resumed")[0].height
         evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "resumed", executor="ray", progress=False)
 
+        # 3b. Started in-process (half the grasps), finished on the cluster.
+        evaluate("barrett", box(), box_grasps()[: N_BOX_GRASPS // 2], BOX_MODEL, out_dir=out / "mixed", progress=False)
+        evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "mixed", executor="ray", progress=False)
+        report["mixed_ray_tasks"] = ray_executor.last_run["tasks"]
+
         # 4. A bad grasp (zero quaternion): the worker's error reaches the driver as the
         # same exception a local run raises, and the run stops.
         bad = box_grasps(2)

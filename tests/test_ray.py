@@ -138,6 +138,12 @@ def test_interrupted_ray_run_resumes_to_the_same_result(cluster_runs, local_box)
     _assert_same_run(cluster_runs / "resumed", local_box)
 
 
+def test_run_started_in_process_finishes_on_the_cluster(cluster_runs, local_box):
+    rep = json.loads((cluster_runs / "report.json").read_text())
+    assert rep["mixed_ray_tasks"] == sc.N_BOX_GRASPS - sc.N_BOX_GRASPS // 2  # only the missing grasps
+    _assert_same_run(cluster_runs / "mixed", local_box)
+
+
 def test_cli_ray_run_equals_local_cli_run(cluster_runs, database, tmp_path):
     assert main(["evaluate", str(database), "--out", str(tmp_path / "cli"), *CLI_GRID, "-q"]) == 0
     ray_res = pl.read_parquet(cluster_runs / "cli" / "results.parquet")
