@@ -54,6 +54,15 @@ def box_grasps(n: int = N_BOX_GRASPS) -> list[dict]:
              "pregrasp_dofs": [0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]} for k in range(n)]
 
 
+SIGINT_DRIVER = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+import ray_scenarios as sc
+sc.evaluate("barrett", sc.box(), sc.box_grasps(), sc.BOX_MODEL, out_dir=sys.argv[1], executor="ray", address=sc.HEAD,
+            poses_per_task=300, progress=False)
+"""
+
+
 def _ray_cli() -> str:
     return str(Path(sys.executable).with_name("ray"))
 
@@ -170,6 +179,26 @@ def main() -> None:
             report["interrupted"] = True
         report["done_before_resume"] = read_run(out / "resumed")[0].height
         evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "resumed", executor="ray", progress=False)
+
+        # 3c. A real Ctrl-C (SIGINT) of a driver in another process: it stops, the cluster's
+        # workers are freed (no task left running), and a resumed run completes.
+        ray.shutdown()
+        driver = subprocess.Popen([sys.executable, "-c", SIGINT_DRIVER, str(out / "sigint")], stderr=subprocess.PIPE, text=True)
+        manifest = out / "sigint" / "manifest.jsonl"
+        deadline = time.time() + 120
+        while time.time() < deadline and not (manifest.exists() and manifest.read_text().strip()):
+            time.sleep(0.02)
+        driver.send_signal(signal.SIGINT)
+        _, err = driver.communicate(timeout=60)
+        report["sigint_rc"] = driver.returncode
+        report["sigint_keyboard_interrupt"] = "KeyboardInterrupt" in err
+        report["sigint_done"] = read_run(out / "sigint")[0].height
+        deadline = time.time() + 20
+        while time.time() < deadline and busy_workers():
+            time.sleep(0.1)
+        report["sigint_busy_after"] = len(busy_workers())
+        ray.init(address=HEAD, logging_level="ERROR")
+        evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "sigint", executor="ray", progress=False)
 
         # 3b. Started in-process (half the grasps), finished on the cluster.
         evaluate("barrett", box(), box_grasps()[: N_BOX_GRASPS // 2], BOX_MODEL, out_dir=out / "mixed", progress=False)

@@ -138,6 +138,14 @@ def test_interrupted_ray_run_resumes_to_the_same_result(cluster_runs, local_box)
     _assert_same_run(cluster_runs / "resumed", local_box)
 
 
+def test_sigint_of_a_ray_driver_frees_the_cluster_and_resumes(cluster_runs, local_box):
+    rep = json.loads((cluster_runs / "report.json").read_text())
+    assert rep["sigint_rc"] != 0 and rep["sigint_keyboard_interrupt"], "the driver was not interrupted: make the run longer"
+    assert 1 <= rep["sigint_done"] < sc.N_BOX_GRASPS
+    assert rep["sigint_busy_after"] == 0, "tasks of the interrupted run kept running"
+    _assert_same_run(cluster_runs / "sigint", local_box)
+
+
 def test_run_started_in_process_finishes_on_the_cluster(cluster_runs, local_box):
     rep = json.loads((cluster_runs / "report.json").read_text())
     assert rep["mixed_ray_tasks"] == sc.N_BOX_GRASPS - sc.N_BOX_GRASPS // 2  # only the missing grasps
