@@ -1,5 +1,6 @@
 """The pfc command end to end, the paper's statistics on hand-made tables, figures, bad input."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -197,6 +198,23 @@ def test_import_graspit_roundtrip(study, tmp_path):
     assert main(["import-graspit", str(tmp_path / "w.xml"), "--out", str(tmp_path / "imp.parquet")]) == 0
     (h,) = graspdb.read_database(tmp_path / "imp.parquet")
     assert h.object_id == "mug" and np.allclose(h.pregrasp_position_m, g.pregrasp_position_m, atol=1e-9)
+
+
+def test_import_cgdb_csv_through_the_command(tmp_path, capsys):
+    """CGDB records (mm, PostgreSQL arrays) and a world file in one call: one database, metres."""
+    from pathlib import Path
+
+    from pfc_rs import graspit_io
+
+    csv_file = Path(__file__).parent / "data" / "cgdb" / "barrett_records.csv"
+    g = graspit_io.read_cgdb_csv(csv_file)[0]
+    graspit_io.write_world(tmp_path / "w.xml", dataclasses.replace(g, grasp_id="from_world"), "models/objects/mug.xml")
+    assert main(["import-graspit", str(csv_file), str(tmp_path / "w.xml"), "--out", str(tmp_path / "db.parquet")]) == 0
+    assert "wrote 3 grasps" in capsys.readouterr().out
+    gs = graspdb.read_database(tmp_path / "db.parquet")
+    assert [x.grasp_id for x in gs][:2] == ["1129853", "1129854"]
+    assert gs[0].pregrasp_position_m == (0.01, -0.02, 0.15)  # 10, -20, 150 mm in the CSV
+    assert np.allclose(gs[2].pregrasp_position_m, g.pregrasp_position_m, atol=1e-9)
 
 
 def test_help_everywhere(capsys):
