@@ -221,6 +221,11 @@ def main() -> None:
         subprocess.run([sys.executable, "-m", "pfc_rs", "evaluate", str(db), "--out", str(out / "cli"),
                         "--grid", "10", "5", "20", "10", "--ray", HEAD, "-q"], check=True)
         report["cli_s"] = time.perf_counter() - t
+        # Again with a bare --ray (the address from RAY_ADDRESS): resumes, recomputes nothing.
+        manifests = {p: p.read_text() for p in (out / "cli" / "grid").glob("*/manifest.jsonl")}
+        subprocess.run([sys.executable, "-m", "pfc_rs", "evaluate", str(db), "--out", str(out / "cli"),
+                        "--grid", "10", "5", "20", "10", "--ray", "-q"], check=True, env=dict(os.environ, RAY_ADDRESS=HEAD))
+        report["cli_rerun_unchanged"] = len(manifests) == 2 and all(p.read_text() == t for p, t in manifests.items())
         report["n_grasps_db"] = len(graspdb.read_database(db))
     finally:
         (out / "report.json").write_text(json.dumps(report, indent=2))

@@ -156,7 +156,9 @@ def test_cli_ray_run_equals_local_cli_run(cluster_runs, database, tmp_path):
     assert main(["evaluate", str(database), "--out", str(tmp_path / "cli"), *CLI_GRID, "-q"]) == 0
     ray_res = pl.read_parquet(cluster_runs / "cli" / "results.parquet")
     local_res = pl.read_parquet(tmp_path / "cli" / "results.parquet")
-    assert ray_res.height == json.loads((cluster_runs / "report.json").read_text())["n_grasps_db"] == 4
+    rep = json.loads((cluster_runs / "report.json").read_text())
+    assert ray_res.height == rep["n_grasps_db"] == 4
+    assert rep["cli_rerun_unchanged"], "a rerun with a bare --ray recomputed finished grasps"
     assert_frame_equal(ray_res, local_res)
     for obj in ("mug", "box"):
         _assert_same_run(cluster_runs / "cli" / "grid" / obj, tmp_path / "cli" / "grid" / obj)
