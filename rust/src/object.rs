@@ -113,7 +113,145 @@ pub struct GraspObject {
     surface_area_m2: f64,
     watertight: bool,
     report: RepairReport,
+    hull: Option<ConvexHull>,
 }
+
+/// The object's convex hull as a vertex graph, for support queries by hill climbing: the
+/// mesh lies inside it, so the gap from a convex part to the hull (one GJK) is a lower bound
+/// on its gap to the mesh, exact for convex objects. Built once per object.
+#[derive(Clone, Debug)]
+pub struct ConvexHull {
+    points: Vec<Point<Real>>,
+    /// Neighbours of vertex `i`: `adj[adj_start[i]..adj_start[i + 1]]`.
+    adj_start: Vec<u32>,
+    adj: Vec<u32>,
+    /// Cube map of start vertices: cell (face, i, j) of [`HULL_MAP_N`]^2 per cube face holds
+    /// the support vertex of the cell's central direction, so a climb takes a step or two.
+    start: Vec<u32>,
+}
+
+/// Cells per cube-face side of [`ConvexHull`]'s start map (~3 degrees per cell).
+const HULL_MAP_N: usize = 32;
+
+/// Cube-map cell of a direction (any length): the face of its largest component, then the
+/// other two components over it, each from [-1, 1] to 0..HULL_MAP_N.
+#[inline]
+fn hull_map_cell(dir: &nalgebra::Vector3<f64>) -> usize {
+    let (ax, ay, az) = (dir.x.abs(), dir.y.abs(), dir.z.abs());
+    let (face, m, u, v) = if ax >= ay && ax >= az {
+        (if dir.x >= 0.0 { 0 } else { 1 }, ax, dir.y, dir.z)
+    } else if ay >= az {
+        (if dir.y >= 0.0 { 2 } else { 3 }, ay, dir.x, dir.z)
+    } else {
+        (if dir.z >= 0.0 { 4 } else { 5 }, az, dir.x, dir.y)
+    };
+    if m.is_nan() || m <= 0.0 {
+        return 0; // zero or NaN direction: any start is sound, the climb decides
+    }
+    let n = HULL_MAP_N as f64;
+    let idx = |w: f64| (((w / m + 1.0) * 0.5 * n) as usize).min(HULL_MAP_N - 1);
+    (face * HULL_MAP_N + idx(u)) * HULL_MAP_N + idx(v)
+}
+
+impl ConvexHull {
+    /// `None` when parry cannot build a hull (flat or degenerate input) or the one it builds
+    /// fails the containment check.
+    fn new(points: &[Point<Real>]) -> Option<Self> {
+        let (hp, tris) = std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points)).ok()?.ok()?;
+        if hp.is_empty() || tris.is_empty() || hp.len() > u32::MAX as usize {
+            return None;
+        }
+        let mut nb: Vec<Vec<u32>> = vec![Vec::new(); hp.len()];
+        for t in &tris {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if a as usize >= hp.len() || b as usize >= hp.len() {
+                    return None;
+                }
+                nb[a as usize].push(b);
+                nb[b as usize].push(a);
+            }
+        }
+        let (mut adj_start, mut adj) = (Vec::with_capacity(hp.len() + 1), Vec::new());
+        for mut n in nb {
+            n.sort_unstable();
+            n.dedup();
+            adj_start.push(adj.len() as u32);
+            adj.extend(n);
+        }
+        adj_start.push(adj.len() as u32);
+        let mut hull = ConvexHull { points: hp, adj_start, adj, start: Vec::new() };
+        let n = HULL_MAP_N;
+        let mut start = vec![0u32; 6 * n * n];
+        let mut at = 0u32;
+        for (cell, slot) in start.iter_mut().enumerate() {
+            let (face, i, j) = (cell / (n * n), (cell / n) % n, cell % n);
+            let (u, v) = ((2.0 * i as f64 + 1.0) / n as f64 - 1.0, (2.0 * j as f64 + 1.0) / n as f64 - 1.0);
+            let sgn = if face % 2 == 0 { 1.0 } else { -1.0 };
+            let dir = match face / 2 {
+                0 => nalgebra::Vector3::new(sgn, u, v),
+                1 => nalgebra::Vector3::new(u, sgn, v),
+                _ => nalgebra::Vector3::new(u, v, sgn),
+            };
+            *slot = hull.climb(&dir, at);
+            at = *slot;
+        }
+        hull.start = start;
+        // Containment check along spread directions: hill climbing must reach every
+        // vertex's extreme, else the hull (or its graph) is unsound and is not used.
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let k = 64;
+        for i in 0..k {
+            let z = 1.0 - (2.0 * i as f64 + 1.0) / k as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let (sn, cs) = (golden * i as f64).sin_cos();
+            let dir = nalgebra::Vector3::new(r * cs, r * sn, z);
+            let true_max = points.iter().map(|p| p.coords.dot(&dir)).fold(f64::NEG_INFINITY, f64::max);
+            let v = hull.support(&dir);
+            if hull.points[v as usize].coords.dot(&dir) < true_max - HULL_SLACK_M {
+                return None;
+            }
+        }
+        Some(hull)
+    }
+
+    /// Index of a hull vertex maximizing `p . dir`: hill climbing from the start map's
+    /// vertex for the direction (on a convex polytope's vertex graph a local maximum is the
+    /// global one).
+    #[inline]
+    pub fn support(&self, dir: &nalgebra::Vector3<f64>) -> u32 {
+        let from = self.start.get(hull_map_cell(dir)).copied().unwrap_or(0);
+        self.climb(dir, from)
+    }
+
+    fn climb(&self, dir: &nalgebra::Vector3<f64>, from: u32) -> u32 {
+        let mut v = from;
+        let mut best = self.points[v as usize].coords.dot(dir);
+        loop {
+            let (s, e) = (self.adj_start[v as usize] as usize, self.adj_start[v as usize + 1] as usize);
+            let mut next = v;
+            for &n in &self.adj[s..e] {
+                let d = self.points[n as usize].coords.dot(dir);
+                if d > best {
+                    best = d;
+                    next = n;
+                }
+            }
+            if next == v {
+                return v;
+            }
+            v = next;
+        }
+    }
+
+    pub fn points(&self) -> &[Point<Real>] {
+        &self.points
+    }
+}
+
+/// Rounding allowance (metres) of hull support values: gap lower bounds from the hull are
+/// lowered by it (far below the 25 um contact tolerance).
+pub const HULL_SLACK_M: f64 = 1e-9;
 
 impl GraspObject {
     /// Builds an object from vertices (metres, object frame) and triangles (vertex indices,
@@ -188,12 +326,19 @@ impl GraspObject {
         let mesh = TriMesh::with_flags(points, tris, flags)
             .map_err(|e| ObjectError::InvalidOption(format!("parry rejected the repaired mesh: {e}")))?;
 
-        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report })
+        let hull = ConvexHull::new(mesh.vertices());
+        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report, hull })
     }
 
     /// The parry mesh (object frame, metres) with its BVH.
     pub fn mesh(&self) -> &TriMesh {
         &self.mesh
+    }
+
+    /// The convex hull behind the cheap gap lower bound of the collision casts (`None` for
+    /// flat or degenerate meshes).
+    pub fn convex_hull(&self) -> Option<&ConvexHull> {
+        self.hull.as_ref()
     }
 
     /// Repaired vertices (object frame, metres).

@@ -13,7 +13,7 @@ use parry3d_f64::shape::{Shape, SharedShape};
 
 use super::collision::{CastHit, CollisionError, CollisionOptions, StartState};
 use crate::hand::{dh_transform, HandError, HandModel};
-use crate::object::GraspObject;
+use crate::object::{ConvexHull, GraspObject, HULL_SLACK_M};
 
 /// Half extent (metres) of the support-plane box in the plane, and its thickness.
 pub const SUPPORT_PLANE_HALF_EXTENT_M: f64 = 2.0;
@@ -37,6 +37,8 @@ pub(crate) struct Scene<'a> {
     aabbs: [Aabb; 2],
     /// Closest triangle last found per (part, obstacle): warm starts for later gap queries.
     hints: Vec<std::cell::Cell<u32>>,
+    /// Last hull query per (part, obstacle): warm starts for [`hull_gap`].
+    hull_hints: Vec<std::cell::Cell<HullHint>>,
     /// Index of each link's first part in `hints` / 2.
     part_offset: Vec<usize>,
 }
@@ -74,12 +76,19 @@ impl<'a> Scene<'a> {
             n += hand.link(l).expect("link").parts().len();
         }
         let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
-        Ok(Scene { hand, object, table, copts, reach: reach_bounds(hand), aabbs: [obj_aabb, table_aabb], hints, part_offset })
+        let hull_hints = (0..2 * n).map(|_| std::cell::Cell::new(HullHint::default())).collect();
+        let reach = reach_bounds(hand);
+        Ok(Scene { hand, object, table, copts, reach, aabbs: [obj_aabb, table_aabb], hints, hull_hints, part_offset })
     }
 
     /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
     pub fn hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<u32> {
         &self.hints[2 * (self.part_offset[link] + part) + obstacle]
+    }
+
+    /// Hull warm-start slot of part `part` of link `link` against obstacle `obstacle`.
+    pub fn hull_hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<HullHint> {
+        &self.hull_hints[2 * (self.part_offset[link] + part) + obstacle]
     }
 
     /// The obstacles in order: (index, mesh, loosened AABB).
@@ -331,6 +340,91 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     }
 }
 
+/// The obstacle's convex hull as a GJK support map.
+struct HullSupport<'h> {
+    hull: &'h ConvexHull,
+}
+
+impl parry3d_f64::shape::SupportMap for HullSupport<'_> {
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        self.hull.points()[self.hull.support(dir) as usize]
+    }
+}
+
+/// Lower bound (metres; `-inf` without a hull or a support map) on the gap between a convex
+/// part at `pose` and the obstacle: the part's separation from the obstacle's convex hull
+/// along the direction GJK converges to (valid whatever GJK returns: any direction's
+/// separation bounds the gap from below). One GJK on two small graphs against a BVH walk of
+/// ~100 nodes; equal to the gap up to rounding for convex obstacles, 0 where the part is in
+/// a concavity of the hull (callers then fall back to the mesh).
+pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, slot: &std::cell::Cell<HullHint>) -> f64 {
+    use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
+    let (Some(hull), Some(sm)) = (obs.convex_hull(), shape.as_support_map()) else { return f64::NEG_INFINITY };
+    let hint = slot.get();
+    let hs = HullSupport { hull };
+    // Start along the last separating direction of this part, else from the object's centre.
+    let dir = nalgebra::Unit::try_new(Vector3::from(hint.dir), 1e-12).unwrap_or_else(|| {
+        let c = pose * shape.compute_local_aabb().center();
+        nalgebra::Unit::try_new(c - obs.center_of_gravity(), 1e-12).unwrap_or(Vector3::z_axis())
+    });
+    // GJK on (hull - part): every support point gives the separation along its direction, a
+    // lower bound; stop once the upper bound (distance to the simplex) is within tolerance.
+    let mut simplex = VoronoiSimplex::new();
+    let p0 = CSOPoint::from_shapes(pose, &hs, sm, &dir);
+    let (mut lower, mut best_dir) = (-dir.dot(&p0.point.coords), dir.into_inner());
+    simplex.reset(p0);
+    // The last query's final simplex, its part points carried to the new pose: still points
+    // of the difference set, and usually next to its closest point, so GJK starts converged.
+    for k in 0..hint.n.min(3) as usize {
+        if simplex.dimension() < 3 {
+            simplex.add_point(CSOPoint::new(Point3::from(hint.hull[k]), pose * Point3::from(hint.part[k])));
+        }
+    }
+    for _ in 0..HULL_GJK_MAX_ITERATIONS {
+        let proj = simplex.project_origin_and_reduce();
+        let upper = proj.coords.norm();
+        if upper - lower <= HULL_GJK_REL_TOL * upper + HULL_GJK_ABS_TOL_M || simplex.dimension() == 3 {
+            break; // converged, or the origin is in the simplex: overlapping hulls, no bound
+        }
+        let Some(d) = nalgebra::Unit::try_new(-proj.coords, 1e-15) else { break };
+        let p = CSOPoint::from_shapes(pose, &hs, sm, &d);
+        let sep = -d.dot(&p.point.coords);
+        if sep > lower {
+            (lower, best_dir) = (sep, d.into_inner());
+        }
+        if !simplex.add_point(p) {
+            break;
+        }
+    }
+    let mut next = HullHint { dir: best_dir.into(), ..Default::default() };
+    let inv = pose.inverse();
+    for k in 0..=simplex.dimension().min(2) {
+        let p = simplex.point(k);
+        next.hull[k] = p.orig1.coords.into();
+        next.part[k] = (inv * p.orig2).coords.into();
+        next.n = k as u8 + 1;
+    }
+    slot.set(next);
+    lower - HULL_SLACK_M
+}
+
+/// Warm start of [`hull_gap`] for one (part, obstacle), from its last query: the best
+/// separating direction (object frame) and the final simplex's `n` points, each as a hull
+/// point (object frame) and a part point (part frame).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct HullHint {
+    dir: [f64; 3],
+    hull: [[f64; 3]; 3],
+    part: [[f64; 3]; 3],
+    n: u8,
+}
+
+/// GJK stops when its distance bounds agree to this fraction plus [`HULL_GJK_ABS_TOL_M`]:
+/// the bound then errs low by at most that much, which shortens a step by as much.
+const HULL_GJK_REL_TOL: f64 = 1e-2;
+const HULL_GJK_ABS_TOL_M: f64 = 0.5e-6;
+const HULL_GJK_MAX_ITERATIONS: usize = 32;
+
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
 /// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
 pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, dist_m: f64, out: &mut Vec<u32>) {
@@ -438,10 +532,12 @@ impl Motion<'_> {
 /// until the gap is in `[target, target + tolerance]` (the semantics of `collision`'s casts:
 /// every configuration passed keeps the gap >= target, so nothing is tunnelled).
 /// Returns the hit and its `t`, or `None` when the range is free.
+#[allow(clippy::too_many_arguments)]
 fn cast_part(
     scene: &Scene,
     obs: &GraspObject,
     hint_slot: &std::cell::Cell<u32>,
+    hull_slot: &std::cell::Cell<HullHint>,
     shape: &SharedShape,
     pose0: &Isometry3<f64>,
     motion: Motion,
@@ -471,8 +567,18 @@ fn cast_part(
     };
     for it in 1..=o.max_iterations {
         let pose = motion.pose(pose0, t);
-        let lb = if near { 0.0 } else { mesh_gap(obs, shape, &pose, &mut hint, false) };
-        let exact = (lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true));
+        // The hull bound first: above the stop window it alone drives the step (the true gap
+        // is at least as large, so this is no stop, no start in contact and no penetration).
+        let h = hull_gap(obs, shape, &pose, hull_slot);
+        let clear = h > o.target_gap_m + o.gap_tolerance_m;
+        let lb = if clear {
+            h
+        } else if near {
+            0.0
+        } else {
+            mesh_gap(obs, shape, &pose, &mut hint, false).max(h)
+        };
+        let exact = (!clear && lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true));
         if let Some((t0, g0, dt0)) = trial.take() {
             let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
             let tgt = o.target_gap_m;
@@ -554,8 +660,8 @@ pub(crate) fn cast_hand_translation(
                     continue;
                 }
                 let limit = best.map_or(max_m, |b| b.t);
-                let slot = scene.hint(l, pi, oi);
-                if let Some((h, t)) = cast_part(scene, obs, slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
+                if let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
                     take_min(&mut best, h, t, l, oi);
                 }
             }
@@ -639,7 +745,8 @@ pub(crate) fn cast_chain_motion(
                     continue;
                 }
                 let limit = best.map_or(t_max, |b| b.t);
-                if let Some((h, t)) = cast_part(scene, obs, scene.hint(l, pi, oi), shape, &pose0, motion, limit)? {
+                let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
+                if let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }

@@ -457,3 +457,104 @@ fn pipeline_open_mesh() {
     assert!(r.force_closure, "{}", show(&r));
     assert_settled(&hand, &o, &r);
 }
+
+/// Two 40 mm cubes 30 mm apart along x, as one mesh: not convex, so its hull bound is 0 in
+/// the slot between them and the casts fall back to the mesh there.
+fn two_cubes() -> GraspObject {
+    let (mut v, mut t) = cuboid([-0.035, 0.0, -0.02], [0.02, 0.02, 0.02]);
+    let (v2, t2) = cuboid([0.035, 0.0, -0.02], [0.02, 0.02, 0.02]);
+    let off = v.len() as u32;
+    v.extend(v2);
+    t.extend(t2.into_iter().map(|f| [f[0] + off, f[1] + off, f[2] + off]));
+    GraspObject::new(v, t).unwrap()
+}
+
+/// The hull bound of the casts never exceeds the true gap (convex or not, cold or warm
+/// started), and on convex objects it is within its GJK tolerance of it.
+#[test]
+fn hull_gap_bounds_the_mesh_gap() {
+    let hand = barrett_bh8_280();
+    let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    let objects = [
+        (obj(icosphere([0.0; 3], 0.035, 3)), true),
+        (obj(cuboid([0.0; 3], [0.05, 0.02, 0.03])), true),
+        (obj(cuboid([0.0; 3], [0.001, 0.06, 0.04])), true),
+        (GraspObject::new(hv, ht).unwrap(), true),
+        (two_cubes(), false),
+    ];
+    let mut seed = 99u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let id = Isometry3::identity();
+    let (mut n, mut near) = (0, 0);
+    for (oi, (o, convex)) in objects.iter().enumerate() {
+        assert!(o.convex_hull().is_some(), "object {oi}");
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                let slot = std::cell::Cell::new(super::scene::HullHint::default());
+                let mut pose = Isometry3::from_parts(
+                    Translation3::new(0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05),
+                    UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0),
+                );
+                // A random walk of small moves: the warm start carries over between them.
+                for _ in 0..40 {
+                    let step = Isometry3::from_parts(
+                        Translation3::new(0.004 * rnd() - 0.002, 0.004 * rnd() - 0.002, 0.004 * rnd() - 0.002),
+                        UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.1),
+                    );
+                    pose = step * pose;
+                    let h = super::scene::hull_gap(o, shape, &pose, &slot);
+                    let cold = super::scene::hull_gap(o, shape, &pose, &std::cell::Cell::new(Default::default()));
+                    let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    for b in [h, cold] {
+                        assert!(b <= d + 1e-12, "object {oi} link {l}: hull bound {b} above the gap {d}");
+                        if *convex && d > 0.0 {
+                            assert!(b >= d - (1e-2 * d + 1e-6) - 1e-8, "object {oi} link {l}: hull bound {b}, gap {d}");
+                        }
+                    }
+                    n += 1;
+                    near += (d < 0.005) as usize;
+                }
+            }
+        }
+    }
+    assert!(n > 1000 && near > 50, "{n} poses, {near} near");
+}
+
+/// A flat mesh (an open square): its hull is a flat polygon, still a sound bound; simulated
+/// without failure.
+#[test]
+fn flat_mesh_hull_bound() {
+    let v = vec![[-0.03, -0.03, 0.0], [0.03, -0.03, 0.0], [0.03, 0.03, 0.0], [-0.03, 0.03, 0.0]];
+    let o = GraspObject::new(v, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+    let hand = barrett_bh8_280();
+    for z in [0.02, 0.005, -0.01] {
+        let part = &hand.link(0).unwrap().parts()[0];
+        let pose = Isometry3::translation(0.01, 0.0, z);
+        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default());
+        let d = parry3d_f64::query::distance(&Isometry3::identity(), o.mesh(), &pose, part.collider().as_ref()).unwrap();
+        assert!(h <= d + 1e-12, "z {z}: hull bound {h}, gap {d}");
+    }
+    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
+    assert!(!matches!(r.status, SimStatus::CollisionFailed), "{}", show(&r));
+}
+
+/// Grasps from above over the slot of a non-convex object: the casts leave the hull bound
+/// for the mesh walk there; nothing penetrates and every finger settles.
+#[test]
+fn pipeline_non_convex_object_settles() {
+    let hand = barrett_bh8_280();
+    let o = two_cubes();
+    let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
+    for k in 0..8 {
+        let p = Perturbation::new(frame, 0.003 * (k % 3) as f64 - 0.003, 0.002 * (k % 4) as f64 - 0.003, 0.1 * k as f64 - 0.35);
+        for dofs in [[0.0, 0.2, 0.2, 0.2], [PI / 2.0, 0.3, 0.3, 0.3]] {
+            let r = simulate(&hand, &o, &grasp(from_above(0.08), dofs), &p, &opts());
+            assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "{}", show(&r));
+            assert_settled(&hand, &o, &r);
+        }
+    }
+}
