@@ -357,9 +357,11 @@ impl parry3d_f64::shape::SupportMap for HullSupport<'_> {
 /// separation bounds the gap from below). One GJK on two small graphs against a BVH walk of
 /// ~100 nodes; equal to the gap up to rounding for convex obstacles, 0 where the part is in
 /// a concavity of the hull (callers then fall back to the mesh).
-pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, slot: &std::cell::Cell<HullHint>) -> f64 {
+pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, slot: &std::cell::Cell<HullHint>) -> HullGap {
     use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
-    let (Some(hull), Some(sm)) = (obs.convex_hull(), shape.as_support_map()) else { return f64::NEG_INFINITY };
+    let (Some(hull), Some(sm)) = (obs.convex_hull(), shape.as_support_map()) else {
+        return HullGap { lower: f64::NEG_INFINITY, closest: None };
+    };
     let hint = slot.get();
     let hs = HullSupport { hull };
     // Start along the last separating direction of this part, else from the object's centre.
@@ -380,11 +382,26 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
             simplex.add_point(CSOPoint::new(Point3::from(hint.hull[k]), pose * Point3::from(hint.part[k])));
         }
     }
+    // The reduced simplex's closest pair: a hull point and a part point.
+    let pair = |simplex: &VoronoiSimplex| {
+        let (mut ph, mut pp) = (Vector3::zeros(), Vector3::zeros());
+        for i in 0..=simplex.dimension() {
+            let (w, q) = (simplex.proj_coord(i), simplex.point(i));
+            ph += q.orig1.coords * w;
+            pp += q.orig2.coords * w;
+        }
+        (Point3::from(ph), Point3::from(pp))
+    };
+    let mut closest = None;
     for _ in 0..HULL_GJK_MAX_ITERATIONS {
         let proj = simplex.project_origin_and_reduce();
         let upper = proj.coords.norm();
-        if upper - lower <= HULL_GJK_REL_TOL * upper + HULL_GJK_ABS_TOL_M || simplex.dimension() == 3 {
-            break; // converged, or the origin is in the simplex: overlapping hulls, no bound
+        if simplex.dimension() == 3 {
+            break; // the origin is in the simplex: overlapping hulls, no bound
+        }
+        if upper - lower <= HULL_GJK_REL_TOL * upper + HULL_GJK_ABS_TOL_M {
+            closest = Some(pair(&simplex));
+            break;
         }
         let Some(d) = nalgebra::Unit::try_new(-proj.coords, 1e-15) else { break };
         let p = CSOPoint::from_shapes(pose, &hs, sm, &d);
@@ -393,6 +410,8 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
             (lower, best_dir) = (sep, d.into_inner());
         }
         if !simplex.add_point(p) {
+            // No new support point: converged as far as GJK goes (the simplex is unchanged).
+            closest = Some(pair(&simplex));
             break;
         }
     }
@@ -405,7 +424,32 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
         next.n = k as u8 + 1;
     }
     slot.set(next);
-    lower - HULL_SLACK_M
+    HullGap { lower: lower - HULL_SLACK_M, closest }
+}
+
+/// What [`hull_gap`] found: the lower bound (metres) and, once GJK converged, its closest
+/// pair (hull point, part point; object frame), whose distance is within the GJK tolerance
+/// of the bound.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct HullGap {
+    pub lower: f64,
+    pub closest: Option<(Point3<f64>, Point3<f64>)>,
+}
+
+/// The mesh gap from a converged hull query, when the hull's closest point lies on the mesh
+/// (any convex region of the object): an upper bound, the pair's distance plus the hull
+/// point's distance to the surface, and the surface triangle (a warm start for the mesh
+/// walks). `None` when it is not within [`GAP_EPS_M`] of the lower bound: then the mesh
+/// walk decides, as for a non-convex object.
+pub(crate) fn hull_upper(obs: &GraspObject, hg: &HullGap) -> Option<(f64, u32)> {
+    use parry3d_f64::query::PointQueryWithLocation;
+    let (ph, pp) = hg.closest?;
+    if hg.lower <= 0.0 {
+        return None;
+    }
+    let (proj, (tri, _)) = obs.mesh().project_local_point_and_get_location(&ph, false);
+    let upper = (pp - ph).norm() + (proj.point - ph).norm();
+    (upper - hg.lower <= GAP_EPS_M).then_some((upper, tri))
 }
 
 /// Warm start of [`hull_gap`] for one (part, obstacle), from its last query: the best
@@ -569,16 +613,29 @@ fn cast_part(
         let pose = motion.pose(pose0, t);
         // The hull bound first: above the stop window it alone drives the step (the true gap
         // is at least as large, so this is no stop, no start in contact and no penetration).
-        let h = hull_gap(obs, shape, &pose, hull_slot);
+        let hg = hull_gap(obs, shape, &pose, hull_slot);
+        let h = hg.lower;
         let clear = h > o.target_gap_m + o.gap_tolerance_m;
-        let lb = if clear {
+        // Near the stop window, where the hull touches the mesh its closest pair gives the
+        // gap to within GAP_EPS_M (the mesh walk's own accuracy) for one point projection.
+        let from_hull = if clear { None } else { hull_upper(obs, &hg) };
+        if let Some((_, tri)) = from_hull {
+            hint = tri;
+        }
+        let lb = if clear || from_hull.is_some() {
             h
         } else if near {
             0.0
         } else {
             mesh_gap(obs, shape, &pose, &mut hint, false).max(h)
         };
-        let exact = (!clear && lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true));
+        let exact = if clear {
+            None
+        } else if let Some((u, _)) = from_hull {
+            Some(u)
+        } else {
+            (lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true))
+        };
         if let Some((t0, g0, dt0)) = trial.take() {
             let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
             let tgt = o.target_gap_m;

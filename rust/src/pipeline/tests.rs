@@ -470,7 +470,8 @@ fn two_cubes() -> GraspObject {
 }
 
 /// The hull bound of the casts never exceeds the true gap (convex or not, cold or warm
-/// started), and on convex objects it is within its GJK tolerance of it.
+/// started), and on convex objects it is within its GJK tolerance of it; the hull's upper
+/// bound, where offered, is within GAP_EPS_M above the gap.
 #[test]
 fn hull_gap_bounds_the_mesh_gap() {
     let hand = barrett_bh8_280();
@@ -488,7 +489,7 @@ fn hull_gap_bounds_the_mesh_gap() {
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let id = Isometry3::identity();
-    let (mut n, mut near) = (0, 0);
+    let (mut n, mut near, mut uppers) = (0, 0, 0);
     for (oi, (o, convex)) in objects.iter().enumerate() {
         assert!(o.convex_hull().is_some(), "object {oi}");
         for l in 0..hand.num_links() {
@@ -506,9 +507,15 @@ fn hull_gap_bounds_the_mesh_gap() {
                         UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.1),
                     );
                     pose = step * pose;
-                    let h = super::scene::hull_gap(o, shape, &pose, &slot);
-                    let cold = super::scene::hull_gap(o, shape, &pose, &std::cell::Cell::new(Default::default()));
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    let hg = super::scene::hull_gap(o, shape, &pose, &slot);
+                    let h = hg.lower;
+                    // Where it is offered, the hull's upper bound is the gap to the walk's accuracy.
+                    if let Some((u, _)) = super::scene::hull_upper(o, &hg) {
+                        assert!(u >= d - 1e-12 && u <= d + super::scene::GAP_EPS_M + 1e-12, "object {oi} link {l}: upper {u}, gap {d}");
+                        uppers += 1;
+                    }
+                    let cold = super::scene::hull_gap(o, shape, &pose, &std::cell::Cell::new(Default::default())).lower;
                     for b in [h, cold] {
                         assert!(b <= d + 1e-12, "object {oi} link {l}: hull bound {b} above the gap {d}");
                         if *convex && d > 0.0 {
@@ -521,7 +528,7 @@ fn hull_gap_bounds_the_mesh_gap() {
             }
         }
     }
-    assert!(n > 1000 && near > 50, "{n} poses, {near} near");
+    assert!(n > 1000 && near > 50 && uppers > 20, "{n} poses, {near} near, {uppers} upper bounds");
 }
 
 /// A flat mesh (an open square): its hull is a flat polygon, still a sound bound; simulated
@@ -534,7 +541,7 @@ fn flat_mesh_hull_bound() {
     for z in [0.02, 0.005, -0.01] {
         let part = &hand.link(0).unwrap().parts()[0];
         let pose = Isometry3::translation(0.01, 0.0, z);
-        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default());
+        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default()).lower;
         let d = parry3d_f64::query::distance(&Isometry3::identity(), o.mesh(), &pose, part.collider().as_ref()).unwrap();
         assert!(h <= d + 1e-12, "z {z}: hull bound {h}, gap {d}");
     }
