@@ -372,14 +372,19 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
     // GJK on (hull - part): every support point gives the separation along its direction, a
     // lower bound; stop once the upper bound (distance to the simplex) is within tolerance.
     let mut simplex = VoronoiSimplex::new();
-    let p0 = CSOPoint::from_shapes(pose, &hs, sm, &dir);
-    let (mut lower, mut best_dir) = (-dir.dot(&p0.point.coords), dir.into_inner());
-    simplex.reset(p0);
+    let (mut lower, mut best_dir) = (f64::NEG_INFINITY, dir.into_inner());
     // The last query's final simplex, its part points carried to the new pose: still points
-    // of the difference set, and usually next to its closest point, so GJK starts converged.
-    for k in 0..hint.n.min(3) as usize {
-        if simplex.dimension() < 3 {
-            simplex.add_point(CSOPoint::new(Point3::from(hint.hull[k]), pose * Point3::from(hint.part[k])));
+    // of the difference set, and usually next to its closest point, so GJK starts converged
+    // (one support query to confirm). Cold: one support point along `dir`.
+    let warm = |k: usize| CSOPoint::new(Point3::from(hint.hull[k]), pose * Point3::from(hint.part[k]));
+    if hint.n == 0 {
+        let p0 = CSOPoint::from_shapes(pose, &hs, sm, &dir);
+        lower = -dir.dot(&p0.point.coords);
+        simplex.reset(p0);
+    } else {
+        simplex.reset(warm(0));
+        for k in 1..hint.n.min(3) as usize {
+            simplex.add_point(warm(k));
         }
     }
     // The reduced simplex's closest pair: a hull point and a part point.
@@ -399,15 +404,15 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
         if simplex.dimension() == 3 {
             break; // the origin is in the simplex: overlapping hulls, no bound
         }
-        if upper - lower <= HULL_GJK_REL_TOL * upper + HULL_GJK_ABS_TOL_M {
-            closest = Some(pair(&simplex));
-            break;
-        }
         let Some(d) = nalgebra::Unit::try_new(-proj.coords, 1e-15) else { break };
         let p = CSOPoint::from_shapes(pose, &hs, sm, &d);
         let sep = -d.dot(&p.point.coords);
         if sep > lower {
             (lower, best_dir) = (sep, d.into_inner());
+        }
+        if upper - lower <= HULL_GJK_REL_TOL * upper + HULL_GJK_ABS_TOL_M {
+            closest = Some(pair(&simplex));
+            break;
         }
         if !simplex.add_point(p) {
             // No new support point: converged as far as GJK goes (the simplex is unchanged).
