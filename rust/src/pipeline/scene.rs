@@ -653,7 +653,8 @@ fn cast_part(
             // At most gap_eps above the true gap: steps use the lower end, the stop the upper.
             if first_exact {
                 first_exact = false;
-                if g_hi <= 0.0 || enclosed(obs, shape, &pose) {
+                // (a part clear of the hull, h > 0, cannot be inside the object)
+                if g_hi <= 0.0 || (h <= 0.0 && enclosed(obs, shape, &pose)) {
                     return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
                 }
                 if t == 0.0 && g_hi <= o.target_gap_m + o.gap_tolerance_m {
