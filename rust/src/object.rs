@@ -113,7 +113,9 @@ pub struct GraspObject {
     surface_area_m2: f64,
     watertight: bool,
     report: RepairReport,
-    hull: Option<ConvexHull>,
+    /// Built on first use (the first simulation): it costs about twice the BVH build, which
+    /// objects that are only inspected need not pay.
+    hull: std::sync::OnceLock<Option<ConvexHull>>,
 }
 
 /// The object's convex hull as a vertex graph, for support queries by hill climbing: the
@@ -154,8 +156,8 @@ fn hull_map_cell(dir: &nalgebra::Vector3<f64>) -> usize {
 }
 
 impl ConvexHull {
-    /// `None` when parry cannot build a hull (flat or degenerate input) or the one it builds
-    /// fails the containment check.
+    /// `None` when parry cannot build a hull (degenerate input) or the one it builds fails
+    /// the containment check.
     fn new(points: &[Point<Real>]) -> Option<Self> {
         let (hp, tris) = std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points)).ok()?.ok()?;
         if hp.is_empty() || tris.is_empty() || hp.len() > u32::MAX as usize {
@@ -326,8 +328,7 @@ impl GraspObject {
         let mesh = TriMesh::with_flags(points, tris, flags)
             .map_err(|e| ObjectError::InvalidOption(format!("parry rejected the repaired mesh: {e}")))?;
 
-        let hull = ConvexHull::new(mesh.vertices());
-        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report, hull })
+        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report, hull: std::sync::OnceLock::new() })
     }
 
     /// The parry mesh (object frame, metres) with its BVH.
@@ -335,10 +336,11 @@ impl GraspObject {
         &self.mesh
     }
 
-    /// The convex hull behind the cheap gap lower bound of the collision casts (`None` for
-    /// flat or degenerate meshes).
+    /// The convex hull behind the cheap gap lower bound of the collision casts, built on the
+    /// first call (`None` when parry cannot build one, e.g. from collinear points; a flat
+    /// mesh gives a flat hull, still sound).
     pub fn convex_hull(&self) -> Option<&ConvexHull> {
-        self.hull.as_ref()
+        self.hull.get_or_init(|| ConvexHull::new(self.mesh.vertices())).as_ref()
     }
 
     /// Repaired vertices (object frame, metres).
