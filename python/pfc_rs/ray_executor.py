@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from pfc_rs.grid import _Job
 
 #: Poses per task: grids up to this size are one task per grasp (the paper's 18,081-pose
-#: grid is ~10 s of work for one core, well above Ray's per-task overhead); larger grids
+#: grid is ~5 s of work for one core, well above Ray's per-task overhead); larger grids
 #: are split into chunks of this many poses.
 POSES_PER_TASK = 32_768
 #: Retries of a task whose worker died (Ray's ``max_retries``).
