@@ -30,7 +30,7 @@ from pfc_rs.grid import ErrorModel, evaluate, read_run
 HEAD = "127.0.0.1:6390"
 #: Fixed ports (the namespace has only lo, so nothing else can clash with them).
 HEAD_PORTS = ["--port", "6390", "--node-manager-port", "6391", "--object-manager-port", "6392",
-              "--ray-client-server-port", "6393", "--dashboard-agent-listen-port", "6394",
+              "--dashboard-agent-listen-port", "6394",
               "--dashboard-agent-grpc-port", "6395", "--metrics-export-port", "6396", "--runtime-env-agent-port", "6397",
               "--min-worker-port", "6400", "--max-worker-port", "6499"]
 WORKER_PORTS = ["--node-manager-port", "6381", "--object-manager-port", "6382", "--dashboard-agent-listen-port", "6384",
