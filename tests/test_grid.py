@@ -276,3 +276,33 @@ def test_grasps_from_pipeline_and_database_types_agree():
     em = grid.ErrorModel.grid(10, 5, 20, 10)
     tables = [grid.evaluate(Hand.barrett(), obj, [x], em) for x in (g, rec, plain)]
     assert tables[0].equals(tables[1]) and tables[1].equals(tables[2])
+
+
+def test_grid_uses_the_objects_given_centre_of_gravity_and_radius():
+    """A GraspObject with a given CoG / torque radius: the grid's planned (unperturbed) epsilon
+    is simulate's epsilon on that object, differs from the default object's, and a scene
+    rebuilt from the shipped ``(vertices, faces, overrides)`` (as cluster workers do) agrees."""
+    from pfc_rs import datasets
+    from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate
+
+    mug = datasets.get("mug")
+    hand = Hand.barrett()
+    plain = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up)
+    moved = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up, center_of_gravity=plain.center_of_gravity + [0.02, 0, 0],
+                                  max_radius_m=0.5 * plain.max_radius_m)
+    assert moved.max_radius_m == pytest.approx(0.5 * plain.max_radius_m)
+    g = look_at_grasp([0, 0, 0.04], [1, 0, 0], 0.0, 0.12, [0.0, 0, 0, 0], grasp_id="side")
+    sims = {k: simulate(hand, o, g) for k, o in (("plain", plain), ("moved", moved))}
+    assert sims["moved"].status == "ok" and sims["moved"].epsilon > 0
+    assert abs(sims["moved"].epsilon - sims["plain"].epsilon) > 1e-6
+
+    em = ErrorModel.grid(2, 2, 4, 4)
+    for k, o in (("plain", plain), ("moved", moved)):
+        t = evaluate(hand, o, [g], em)
+        assert t["planned_epsilon"][0] == sims[k].epsilon
+
+    job = grid._job(hand, moved, [g], em, "fc", False, None, None, None, None)
+    v, f, ov = job.mesh()
+    rebuilt = _core.GridScene(v, f, "barrett", **ov)
+    assert rebuilt.max_radius_m == grid.scene(hand, moved).max_radius_m == moved.max_radius_m
+    assert evaluate(hand, rebuilt, [g], em, up=moved.up)["planned_epsilon"][0] == sims["moved"].epsilon

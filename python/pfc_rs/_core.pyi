@@ -1,5 +1,6 @@
 """Type stubs of the compiled extension (the binding layer over the Rust core)."""
 
+from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
@@ -107,7 +108,18 @@ GAUSSIAN_SIGMA_THETA_DEG: float
 ROBUSTNESS_BATCH: int
 
 class GridScene:
-    def __init__(self, vertices: NDArray[np.float64], triangles: NDArray[np.int64], hand: str = "barrett") -> None: ...
+    def __init__(
+        self,
+        vertices: NDArray[np.float64],
+        triangles: NDArray[np.int64],
+        hand: str = "barrett",
+        cog: Sequence[float] | None = None,
+        max_radius_m: float | None = None,
+    ) -> None: ...
+    @staticmethod
+    def from_object(object: Object, hand: str = "barrett") -> GridScene: ...
+    @property
+    def max_radius_m(self) -> float: ...
     @property
     def n_triangles(self) -> int: ...
     @property

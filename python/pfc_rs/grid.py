@@ -143,8 +143,20 @@ def scene(hand: Any = "barrett", obj: Any = None) -> "_core.GridScene":
     """
     if isinstance(obj, _core.GridScene):
         return obj
+    core = getattr(obj, "_core", None)
+    if isinstance(core, _core.Object):  # a pipeline GraspObject: share its BVH and overrides
+        return _core.GridScene.from_object(core, _hand_name(hand))
     v, f = _mesh_arrays(obj)
     return _core.GridScene(v, f, _hand_name(hand))
+
+
+def _overrides(obj: Any) -> dict:
+    """The centre of gravity and torque radius a pipeline GraspObject simulates with (given
+    or computed), for scenes rebuilt from its mesh in other processes; {} for a bare mesh."""
+    core = getattr(obj, "_core", None)
+    if not isinstance(core, _core.Object):
+        return {}
+    return {"cog": [float(x) for x in core.cog], "max_radius_m": float(core.max_radius)}
 
 
 def _hand_name(hand: Any) -> str:
@@ -447,7 +459,7 @@ class _Job:
     summaries: dict[str, dict] = dataclasses.field(default_factory=dict)
     frames: dict[str, pl.DataFrame] = dataclasses.field(default_factory=dict)
     _scene: Any = None
-    _mesh: tuple[np.ndarray, np.ndarray] | None = None
+    _mesh: tuple[np.ndarray, np.ndarray, dict] | None = None
 
     @property
     def model_dict(self) -> dict:
@@ -463,12 +475,13 @@ class _Job:
             self._scene = scene(self.hand, self.obj)
         return self._scene
 
-    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
-        """(vertices, faces) of the object, for executors that ship it to other processes."""
+    def mesh(self) -> tuple[np.ndarray, np.ndarray, dict]:
+        """``(vertices, faces, overrides)`` of the object, for executors that rebuild its
+        scene in other processes: ``_core.GridScene(vertices, faces, hand, **overrides)``."""
         if self._mesh is None:
             if isinstance(self.obj, _core.GridScene):
                 raise ValueError("obj: a cluster run needs the mesh (trimesh.Trimesh, BuiltinObject or (vertices, faces)), not a GridScene")
-            self._mesh = _mesh_arrays(self.obj)
+            self._mesh = (*_mesh_arrays(self.obj), _overrides(self.obj))
         return self._mesh
 
     def record(self, gid: Any, cols: dict, s: dict) -> None:
@@ -505,7 +518,13 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
         out = job.out = Path(out_dir)
         (out / _PARTS).mkdir(parents=True, exist_ok=True)
         v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
-        fingerprint = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
+        h = hashlib.sha256(v.tobytes() + f.tobytes())
+        ov = _overrides(obj)
+        if ov and getattr(obj, "loaded", None) is not None and (
+            obj.loaded.repairs.get("center_of_gravity_given") or obj.loaded.repairs.get("max_radius_given")
+        ):
+            h.update(json.dumps(ov).encode())  # given CoG / radius change every torque: part of the object
+        fingerprint = h.hexdigest()
         _check_config(out, {"error_model": job.model_dict, "options": opts, "hand": job.hand, "object_sha256": fingerprint})
         job.done = _load_manifest(out)
         job.summaries = {k: e["summary"] for k, e in job.done.items()}

@@ -67,8 +67,8 @@ def _scene(mesh_key: str, hand: str, mesh_box: list) -> tuple[Any, bool]:
     sc = _SCENES.get(key)
     built = sc is None
     if built:
-        v, f = ray.get(mesh_box[0])
-        sc = _core.GridScene(v, f, hand)
+        v, f, overrides = ray.get(mesh_box[0])
+        sc = _core.GridScene(v, f, hand, **overrides)
         _SCENES[key] = sc
         while len(_SCENES) > SCENE_CACHE_SIZE:
             _SCENES.popitem(last=False)
@@ -147,9 +147,9 @@ def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None
     meshes: dict[int, tuple[str, list]] = {}
     for j in jobs:
         if j.todo:
-            v, f = j.mesh()
-            key = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
-            meshes[id(j)] = (key, [ray.put((v, f))])
+            v, f, overrides = j.mesh()
+            key = hashlib.sha256(v.tobytes() + f.tobytes() + repr(sorted(overrides.items())).encode()).hexdigest()
+            meshes[id(j)] = (key, [ray.put((v, f, overrides))])
 
     # Work items in submission order: (job, grasp id, grasp, chunk index, pose range).
     queue = collections.deque()

@@ -14,29 +14,45 @@ use pfc_rs::grid::{
     self, EvalMode, EvalOptions, ErrorModel, GridAxis, PoseRecord, RobustnessOptions, Sampling, STATUSES,
 };
 use pfc_rs::hand::{barrett_bh8_280, HandModel};
-use pfc_rs::object::GraspObject;
+use pfc_rs::object::{GraspObject, ObjectOptions};
+use std::sync::Arc;
+
+use crate::pipeline::Object;
 use pfc_rs::pipeline::{Grasp, Phase2b, PlannedContact};
 
 use crate::value_error as err;
 
-/// A hand and an object mesh ready for simulation (the BVH is built once, here).
+/// A hand and an object mesh ready for simulation (the BVH is built once, here, or shared
+/// with a pipeline `Object`).
 #[pyclass(frozen, module = "pfc_rs._core")]
 pub struct GridScene {
     hand: HandModel,
-    obj: GraspObject,
+    obj: Arc<GraspObject>,
+}
+
+fn builtin_hand(name: &str) -> PyResult<HandModel> {
+    match name.to_ascii_lowercase().as_str() {
+        "barrett" | "barrett_bh8_280" | "bh8-280" => Ok(barrett_bh8_280()),
+        other => Err(PyValueError::new_err(format!("hand: unknown hand {other:?} (known: \"barrett\")"))),
+    }
 }
 
 #[pymethods]
 impl GridScene {
     /// `vertices` (n, 3) metres, `triangles` (m, 3) int vertex indices (outward CCW),
-    /// `hand` the name of a built-in hand ("barrett").
+    /// `hand` the name of a built-in hand ("barrett"); `cog` (3,) and `max_radius_m`
+    /// override GraspIt!'s centre of gravity and torque radius, as for `Object`.
     #[new]
-    #[pyo3(signature = (vertices, triangles, hand="barrett"))]
-    fn new(py: Python<'_>, vertices: PyReadonlyArray2<f64>, triangles: PyReadonlyArray2<i64>, hand: &str) -> PyResult<Self> {
-        let hand = match hand.to_ascii_lowercase().as_str() {
-            "barrett" | "barrett_bh8_280" | "bh8-280" => barrett_bh8_280(),
-            other => return Err(PyValueError::new_err(format!("hand: unknown hand {other:?} (known: \"barrett\")"))),
-        };
+    #[pyo3(signature = (vertices, triangles, hand="barrett", cog=None, max_radius_m=None))]
+    fn new(
+        py: Python<'_>,
+        vertices: PyReadonlyArray2<f64>,
+        triangles: PyReadonlyArray2<i64>,
+        hand: &str,
+        cog: Option<[f64; 3]>,
+        max_radius_m: Option<f64>,
+    ) -> PyResult<Self> {
+        let hand = builtin_hand(hand)?;
         if vertices.shape()[1] != 3 || triangles.shape()[1] != 3 {
             return Err(PyValueError::new_err(format!(
                 "vertices and triangles must have shape (n, 3), got {:?} and {:?}",
@@ -52,8 +68,23 @@ impl GridScene {
             }
             t.push([r[0] as u32, r[1] as u32, r[2] as u32]);
         }
-        let obj = py.allow_threads(|| GraspObject::new(v, t)).map_err(err)?;
-        Ok(GridScene { hand, obj })
+        let opts = ObjectOptions { cog_override: cog, max_radius_override_m: max_radius_m, ..Default::default() };
+        let obj = py.allow_threads(|| GraspObject::with_options(v, t, &opts)).map_err(err)?;
+        Ok(GridScene { hand, obj: Arc::new(obj) })
+    }
+
+    /// A scene on a pipeline `Object`: shares its mesh, BVH, centre of gravity and torque
+    /// radius (overrides included), so grid and `simulate` see the same object.
+    #[staticmethod]
+    #[pyo3(signature = (object, hand="barrett"))]
+    fn from_object(object: &Bound<'_, Object>, hand: &str) -> PyResult<Self> {
+        Ok(GridScene { hand: builtin_hand(hand)?, obj: object.get().shared() })
+    }
+
+    /// GraspIt!'s torque radius of the object (metres).
+    #[getter]
+    fn max_radius_m(&self) -> f64 {
+        self.obj.max_radius_m()
     }
 
     #[getter]

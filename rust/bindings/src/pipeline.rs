@@ -224,6 +224,13 @@ pub struct Object {
     inner: Arc<GraspObject>,
 }
 
+impl Object {
+    /// The core object, shared (for a grid scene on the same BVH).
+    pub(crate) fn shared(&self) -> Arc<GraspObject> {
+        Arc::clone(&self.inner)
+    }
+}
+
 #[pymethods]
 impl Object {
     #[new]
