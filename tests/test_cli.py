@@ -250,6 +250,9 @@ def test_bad_input(capsys, tmp_path, study):
     graspdb.write_database(empty, [])
     assert "empty" in _fails(capsys, ["evaluate", str(empty), "--out", str(out)], created=[out])
     _fails(capsys, ["evaluate", str(study / "db.parquet"), "--objects", str(tmp_path), "--out", str(out)], created=[out])
+    assert "not both" in _fails(capsys, ["evaluate", str(study / "db.parquet"), "--full", "--grid", "10", "5", "20", "5",
+                                         "--out", str(out)], created=[out])
+    assert "not both" in _fails(capsys, ["demo", "--full", "--grid", "10", "5", "20", "5", "--out", str(out)], created=[out])
     _fails(capsys, ["plan", str(tmp_path / "none.stl"), "--out", str(tmp_path / "x.parquet")], created=[tmp_path / "x.parquet"])
     bad = tmp_path / "bad.stl"
     bad.write_text("not a mesh")
@@ -267,7 +270,7 @@ def test_bad_input(capsys, tmp_path, study):
 
 def test_demo_small(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--objects", "1", "-k", "2", "--grid", "10", "10", "20", "20", "-q"]) == 0
+    assert main(["demo", "--out", str(out), "--n-objects", "1", "-k", "2", "--grid", "10", "10", "20", "20", "-q"]) == 0
     text = capsys.readouterr().out
     assert f"Outputs in {out}" in text and "hammer_000" in text and "Spearman" in text
     ranked = pl.read_csv(out / "grasps.csv")

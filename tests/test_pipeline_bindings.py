@@ -40,7 +40,7 @@ def test_object_and_simulate_cube():
     h = core.Hand.barrett()
     o = core.Object(*cube())
     assert o.repair_report["is_clean"] and o.is_watertight
-    assert np.allclose(o.cog, 0.0) and o.max_radius == pytest.approx(np.sqrt(3) * 0.03)
+    assert np.allclose(o.cog, 0.0) and o.max_radius_m == pytest.approx(np.sqrt(3) * 0.03)
     r = core.simulate(h, o, {"pose": from_above(0.1), "dofs": [0, 0, 0, 0]}, options={"check_penetration": True})
     assert r["status"] == "ok" and r["force_closure"] and r["epsilon"] > 0
     assert r["max_penetration_m"] <= 5e-4
@@ -68,3 +68,20 @@ def test_simulate_many():
     p = np.array([[dx, 0.0, th] for dx in (-0.01, 0.0, 0.01) for th in (-0.3, 0.0, 0.3)])
     m = core.simulate_many(h, o, {"pose": from_above(0.1), "dofs": [0] * 4}, p)
     assert m["epsilon"].shape == (9,) and m["force_closure"].dtype == bool and len(m["status"]) == 9
+
+
+def test_type_stubs_list_every_name_of_the_extension():
+    """python/pfc_rs/_core.pyi declares exactly the public names the compiled module has."""
+    import ast
+    from pathlib import Path
+
+    from pfc_rs import _core
+
+    tree = ast.parse((Path(_core.__file__).parent / "_core.pyi").read_text())
+    stub = set()
+    for n in tree.body:
+        if isinstance(n, (ast.FunctionDef, ast.ClassDef)):
+            stub.add(n.name)
+        elif isinstance(n, ast.AnnAssign):
+            stub.add(n.target.id)
+    assert {n for n in stub if not n.startswith("_")} == {n for n in dir(_core) if not n.startswith("_")}

@@ -77,7 +77,7 @@ class Object:
     ) -> None: ...
     repair_report: dict
     cog: NDArray[np.float64]
-    max_radius: float
+    max_radius_m: float
     is_watertight: bool
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
@@ -100,6 +100,7 @@ def simulate_many(
     center: list[float] | None = None,
     options: dict | None = None,
 ) -> dict: ...
+def simulate_grasps(hand: Hand, obj: Object, grasps: list[dict], options: dict | None = None) -> list[dict]: ...
 
 # pose-error grid (rust/bindings/src/grid.rs)
 STATUS_NAMES: list[str]

@@ -27,10 +27,12 @@ from typing import Any
 import numpy as np
 import polars as pl
 
+from pfc_rs import _core
+
 #: The paper's region of correlation: planned epsilon above this (Sec. III, Fig. 4).
 HIGH_EPSILON = 0.2
-#: Normalisation of the robustness radius: the paper's half-ranges (10 mm, 20 deg).
-RADIUS_SCALE_MM, RADIUS_SCALE_DEG = 10.0, 20.0
+#: Normalisation of the robustness radius: the paper's half-ranges (10 mm, 20 deg), as in Rust.
+RADIUS_SCALE_MM, RADIUS_SCALE_DEG = _core.GRID_XY_HALF_RANGE_MM, _core.GRID_THETA_HALF_RANGE_DEG
 
 _REQUIRED = ("object", "grasp_id", "planned_epsilon", "p_fc")
 

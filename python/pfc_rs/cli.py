@@ -23,8 +23,10 @@ from typing import Any
 
 import click
 
+from pfc_rs import _core
+
 #: The demo's coarse grid: the paper's ranges at 5 mm / 5 deg steps (5 x 5 x 9 = 225 poses).
-DEMO_GRID = (10.0, 5.0, 20.0, 5.0)
+DEMO_GRID = (_core.GRID_XY_HALF_RANGE_MM, 5.0, _core.GRID_THETA_HALF_RANGE_DEG, 5.0)
 RESULTS_FILE = "results.parquet"
 RUN_FILE = "run.json"
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
@@ -134,6 +136,8 @@ def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool) -> list:
 def _error_model(full: bool, grid: tuple | None):
     from pfc_rs.grid import ErrorModel
 
+    if full and grid:
+        raise PfcError("give --full or --grid, not both")
     if full:
         return ErrorModel()
     if grid:
@@ -259,7 +263,7 @@ _grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="X
               help="Output directory (created).")
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 50), default=5, show_default=True,
               help="Grasps planned per object (the paper: top 5 by epsilon).")
-@click.option("--objects", "n_objects", type=click.IntRange(1, 6), default=6, show_default=True,
+@click.option("--n-objects", "n_objects", type=click.IntRange(1, 6), default=6, show_default=True,
               help="How many of the built-in default objects.")
 @click.option("--full", is_flag=True, help="The paper's 21 x 21 x 41 grid (18,081 poses) instead of 5 x 5 x 9.")
 @_grid_opt
@@ -271,13 +275,13 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
     from pfc_rs.pipeline import GraspObject
 
     t0 = time.perf_counter()
+    model = _error_model(full, grid)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
     grasps = _plan(objs, k, seed, quiet)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on the built-in objects")
     out.mkdir(parents=True, exist_ok=True)
     _atomic_db(out / "grasps.parquet", grasps)
-    model = _error_model(full, grid)
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
                     {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner_seed": seed, "k": k})
@@ -452,7 +456,7 @@ def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: st
 @cli.command("import-graspit")
 @click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
-@click.option("--allow-other-hands", is_flag=True, help="Accept non-Barrett robots.")
+@click.option("--allow-other-hands", is_flag=True, help="Accept non-Barrett robots (world files and CSV records).")
 def import_graspit(files: tuple[Path, ...], out: Path, allow_other_hands: bool) -> None:
     """Import GraspIt! world files (.xml) and CGDB-style CSV files into a grasp database."""
     from pfc_rs import graspit_io
@@ -462,7 +466,7 @@ def import_graspit(files: tuple[Path, ...], out: Path, allow_other_hands: bool) 
         if not f.exists():
             raise PfcError(f"{f}: no such file")
         if f.suffix.lower() == ".csv":
-            grasps += graspit_io.read_cgdb_csv(f)
+            grasps += graspit_io.read_cgdb_csv(f, allow_other_hands=allow_other_hands)
         else:
             grasps.append(graspit_io.read_world(f, allow_other_hands=allow_other_hands))
     if not grasps:

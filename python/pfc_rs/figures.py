@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import polars as pl  # noqa: E402
 
-from pfc_rs import analysis  # noqa: E402
+from pfc_rs import _core, analysis  # noqa: E402
 
 
 def _save(fig, path) -> Path:
@@ -220,7 +220,7 @@ draw();
 """
 
 
-def _cone_lines(points, normals, mu: float, length: float, edges: int = 8) -> list:
+def _cone_lines(points, normals, mu: float, length: float, edges: int = _core.CONE_EDGES) -> list:
     """Line segments of linearised friction cones (apex at the contact, opening outward)."""
     out = []
     for p, n in zip(points, normals):
@@ -238,9 +238,9 @@ def _cone_lines(points, normals, mu: float, length: float, edges: int = 8) -> li
     return out
 
 
-def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float = 2.0) -> Path:
+def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float = _core.MU) -> Path:
     """A self-contained interactive 3-D view of a grasp: object (blue), hand (grey), contacts
-    (red dots), friction cones (orange; mu = 2.0, the paper's) and contact normals (red).
+    (red dots), friction cones (orange; default mu the simulation's, 2.0) and contact normals (red).
     Drag to rotate, wheel to zoom. Geometry is embedded as JSON with an inline canvas
     renderer: no network access needed to open it."""
     r = simulate_record(hand, obj, grasp, perturbation)

@@ -304,8 +304,8 @@ def read_world(path: str | os.PathLike, *, allow_other_hands: bool = False,
     barrett = is_barrett_robot_file(robot_file)
     if not barrett and not allow_other_hands:
         raise ValueError(f"{rwhat}: robot file {robot_file!r} is not a Barrett hand "
-                         "(pfc_rs models the Barrett BH8-280; pass allow_other_hands=True "
-                         "to read it anyway)")
+                         "(pfc_rs models the Barrett BH8-280; pass allow_other_hands=True, or "
+                         "--allow-other-hands to pfc import-graspit, to read it anyway)")
     dof_text = _text(r.find("dofValues"))
     if dof_text is None:
         raise ValueError(f"{rwhat}: <dofValues> missing")
@@ -527,7 +527,8 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
         hand = hand_name.lower()
     else:
         raise ValueError(f"CGDB record{where}: field 'hand_name' is {hand_name!r}, not a Barrett "
-                         "hand (pass allow_other_hands=True to convert it anyway)")
+                         "hand (pass allow_other_hands=True, or --allow-other-hands to pfc import-graspit, "
+                         "to convert it anyway)")
 
     def arr(k: str) -> list[float]:
         a = _cgdb_array(record[k], k, where)

@@ -156,7 +156,7 @@ def _overrides(obj: Any) -> dict:
     core = getattr(obj, "_core", None)
     if not isinstance(core, _core.Object):
         return {}
-    return {"cog": [float(x) for x in core.cog], "max_radius_m": float(core.max_radius)}
+    return {"cog": [float(x) for x in core.cog], "max_radius_m": float(core.max_radius_m)}
 
 
 def _hand_name(hand: Any) -> str:
@@ -627,10 +627,11 @@ def evaluate(
 
     Parameters
     ----------
-    hand : str
-        ``"barrett"`` (the built-in BH8-280).
-    obj : trimesh.Trimesh, BuiltinObject, (vertices, faces) or scene
-        The object mesh (metres, object frame).
+    hand : str or pipeline.Hand
+        ``"barrett"`` or ``Hand.barrett()`` (the built-in BH8-280).
+    obj : pipeline.GraspObject, trimesh.Trimesh, BuiltinObject, (vertices, faces) or scene
+        The object mesh (metres, object frame). A ``GraspObject`` shares its BVH and its
+        centre of gravity / torque radius (given or computed) with ``simulate``.
     grasps : iterable of mappings (or objects, or a polars DataFrame)
         Each with ``position_m`` (3,), ``quaternion_wxyz`` (4,), ``pregrasp_dofs`` (4,) (radians)
         and optionally ``final_dofs``, ``contact_points_m`` (k, 3), ``contact_links`` (k,),
@@ -706,7 +707,7 @@ def robustness_radius(
 
     Columns: grasp_id, radius (+inf when no pose fails: then the radius exceeds
     ``max_norm_evaluated``), within_box (the failure's ball lies inside the model's box),
-    n_evaluated, fail_dx_mm, fail_dy_mm, fail_dtheta_deg, fail_n_contacts, fail_status.
+    max_norm_evaluated, n_evaluated, fail_dx_mm, fail_dy_mm, fail_dtheta_deg, fail_n_contacts, fail_status.
     """
     model = error_model or ErrorModel()
     opts = _options("fc", _up_of(obj, up), center, sim_options)

@@ -147,7 +147,7 @@ class GraspObject:
 
     @property
     def max_radius_m(self) -> float:
-        return self._core.max_radius
+        return self._core.max_radius_m
 
     def repair_report(self) -> dict:
         return self._core.repair_report

@@ -81,7 +81,8 @@ class Quality:
         Certified bounds of the true epsilon.
     status : str
         ``force_closure``, ``origin_outside``, ``origin_on_boundary``,
-        ``lower_dimensional``, ``empty`` or ``bracketed`` (exact cones at the iteration cap).
+        ``lower_dimensional``, ``empty`` or ``bracketed`` (exact cones stopped short of the
+        1e-12 gap: at the iteration cap, or stalled by rounding; ``lower``/``upper`` still hold).
     iterations, hull_points, hull_facets : int
         Work of the search: support queries, points and facets of the inner polytope (a
         fraction of the full hull's; the full hull's volume is therefore not reported).
@@ -262,7 +263,8 @@ def contact_quality(
     ``cone="exact"``: circular Coulomb cones, no linearisation: the same expanding
     polytope driven by the cones' closed-form support function. It converges rather than
     terminates; the result carries the certified bracket ``[lower, upper]`` (gap <= 1e-12
-    relative unless ``status == "bracketed"``). A linearised cone with m inscribed edges
+    relative unless ``status == "bracketed"``: iteration cap reached or the update stalled
+    by rounding, typically a few 1e-12). A linearised cone with m inscribed edges
     gives a lower bound of the exact-cone epsilon that converges as m grows.
     """
     p = _array(points, "points", 3)

@@ -290,7 +290,7 @@ impl Object {
 
     /// Max radius (metres): GraspIt!'s torque scale.
     #[getter]
-    fn max_radius(&self) -> f64 {
+    fn max_radius_m(&self) -> f64 {
         self.inner.max_radius_m()
     }
 

@@ -28,7 +28,8 @@ pub enum QualityStatus {
     /// No wrenches: epsilon = -inf.
     Empty,
     /// Converged only to the bracket [lower, upper] (curved exact cones at the iteration
-    /// cap); epsilon reports the certified upper bound.
+    /// cap, or where rounding stalls the polytope update short of the 1e-12 gap); epsilon
+    /// reports the certified upper bound.
     Bracketed,
 }
 
