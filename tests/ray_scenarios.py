@@ -192,6 +192,12 @@ def main() -> None:
         _, err = driver.communicate(timeout=60)
         report["sigint_rc"] = driver.returncode
         report["sigint_keyboard_interrupt"] = "KeyboardInterrupt" in err
+        # Ray's own C++ core can abort while it processes replies of tasks cancelled at the
+        # interrupt (seen about 1 run in 20 with Ray 2.61: a fatal stack in _raylet.so from
+        # ClientCallImpl<PushTaskReply>::OnReplyReceived; cf. ray-project/ray#63663).
+        report["sigint_ray_core_abort"] = "_raylet.so" in err
+        report["sigint_stderr_tail"] = err[-1500:]
+        (out / "sigint_stderr.txt").write_text(err)
         report["sigint_done"] = read_run(out / "sigint")[0].height
         deadline = time.time() + 20
         while time.time() < deadline and busy_workers():

@@ -278,3 +278,16 @@ def test_demo_small(tmp_path, capsys):
     assert pl.read_csv(out / "summary.csv")["object"].to_list() == ["hammer"]
     assert "data:image/png;base64," in (out / "report" / "report.html").read_text()
     assert len(graspdb.read_database(out / "grasps.parquet")) == 2
+
+
+def test_corrupt_run_file_is_named(study, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(study / "run", run)
+    (run / "run.json").write_text("{not json")
+    capsys.readouterr()
+    assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(run),
+                 "--grid", "10", "10", "20", "20", "-q"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pfc: error:") and str(run / "run.json") in err and len(err.splitlines()) == 1

@@ -140,7 +140,11 @@ def test_interrupted_ray_run_resumes_to_the_same_result(cluster_runs, local_box)
 
 def test_sigint_of_a_ray_driver_frees_the_cluster_and_resumes(cluster_runs, local_box):
     rep = json.loads((cluster_runs / "report.json").read_text())
-    assert rep["sigint_rc"] != 0 and rep["sigint_keyboard_interrupt"], "the driver was not interrupted: make the run longer"
+    # The driver stops with KeyboardInterrupt or, rarely, Ray's core aborts during the cancel
+    # (a Ray bug, see ray_scenarios.py); either way what matters is asserted below: finished
+    # grasps kept, no task left running, and the resumed run identical.
+    assert rep["sigint_rc"] != 0 and (rep["sigint_keyboard_interrupt"] or rep["sigint_ray_core_abort"]), (
+        "the driver was not interrupted by SIGINT; its stderr ends: " + rep.get("sigint_stderr_tail", ""))
     assert 1 <= rep["sigint_done"] < sc.N_BOX_GRASPS
     assert rep["sigint_busy_after"] == 0, "tasks of the interrupted run kept running"
     _assert_same_run(cluster_runs / "sigint", local_box)

@@ -12,6 +12,9 @@ GRID_XY_HALF_RANGE_MM: float
 GRID_XY_STEP_MM: float
 GRID_THETA_HALF_RANGE_DEG: float
 GRID_THETA_STEP_DEG: float
+MAX_CONE_EDGES: int
+MAX_POSES: int
+ROTATION_TOLERANCE: float
 __version__: str
 
 def contact_wrenches(
@@ -150,3 +153,4 @@ def grid_robustness(
     theta_scale_deg: float | None = None,
 ) -> dict: ...
 def grid_poses(error_model: dict) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+def grid_len(error_model: dict) -> int: ...

@@ -38,6 +38,17 @@ class PfcError(click.ClickException):
     exit_code = 1
 
 
+def _read_json(path: Path) -> dict:
+    """A JSON object file of a run, or a PfcError naming the file."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise PfcError(f"{path}: unreadable ({e}); delete it or use another --out") from None
+    if not isinstance(d, dict):
+        raise PfcError(f"{path}: not a JSON object; delete it or use another --out")
+    return d
+
+
 def _say(msg: str) -> None:
     click.echo(msg, err=True)
 
@@ -156,7 +167,7 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
     hand = _hand()
     info = dict(meta, error_model=model.to_dict(), mode=mode, n_poses=len(model))
     if (run / RUN_FILE).exists():
-        old = json.loads((run / RUN_FILE).read_text())
+        old = _read_json(run / RUN_FILE)
         if (old.get("error_model"), old.get("mode")) != (json.loads(json.dumps(info["error_model"])), mode):
             raise PfcError(f"--out {run} holds a run with another error model or mode; use another directory or delete it")
     run.mkdir(parents=True, exist_ok=True)
@@ -214,6 +225,8 @@ def _run_poses(run: Path):
         return None
     frames = []
     for d in sorted((run / "grid").iterdir()):
+        if not (d / grid._CONFIG).is_file():
+            continue  # an object whose run never started
         _, lf = grid.read_run(d)
         if lf.collect_schema().names():
             frames.append(lf)
@@ -234,7 +247,7 @@ def _report(results, out: Path, run: Path | None, scenes_objs: dict | None, gras
     poses = _run_poses(run) if run is not None else None
     params = {}
     if run is not None and (run / RUN_FILE).exists():
-        params = json.loads((run / RUN_FILE).read_text())
+        params = _read_json(run / RUN_FILE)
     scenes = None
     if scenes_objs and grasps:
         hand = _hand()
@@ -407,7 +420,7 @@ def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, 
     """Write OUT/report.html (self-contained) and OUT/report.md with tables and figures."""
     df = _load_results(results)
     run = results if results.is_dir() else None
-    meta = json.loads((run / RUN_FILE).read_text()) if run is not None and (run / RUN_FILE).exists() else {}
+    meta = _read_json(run / RUN_FILE) if run is not None and (run / RUN_FILE).exists() else {}
     db = db or (Path(meta["database"]) if meta.get("database") else None)
     objs = grasps = None
     if db is not None and db.exists():

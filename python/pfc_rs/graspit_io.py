@@ -622,10 +622,12 @@ def read_cgdb_csv(path: str | os.PathLike, **kwargs: Any) -> list[Grasp]:
     cells mean absent. ``kwargs`` go to :func:`cgdb_record_to_grasp`. Errors name the row.
     """
     p = os.fspath(path)
-    with open(p, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        out = []
-        for i, rec in enumerate(reader):
-            rec = {k.strip(): v for k, v in rec.items() if k is not None and v not in (None, "")}
-            out.append(cgdb_record_to_grasp(rec, row=i, **kwargs))
+    out = []
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            for i, rec in enumerate(csv.DictReader(fh)):
+                rec = {k.strip(): v for k, v in rec.items() if k is not None and v not in (None, "")}
+                out.append(cgdb_record_to_grasp(rec, row=i, **kwargs))
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise ValueError(f"{p}: not a UTF-8 CSV file ({e})") from None
     return out

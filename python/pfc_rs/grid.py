@@ -54,7 +54,7 @@ import numpy as np
 import polars as pl
 
 from pfc_rs import _core
-from pfc_rs.pipeline import quaternion_wxyz as _quaternion_wxyz
+from pfc_rs.pipeline import quaternion_wxyz as _quaternion_wxyz, rows3 as _rows3, vector as _vector
 from pfc_rs.progress import Progress
 
 #: Simulation outcomes, in the order of the core's status codes.
@@ -128,7 +128,7 @@ class ErrorModel:
         return pl.DataFrame({"dx_mm": dx, "dy_mm": dy, "dtheta_deg": dt})
 
     def __len__(self) -> int:
-        return len(_core.grid_poses(self.to_dict())[0])
+        return _core.grid_len(self.to_dict())
 
 
 # ---------------------------------------------------------------------------
@@ -203,6 +203,9 @@ _ALIASES = {
 }
 
 
+_VECTOR_LEN = {"position_m": 3, "quaternion_wxyz": 4}
+
+
 def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
     """``(grasp_id, core dict)`` from a mapping or an object with the same attributes. Keys:
     ``position_m, quaternion_wxyz, pregrasp_dofs, contact_points_m`` or the pipeline binding's
@@ -222,10 +225,14 @@ def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
     pose = raw("pose")
     if pose is not None and get("position_m") is None:
         m = np.asarray(pose, dtype=np.float64)
-        if m.shape != (4, 4):
-            raise ValueError(f"grasps[{i}]: pose must be a 4x4 matrix, got shape {m.shape}")
+        if m.shape != (4, 4) or not np.isfinite(m).all() or not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
+            raise ValueError(f"grasps[{i}]: pose must be a finite 4x4 homogeneous matrix (last row 0 0 0 1), "
+                             f"got shape {m.shape}")
+        try:
+            out["quaternion_wxyz"] = _quaternion_wxyz(m[:3, :3])
+        except ValueError as e:
+            raise ValueError(f"grasps[{i}]: pose: {e}") from None
         out["position_m"] = [float(x) for x in m[:3, 3]]
-        out["quaternion_wxyz"] = _quaternion_wxyz(m[:3, :3])
     for k in _GRASP_KEYS:
         if k in out:
             continue
@@ -236,7 +243,9 @@ def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
         if k == "contact_links":
             out[k] = [int(x) for x in a.reshape(-1)]
         elif k == "contact_points_m":
-            out[k] = [tuple(float(c) for c in row) for row in a.reshape(-1, 3)]
+            out[k] = [tuple(float(c) for c in row) for row in _rows3(a, f"grasps[{i}]: {k}")]
+        elif k in _VECTOR_LEN:
+            out[k] = _vector(a, f"grasps[{i}]: {k}", _VECTOR_LEN[k])
         else:
             out[k] = [float(x) for x in a.reshape(-1)]
     for k in ("position_m", "quaternion_wxyz", "pregrasp_dofs"):
@@ -368,17 +377,24 @@ def _fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
-def _load_manifest(out: Path) -> dict[str, dict]:
+_ENTRY_KEYS = {"key": str, "file": str, "sha256": str, "rows": int, "summary": dict}
+
+
+def _load_manifest(out: Path, *, recompute: bool = True) -> dict[str, dict]:
     """Entries of the manifest whose part file exists, matches its checksum and reads back."""
     done: dict[str, dict] = {}
     path = out / _MANIFEST
     if not path.exists():
         return done
-    for line in path.read_text().splitlines():
+    for line in path.read_bytes().decode("utf-8", errors="replace").splitlines():
         try:
             e = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line cut by a kill mid-write
+        if not (isinstance(e, dict) and all(isinstance(e.get(k), t) for k, t in _ENTRY_KEYS.items())
+                and Path(e["file"]).name == e["file"]):
+            warnings.warn(f"pfc_rs.grid: {path}: a line that is not a manifest entry is ignored", stacklevel=3)
+            continue
         part = out / _PARTS / e["file"]
         ok = part.exists() and _sha256(part) == e["sha256"]
         if ok:
@@ -390,7 +406,8 @@ def _load_manifest(out: Path) -> dict[str, dict]:
             done[e["key"]] = e
         else:
             done.pop(e["key"], None)
-            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; its grasp is recomputed", stacklevel=3)
+            then = "its grasp is recomputed" if recompute else "its grasp is left out"
+            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; {then}", stacklevel=3)
     return done
 
 
@@ -737,7 +754,10 @@ def read_run(out_dir: str | os.PathLike) -> tuple[pl.DataFrame, pl.LazyFrame]:
     """``(summary, per_pose)`` of a finished (or partial) database run in ``out_dir``: the
     summaries from the manifest's verified entries and a LazyFrame over their part files."""
     out = Path(out_dir)
-    done = _load_manifest(out)
+    if not (out / _CONFIG).is_file():  # written before any grasp runs: present in every run directory
+        what = "no such directory" if not out.exists() else f"not a run directory (no {_CONFIG})"
+        raise FileNotFoundError(f"read_run: {out}: {what}")
+    done = _load_manifest(out, recompute=False)
     summary = _summary_frame([e["summary"] for e in done.values()]) if done else pl.DataFrame()
     files = [str(out / _PARTS / e["file"]) for e in done.values()]
     return summary, (pl.scan_parquet(files) if files else pl.LazyFrame())

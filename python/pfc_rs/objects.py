@@ -56,6 +56,11 @@ def stable_up(mesh, seed: int = 0) -> np.ndarray:
     expressed in the object frame."""
     import trimesh
 
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    sv = np.linalg.svd(v - v.mean(axis=0), compute_uv=False) if len(v) >= 4 else np.zeros(3)
+    if len(sv) < 3 or sv[2] <= 1e-9 * max(sv[0], 1e-300):
+        # trimesh's stable-pose search needs a solid hull (it never returns on a flat one).
+        raise ValueError("the mesh is flat (its vertices span no volume), so it has no stable pose: pass up=")
     transforms, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1, seed=seed)
     if len(transforms) == 0:
         return np.array([0.0, 0.0, 1.0])
@@ -124,18 +129,23 @@ def prepare(
         repairs["inverted"] = True
     cog, radius = torque_scale(m)
     if center_of_gravity is not None:
-        cog = np.asarray(center_of_gravity, dtype=np.float64).reshape(3)  # metres, object frame
+        cog = np.asarray(center_of_gravity, dtype=np.float64)  # metres, object frame
+        if cog.shape != (3,):
+            raise ValueError(f"center_of_gravity must have shape (3,), got {cog.shape}")
         radius = float(np.linalg.norm(m.vertices - cog, axis=1).max())
         repairs["center_of_gravity_given"] = True
     if max_radius_m is not None:
         radius = float(max_radius_m)
         repairs["max_radius_given"] = True
     if up is None:
-        up_v = stable_up(m)
+        try:
+            up_v = stable_up(m)
+        except ValueError as e:
+            raise ValueError(f"{name}: {e}") from None
         repairs["up_from"] = "most probable stable pose (trimesh)"
     else:
-        up_v = np.asarray(up, dtype=np.float64).reshape(3)
-        if not np.isfinite(up_v).all() or np.linalg.norm(up_v) < 1e-12:
+        up_v = np.asarray(up, dtype=np.float64)
+        if up_v.shape != (3,) or not np.isfinite(up_v).all() or np.linalg.norm(up_v) < 1e-12:
             raise ValueError(f"up must be a non-zero 3-vector, got {up!r}")
         up_v = up_v / np.linalg.norm(up_v)
     return LoadedObject(name, np.ascontiguousarray(m.vertices), np.ascontiguousarray(m.faces, dtype=np.int64),

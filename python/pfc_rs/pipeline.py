@@ -21,8 +21,32 @@ from pfc_rs import _core
 from pfc_rs.objects import LoadedObject, prepare
 
 
+def vector(x, name: str, n: int) -> list[float]:
+    """``x`` as ``n`` floats; a ValueError naming ``name`` for any other shape."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    return [float(v) for v in a]
+
+
+def rows3(x, name: str) -> np.ndarray:
+    """``x`` as a contiguous (k, 3) float array (one row may be given as (3,))."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.shape in ((3,), (0,)):
+        a = a.reshape(-1, 3)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (k, 3), got {a.shape}")
+    return np.ascontiguousarray(a)
+
+
 def quaternion_wxyz(m: np.ndarray) -> list[float]:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method); a ValueError
+    unless ``m`` is a rotation (orthonormal within ``_core.ROTATION_TOLERANCE``, det > 0)."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape != (3, 3) or not np.isfinite(m).all():
+        raise ValueError(f"a rotation must be a finite 3x3 matrix, got shape {m.shape}")
+    if np.abs(m.T @ m - np.eye(3)).max() > _core.ROTATION_TOLERANCE or np.linalg.det(m) <= 0:
+        raise ValueError(f"the 3x3 block is not a rotation (within {_core.ROTATION_TOLERANCE:g})")
     t = np.trace(m)
     if t > 0:
         s = 2.0 * np.sqrt(t + 1.0)
@@ -178,12 +202,12 @@ class PlannedGrasp:
         else:
             if self.position is None or self.quaternion is None:
                 raise ValueError("a grasp needs pose (4x4) or position + quaternion (w, x, y, z)")
-            d["position"] = [float(x) for x in np.asarray(self.position).reshape(-1)]
-            d["quaternion"] = [float(x) for x in np.asarray(self.quaternion).reshape(-1)]
+            d["position"] = vector(self.position, "position", 3)
+            d["quaternion"] = vector(self.quaternion, "quaternion", 4)
         if self.final_dofs is not None:
             d["final_dofs"] = [float(x) for x in np.asarray(self.final_dofs).reshape(-1)]
         if self.contacts is not None and len(self.contacts):
-            d["contacts"] = np.ascontiguousarray(self.contacts, dtype=np.float64).reshape(-1, 3)
+            d["contacts"] = rows3(self.contacts, "contacts")
             if self.contact_links is not None:
                 d["contact_links"] = [int(x) for x in self.contact_links]
         return d
@@ -228,7 +252,7 @@ def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.
     p = tuple(float(x) for x in perturbation)
     if len(p) != 3 or not np.isfinite(p).all():
         raise ValueError(f"perturbation must be 3 finite numbers (dx_m, dy_m, dtheta_rad), got {perturbation!r}")
-    c = None if center is None else [float(x) for x in np.asarray(center).reshape(3)]
+    c = None if center is None else vector(center, "center", 3)
     r = _core.simulate(hand._core, obj._core, grasp.to_core(), p, up=[float(u) for u in obj.up], center=c,
                        options=options)
     return SimResult(r["status"], r["epsilon"], r["force_closure"], r["palm_pose"], r["dofs"], r["joints"],
@@ -239,8 +263,8 @@ def simulate_many(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbatio
                   options: dict | None = None) -> dict:
     """Many perturbations ((n, 3): dx_m, dy_m, dtheta_rad) in parallel (rayon, GIL released).
     Returns arrays ``epsilon``, ``force_closure``, ``n_contacts`` and a list ``status``."""
-    ps = np.ascontiguousarray(perturbations, dtype=np.float64).reshape(-1, 3)
-    c = None if center is None else [float(x) for x in np.asarray(center).reshape(3)]
+    ps = rows3(perturbations, "perturbations")
+    c = None if center is None else vector(center, "center", 3)
     return _core.simulate_many(hand._core, obj._core, grasp.to_core(), ps, up=[float(u) for u in obj.up],
                                center=c, options=options)
 

@@ -38,6 +38,13 @@ CONE_EDGES: int = _core.CONE_EDGES
 FC_DELTA: float = _core.FC_DELTA
 
 
+def _count(x, name: str) -> int:
+    """A positive integer argument (not a bool or a float), or a ValueError naming it."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) or x < 1:
+        raise ValueError(f"{name} must be a positive integer, got {x!r}")
+    return int(x)
+
+
 def _array(x, name: str, cols: int, *, allow_empty: bool = True, check_finite: bool = True) -> np.ndarray:
     try:
         a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
@@ -180,10 +187,8 @@ def contact_wrenches(
     n = _array(normals, "normals", 3)
     if p.shape[0] != n.shape[0]:
         raise ValueError(f"points has {p.shape[0]} rows but normals has {n.shape[0]}")
-    if not (isinstance(cone_edges, (int, np.integer)) and cone_edges >= 1):
-        raise ValueError(f"cone_edges must be a positive integer, got {cone_edges!r}")
     c, r = _scale(center, radius, mesh)
-    return _core.contact_wrenches(p, n, float(mu), int(cone_edges), c, r)
+    return _core.contact_wrenches(p, n, float(mu), _count(cone_edges, "cone_edges"), c, r)
 
 
 def _wrenches(x, name: str = "wrenches") -> np.ndarray:
@@ -273,9 +278,9 @@ def contact_quality(
         raise ValueError(f"points has {p.shape[0]} rows but normals has {n.shape[0]}")
     c, r = _scale(center, radius, mesh)
     if cone == "linear":
-        return grasp_quality(_core.contact_wrenches(p, n, float(mu), int(cone_edges), c, r))
+        return grasp_quality(_core.contact_wrenches(p, n, float(mu), _count(cone_edges, "cone_edges"), c, r))
     if cone == "exact":
-        return _quality(_core.exact_cone_quality(p, n, float(mu), c, r, int(max_iterations)))
+        return _quality(_core.exact_cone_quality(p, n, float(mu), c, r, _count(max_iterations, "max_iterations")))
     raise ValueError(f"cone must be 'linear' or 'exact', got {cone!r}")
 
 

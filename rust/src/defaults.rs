@@ -20,3 +20,16 @@ pub const GAUSSIAN_SIGMA_XY_MM: f64 = 5.0;
 pub const GAUSSIAN_SIGMA_THETA_DEG: f64 = 10.0;
 /// Robustness radius: poses visited in batches of this many (parallel within a batch).
 pub const ROBUSTNESS_BATCH: usize = 64;
+
+/// Input limits (not defaults): beyond them a request is refused rather than run out of
+/// memory or lose precision.
+/// Friction-cone edges per contact (GraspIt! uses 8; 1024 is already a near-exact cone).
+pub const MAX_CONE_EDGES: usize = 1024;
+/// Poses of one error model, grid or sampled (the paper's grid has 18,081).
+pub const MAX_POSES: usize = 100_000_000;
+/// Wrench magnitudes: squared norms of larger (or smaller nonzero) wrenches overflow
+/// (underflow) f64, so such sets are refused; rescale them (epsilon scales linearly).
+pub const MAX_WRENCH_NORM: f64 = 1e100;
+pub const MIN_WRENCH_NORM: f64 = 1e-100;
+/// A pose matrix's 3x3 block must be orthonormal to this (max |R^T R - I|), det > 0.
+pub const ROTATION_TOLERANCE: f64 = 1e-6;

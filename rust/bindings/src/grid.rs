@@ -421,12 +421,19 @@ fn grid_poses<'py>(
     ))
 }
 
+/// The number of poses of an error model (validated; without generating them).
+#[pyfunction]
+fn grid_len(error_model: &Bound<'_, PyDict>) -> PyResult<usize> {
+    Ok(model_of(error_model)?.len())
+}
+
 /// Adds the grid's class, functions and constants to the extension module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<GridScene>()?;
     m.add_function(wrap_pyfunction!(grid_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(grid_robustness, m)?)?;
     m.add_function(wrap_pyfunction!(grid_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_len, m)?)?;
     m.add_function(wrap_pyfunction!(grid_summarize, m)?)?;
     m.add("STATUS_NAMES", STATUSES.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     m.add("GAUSSIAN_SIGMA_XY_MM", defaults::GAUSSIAN_SIGMA_XY_MM)?;

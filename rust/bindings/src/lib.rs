@@ -11,7 +11,7 @@ mod grid;
 mod pipeline;
 
 use pfc_rs::defaults;
-use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, TorqueScale, Wrench};
+use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, SupportSet, TorqueScale, Wrench};
 
 /// Every core error reaches Python as a ValueError carrying the core's message.
 pub(crate) fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
@@ -139,12 +139,14 @@ fn exact_cone_quality<'py>(
     if !(mu.is_finite() && mu >= 0.0) {
         return Err(PyValueError::new_err(format!("mu must be finite and >= 0, got {mu}")));
     }
+    if max_iterations < 1 {
+        return Err(PyValueError::new_err(format!("max_iterations must be >= 1, got {max_iterations}")));
+    }
     let mut opts = QualityOptions::default();
     opts.tolerances.max_iterations = max_iterations;
-    let q = py.allow_threads(|| {
-        let set = DiscSet::new(&contacts, mu, &scale, defaults::CONE_EDGES);
-        quality::epsilon::quality_of(&set, &[], &opts)
-    });
+    let set = DiscSet::new(&contacts, mu, &scale, defaults::CONE_EDGES);
+    quality::epsilon::check_magnitude(set.scale()).map_err(value_error)?;
+    let q = py.allow_threads(|| quality::epsilon::quality_of(&set, &[], &opts));
     quality_dict(py, &q)
 }
 
@@ -220,6 +222,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GRID_XY_STEP_MM", defaults::GRID_XY_STEP_MM)?;
     m.add("GRID_THETA_HALF_RANGE_DEG", defaults::GRID_THETA_HALF_RANGE_DEG)?;
     m.add("GRID_THETA_STEP_DEG", defaults::GRID_THETA_STEP_DEG)?;
+    m.add("MAX_CONE_EDGES", defaults::MAX_CONE_EDGES)?;
+    m.add("MAX_POSES", defaults::MAX_POSES)?;
+    m.add("ROTATION_TOLERANCE", defaults::ROTATION_TOLERANCE)?;
     m.add_function(wrap_pyfunction!(contact_wrenches, m)?)?;
     m.add_function(wrap_pyfunction!(grasp_quality, m)?)?;
     m.add_function(wrap_pyfunction!(epsilon, m)?)?;

@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 
+use pfc_rs::defaults::ROTATION_TOLERANCE;
 use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::{GraspObject, ObjectOptions};
 use pfc_rs::pipeline::grasp::{check_pose, pose_from_position_quaternion};
@@ -50,7 +51,8 @@ fn faces_of(faces: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
         .collect()
 }
 
-/// A 4x4 homogeneous matrix (metres) to a pose; the rotation must be orthonormal within 1e-6.
+/// A 4x4 homogeneous matrix (metres) to a pose; the rotation must be orthonormal within
+/// `ROTATION_TOLERANCE` and the last row (0, 0, 0, 1).
 fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f64>> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
@@ -60,8 +62,13 @@ fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f
         return Err(PyValueError::new_err(format!("{name} has a non-finite entry")));
     }
     let r = Matrix3::from_fn(|i, j| a[[i, j]]);
-    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
-        return Err(PyValueError::new_err(format!("{name}: the 3x3 block is not a rotation (within 1e-6)")));
+    if (r.transpose() * r - Matrix3::identity()).abs().max() > ROTATION_TOLERANCE || r.determinant() < 0.0 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: the 3x3 block is not a rotation (within {ROTATION_TOLERANCE:e})"
+        )));
+    }
+    if (0..3).any(|j| a[[3, j]] != 0.0) || a[[3, 3]] != 1.0 {
+        return Err(PyValueError::new_err(format!("{name}: the last row must be (0, 0, 0, 1)")));
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let pose = Isometry3::from_parts(Translation3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]), rot);
@@ -360,29 +367,35 @@ fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
     Ok(Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs, final_dofs, planned_contacts: planned })
 }
 
+/// An option's value, or a ValueError naming the option.
+fn option<'py, T: FromPyObject<'py>>(v: &Bound<'py, PyAny>, key: &str) -> PyResult<T> {
+    v.extract().map_err(|e| PyValueError::new_err(format!("options[{key:?}]: {e}")))
+}
+
 fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> {
     let mut o = SimOptions::default();
     let Some(d) = d else { return Ok(o) };
     for (k, v) in d.iter() {
         let k: String = k.extract()?;
+        let v = &v;
         match k.as_str() {
-            "threshold_m" => o.threshold_m = v.extract()?,
-            "mu" => o.mu = v.extract()?,
-            "cone_edges" => o.cone_edges = v.extract()?,
-            "fc_delta" => o.fc_delta = v.extract()?,
+            "threshold_m" => o.threshold_m = option(v, &k)?,
+            "mu" => o.mu = option(v, &k)?,
+            "cone_edges" => o.cone_edges = option(v, &k)?,
+            "fc_delta" => o.fc_delta = option(v, &k)?,
             "phase2b" => {
-                o.phase2b = match v.extract::<String>()?.as_str() {
+                o.phase2b = match option::<String>(v, &k)?.as_str() {
                     "auto" => Phase2b::Auto,
                     "always" => Phase2b::Always,
                     "never" => Phase2b::Never,
                     s => return Err(PyValueError::new_err(format!("options['phase2b'] must be auto, always or never, got {s:?}"))),
                 }
             }
-            "support_plane" => o.support_plane = v.extract()?,
-            "compute_quality" => o.compute_quality = v.extract()?,
-            "check_penetration" => o.check_penetration = v.extract()?,
-            "timing" => o.timing = v.extract()?,
-            "max_cast_iterations" => o.max_cast_iterations = v.extract()?,
+            "support_plane" => o.support_plane = option(v, &k)?,
+            "compute_quality" => o.compute_quality = option(v, &k)?,
+            "check_penetration" => o.check_penetration = option(v, &k)?,
+            "timing" => o.timing = option(v, &k)?,
+            "max_cast_iterations" => o.max_cast_iterations = option(v, &k)?,
             _ => return Err(PyValueError::new_err(format!("unknown option {k:?}"))),
         }
     }

@@ -10,7 +10,7 @@
 
 use crate::defaults::{
     GAUSSIAN_SIGMA_THETA_DEG, GAUSSIAN_SIGMA_XY_MM, GRID_THETA_HALF_RANGE_DEG, GRID_THETA_STEP_DEG,
-    GRID_XY_HALF_RANGE_MM, GRID_XY_STEP_MM,
+    GRID_XY_HALF_RANGE_MM, GRID_XY_STEP_MM, MAX_POSES,
 };
 use crate::pipeline::{ErrorFrame, Perturbation};
 
@@ -151,12 +151,11 @@ impl ErrorModel {
         self.x_mm.check("x_mm")?;
         self.y_mm.check("y_mm")?;
         self.theta_deg.check("theta_deg")?;
+        if self.len() > MAX_POSES {
+            return Err(format!("the error model has {} poses, more than the limit of {MAX_POSES}", self.len()));
+        }
         match self.sampling {
-            Sampling::Grid => {
-                if self.x_mm.len() * self.y_mm.len() * self.theta_deg.len() > 100_000_000 {
-                    return Err("grid has more than 1e8 poses".into());
-                }
-            }
+            Sampling::Grid => {}
             Sampling::Uniform { n: 0, .. } => return Err("uniform sampling: n must be >= 1".into()),
             Sampling::Gaussian { n, sigma_xy_mm, sigma_theta_deg, .. } => {
                 if n == 0 {
@@ -184,7 +183,7 @@ impl ErrorModel {
     /// Number of poses.
     pub fn len(&self) -> usize {
         match self.sampling {
-            Sampling::Grid => self.x_mm.len() * self.y_mm.len() * self.theta_deg.len(),
+            Sampling::Grid => self.x_mm.len().saturating_mul(self.y_mm.len()).saturating_mul(self.theta_deg.len()),
             Sampling::Uniform { n, .. } | Sampling::Gaussian { n, .. } => n,
         }
     }

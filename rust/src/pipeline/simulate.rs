@@ -32,7 +32,7 @@ use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
 use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
-use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA};
+use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA, MAX_CONE_EDGES};
 use crate::hand::HandModel;
 use crate::object::GraspObject;
 use crate::quality::{contact_wrenches, grasp_quality, Contact, QualityOptions, QualityStatus};
@@ -278,11 +278,17 @@ fn simulate_inner(
         return invalid(format!("planned contact {i}: link {:?} is not a link of the hand", c.link));
     }
     let mu = opts.mu.unwrap_or(hand.mu());
-    let ok = opts.threshold_m.is_finite() && opts.threshold_m > 0.0 && mu.is_finite() && mu >= 0.0 && opts.cone_edges > 0;
+    let ok = opts.threshold_m.is_finite()
+        && opts.threshold_m > 0.0
+        && mu.is_finite()
+        && mu >= 0.0
+        && (1..=MAX_CONE_EDGES).contains(&opts.cone_edges)
+        && opts.fc_delta.is_finite();
     if !ok {
         return invalid(format!(
-            "options: threshold_m must be > 0, mu >= 0 and cone_edges >= 1 (got {}, {mu}, {})",
-            opts.threshold_m, opts.cone_edges
+            "options: threshold_m must be > 0, mu >= 0, cone_edges in [1, {MAX_CONE_EDGES}] and fc_delta finite \
+             (got {}, {mu}, {}, {})",
+            opts.threshold_m, opts.cone_edges, opts.fc_delta
         ));
     }
     let copts = CollisionOptions {

@@ -12,6 +12,7 @@ use super::linalg::{dot6, hash_unit};
 use super::min_norm::min_norm_point;
 use super::support::{PointSet, SupportSet};
 use super::{QualityError, Wrench};
+use crate::defaults::{MAX_WRENCH_NORM, MIN_WRENCH_NORM};
 
 /// How a quality was decided.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -89,6 +90,18 @@ fn check(w: &[Wrench]) -> Result<(), QualityError> {
         if r.iter().any(|v| !v.is_finite()) {
             return Err(QualityError::InvalidInput(format!("wrench {i} has a NaN or Inf component")));
         }
+    }
+    check_magnitude(PointSet::new(w).scale())
+}
+
+/// Refuses a set whose largest wrench norm `scale` would overflow or underflow the search's
+/// squared norms (an all-zero set, scale 0, is valid: lower dimensional).
+pub fn check_magnitude(scale: f64) -> Result<(), QualityError> {
+    if scale > MAX_WRENCH_NORM || (scale > 0.0 && scale < MIN_WRENCH_NORM) || scale.is_nan() {
+        return Err(QualityError::InvalidInput(format!(
+            "largest wrench norm {scale:e} is outside [{MIN_WRENCH_NORM:e}, {MAX_WRENCH_NORM:e}]: rescale the wrenches \
+             (epsilon scales linearly), or check mu, radius and units"
+        )));
     }
     Ok(())
 }

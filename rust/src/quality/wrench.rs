@@ -2,6 +2,7 @@
 //! wrench space: the union of the linearised friction-cone edges of every contact.
 
 use super::QualityError;
+use crate::defaults::MAX_CONE_EDGES;
 
 /// A 6-D wrench: force (3) then torque scaled by the object's max radius (3). Dimensionless
 /// once the force normal component is 1.
@@ -94,8 +95,8 @@ pub fn contact_wrenches(
     if !(mu.is_finite() && mu >= 0.0) {
         return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
     }
-    if cone_edges < 1 {
-        return Err(QualityError::InvalidInput("cone_edges must be >= 1".into()));
+    if !(1..=MAX_CONE_EDGES).contains(&cone_edges) {
+        return Err(QualityError::InvalidInput(format!("cone_edges must be in [1, {MAX_CONE_EDGES}], got {cone_edges}")));
     }
     let contacts = validate_contacts(contacts, scale)?;
     let mut out = Vec::with_capacity(contacts.len() * cone_edges);
