@@ -159,6 +159,12 @@ def _overrides(obj: Any) -> dict:
     return {"cog": [float(x) for x in core.cog], "max_radius_m": float(core.max_radius_m)}
 
 
+def _overrides_given(obj: Any) -> bool:
+    """Was a pipeline GraspObject given its centre of gravity or torque radius?"""
+    r = getattr(getattr(obj, "loaded", None), "repairs", {})
+    return bool(r.get("center_of_gravity_given") or r.get("max_radius_given"))
+
+
 def _hand_name(hand: Any) -> str:
     """``"barrett"`` for the name or for a ``pfc_rs._core.Hand`` of the built-in Barrett."""
     name = str(getattr(hand, "name", hand) or "barrett")
@@ -380,7 +386,7 @@ def _fsync_dir(d: Path) -> None:
 _ENTRY_KEYS = {"key": str, "file": str, "sha256": str, "rows": int, "summary": dict}
 
 
-def _load_manifest(out: Path, *, recompute: bool = True) -> dict[str, dict]:
+def _load_manifest(out: Path) -> dict[str, dict]:
     """Entries of the manifest whose part file exists, matches its checksum and reads back."""
     done: dict[str, dict] = {}
     path = out / _MANIFEST
@@ -406,8 +412,8 @@ def _load_manifest(out: Path, *, recompute: bool = True) -> dict[str, dict]:
             done[e["key"]] = e
         else:
             done.pop(e["key"], None)
-            then = "its grasp is recomputed" if recompute else "its grasp is left out"
-            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; {then}", stacklevel=3)
+            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; its grasp is not used "
+                          "(a resumed run recomputes it)", stacklevel=3)
     return done
 
 
@@ -477,6 +483,7 @@ class _Job:
     frames: dict[str, pl.DataFrame] = dataclasses.field(default_factory=dict)
     _scene: Any = None
     _mesh: tuple[np.ndarray, np.ndarray, dict] | None = None
+    _fingerprint: str | None = None
 
     @property
     def model_dict(self) -> dict:
@@ -500,6 +507,20 @@ class _Job:
                 raise ValueError("obj: a cluster run needs the mesh (trimesh.Trimesh, BuiltinObject or (vertices, faces)), not a GridScene")
             self._mesh = (*_mesh_arrays(self.obj), _overrides(self.obj))
         return self._mesh
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the object as simulated: its mesh, and its centre of gravity and torque
+        radius when given (computed ones follow from the mesh). Keys resumes and scene caches."""
+        if self._fingerprint is None:
+            if isinstance(self.obj, _core.GridScene):
+                h = hashlib.sha256(b"")
+            else:
+                v, f, overrides = self.mesh()
+                h = hashlib.sha256(v.tobytes() + f.tobytes())
+                if _overrides_given(self.obj):
+                    h.update(json.dumps(overrides).encode())
+            self._fingerprint = h.hexdigest()
+        return self._fingerprint
 
     def record(self, gid: Any, cols: dict, s: dict) -> None:
         """Stores one finished grasp: its part file and manifest line for a database run."""
@@ -534,15 +555,8 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
     if out_dir is not None:
         out = job.out = Path(out_dir)
         (out / _PARTS).mkdir(parents=True, exist_ok=True)
-        v, f = _mesh_arrays(obj) if not isinstance(obj, _core.GridScene) else (np.zeros(0), np.zeros(0))
-        h = hashlib.sha256(v.tobytes() + f.tobytes())
-        ov = _overrides(obj)
-        if ov and getattr(obj, "loaded", None) is not None and (
-            obj.loaded.repairs.get("center_of_gravity_given") or obj.loaded.repairs.get("max_radius_given")
-        ):
-            h.update(json.dumps(ov).encode())  # given CoG / radius change every torque: part of the object
-        fingerprint = h.hexdigest()
-        _check_config(out, {"error_model": job.model_dict, "options": opts, "hand": job.hand, "object_sha256": fingerprint})
+        _check_config(out, {"error_model": job.model_dict, "options": opts, "hand": job.hand,
+                            "object_sha256": job.fingerprint()})
         job.done = _load_manifest(out)
         job.summaries = {k: e["summary"] for k, e in job.done.items()}
     return job
@@ -757,7 +771,7 @@ def read_run(out_dir: str | os.PathLike) -> tuple[pl.DataFrame, pl.LazyFrame]:
     if not (out / _CONFIG).is_file():  # written before any grasp runs: present in every run directory
         what = "no such directory" if not out.exists() else f"not a run directory (no {_CONFIG})"
         raise FileNotFoundError(f"read_run: {out}: {what}")
-    done = _load_manifest(out, recompute=False)
+    done = _load_manifest(out)
     summary = _summary_frame([e["summary"] for e in done.values()]) if done else pl.DataFrame()
     files = [str(out / _PARTS / e["file"]) for e in done.values()]
     return summary, (pl.scan_parquet(files) if files else pl.LazyFrame())

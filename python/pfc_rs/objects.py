@@ -58,7 +58,7 @@ def stable_up(mesh, seed: int = 0) -> np.ndarray:
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
     sv = np.linalg.svd(v - v.mean(axis=0), compute_uv=False) if len(v) >= 4 else np.zeros(3)
-    if len(sv) < 3 or sv[2] <= 1e-9 * max(sv[0], 1e-300):
+    if sv[2] <= 1e-9 * max(sv[0], 1e-300):
         # trimesh's stable-pose search needs a solid hull (it never returns on a flat one).
         raise ValueError("the mesh is flat (its vertices span no volume), so it has no stable pose: pass up=")
     transforms, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1, seed=seed)

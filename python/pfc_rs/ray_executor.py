@@ -23,7 +23,6 @@ or pass a Ray ``runtime_env``): the driver checks it on every result.
 from __future__ import annotations
 
 import collections
-import hashlib
 import logging
 import math
 import os
@@ -147,9 +146,7 @@ def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None
     meshes: dict[int, tuple[str, list]] = {}
     for j in jobs:
         if j.todo:
-            v, f, overrides = j.mesh()
-            key = hashlib.sha256(v.tobytes() + f.tobytes() + repr(sorted(overrides.items())).encode()).hexdigest()
-            meshes[id(j)] = (key, [ray.put((v, f, overrides))])
+            meshes[id(j)] = (j.fingerprint(), [ray.put(j.mesh())])
 
     # Work items in submission order: (job, grasp id, grasp, chunk index, pose range).
     queue = collections.deque()

@@ -11,7 +11,7 @@ mod grid;
 mod pipeline;
 
 use pfc_rs::defaults;
-use pfc_rs::quality::{self, conic, Contact, DiscSet, Quality, QualityOptions, SupportSet, TorqueScale, Wrench};
+use pfc_rs::quality::{self, conic, Contact, Quality, QualityOptions, TorqueScale, Wrench};
 
 /// Every core error reaches Python as a ValueError carrying the core's message.
 pub(crate) fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
@@ -135,18 +135,9 @@ fn exact_cone_quality<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let contacts = contacts_of(&points, &normals)?;
     let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
-    let contacts = quality::wrench::validate_contacts(&contacts, &scale).map_err(value_error)?;
-    if !(mu.is_finite() && mu >= 0.0) {
-        return Err(PyValueError::new_err(format!("mu must be finite and >= 0, got {mu}")));
-    }
-    if max_iterations < 1 {
-        return Err(PyValueError::new_err(format!("max_iterations must be >= 1, got {max_iterations}")));
-    }
     let mut opts = QualityOptions::default();
     opts.tolerances.max_iterations = max_iterations;
-    let set = DiscSet::new(&contacts, mu, &scale, defaults::CONE_EDGES);
-    quality::epsilon::check_magnitude(set.scale()).map_err(value_error)?;
-    let q = py.allow_threads(|| quality::epsilon::quality_of(&set, &[], &opts));
+    let q = py.allow_threads(|| quality::epsilon::exact_cone_quality(&contacts, mu, &scale, &opts)).map_err(value_error)?;
     quality_dict(py, &q)
 }
 

@@ -10,9 +10,10 @@ use rayon::prelude::*;
 use super::expanding_polytope::{expand, Bracket, Outcome, Stop, Tolerances};
 use super::linalg::{dot6, hash_unit};
 use super::min_norm::min_norm_point;
-use super::support::{PointSet, SupportSet};
+use super::support::{DiscSet, PointSet, SupportSet};
+use super::wrench::{validate_contacts, Contact, TorqueScale};
 use super::{QualityError, Wrench};
-use crate::defaults::{MAX_WRENCH_NORM, MIN_WRENCH_NORM};
+use crate::defaults::{CONE_EDGES, MAX_WRENCH_NORM, MIN_WRENCH_NORM};
 
 /// How a quality was decided.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,18 +86,21 @@ impl Default for QualityOptions {
 /// Joggle sizes tried after a rounding failure, relative to the set's scale.
 const JOGGLES: [f64; 4] = [1e-11, 1e-10, 1e-9, 1e-8];
 
-fn check(w: &[Wrench]) -> Result<(), QualityError> {
+/// The wrench set as a support set, once its entries are finite and its magnitude usable.
+fn checked(w: &[Wrench]) -> Result<PointSet<'_>, QualityError> {
     for (i, r) in w.iter().enumerate() {
         if r.iter().any(|v| !v.is_finite()) {
             return Err(QualityError::InvalidInput(format!("wrench {i} has a NaN or Inf component")));
         }
     }
-    check_magnitude(PointSet::new(w).scale())
+    let set = PointSet::new(w);
+    check_magnitude(set.scale())?;
+    Ok(set)
 }
 
 /// Refuses a set whose largest wrench norm `scale` would overflow or underflow the search's
 /// squared norms (an all-zero set, scale 0, is valid: lower dimensional).
-pub fn check_magnitude(scale: f64) -> Result<(), QualityError> {
+fn check_magnitude(scale: f64) -> Result<(), QualityError> {
     if scale > MAX_WRENCH_NORM || (scale > 0.0 && scale < MIN_WRENCH_NORM) || scale.is_nan() {
         return Err(QualityError::InvalidInput(format!(
             "largest wrench norm {scale:e} is outside [{MIN_WRENCH_NORM:e}, {MAX_WRENCH_NORM:e}]: rescale the wrenches \
@@ -116,8 +120,28 @@ fn joggled(w: &[Wrench], size: f64, round: u64) -> Vec<Wrench> {
 
 /// Epsilon of a wrench set with its certificate (the exact expanding-polytope search).
 pub fn grasp_quality(w: &[Wrench], opts: &QualityOptions) -> Result<Quality, QualityError> {
-    check(w)?;
-    Ok(quality_of(&PointSet::new(w), w, opts))
+    Ok(quality_of(&checked(w)?, w, opts))
+}
+
+/// Epsilon with exact (circular) Coulomb cones: the same search on the discs' support,
+/// seeded by GraspIt!'s 8-edge cones. Errors: invalid contacts or scale, mu not finite or
+/// negative, `max_iterations` 0, or wrench magnitudes out of range.
+pub fn exact_cone_quality(
+    contacts: &[Contact],
+    mu: f64,
+    scale: &TorqueScale,
+    opts: &QualityOptions,
+) -> Result<Quality, QualityError> {
+    let contacts = validate_contacts(contacts, scale)?;
+    if !(mu.is_finite() && mu >= 0.0) {
+        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
+    }
+    if opts.tolerances.max_iterations < 1 {
+        return Err(QualityError::InvalidInput("max_iterations must be >= 1, got 0".into()));
+    }
+    let set = DiscSet::new(&contacts, mu, scale, CONE_EDGES);
+    check_magnitude(set.scale())?;
+    Ok(quality_of(&set, &[], opts))
 }
 
 /// Epsilon of any support set (point sets, exact cones). `points` are the set's points when
@@ -283,11 +307,11 @@ pub fn graspit_epsilon(q: &Quality) -> f64 {
 /// stops as soon as either side is certified, which is what makes it cheaper than the full
 /// epsilon; a delta <= 0 is answered from the full signed epsilon.
 pub fn force_closure(w: &[Wrench], delta: f64) -> Result<bool, QualityError> {
-    check(w)?;
+    let set = checked(w)?;
     if !delta.is_finite() {
         return Err(QualityError::InvalidInput(format!("delta must be finite, got {delta}")));
     }
-    Ok(force_closure_of(&PointSet::new(w), w, delta, &QualityOptions::default()))
+    Ok(force_closure_of(&set, w, delta, &QualityOptions::default()))
 }
 
 /// The force-closure test on any support set (see [`force_closure`]).
