@@ -105,6 +105,26 @@ def simulate_many(
 ) -> dict: ...
 def simulate_grasps(hand: Hand, obj: Object, grasps: list[dict], options: dict | None = None) -> list[dict]: ...
 
+# Eigengrasp planner (rust/bindings/src/planner.rs)
+PLANNER_MAX_STEPS: int
+PLANNER_FIRST_STEP: int
+PLANNER_BEST_LIST_SIZE: int
+PLANNER_UNIQUE_DISTANCE: float
+
+def plan_eigengrasp(
+    hand: Hand,
+    obj: Object,
+    max_steps: int,
+    runs: int = 1,
+    seed: int = 0,
+    energy: str = "guided_potential_quality",
+    options: dict | None = None,
+) -> dict: ...
+def planner_energy(
+    hand: Hand, obj: Object, palm_pose: NDArray[np.float64], dofs: NDArray[np.float64]
+) -> dict | None: ...
+def virtual_contacts(hand: Hand) -> dict: ...
+
 # pose-error grid (rust/bindings/src/grid.rs)
 STATUS_NAMES: list[str]
 GAUSSIAN_SIGMA_XY_MM: float

@@ -178,3 +178,186 @@ def format_statistics(s: dict) -> str:
         f"  planned epsilon > {s['high_epsilon']:g}: {s['n_high']} grasps on {s['n_objects_high']} objects, "
         f"rho {f(s['spearman_rho_high'])} (p = {f(s['spearman_p_high'], '.3g')})",
     ])
+
+
+# ---------------------------------------------------------------------------
+# The paper-scale study: our statistics beside the paper's, with their uncertainty
+
+#: The paper's numbers (Weisz & Allen 2012, Sec. III and Fig. 4): 480 grasps, the top 5 by
+#: epsilon on 96 PSB tools in the CGDB; mean P(fc) gain 0.19; the choices differ on 72
+#: objects; only 5 objects have a grasp with planned epsilon above 0.2.
+PAPER = {"n_objects": 96, "n_grasps": 480, "mean_gain": 0.19, "n_differ": 72, "n_objects_high": 5}
+#: Two-sided 95 % normal quantile for the "beyond sampling uncertainty" test.
+Z95 = 1.959963984540054
+
+
+def choice_uncertainty(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame | None = None) -> pl.DataFrame:
+    """:func:`best_choices` with the sampling uncertainty of each object's gain.
+
+    The evaluated poses are taken as a sample of the error model's distribution. With the
+    per-pose table (columns ``grasp_id, dx_mm, dy_mm, dtheta_deg, fc``) the standard error of
+    the gain is the paired one, ``sd(fc_best - fc_eps) / sqrt(n)`` over the common poses;
+    without it, the unpaired binomial ``sqrt(p1 (1 - p1) / n + p2 (1 - p2) / n)``. Adds
+    ``gain_se``, ``gain_low`` (gain - 1.96 se) and ``differ_beyond`` (the choices differ and
+    the gain exceeds 1.96 standard errors).
+    """
+    df = _check(results)
+    best = best_choices(df)
+    n_of = dict(zip(df["grasp_id"].to_list(), (df["n_poses"] if "n_poses" in df.columns else pl.Series([None] * df.height)).to_list()))
+    se: dict[str, float] = {}
+    lf = None if poses is None else (poses.lazy() if isinstance(poses, pl.DataFrame) else poses)
+    pairs = [(r["object"], r["best_by_pfc"], r["best_by_epsilon"]) for r in best.iter_rows(named=True)]
+    if lf is not None:
+        wanted = sorted({g for _, a, b in pairs if a != b for g in (a, b)})
+        key = ["dx_mm", "dy_mm", "dtheta_deg"]
+        sub = lf.filter(pl.col("grasp_id").is_in(wanted)).select(["grasp_id"] + key + ["fc"]).collect() if wanted else None
+        for o, a, b in pairs:
+            if a == b or sub is None:
+                continue
+            pa = sub.filter(pl.col("grasp_id") == a).select(key + [pl.col("fc").cast(pl.Float64).alias("fa")])
+            pb = sub.filter(pl.col("grasp_id") == b).select(key + [pl.col("fc").cast(pl.Float64).alias("fb")])
+            j = pa.join(pb, on=key)
+            if j.height >= 2:
+                d = (j["fa"] - j["fb"]).to_numpy()
+                se[o] = float(np.std(d, ddof=1) / math.sqrt(len(d)))
+    rows = []
+    for r in best.iter_rows(named=True):
+        o = r["object"]
+        if r["best_by_pfc"] == r["best_by_epsilon"]:
+            s = 0.0
+        elif o in se:
+            s = se[o]
+        else:
+            n = n_of.get(r["best_by_pfc"]) or 0
+            p1, p2 = r["best_p_fc"], r["its_p_fc"]
+            s = math.sqrt(p1 * (1 - p1) / n + p2 * (1 - p2) / n) if n else float("nan")
+        rows.append(s)
+    out = best.with_columns(pl.Series("gain_se", rows, dtype=pl.Float64))
+    return out.with_columns(
+        (pl.col("gain") - Z95 * pl.col("gain_se")).alias("gain_low"),
+        (pl.col("differ") & (pl.col("gain") > Z95 * pl.col("gain_se"))).alias("differ_beyond"),
+    )
+
+
+def grasp_types(results: pl.DataFrame) -> pl.DataFrame:
+    """Statistics split by grasp type (``fingertip`` column: every planned contact on a
+    fingertip link, no phase 2b): grasps, share, median planned epsilon, mean and median
+    P(fc), share with P(fc) < 0.9, mean planned contacts, Spearman of epsilon and P(fc)."""
+    df = _check(results, ("fingertip",))
+    out = []
+    for t in (True, False):
+        d = df.filter(pl.col("fingertip") == t)
+        if d.height == 0:
+            continue
+        rho, _ = spearman(d["planned_epsilon"], d["p_fc"])
+        out.append({
+            "grasp_type": "fingertip" if t else "non-fingertip (phase 2b)",
+            "n_grasps": d.height,
+            "share": d.height / df.height,
+            "median_planned_epsilon": float(d["planned_epsilon"].median()),
+            "mean_p_fc": float(d["p_fc"].mean()),
+            "median_p_fc": float(d["p_fc"].median()),
+            "share_p_fc_below_0.9": float((d["p_fc"] < 0.9).mean()),
+            "mean_contacts": float(d["n_planned_contacts"].mean()) if "n_planned_contacts" in d.columns else None,
+            "spearman_rho": rho,
+        })
+    return pl.DataFrame(out)
+
+
+def study_statistics(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame | None = None,
+                     high_epsilon: float = HIGH_EPSILON) -> dict:
+    """:func:`statistics` plus what the paper-scale comparison needs: the mean gain's 95 %
+    interval over objects (mean +- 1.96 sd / sqrt(objects)), the objects that differ beyond
+    the sampling uncertainty of their gain (:func:`choice_uncertainty`) next to the raw
+    count, objects whose every grasp has P(fc) >= 0.99 (where no choice can gain), the share
+    of grasps below planned epsilon 0.2, and, with the columns, the share of fingertip grasps
+    and the contacts per grasp."""
+    df = _check(results)
+    s = statistics(df, high_epsilon)
+    cu = choice_uncertainty(df, poses)
+    gains = cu["gain"].to_numpy()
+    sd = float(np.std(gains, ddof=1)) if len(gains) > 1 else float("nan")
+    half = Z95 * sd / math.sqrt(len(gains)) if len(gains) > 1 else float("nan")
+    saturated = df.group_by("object").agg((pl.col("p_fc") >= 0.99).all().alias("all")).filter(pl.col("all")).height
+    s.update({
+        "mean_gain_ci95": (s["mean_gain"] - half, s["mean_gain"] + half),
+        "n_differ_beyond": int(cu["differ_beyond"].sum()),
+        "n_objects_saturated": saturated,
+        "share_epsilon_below_high": float((df["planned_epsilon"] < high_epsilon).mean()),
+        "median_planned_epsilon": float(df["planned_epsilon"].median()),
+        "median_p_fc": float(df["p_fc"].median()),
+        "share_p_fc_below_0.9": float((df["p_fc"] < 0.9).mean()),
+    })
+    if "fingertip" in df.columns:
+        s["share_fingertip"] = float(df["fingertip"].cast(pl.Float64).mean())
+    if "n_planned_contacts" in df.columns:
+        s["mean_contacts"] = float(df["n_planned_contacts"].mean())
+    return s
+
+
+def format_study(s: dict) -> str:
+    """The study's statistics as text lines, each beside the paper's value."""
+
+    def f(v, fmt=".3f"):
+        return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    lo, hi = s.get("mean_gain_ci95", (None, None))
+    lines = [
+        f"objects: {s['n_objects']} (paper: {PAPER['n_objects']}), grasps: {s['n_grasps']} (paper: {PAPER['n_grasps']})",
+        f"mean P(fc) gain of the P(fc)-best over the epsilon-best grasp: {f(s['mean_gain'])} "
+        f"(95% interval over objects {f(lo)} to {f(hi)}; paper: {PAPER['mean_gain']})",
+        f"objects where the two choices differ: {s['n_differ']} of {s['n_objects']} raw, "
+        f"{s.get('n_differ_beyond', 'n/a')} beyond the sampling uncertainty of their gain "
+        f"(paper: {PAPER['n_differ']} of {PAPER['n_objects']})",
+        f"objects with every grasp at P(fc) >= 0.99 (no choice can gain): {s.get('n_objects_saturated', 'n/a')}",
+        f"Spearman rho(planned epsilon, P(fc)): {f(s['spearman_rho'])} (p = {f(s['spearman_p'], '.3g')}); "
+        f"paper: no correlation below epsilon {s['high_epsilon']:g}",
+        f"  planned epsilon > {s['high_epsilon']:g}: {s['n_high']} grasps on {s['n_objects_high']} objects "
+        f"(paper: {PAPER['n_objects_high']} objects), rho {f(s['spearman_rho_high'])}",
+        f"planned epsilon: median {f(s.get('median_planned_epsilon'))}, "
+        f"{f(100 * s.get('share_epsilon_below_high', float('nan')), '.0f')}% below {s['high_epsilon']:g}",
+        f"P(fc): median {f(s.get('median_p_fc'))}, {f(100 * s.get('share_p_fc_below_0.9', float('nan')), '.0f')}% below 0.9",
+    ]
+    if "share_fingertip" in s:
+        lines.append(f"fingertip grasps: {f(100 * s['share_fingertip'], '.0f')}%; "
+                     f"planned contacts per grasp: {f(s.get('mean_contacts'), '.2f')} on average")
+    return "\n".join(lines)
+
+
+def why_they_differ(results: pl.DataFrame, s: dict | None = None) -> list[str]:
+    """Short, data-driven reasons why a study's statistics differ from the paper's: the grasp
+    population (epsilon, grasp types), saturation of P(fc), the split by grasp type, and the
+    fixed differences of the setup (objects, link shapes). One sentence per item."""
+    df = _check(results)
+    s = s or study_statistics(df)
+    out = []
+    share_hi_objects = s["n_objects_high"] / s["n_objects"] if s["n_objects"] else float("nan")
+    out.append(
+        f"Planned epsilon: median {s['median_planned_epsilon']:.3f}, {100 * s['share_epsilon_below_high']:.0f}% of grasps "
+        f"below {s['high_epsilon']:g}; {s['n_objects_high']} of {s['n_objects']} objects ({100 * share_hi_objects:.0f}%) have a "
+        f"grasp above it, against {PAPER['n_objects_high']} of {PAPER['n_objects']} (5%) in the paper's CGDB grasps.")
+    if "fingertip" in df.columns:
+        t = grasp_types(df)
+        rows = {r["grasp_type"]: r for r in t.iter_rows(named=True)}
+        ft, nf = rows.get("fingertip"), rows.get("non-fingertip (phase 2b)")
+        msg = f"{100 * s['share_fingertip']:.0f}% of the grasps are fingertip grasps (no phase 2b under pose error)."
+        if ft and nf:
+            msg += (f" Their mean P(fc) is {ft['mean_p_fc']:.3f} ({100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9) against "
+                    f"{nf['mean_p_fc']:.3f} ({100 * nf['share_p_fc_below_0.9']:.0f}%) for grasps that approach on to contact.")
+        elif ft:
+            msg += f" Their mean P(fc) is {ft['mean_p_fc']:.3f}, {100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9."
+        out.append(msg)
+    out.append(
+        f"{s['n_objects_saturated']} of {s['n_objects']} objects have every grasp at P(fc) >= 0.99, where no choice can gain; "
+        f"median P(fc) is {s['median_p_fc']:.3f} and {100 * s['share_p_fc_below_0.9']:.0f}% of grasps are below 0.9.")
+    out.append(
+        f"The choices differ on {s['n_differ']} objects, {s['n_differ_beyond']} of them beyond the sampling uncertainty of the "
+        f"gain (1.96 standard errors over the evaluated poses); ties in P(fc) count as the same choice.")
+    out.append(
+        "The objects are procedural stand-ins for the paper's 96 Princeton Shape Benchmark tools (which cannot be "
+        "downloaded here: `pfc_rs.datasets`), so shapes and sizes differ from the paper's set.")
+    out.append(
+        "The built-in Barrett's convex link shapes differ from GraspIt!'s link meshes (knuckle width, proximal-link "
+        "section); side by side with GraspIt! on its mug, per-pose force-closure verdicts agree on 99.3% of poses at mu = 2 "
+        "(shared/notes/peer-measurements.md).")
+    return out

@@ -129,19 +129,43 @@ def _atomic_db(path: Path, grasps: list) -> None:
             tmp.unlink()
 
 
-def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool) -> list:
+def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool, method: str = "eigengrasp",
+          cache: Path | None = None) -> list:
+    """Plan every object, objects in parallel (one per core; the planner releases the GIL),
+    in the objects' order whatever finishes first. ``cache``: a directory of per-object
+    databases; an object already planned there (same method and seed) is read, not planned."""
+    import concurrent.futures as cf
+
+    from pfc_rs import graspdb
     from pfc_rs.planner import plan
+    from pfc_rs.progress import Progress
 
     hand = _hand()
-    grasps = []
-    for i, (oid, obj) in enumerate(objs.items(), 1):
+
+    def one(oid: str, obj) -> tuple[list, float, bool]:
+        f = None if cache is None else cache / f"{oid}.{method}.seed{seed}.k{k}.parquet"
+        if f is not None and f.exists():
+            return graspdb.read_database(f), 0.0, True
         t = time.perf_counter()
-        gs = plan(hand, obj, n_grasps=k, seed=seed, object_id=oid, quiet=True if quiet else None)
-        if not quiet:
-            _say(f"planned {oid} ({i}/{len(objs)}): {len(gs)} grasps, best epsilon "
-                 f"{gs[0].planned_epsilon if gs else float('nan'):.3f}, {time.perf_counter() - t:.1f} s")
-        grasps += gs
-    return grasps
+        gs = plan(hand, obj, n_grasps=k, seed=seed, method=method, object_id=oid, quiet=True)
+        if f is not None:
+            _atomic_db(f, gs) if gs else None
+        return gs, time.perf_counter() - t, False
+
+    done: dict[str, list] = {}
+    workers = max(1, min(len(objs), os.cpu_count() or 1))
+    with Progress(len(objs), "objects planned", quiet=True if quiet else None) as bar, \
+            cf.ThreadPoolExecutor(max_workers=workers) as pool:
+        futs = {pool.submit(one, oid, obj): oid for oid, obj in objs.items()}
+        for fut in cf.as_completed(futs):
+            oid = futs[fut]
+            gs, dt, cached = fut.result()
+            done[oid] = gs
+            bar.update()
+            if not quiet and len(objs) <= 12:
+                _say(f"planned {oid}: {len(gs)} grasps, best epsilon "
+                     f"{gs[0].planned_epsilon if gs else float('nan'):.3f}, " + ("cached" if cached else f"{dt:.1f} s"))
+    return [g for oid in objs for g in done[oid]]
 
 
 def _error_model(full: bool, grid: tuple | None):
@@ -180,10 +204,15 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
     frames = []
     for (oid, gs), (summary, poses) in zip(by_obj.items(), results):
         radius = analysis.radius_from_poses(poses)
-        frames.append(summary.join(radius, on="grasp_id", how="left").with_columns(pl.lit(oid).alias("object")))
+        frames.append(summary.join(radius, on="grasp_id", how="left").join(_record_columns(gs), on="grasp_id", how="left")
+                      .with_columns(pl.lit(oid).alias("object")))
         if not quiet:
             _say(f"evaluated {oid}: {len(gs)} grasps x {len(model)} poses")
     res = pl.concat(frames, how="diagonal_relaxed")
+    # planned_epsilon: the database's (what the planner stored and ranks by, as the paper's
+    # CGDB epsilon); nominal_epsilon: the pipeline's unperturbed simulation.
+    res = res.rename({"planned_epsilon": "nominal_epsilon"}).with_columns(
+        pl.coalesce("db_epsilon", "nominal_epsilon").alias("planned_epsilon")).drop("db_epsilon")
     res = res.select(["object"] + [c for c in res.columns if c != "object"])
     tmp = run / (RESULTS_FILE + ".tmp")
     res.write_parquet(tmp)
@@ -192,6 +221,23 @@ def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, q
     tmp.write_text(json.dumps(info, indent=2, default=str))
     os.replace(tmp, run / RUN_FILE)
     return res
+
+
+def _record_columns(grasps: list):
+    """Per grasp: the database's epsilon, the planner, grasp type and planned contacts."""
+    import polars as pl
+
+    from pfc_rs.planner import is_fingertip_grasp
+
+    hand = _hand()
+    return pl.DataFrame({
+        "grasp_id": [g.grasp_id for g in grasps],
+        "db_epsilon": [g.planned_epsilon for g in grasps],
+        "planner": [str(g.metadata.get("planner", "")) for g in grasps],
+        "fingertip": [is_fingertip_grasp(hand, g.planned_contact_links or []) if g.planned_contact_links else None for g in grasps],
+        "n_planned_contacts": [len(g.planned_contacts_m or ()) for g in grasps],
+    }, schema={"grasp_id": pl.String, "db_epsilon": pl.Float64, "planner": pl.String, "fingertip": pl.Boolean,
+               "n_planned_contacts": pl.Int64})
 
 
 def _load_results(path: Path):
@@ -267,6 +313,8 @@ def cli() -> None:
 
 
 _quiet = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+_planner_opt = click.option("--planner", "planner", type=click.Choice(["eigengrasp", "sampling"]), default="eigengrasp",
+                            show_default=True, help="Grasp planner: GraspIt!'s Eigengrasp planner (the CGDB's) or the sampling planner.")
 _grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="XY_HALF_MM XY_STEP_MM TH_HALF_DEG TH_STEP_DEG",
                          help="A symmetric grid instead of the default (e.g. 10 2 20 4).")
 
@@ -281,8 +329,9 @@ _grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="X
 @click.option("--full", is_flag=True, help="The paper's 21 x 21 x 41 grid (18,081 poses) instead of 5 x 5 x 9.")
 @_grid_opt
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed.")
+@_planner_opt
 @_quiet
-def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: bool) -> None:
+def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner: str, quiet: bool) -> None:
     """The paper's study in miniature on the built-in objects: plan, evaluate, rank, report."""
     from pfc_rs import analysis, datasets
     from pfc_rs.pipeline import GraspObject
@@ -290,14 +339,15 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
     t0 = time.perf_counter()
     model = _error_model(full, grid)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
-    grasps = _plan(objs, k, seed, quiet)
+    grasps = _plan(objs, k, seed, quiet, planner)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on the built-in objects")
     out.mkdir(parents=True, exist_ok=True)
     _atomic_db(out / "grasps.parquet", grasps)
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
-                    {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner_seed": seed, "k": k})
+                    {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner": planner,
+                     "planner_seed": seed, "k": k})
     ranked = analysis.rank(res, "pfc")
     ranked.write_csv(out / "grasps.csv")
     best = analysis.best_choices(res)
@@ -311,13 +361,78 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
 
 
 @cli.command()
+@click.option("--out", "out", type=click.Path(path_type=Path), default=Path("out/study"), show_default=True,
+              help="Output directory (created; rerun to resume).")
+@click.option("--n-objects", "n_objects", type=click.IntRange(1, 10_000), default=96, show_default=True,
+              help="How many built-in tools (datasets.tools; the paper: 96 PSB tools).")
+@click.option("-k", "--grasps", "k", type=click.IntRange(1, 50), default=5, show_default=True,
+              help="Grasps per object (the paper: the top 5 by epsilon).")
+@_grid_opt
+@click.option("--seed", type=int, default=0, show_default=True, help="Planner and object-set seed.")
+@_planner_opt
+@click.option("--ray", "ray_address", default=None, is_flag=False, flag_value="", metavar="[ADDRESS]",
+              help="Evaluate on a Ray cluster (ADDRESS host:port, 'auto', or nothing for Ray's default).")
+@click.option("--cpus-per-task", type=click.IntRange(1, 1024), default=1, show_default=True, help="CPUs per Ray task.")
+@_quiet
+def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_address: str | None, cpus_per_task: int,
+          quiet: bool) -> None:
+    """The paper's experiment at full scale: the top K grasps of each of N tools by the
+    Eigengrasp planner, every grasp over the paper's 18,081-pose grid (--grid for another),
+    ranked by epsilon and by P(fc); statistics beside the paper's, with the distributions
+    behind them, in report/. Resumable: rerun to continue."""
+    from pfc_rs import analysis, datasets
+    from pfc_rs.pipeline import GraspObject
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    model = _error_model(not grid, grid)
+    tools = datasets.tools(n_objects, seed=seed)
+    objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in tools}
+    out.mkdir(parents=True, exist_ok=True)
+    grasps = _plan(objs, k, seed, quiet, planner, cache=out / "plan")
+    t_plan = time.perf_counter() - t0
+    if not grasps:
+        raise PfcError("the planner found no force-closure grasp on any object")
+    _atomic_db(out / "grasps.parquet", grasps)
+    missing = [oid for oid in objs if not any(g.object_id == oid for g in grasps)]
+    res = _evaluate(grasps, objs, out / "run", model, "fc", quiet,
+                    {"database": str((out / "grasps.parquet").resolve()), "objects": f"datasets.tools({n_objects}, seed={seed})",
+                     "planner": planner, "planner_seed": seed, "k": k},
+                    ray_address=ray_address, cpus_per_task=cpus_per_task)
+    t_eval = time.perf_counter() - t0 - t_plan
+    analysis.rank(res, "pfc").write_csv(out / "grasps.csv")
+    poses = _run_poses(out / "run")
+    analysis.choice_uncertainty(res, poses).write_csv(out / "summary.csv")
+    sst = analysis.study_statistics(res, poses)
+    click.echo(analysis.format_study(sst))
+    if missing:
+        _say(f"no force-closure grasp planned on {len(missing)} objects: {', '.join(missing[:10])}"
+             + (" ..." if len(missing) > 10 else ""))
+    params = _read_json(out / "run" / RUN_FILE)
+    import resource
+
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    timing = {"wall_s": round(time.perf_counter() - t0, 1), "plan_wall_s": round(t_plan, 1), "evaluate_wall_s": round(t_eval, 1),
+              "cpu_s": round(time.process_time() - c0, 1), "peak_rss_mib": round(peak_mib, 1),
+              "simulations": int(res["n_poses"].sum()), "objects_without_grasps": missing}
+    params["timing"] = timing
+    from pfc_rs import report
+
+    report.write_report(res, out / "report", poses=poses, parameters=params, title="P(fc) study at the paper's scale", study=True)
+    (out / "timing.json").write_text(json.dumps(timing, indent=2))
+    click.echo(f"{res.height} grasps on {res['object'].n_unique()} objects x {len(model)} poses in {timing['wall_s']:.0f} s "
+               f"(planning {t_plan:.0f} s, CPU {timing['cpu_s']:.0f} s, peak RSS {peak_mib:.0f} MiB). Outputs in {out}/: "
+               f"grasps.parquet, run/, grasps.csv, summary.csv, timing.json, report/report.html")
+
+
+@cli.command()
 @click.argument("meshes", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
 @click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default="m", show_default=True, help="Units of the mesh files.")
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed (results are reproducible).")
+@_planner_opt
 @_quiet
-def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, quiet: bool) -> None:
+def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, planner: str, quiet: bool) -> None:
     """Plan the top K force-closure grasps of each MESH into a grasp database.
 
     The object id of each grasp is the mesh file's stem (mug.stl -> mug); `pfc evaluate
@@ -339,7 +454,7 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, qui
             objs[str(m)] = _builtin(str(m))
         else:
             raise PfcError(f"mesh {m}: no such file (nor a built-in object name)")
-    grasps = _plan(objs, k, seed, quiet)
+    grasps = _plan(objs, k, seed, quiet, planner)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp; nothing written")
     grasps = [dataclasses.replace(g, metadata=dict(g.metadata, units=unit_of[g.object_id])) if g.object_id in unit_of else g

@@ -270,3 +270,39 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
     tmp.write_text(html)
     os.replace(tmp, p)
     return p
+
+
+def study_distributions(results: pl.DataFrame, path, high_epsilon: float = analysis.HIGH_EPSILON) -> Path:
+    """The distributions behind a study's statistics, 2 x 2: planned epsilon (the paper's
+    0.2 marked), P(fc), planned contacts per grasp, and P(fc) by grasp type (fingertip or
+    not; needs the ``fingertip`` column)."""
+    df = analysis._check(results)
+    fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.4))
+    eps = df["planned_epsilon"].to_numpy()
+    ax = axes[0, 0]
+    ax.hist(eps[np.isfinite(eps)], bins=30, color="#4c72b0")
+    ax.axvline(high_epsilon, color="k", ls="--", lw=1)
+    share = float(np.mean(eps < high_epsilon))
+    ax.set(xlabel="planned epsilon", ylabel="grasps", title=f"planned epsilon ({100 * share:.0f}% below {high_epsilon:g})")
+    ax = axes[0, 1]
+    ax.hist(df["p_fc"].to_numpy(), bins=np.linspace(0, 1, 21), color="#55a868")
+    ax.set(xlabel="P(fc)", ylabel="grasps", title="P(fc)")
+    ax = axes[1, 0]
+    if "n_planned_contacts" in df.columns:
+        n = df["n_planned_contacts"].to_numpy()
+        vals, counts = np.unique(n, return_counts=True)
+        ax.bar(vals, counts, color="#c44e52")
+        ax.set(xlabel="planned contacts", ylabel="grasps", title="contacts per grasp")
+    else:
+        ax.axis("off")
+    ax = axes[1, 1]
+    if "fingertip" in df.columns:
+        groups = [(lbl, df.filter(pl.col("fingertip") == t)["p_fc"].to_numpy()) for t, lbl in ((True, "fingertip"), (False, "non-fingertip"))]
+        groups = [(lbl, v) for lbl, v in groups if len(v)]
+        ax.boxplot([v for _, v in groups])
+        ax.set_xticks(range(1, len(groups) + 1), [f"{lbl}\n(n={len(v)})" for lbl, v in groups])
+        ax.set(ylabel="P(fc)", title="P(fc) by grasp type")
+    else:
+        ax.axis("off")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,13 +1,29 @@
-"""A grasp planner that builds a preplanned grasp database for any mesh.
+"""Grasp planners that build a preplanned grasp database for any mesh.
 
-In the spirit of the Eigengrasp planner behind the Columbia Grasp Database (Ciocarlie et
-al.): sample approach poses (palm normal toward the object, roll, spread), run the
-grasping pipeline unperturbed, score by epsilon, refine the best by a seeded hill climb over
-pose and spread, and keep the top K distinct force-closure grasps. Every kept grasp is
-re-simulated from its stored record (position + quaternion, DOFs, planned contacts), so a fresh simulation of the
-record reproduces its stored epsilon exactly. The planned contacts are those of the first
-unperturbed simulation (they decide phase 2b and the error model's rotation centre); the
-stored epsilon and final DOFs are those of the simulation that uses them.
+Two methods, ``plan(..., method=...)``:
+
+``"eigengrasp"`` (the default): the Eigengrasp planner behind the Columbia Grasp Database
+(Ciocarlie & Allen, IJRR 2009), reimplemented in Rust from GraspIt!'s published algorithm
+(``rust/src/planner``): simulated annealing (GraspIt!'s ``ANNEAL_DEFAULT`` schedule, steps
+30,000 to 70,000 as its planner dialog runs it) over the palm pose relative to the object
+(GraspIt!'s axis-angle parametrisation and ranges) and the Barrett's two eigengrasp
+amplitudes, minimising the guided potential-quality energy measured at the hand's 19
+virtual contacts; interpenetrating states are rejected. Each run keeps its 20 best distinct
+pre-grasps (GraspIt!'s list, distance 0.2). Every pre-grasp is then closed (phase 3 with
+breakaway, GraspIt!'s autoGrasp) to its final grasp, as the CGDB made its final grasps; the
+top K force-closure final grasps by epsilon are the database records. A record stores the
+pre-grasp (palm pose, DOFs), the final grasp (palm pose, DOFs, contacts and their links,
+epsilon) and its annealing energy; whether it is a fingertip grasp follows from its contact
+links, so the pose-error pipeline's phase 2b follows the paper's rule. :func:`replay`
+reproduces the stored epsilon bit for bit.
+
+``"sampling"``: the earlier planner, in the spirit of the Eigengrasp planner but not it:
+sampled approach poses (palm normal toward the object, roll, spread), the whole pipeline
+unperturbed, a seeded hill climb over pose and spread; it finds power grasps (the palm
+approaches to contact) and is kept for comparison. Its records replay through the whole
+pipeline.
+
+Both are deterministic for a seed and any thread count.
 """
 
 from __future__ import annotations
@@ -22,9 +38,30 @@ from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
 from pfc_rs.progress import Progress
 
 
+#: The planners, ``plan(..., method=...)``; the first is the default.
+METHODS = ("eigengrasp", "sampling")
+#: How an Eigengrasp record's final grasp was made (its ``metadata["final"]``).
+FINAL_FROM_PREGRASP = "autograsp_from_pregrasp"
+
+
+@dataclass(frozen=True)
+class EigengraspOptions:
+    """Eigengrasp planner settings (defaults: GraspIt!'s planner dialog; see the module doc).
+
+    ``max_steps``: the annealing step a run ends at (runs start at step 30,000, so the
+    default is 40,000 steps); ``runs``: independent annealing runs, each with its own seed,
+    run in parallel (GraspIt!'s planner makes one); ``energy``: ``guided_potential_quality``
+    (GraspIt!'s default), ``potential_quality`` or ``contact``.
+    """
+
+    max_steps: int = _core.PLANNER_MAX_STEPS
+    runs: int = 1
+    energy: str = "guided_potential_quality"
+
+
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Search settings. Distances in metres, angles in radians."""
+    """Sampling planner settings. Distances in metres, angles in radians."""
 
     samples: int = 240
     refine_rounds: int = 12
@@ -81,19 +118,109 @@ def _distinct(a: dict, b: dict, opts: PlannerOptions) -> bool:
             or abs(a["spread"] - b["spread"]) > opts.min_separation_rad)
 
 
-def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, options: PlannerOptions | None = None,
-         object_id: str | None = None, quiet: bool | None = None) -> list[Grasp]:
+def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, method: str = METHODS[0],
+         options: EigengraspOptions | PlannerOptions | None = None, object_id: str | None = None,
+         quiet: bool | None = None) -> list[Grasp]:
     """Plan ``n_grasps`` distinct force-closure grasps of ``obj``, best epsilon first.
 
-    Deterministic for a seed: candidates come from ``numpy.random.default_rng(seed)`` and are
-    simulated in parallel (rayon) with results in input order. Returns grasp-database
-    records (:class:`pfc_rs.graspdb.Grasp`) with pre-grasp pose, DOFs, final DOFs, planned
+    ``method``: ``"eigengrasp"`` (default; ``options``: :class:`EigengraspOptions`) or
+    ``"sampling"`` (:class:`PlannerOptions`); see the module doc. Returns grasp-database
+    records (:class:`pfc_rs.graspdb.Grasp`) with pre-grasp pose and DOFs, final DOFs, planned
     contacts and their links, and the planned epsilon. Fewer than ``n_grasps`` come back
-    only when the object has no more distinct force-closure grasps in the search.
+    only when the search found no more distinct force-closure grasps. Deterministic for a
+    seed and any thread count.
     """
-    opts = options or PlannerOptions()
     if n_grasps < 1:
         raise ValueError(f"n_grasps must be >= 1, got {n_grasps}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "eigengrasp":
+        opts = options or EigengraspOptions()
+        if not isinstance(opts, EigengraspOptions):
+            raise TypeError(f"method 'eigengrasp' takes EigengraspOptions, got {type(opts).__name__}")
+        return _plan_eigengrasp(hand, obj, n_grasps, seed, opts, object_id, quiet)
+    opts = options or PlannerOptions()
+    if not isinstance(opts, PlannerOptions):
+        raise TypeError(f"method 'sampling' takes PlannerOptions, got {type(opts).__name__}")
+    return _plan_sampling(hand, obj, n_grasps, seed, opts, object_id, quiet)
+
+
+def _state_distance(a: np.ndarray, b: np.ndarray, max_radius_m: float) -> float:
+    """GraspIt!'s state distance of two palm poses: max(translation / max radius,
+    0.5 * rotation angle / pi)."""
+    d = float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / max_radius_m
+    ang = float(np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1)))
+    return max(d, 0.5 * ang / np.pi)
+
+
+def is_fingertip_grasp(hand: Hand, contact_links) -> bool:
+    """True when every contact is on a fingertip (most distal) link: no phase 2b (the
+    paper's rule). False without contacts."""
+    tips = set(hand._core.fingertips)
+    links = [int(k) for k in contact_links]
+    return bool(links) and all(k in tips for k in links)
+
+
+def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: EigengraspOptions,
+                     object_id: str | None, quiet: bool | None) -> list[Grasp]:
+    if not (isinstance(opts.runs, int) and opts.runs >= 1):
+        raise ValueError(f"EigengraspOptions.runs must be an integer >= 1, got {opts.runs!r}")
+    with Progress(1, "eigengrasp planner", quiet=quiet) as bar:
+        out = _core.plan_eigengrasp(hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy)
+        bar.update()
+    oid = object_id or obj.name
+    # Close from the stored representation (position + unit quaternion): what the database
+    # holds is what replays, bit for bit.
+    recs = []
+    for s in out["solutions"]:
+        pre = np.asarray(s["palm_pose"])
+        pos, q = [float(x) for x in pre[:3, 3]], quaternion_wxyz(pre[:3, :3])
+        recs.append((s, pos, q, {"position": pos, "quaternion": q, "dofs": [float(x) for x in s["dofs"]]}))
+    finals = _core.simulate_grasps(hand._core, obj._core, [r[3] for r in recs], {"from_pregrasp": True}) if recs else []
+    cands = []
+    for i, (rec, f) in enumerate(zip(recs, finals)):
+        if f["status"] != "ok" or not f["force_closure"] or len(f["contacts"]["links"]) == 0:
+            continue
+        cands.append((-float(f["epsilon"]), float(rec[0]["energy"]), i, rec, f))
+    cands.sort(key=lambda t: t[:3])
+    radius = obj.max_radius_m
+    kept: list[tuple] = []
+    for *_, rec, f in cands:
+        pose = np.asarray(rec[0]["palm_pose"])
+        if all(_state_distance(pose, np.asarray(k[0]["palm_pose"]), radius) >= _core.PLANNER_UNIQUE_DISTANCE for k, _ in kept):
+            kept.append((rec, f))
+        if len(kept) == n_grasps:
+            break
+    records = []
+    for (s, pos, q, _), f in kept:
+        fin = np.asarray(f["palm_pose"])
+        links = [int(k) for k in f["contacts"]["links"]]
+        records.append(Grasp(
+            grasp_id=f"{oid}_{len(records):03d}",
+            object_id=oid,
+            hand=BARRETT,
+            pregrasp_position_m=pos,
+            pregrasp_quaternion_wxyz=q,
+            pregrasp_dofs=[float(x) for x in s["dofs"]],
+            final_dofs=[float(x) for x in f["dofs"]],
+            final_position_m=[float(x) for x in fin[:3, 3]],
+            final_quaternion_wxyz=quaternion_wxyz(fin[:3, :3]),
+            planned_contacts_m=[[float(v) for v in p] for p in f["contacts"]["points"]],
+            planned_contact_links=links,
+            planned_epsilon=float(f["epsilon"]),
+            energy=float(s["energy"]),
+            source=f"pfc_rs.plan(method=eigengrasp, seed={seed})",
+            metadata={"planner": "eigengrasp", "final": FINAL_FROM_PREGRASP, "energy_type": out["energy"],
+                      "max_steps": int(opts.max_steps), "runs": int(opts.runs), "seed": int(seed),
+                      "annealing_step": int(s["step"]), "run": int(s["run"]),
+                      "amplitudes": [float(a) for a in s["amplitudes"]],
+                      "fingertip": is_fingertip_grasp(hand, links)},
+        ))
+    return records
+
+
+def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: PlannerOptions,
+                   object_id: str | None, quiet: bool | None) -> list[Grasp]:
     rng = np.random.default_rng(seed)
     core_hand, core_obj = hand._core, obj._core
     with Progress(1 + opts.refine_rounds + 1, "planner rounds", quiet=quiet) as bar:
@@ -140,16 +267,20 @@ def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, opti
             planned_contacts_m=[[float(v) for v in p] for p in d["contacts"]],
             planned_contact_links=list(d["contact_links"]),
             planned_epsilon=float(r["epsilon"]),
-            source=f"pfc_rs.plan(seed={seed})",
+            source=f"pfc_rs.plan(method=sampling, seed={seed})",
+            metadata={"planner": "sampling", "fingertip": is_fingertip_grasp(hand, d["contact_links"])},
         ))
     return out
 
 
 def replay(hand: Hand, obj: GraspObject, grasp: Grasp) -> dict:
-    """Simulate a stored record unperturbed (as the planner did) and return the raw result."""
+    """Simulate a stored record unperturbed, as its planner made its final grasp, and return
+    the raw result: an Eigengrasp record closes from its pre-grasp (``metadata["final"]``),
+    any other runs the whole pipeline."""
     d = {"position": list(grasp.pregrasp_position_m), "quaternion": list(grasp.pregrasp_quaternion_wxyz),
          "dofs": list(grasp.pregrasp_dofs)}
     if grasp.planned_contacts_m:
         d["contacts"] = np.asarray(grasp.planned_contacts_m, dtype=np.float64).reshape(-1, 3)
         d["contact_links"] = [int(k) for k in (grasp.planned_contact_links or [-1] * len(grasp.planned_contacts_m))]
-    return _core.simulate_grasps(hand._core, obj._core, [d])[0]
+    opts = {"from_pregrasp": True} if grasp.metadata.get("final") == FINAL_FROM_PREGRASP else None
+    return _core.simulate_grasps(hand._core, obj._core, [d], opts)[0]

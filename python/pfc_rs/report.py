@@ -61,15 +61,18 @@ _TABLE_COLS = ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius"
 
 
 def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None = None, scenes: dict | None = None,
-                 parameters: dict | None = None, max_maps: int = 12, title: str = "P(fc) study") -> dict[str, Path]:
+                 parameters: dict | None = None, max_maps: int = 12, title: str = "P(fc) study",
+                 study: bool = False) -> dict[str, Path]:
     """Write ``report.html`` (self-contained) and ``report.md`` (+ ``figures/``) to ``out_dir``.
 
     ``results``: the results table (see :mod:`pfc_rs.analysis`). ``poses``: the per-pose
     table (LazyFrame) for force-closure maps of the P(fc)-best and epsilon-best grasps,
     at most ``max_maps``. ``scenes``: ``{object: (hand, GraspObject, {grasp_id: Grasp})}``
     for renderings and 3-D views of each object's two chosen grasps. ``parameters``: shown
-    as given. Built in a temporary directory and moved into place, so a failure leaves no
-    half-written report. Returns the paths written.
+    as given. ``study``: add the paper-scale comparison (our statistics beside the paper's,
+    their uncertainty, the distributions behind them, statistics by grasp type and the
+    reasons for the differences computed from the data). Built in a temporary directory and
+    moved into place, so a failure leaves no half-written report. Returns the paths written.
     """
     from pfc_rs import figures
 
@@ -85,6 +88,23 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         figs: list[tuple[str, str, Path]] = []  # (section, caption, png)
         figs.append(("Fig. 4", "Planned epsilon against P(fc), every grasp (paper's Fig. 4).",
                      figures.fig4(results, figdir / "fig4_epsilon_vs_pfc.png")))
+        study_md: list[str] = []
+        study_html: list[str] = []
+        if study:
+            sst = analysis.study_statistics(results, poses)
+            best = analysis.choice_uncertainty(results, poses)
+            figs.append(("Distributions", "Planned epsilon, P(fc), contacts per grasp and P(fc) by grasp type.",
+                         figures.study_distributions(results, figdir / "study_distributions.png")))
+            stext = analysis.format_study(sst)
+            why = analysis.why_they_differ(results, sst)
+            study_md = ["## The paper's experiment: our statistics beside the paper's", "", "```", stext, "```", ""]
+            study_html = ["<h2>The paper's experiment: our statistics beside the paper's</h2>", f"<pre>{html.escape(stext)}</pre>"]
+            if "fingertip" in results.columns:
+                types = analysis.grasp_types(results)
+                study_md += ["### By grasp type", "", _md_table(types), ""]
+                study_html += ["<h3>By grasp type</h3>", _html_table(types)]
+            study_md += ["### Why they differ (computed from the data)", ""] + [f"- {w}" for w in why] + [""]
+            study_html += ["<h3>Why they differ (computed from the data)</h3><ul>"] + [f"<li>{html.escape(w)}</li>" for w in why] + ["</ul>"]
         # The least robust grasp first (the most telling maps), then each object's two choices.
         worst = results.sort(["p_fc", "planned_epsilon"]).row(0, named=True)
         chosen = [(worst["object"], worst["grasp_id"])]
@@ -116,7 +136,7 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         vers = versions()
         stat_text = analysis.format_statistics(stats)
 
-        md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", "",
+        md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", ""] + study_md + [
               "## Best grasp per object: by planned epsilon vs by P(fc)", "", _md_table(best), "",
               "## Every grasp, ranked by P(fc) within its object", "", _md_table(table), ""]
         sections: dict[str, list] = {}
@@ -137,7 +157,7 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
              "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
              "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>", "<h2>Statistics (Weisz &amp; Allen 2012, Sec. III)</h2>",
-             f"<pre>{html.escape(stat_text)}</pre>", "<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
+             f"<pre>{html.escape(stat_text)}</pre>"] + study_html + ["<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
              _html_table(best), "<h2>Every grasp, ranked by P(fc) within its object</h2>", _html_table(table)]
         for sec, items in sections.items():
             h.append(f"<h2>{html.escape(sec)}</h2>")

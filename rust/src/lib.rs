@@ -5,6 +5,7 @@
 //! - [`object`]: the object mesh with its BVH and GraspIt!'s object frame data;
 //! - [`hand`]: the declarative hand model, forward kinematics, the built-in Barrett BH8-280;
 //! - [`pipeline`]: the grasping pipeline of Sec. II-A and its continuous collision queries.
+//! - [`planner`]: the Eigengrasp planner that makes CGDB-style grasp databases (Sec. II-A's input);
 //! - [`grid`]: the pose-error grid of Sec. II-B, P(fc) (Sec. III) and the robustness radius (Sec. V).
 //!
 //! Units: metres and radians in the core; the paper's mm and degrees appear only in names
@@ -15,5 +16,6 @@ pub mod grid;
 pub mod hand;
 pub mod object;
 pub mod pipeline;
+pub mod planner;
 pub mod quality;
 pub mod shapes;

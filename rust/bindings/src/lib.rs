@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 
 mod grid;
 mod pipeline;
+mod planner;
 
 use pfc_rs::defaults;
 use pfc_rs::quality::{self, conic, Contact, Quality, QualityOptions, TorqueScale, Wrench};
@@ -228,6 +229,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
     pipeline::register(m)?;
     grid::register(m)?;
+    planner::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

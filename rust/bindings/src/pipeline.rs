@@ -53,7 +53,7 @@ fn faces_of(faces: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
 
 /// A 4x4 homogeneous matrix (metres) to a pose; the rotation must be orthonormal within
 /// `ROTATION_TOLERANCE` and the last row (0, 0, 0, 1).
-fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f64>> {
+pub(crate) fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f64>> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
         return Err(PyValueError::new_err(format!("{name} must have shape (4, 4), got {:?}", a.shape())));
@@ -76,7 +76,7 @@ fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f
     Ok(pose)
 }
 
-fn matrix_of_pose<'py>(py: Python<'py>, p: &Isometry3<f64>) -> Bound<'py, PyArray2<f64>> {
+pub(crate) fn matrix_of_pose<'py>(py: Python<'py>, p: &Isometry3<f64>) -> Bound<'py, PyArray2<f64>> {
     let m: Matrix4<f64> = p.to_homogeneous();
     Array2::from_shape_fn((4, 4), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
@@ -89,7 +89,7 @@ fn points_array<'py>(py: Python<'py>, pts: impl Iterator<Item = [f64; 3]>) -> Bo
 /// A hand model (metres, radians). `Hand.barrett()` is the paper's Barrett BH8-280.
 #[pyclass(frozen, module = "pfc_rs._core")]
 pub struct Hand {
-    inner: Arc<HandModel>,
+    pub(crate) inner: Arc<HandModel>,
 }
 
 #[pymethods]
@@ -228,7 +228,7 @@ impl Hand {
 /// construction (see `repair_report`); CoG and max radius per GraspIt! unless overridden.
 #[pyclass(frozen, module = "pfc_rs._core")]
 pub struct Object {
-    inner: Arc<GraspObject>,
+    pub(crate) inner: Arc<GraspObject>,
 }
 
 impl Object {
@@ -372,7 +372,7 @@ fn option<'py, T: FromPyObject<'py>>(v: &Bound<'py, PyAny>, key: &str) -> PyResu
     v.extract().map_err(|e| PyValueError::new_err(format!("options[{key:?}]: {e}")))
 }
 
-fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> {
+pub(crate) fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> {
     let mut o = SimOptions::default();
     let Some(d) = d else { return Ok(o) };
     for (k, v) in d.iter() {
@@ -396,6 +396,7 @@ fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> {
             "check_penetration" => o.check_penetration = option(v, &k)?,
             "timing" => o.timing = option(v, &k)?,
             "max_cast_iterations" => o.max_cast_iterations = option(v, &k)?,
+            "from_pregrasp" => o.from_pregrasp = option(v, &k)?,
             _ => return Err(PyValueError::new_err(format!("unknown option {k:?}"))),
         }
     }
@@ -417,7 +418,7 @@ fn frame_of(grasp: &Grasp, obj: &GraspObject, up: Option<Vec<f64>>, center: Opti
     }
 }
 
-fn result_dict<'py>(py: Python<'py>, r: &SimResult, hand: &HandModel) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn result_dict<'py>(py: Python<'py>, r: &SimResult, hand: &HandModel) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("status", r.status.as_str())?;
     d.set_item("message", &r.message)?;

@@ -18,7 +18,7 @@ pub mod model;
 
 pub use barrett::barrett_bh8_280;
 pub use kinematics::{dh_transform, Mesh};
-pub use model::{Chain, Dh, Dof, HandModel, Joint, Link, LinkInfo, LinkPart, LinkShape};
+pub use model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkInfo, LinkPart, LinkShape, VirtualContact};
 
 /// Errors of the hand model: a malformed hand description, or DOF / joint values that do
 /// not fit the hand (wrong count, not finite, outside the limits). Never a panic.

@@ -363,6 +363,34 @@ pub struct HandModel {
     links: Vec<LinkInfo>,
     joint_start: Vec<usize>,
     dof_joints: Vec<Vec<usize>>,
+    virtual_contacts: Vec<VirtualContact>,
+    eigengrasps: Option<EigenGrasps>,
+}
+
+/// A virtual contact (GraspIt!'s "preset contacts" for the Eigengrasp planner): a point on a
+/// link's surface and the outward normal there, in the link frame (metres), with the friction
+/// coefficient the planner's quality estimate gives it. The planner measures each one's
+/// distance to the object and the alignment of its normal with that direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VirtualContact {
+    /// Global link index (0 = palm).
+    pub link: usize,
+    pub point: Point3<f64>,
+    /// Unit outward normal (from the link toward where the object should be).
+    pub normal: Unit<Vector3<f64>>,
+    /// Friction coefficient of the planner's wrench estimate (GraspIt!'s per-contact `sCof`).
+    pub mu: f64,
+}
+
+/// Eigengrasps (Ciocarlie & Allen): a low-dimensional posture space. DOF values are
+/// `origin + sum_i a_i * directions[i]`, clamped to the DOF limits (GraspIt!'s rigid
+/// eigengrasp interface); each direction is a unit vector over the hand's DOFs and each
+/// amplitude `a_i` ranges over `amplitude_limits[i]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EigenGrasps {
+    pub origin: Vec<f64>,
+    pub directions: Vec<Vec<f64>>,
+    pub amplitude_limits: Vec<(f64, f64)>,
 }
 
 impl HandModel {
@@ -478,7 +506,88 @@ impl HandModel {
             links,
             joint_start,
             dof_joints,
+            virtual_contacts: Vec::new(),
+            eigengrasps: None,
         })
+    }
+
+    /// A copy with these virtual contacts (the Eigengrasp planner's preset contacts). Fails
+    /// when a contact names a link the hand does not have, or a value is not finite, or a
+    /// friction coefficient is negative.
+    pub fn with_virtual_contacts(mut self, contacts: Vec<VirtualContact>) -> Result<Self, HandError> {
+        for (i, c) in contacts.iter().enumerate() {
+            if c.link >= self.num_links() {
+                return Err(HandError::BadModel(format!(
+                    "virtual contact {i}: link {} but the hand has {} links",
+                    c.link,
+                    self.num_links()
+                )));
+            }
+            let finite = c.point.coords.iter().chain(c.normal.iter()).all(|v| v.is_finite());
+            if !finite || !(c.mu.is_finite() && c.mu >= 0.0) {
+                return Err(HandError::BadModel(format!(
+                    "virtual contact {i}: point, normal and mu must be finite (mu >= 0)"
+                )));
+            }
+        }
+        self.virtual_contacts = contacts;
+        Ok(self)
+    }
+
+    /// A copy with these eigengrasps. Fails unless the origin and every direction have one
+    /// value per DOF, each direction has non-zero length (it is normalised here, as GraspIt!
+    /// does) and amplitude limits are finite and ordered.
+    pub fn with_eigengrasps(mut self, mut eg: EigenGrasps) -> Result<Self, HandError> {
+        let n = self.num_dofs();
+        let bad = |m: String| Err(HandError::BadModel(format!("eigengrasps: {m}")));
+        if eg.origin.len() != n || eg.origin.iter().any(|v| !v.is_finite()) {
+            return bad(format!("origin needs {n} finite DOF values"));
+        }
+        if eg.directions.is_empty() || eg.directions.len() != eg.amplitude_limits.len() {
+            return bad("need at least one direction and one amplitude range per direction".into());
+        }
+        for (i, d) in eg.directions.iter_mut().enumerate() {
+            let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if d.len() != n || !norm.is_finite() || norm == 0.0 {
+                return bad(format!("direction {i} needs {n} finite values, not all zero"));
+            }
+            d.iter_mut().for_each(|v| *v /= norm);
+        }
+        if eg.amplitude_limits.iter().any(|&(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi)) {
+            return bad("amplitude limits must be finite and ordered".into());
+        }
+        self.eigengrasps = Some(eg);
+        Ok(self)
+    }
+
+    /// The virtual contacts (empty unless given).
+    pub fn virtual_contacts(&self) -> &[VirtualContact] {
+        &self.virtual_contacts
+    }
+
+    /// The eigengrasps, if the hand has them.
+    pub fn eigengrasps(&self) -> Option<&EigenGrasps> {
+        self.eigengrasps.as_ref()
+    }
+
+    /// DOF values of eigengrasp amplitudes: origin plus the weighted directions, each DOF
+    /// clamped to its limits (GraspIt!'s `checkSetDOFVals`). `None` without eigengrasps or
+    /// with the wrong number of amplitudes.
+    pub fn eigengrasp_dofs(&self, amplitudes: &[f64]) -> Option<Vec<f64>> {
+        let eg = self.eigengrasps.as_ref()?;
+        if amplitudes.len() != eg.directions.len() {
+            return None;
+        }
+        let mut dofs = eg.origin.clone();
+        for (a, d) in amplitudes.iter().zip(&eg.directions) {
+            for (v, e) in dofs.iter_mut().zip(d) {
+                *v += a * e;
+            }
+        }
+        for (v, d) in dofs.iter_mut().zip(&self.dofs) {
+            *v = v.clamp(d.min, d.max);
+        }
+        Some(dofs)
     }
 
     /// A copy with another friction coefficient (>= 0).

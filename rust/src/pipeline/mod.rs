@@ -15,7 +15,7 @@ pub mod close;
 pub mod collision;
 pub mod grasp;
 pub mod preshape;
-mod scene;
+pub(crate) mod scene;
 pub mod simulate;
 
 pub use close::FingerStop;

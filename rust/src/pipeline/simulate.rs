@@ -73,6 +73,10 @@ pub struct SimOptions {
     pub timing: bool,
     /// Distance-query budget of one cast before it is resumed.
     pub max_cast_iterations: usize,
+    /// Start at the pre-grasp (palm pose and DOFs) and only close (phase 3): GraspIt!'s
+    /// autoGrasp from a planner's pre-grasp, the way the CGDB's final grasps were made. The
+    /// pre-grasp must be free of collision (a planner's is); phases 1a-2b do not run.
+    pub from_pregrasp: bool,
 }
 
 impl Default for SimOptions {
@@ -88,6 +92,7 @@ impl Default for SimOptions {
             check_penetration: false,
             timing: false,
             max_cast_iterations: 1000,
+            from_pregrasp: false,
         }
     }
 }
@@ -318,9 +323,16 @@ fn simulate_inner(
         Ok(s) => s,
         Err(e) => return invalid(e.to_string()),
     };
-    let (start_pose, backoff) = initial_pose(&scene, &pregrasp, &state_init);
+    let (start_pose, backoff) =
+        if opts.from_pregrasp { (pregrasp, 0.0) } else { initial_pose(&scene, &pregrasp, &state_init) };
     let mut state = state_init;
     state.palm = start_pose;
+    if opts.from_pregrasp {
+        state.joints = pre_joints.clone();
+        if let Err(e) = state.refresh(hand) {
+            return invalid(e.to_string());
+        }
+    }
     if scene.table.is_some() {
         match hand_touches(&scene, &state, 1) {
             Ok(true) => {
@@ -340,9 +352,13 @@ fn simulate_inner(
     times.phase1a_ns = clock.lap();
 
     // Phase 1b: approach the pre-grasp pose, stopping at contact.
-    let a1 = match phase1b_approach_pregrasp(&scene, &mut state, backoff) {
-        Ok(a) => a,
-        Err(e) => return collision_failed(e),
+    let a1 = if opts.from_pregrasp {
+        super::approach::ApproachOutcome { travel_m: 0.0, contact: None }
+    } else {
+        match phase1b_approach_pregrasp(&scene, &mut state, backoff) {
+            Ok(a) => a,
+            Err(e) => return collision_failed(e),
+        }
     };
     if a1.contact.is_none() {
         state.palm = pregrasp; // exact, free of accumulated rounding
@@ -350,15 +366,19 @@ fn simulate_inner(
     times.phase1b_ns = clock.lap();
 
     // Phase 2a: interpolate the fingers to the pre-grasp posture.
-    let pre = match phase2a_preshape(&scene, &mut state, &pre_joints) {
-        Ok(p) => p,
-        Err(e) => return collision_failed(e),
+    let pre = if opts.from_pregrasp {
+        Vec::new()
+    } else {
+        match phase2a_preshape(&scene, &mut state, &pre_joints) {
+            Ok(p) => p,
+            Err(e) => return collision_failed(e),
+        }
     };
     times.phase2a_ns = clock.lap();
 
     // Phase 2b: non-fingertip grasps approach on until contact if nothing touched yet.
     let touched = a1.contact.is_some() || pre.iter().any(|p| p.contact.is_some());
-    let run_2b = !touched && wants_phase2b(hand, grasp, opts.phase2b);
+    let run_2b = !opts.from_pregrasp && !touched && wants_phase2b(hand, grasp, opts.phase2b);
     let mut travel_2b = 0.0;
     if run_2b {
         match phase2b_approach_to_contact(&scene, &mut state) {
