@@ -414,11 +414,16 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     timing = {"wall_s": round(time.perf_counter() - t0, 1), "plan_wall_s": round(t_plan, 1), "evaluate_wall_s": round(t_eval, 1),
               "cpu_s": round(time.process_time() - c0, 1), "peak_rss_mib": round(peak_mib, 1),
               "simulations": int(res["n_poses"].sum()), "objects_without_grasps": missing}
-    params["timing"] = timing
+    # One entry per invocation: a resumed run's time is only what it had left to do.
+    history = _read_json(out / "timing.json").get("invocations", []) if (out / "timing.json").exists() else []
+    history.append(dict(timing, date=time.strftime("%Y-%m-%d %H:%M:%S"), cpus=os.cpu_count()))
+    params["timing"] = history
     from pfc_rs import report
 
     report.write_report(res, out / "report", poses=poses, parameters=params, title="P(fc) study at the paper's scale", study=True)
-    (out / "timing.json").write_text(json.dumps(timing, indent=2))
+    tmp = out / "timing.json.tmp"
+    tmp.write_text(json.dumps({"invocations": history}, indent=2))
+    os.replace(tmp, out / "timing.json")
     click.echo(f"{res.height} grasps on {res['object'].n_unique()} objects x {len(model)} poses in {timing['wall_s']:.0f} s "
                f"(planning {t_plan:.0f} s, CPU {timing['cpu_s']:.0f} s, peak RSS {peak_mib:.0f} MiB). Outputs in {out}/: "
                f"grasps.parquet, run/, grasps.csv, summary.csv, timing.json, report/report.html")
