@@ -34,12 +34,15 @@ sampling; null on a grid, whose P(fc) is exact for the model).
 Database runs (``out_dir=...``) stream to Parquet: one part file per finished grasp
 (written to a temporary name, fsynced, renamed) and a line in ``manifest.jsonl`` with its
 SHA-256 and summary. A rerun with the same inputs skips every grasp whose part file checks
-out and recomputes the others, including truncated or corrupted ones. Ctrl-C or a kill loses
-at most the grasp in progress. Memory holds one grasp's per-pose table at a time.
+out and recomputes the others, including truncated or corrupted ones (:data:`last_run` says
+how many were reused). Ctrl-C or a kill loses at most the grasp in progress. One process
+writes a run directory at a time (:func:`run_lock`; a second gets :class:`RunInUseError`).
+Memory holds one grasp's per-pose table at a time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -65,6 +68,9 @@ POSE_COLUMNS = ("grasp_id", "dx_mm", "dy_mm", "dtheta_deg", "epsilon", "fc", "n_
 
 _MANIFEST = "manifest.jsonl"
 _CONFIG = "config.json"
+_LOCK = ".lock"
+# Relative slack of "step divides the half-range" (as the core's lattice test).
+_LATTICE_SLACK = 1e-9
 _PARTS = "parts"
 _SUMMARY = "summary.parquet"
 
@@ -95,7 +101,20 @@ class ErrorModel:
 
     @classmethod
     def grid(cls, xy_half_mm: float, xy_step_mm: float, theta_half_deg: float, theta_step_deg: float) -> "ErrorModel":
-        """A symmetric grid: x, y in [-xy_half_mm, xy_half_mm], theta in [-theta_half_deg, theta_half_deg]."""
+        """A symmetric grid: x, y in [-xy_half_mm, xy_half_mm], theta in [-theta_half_deg, theta_half_deg].
+
+        Each step must divide its half-range (so both ends are grid values); otherwise a
+        ``ValueError`` says which values the grid would have stopped at."""
+        for what, half, step, unit in (("xy", xy_half_mm, xy_step_mm, "mm"), ("theta", theta_half_deg, theta_step_deg, "deg")):
+            half, step = float(half), float(step)
+            if not (np.isfinite(half) and np.isfinite(step) and half >= 0 and step > 0):
+                raise ValueError(f"grid: {what} half-range must be >= 0 and step > 0 (finite), got {half:g} and {step:g}")
+            q = half / step
+            if abs(q - round(q)) > _LATTICE_SLACK * max(1.0, q):
+                below, above = np.floor(q) * step, np.ceil(q) * step
+                raise ValueError(f"grid: the {what} step {step:g} {unit} does not divide the half-range {half:g} {unit} "
+                                 f"(the grid would stop at +-{below:g} {unit}); use a half-range of {below:g} or {above:g}, "
+                                 f"or a step that divides {half:g}")
         xy = (-float(xy_half_mm), float(xy_half_mm), float(xy_step_mm))
         return cls(x_mm=xy, y_mm=xy, theta_deg=(-float(theta_half_deg), float(theta_half_deg), float(theta_step_deg)))
 
@@ -383,6 +402,74 @@ def _fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
+class RunInUseError(OSError):
+    """A run directory is locked by another live process (its pid is in the message)."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # exists, another user's
+    return True
+
+
+@contextlib.contextmanager
+def run_lock(out_dir: str | os.PathLike):
+    """Hold ``out_dir/.lock`` while writing a run: one writer per run directory.
+
+    The lock is an ``flock`` on the file (released by the kernel when its holder dies, so a
+    killed run never blocks the next one); the file holds the holder's pid. A second writer
+    gets :class:`RunInUseError` naming that pid. A pid left behind by a process that died is
+    a stale lock: it is taken over, with a warning. Re-entrant within a process (a nested
+    lock of the same directory is a no-op). The file is emptied on release, never deleted:
+    deleting it would let two processes lock two different files of the same name.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = (out / _LOCK).resolve()
+    if path in _HELD:
+        yield
+        return
+    fh = open(path, "a+")
+    try:
+        fh.seek(0)
+        old = fh.read().strip()
+        try:
+            import fcntl
+
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:  # no flock (not POSIX): trust the recorded pid
+            if old.isdigit() and int(old) != os.getpid() and _pid_alive(int(old)):
+                raise RunInUseError(f"{out}: in use by another pfc process (pid {old}); wait for it or use another "
+                                    "directory") from None
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            raise RunInUseError(f"{out}: in use by another pfc process (pid {holder}, lock {path}); wait for it to "
+                                "finish or use another directory") from None
+        if old and old != str(os.getpid()):
+            warnings.warn(f"pfc_rs.grid: {out}: took over the stale lock of pid {old} (no longer running)", stacklevel=3)
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        _HELD.add(path)
+        try:
+            yield
+        finally:
+            _HELD.discard(path)
+            fh.seek(0)
+            fh.truncate()  # released cleanly: no pid left behind (the file stays, see above)
+            fh.flush()
+    finally:
+        fh.close()  # closing releases the flock
+
+
+_HELD: set[Path] = set()
+
 _ENTRY_KEYS = {"key": str, "file": str, "sha256": str, "rows": int, "summary": dict}
 
 
@@ -600,9 +687,26 @@ def evaluate_many(
     share the workers, so the run does not wait for the slowest grasp of each object."""
     model = error_model or ErrorModel()
     _check_executor(threads, executor)
-    run = [_job(hand, obj, grasps, model, mode, per_pose, out_dir, None, None, sim_options) for obj, grasps, out_dir in jobs]
-    _execute(run, progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
-    return [j.finish() for j in run]
+    jobs = list(jobs)
+    with contextlib.ExitStack() as locks:
+        for _, _, out_dir in jobs:
+            if out_dir is not None:
+                locks.enter_context(run_lock(out_dir))
+        run = [_job(hand, obj, grasps, model, mode, per_pose, out_dir, None, None, sim_options) for obj, grasps, out_dir in jobs]
+        _note_resume(run)
+        _execute(run, progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
+        return [j.finish() for j in run]
+
+
+#: What the last :func:`evaluate` / :func:`evaluate_many` in this process found: ``reused``
+#: (grasps whose verified results an earlier run left in ``out_dir``) and ``computed``.
+last_run: dict[str, int] = {}
+
+
+def _note_resume(jobs: list[_Job]) -> None:
+    todo = sum(len(j.todo) for j in jobs)
+    last_run.clear()
+    last_run.update(reused=sum(len(j.grasps) for j in jobs) - todo, computed=todo)
 
 
 def _check_executor(threads, executor) -> None:
@@ -710,9 +814,11 @@ def evaluate(
     ``per_pose=True``.
     """
     _check_executor(threads, executor)
-    job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options)
-    _execute([job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
-    return job.finish()
+    with run_lock(out_dir) if out_dir is not None else contextlib.nullcontext():
+        job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options)
+        _note_resume([job])
+        _execute([job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
+        return job.finish()
 
 
 def robustness_radius(

@@ -133,7 +133,14 @@ def run(
             j.mesh()  # refuse a scene without its mesh before touching any cluster
     connected = not ray.is_initialized()
     if connected:
-        ray.init(address=address, logging_level=logging.WARNING)
+        try:
+            ray.init(address=address, logging_level=logging.WARNING)
+        except ConnectionError:
+            # Ray's own message speaks of its `--address` flag, which pfc does not have.
+            where = f"at {address!r}" if address not in (None, "auto") else "running on this machine"
+            raise ConnectionError(f"no Ray cluster {where}: start one (`ray start --head`), give its address "
+                                  "(--ray HOST:PORT, executor address=), or give --ray without an address "
+                                  "to start a local one") from None
     try:
         _drive(ray, jobs, units, advance, int(cpus_per_task), per_task)
     finally:
