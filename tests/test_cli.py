@@ -289,5 +289,6 @@ def test_corrupt_run_file_is_named(study, tmp_path, capsys):
     capsys.readouterr()
     assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(run),
                  "--grid", "10", "10", "20", "20", "-q"]) == 1
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("pfc: error:") and str(run / "run.json") in err and len(err.splitlines()) == 1
+    *report, err = capsys.readouterr().err.strip().splitlines()  # the mesh's repair report, then the error
+    assert all(line.startswith("pfc: mesh ") for line in report)
+    assert err.startswith("pfc: error:") and str(run / "run.json") in err

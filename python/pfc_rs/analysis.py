@@ -3,7 +3,9 @@
 A *results* table has one row per grasp with at least the columns ``object`` (str),
 ``grasp_id``, ``planned_epsilon`` (the unperturbed simulation's epsilon) and ``p_fc``
 (P(fc) over the error model, in [0, 1]); ``radius`` (the robustness radius, see
-:func:`radius_from_poses`) is optional. ``pfc evaluate`` writes such a table to
+:data:`RADIUS_DEFINITION` and :func:`radius_from_poses`) is optional. ``pfc evaluate`` adds
+``stored_epsilon`` (the database's) and ``replay_ok`` (the unperturbed replay reproduced it,
+:func:`pfc_rs.graspdb.replay_matches`; null without a stored epsilon). ``pfc evaluate`` writes such a table to
 ``RUN/results.parquet``.
 
 - :func:`best_choices`: per object, the best grasp by planned epsilon and by P(fc).
@@ -33,6 +35,10 @@ from pfc_rs import _core
 HIGH_EPSILON = 0.2
 #: Normalisation of the robustness radius: the paper's half-ranges (10 mm, 20 deg), as in Rust.
 RADIUS_SCALE_MM, RADIUS_SCALE_DEG = _core.GRID_XY_HALF_RANGE_MM, _core.GRID_THETA_HALF_RANGE_DEG
+#: What the ``radius`` column is, in one line: printed under tables that show it.
+RADIUS_DEFINITION = (f"radius: robustness radius, the smallest normalised pose error ||(dx/{RADIUS_SCALE_MM:g} mm, "
+                     f"dy/{RADIUS_SCALE_MM:g} mm, dtheta/{RADIUS_SCALE_DEG:g} deg)|| among the evaluated poses that are "
+                     "not force closure (1 = a full-range error on one axis); inf = no evaluated pose fails")
 
 _REQUIRED = ("object", "grasp_id", "planned_epsilon", "p_fc")
 

@@ -14,10 +14,13 @@ and resumes when rerun with the same arguments.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +56,29 @@ def _say(msg: str) -> None:
     click.echo(msg, err=True)
 
 
+def _warn(msg: str) -> None:
+    _say(f"pfc: warning: {msg}")
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshOptions:
+    """How a command reads object meshes (``--units/--scale/--up`` and the ``--allow-*`` flags);
+    ``units``/``scale``/``up`` None: as recorded with the grasps, else metres / stable pose."""
+
+    units: str | None = None
+    scale: float | None = None
+    up: tuple[float, float, float] | None = None
+    allow_open: bool = False
+    allow_any_size: bool = False
+    allow_mismatch: bool = False
+
+
+def _mesh_options(units, scale, up, allow_open=False, allow_any_size=False, allow_mismatch=False) -> MeshOptions:
+    if units is not None and scale is not None:
+        raise click.UsageError("give --units or --scale, not both")
+    return MeshOptions(units, scale, tuple(up) if up else None, allow_open, allow_any_size, allow_mismatch)
+
+
 # ---------------------------------------------------------------------------
 # shared steps (the demo is plan + evaluate + rank + report)
 
@@ -71,37 +97,105 @@ def _builtin(name: str):
     return GraspObject.from_mesh(b.mesh, b.name, up=b.up)
 
 
-def _mesh_object(path: Path, units: str):
-    from pfc_rs.objects import load_object
+def _mesh_object(path: Path, units: str | None = "m", scale: float | None = None, up=None, *,
+                 opts: MeshOptions | None = None, refuse_open: bool = True):
+    """A mesh file as a GraspObject; prints its repair report to stderr and refuses an open
+    mesh (``refuse_open``, unless ``--allow-open``) or one outside the hand's size range."""
+    from pfc_rs import objects
     from pfc_rs.pipeline import GraspObject
 
-    return GraspObject(load_object(path, units=units))
+    opts = opts or MeshOptions()
+    obj = GraspObject(objects.load_object(path, units=units or "m", scale=scale, up=up))
+    _say(f"pfc: mesh {objects.repair_summary(obj)}")
+    if not obj.loaded.repairs["watertight"]:
+        if refuse_open and not opts.allow_open:
+            raise PfcError(f"{path}: the mesh is not watertight ({obj.loaded.repairs['open_edges']} open edges), so "
+                           f"{objects.OPEN_MESH_EFFECTS}; repair it, or pass --allow-open to use it anyway")
+        _warn(f"{path}: not watertight: {objects.OPEN_MESH_EFFECTS}")
+    return obj
 
 
-def _resolve_objects(object_ids: list[str], objects_dir: Path | None, units_of: dict[str, str]) -> dict[str, Any]:
+def _check_size(obj, opts: MeshOptions) -> None:
+    from pfc_rs import objects
+
+    try:
+        objects.check_size(obj)
+    except ValueError as e:
+        if not opts.allow_any_size:
+            raise PfcError(str(e)) from None
+        _warn(f"{e} (allowed: --allow-any-size)")
+
+
+def _check_identity(oid: str, obj, stored: dict | None, opts: MeshOptions, where: str) -> None:
+    """The mesh ``obj`` against the fingerprint its grasps were planned on (``stored``)."""
+    from pfc_rs import objects
+
+    if stored is None:
+        _warn(f"object {oid!r}: the grasp database records no fingerprint of the mesh it was planned on "
+              f"(planned by an older pfc or imported), so {where} cannot be checked against it")
+        _check_size(obj, opts)
+        return
+    why = objects.fingerprint_mismatch(stored, objects.fingerprint(obj))
+    if why is None:
+        return
+    msg = (f"object {oid!r}: {where} is not the mesh its grasps were planned on ({stored.get('source')}): {why}")
+    if not opts.allow_mismatch:
+        raise PfcError(f"{msg}; give that mesh, or --allow-mesh-mismatch to go on anyway")
+    _warn(f"{msg} (allowed: --allow-mesh-mismatch)")
+    _check_size(obj, opts)
+
+
+def _stamp(grasps: list, objs: dict[str, Any]) -> list:
+    """The grasps with the fingerprint of the object each was planned on (graspdb metadata)."""
+    from pfc_rs import graspdb, objects
+
+    return graspdb.with_object_fingerprint(grasps, {oid: objects.fingerprint(o) for oid, o in objs.items()})
+
+
+def _resolve_objects(object_ids: list[str], objects_dir: Path | None, units_of: dict[str, str],
+                     opts: MeshOptions | None = None, stored: dict[str, dict | None] | None = None,
+                     refuse_open: bool = True) -> dict[str, Any]:
     """GraspObjects by id: the mesh file ``<id>.<ext>`` in ``objects_dir`` when given (it
-    must be there: a grasp is never silently evaluated on another mesh), else a built-in."""
+    must be there, and be the only one: a grasp is never silently evaluated on another
+    mesh), else a built-in. ``stored``: the fingerprints the grasps were planned on (read
+    with the units/scale/up recorded there unless ``opts`` gives them; a mismatch is refused
+    unless ``--allow-mesh-mismatch``); None: no identity check."""
     from pfc_rs import datasets
 
-    files: dict[str, Path] = {}
+    opts = opts or MeshOptions()
+    files: dict[str, list[Path]] = {}
     if objects_dir is not None:
         if not objects_dir.is_dir():
             raise PfcError(f"--objects {objects_dir}: not a directory")
         for p in sorted(objects_dir.iterdir()):
             if p.suffix.lower() in MESH_SUFFIXES:
-                files.setdefault(p.stem, p)
+                files.setdefault(p.stem, []).append(p)
     out = {}
     for oid in object_ids:
+        fp = None if stored is None else stored.get(oid)
         if objects_dir is not None:
             if oid not in files:
                 raise PfcError(f"object {oid!r}: no mesh file {oid}.stl/.obj/.ply/.off/.glb in {objects_dir}")
-            out[oid] = _mesh_object(files[oid], units_of.get(oid, "m"))
-            continue
-        try:
-            datasets.get(oid)
-        except ValueError:
-            raise PfcError(f"object {oid!r}: not a built-in object; give --objects DIR with {oid}.stl/.obj/...") from None
-        out[oid] = _builtin(oid)
+            if len(files[oid]) > 1:
+                raise PfcError(f"object {oid!r}: {len(files[oid])} mesh files in {objects_dir}: "
+                               f"{' and '.join(map(str, files[oid]))}; keep only the one its grasps were planned on")
+            units, scale, up = opts.units, opts.scale, opts.up
+            if units is None and scale is None:  # as planned
+                units = (fp or {}).get("units") or units_of.get(oid) or ("m" if not fp else None)
+                scale = None if units else fp.get("scale_to_m")
+            if up is None and fp and fp.get("up"):
+                up = fp["up"]
+            obj = _mesh_object(files[oid][0], units, scale, up, opts=opts, refuse_open=refuse_open)
+            where = str(files[oid][0])
+        else:
+            try:
+                datasets.get(oid)
+            except ValueError:
+                raise PfcError(f"object {oid!r}: not a built-in object; give --objects DIR with {oid}.stl/.obj/...") from None
+            obj, where = _builtin(oid), f"the built-in {oid}"
+        if stored is not None:
+            _check_identity(oid, obj, fp, opts, where)
+        out[oid] = obj
     return out
 
 
@@ -148,50 +242,124 @@ def _error_model(full: bool, grid: tuple | None):
     from pfc_rs.grid import ErrorModel
 
     if full and grid:
-        raise PfcError("give --full or --grid, not both")
+        raise click.UsageError("give --full or --grid, not both")
     if full:
         return ErrorModel()
     if grid:
-        return ErrorModel.grid(*grid)
+        try:
+            return ErrorModel.grid(*grid)
+        except ValueError as e:
+            raise click.BadParameter(str(e), param_hint="'--grid'") from None
     return ErrorModel.grid(*DEMO_GRID)
 
 
+def _db_digest(grasps: list) -> str:
+    """SHA-256 of a grasp database's records (canonical JSON), to tell databases apart."""
+    from pfc_rs import graspdb
+
+    h = hashlib.sha256()
+    for g in grasps:
+        h.update(graspdb.grasp_to_json(g, indent=None).encode() + b"\n")
+    return h.hexdigest()
+
+
+def _write_json(path: Path, d: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(d, indent=2, default=str))
+    os.replace(tmp, path)
+
+
 def _evaluate(grasps: list, objs: dict[str, Any], run: Path, model, mode: str, quiet: bool, meta: dict,
-              ray_address: str | None = None, cpus_per_task: int = 1) -> "Any":
+              ray_address: str | None = None, cpus_per_task: int = 1, *, fresh_on_other_db: bool = False) -> "Any":
     """Evaluate every grasp on its object; one resumable grid run per object under run/grid/.
-    ``ray_address``: run on a Ray cluster ("" = Ray's default address) instead of in-process."""
+    ``ray_address``: run on a Ray cluster ("" = Ray's default address) instead of in-process.
+    The run directory is locked for the whole run; another database's run there is refused
+    (``fresh_on_other_db``: replaced, for the demo's own output directory)."""
+    from pfc_rs import grid
+
+    try:
+        with grid.run_lock(run):
+            return _evaluate_locked(grasps, objs, run, model, mode, quiet, meta, ray_address, cpus_per_task,
+                                    fresh_on_other_db)
+    except grid.RunInUseError as e:
+        raise PfcError(f"--out {e}") from None
+
+
+def _evaluate_locked(grasps, objs, run: Path, model, mode, quiet, meta, ray_address, cpus_per_task, fresh_on_other_db):
+    import shutil
+
     import polars as pl
 
-    from pfc_rs import analysis, grid
+    from pfc_rs import analysis, graspdb, grid
 
     hand = _hand()
-    info = dict(meta, error_model=model.to_dict(), mode=mode, n_poses=len(model))
+    info = dict(meta, database_sha256=_db_digest(grasps), n_grasps=len(grasps), error_model=model.to_dict(), mode=mode,
+                n_poses=len(model))
     if (run / RUN_FILE).exists():
         old = _read_json(run / RUN_FILE)
         if (old.get("error_model"), old.get("mode")) != (json.loads(json.dumps(info["error_model"])), mode):
             raise PfcError(f"--out {run} holds a run with another error model or mode; use another directory or delete it")
+        other = (old.get("database_sha256") not in (None, info["database_sha256"])
+                 or (old.get("database_sha256") is None and old.get("database") != info["database"]))
+        if other and fresh_on_other_db:
+            _say(f"pfc: {run} held a run of another grasp database; starting it afresh")
+            for sub in ("grid", RESULTS_FILE, RUN_FILE):
+                shutil.rmtree(run / sub) if (run / sub).is_dir() else (run / sub).unlink(missing_ok=True)
+        elif other:
+            raise PfcError(f"--out {run} holds a run of another grasp database ({old.get('database')}); its results "
+                           "would be mixed with this one's: use another directory or delete it")
     run.mkdir(parents=True, exist_ok=True)
+    # Recorded before any grasp runs, so an interrupted run is known as one (and as whose).
+    _write_json(run / RUN_FILE, dict(info, status="partial"))
     by_obj: dict[str, list] = {}
     for g in grasps:
         by_obj.setdefault(g.object_id, []).append(g)
     ray_opts = {} if ray_address is None else {"executor": "ray", "address": ray_address or None, "cpus_per_task": cpus_per_task}
     results = grid.evaluate_many(hand, [(objs[oid], gs, run / "grid" / oid) for oid, gs in by_obj.items()], model, mode=mode,
                                  per_pose=True, progress=False if quiet else None, **ray_opts)
+    reused = grid.last_run.get("reused", 0)
     frames = []
     for (oid, gs), (summary, poses) in zip(by_obj.items(), results):
         radius = analysis.radius_from_poses(poses)
-        frames.append(summary.join(radius, on="grasp_id", how="left").with_columns(pl.lit(oid).alias("object")))
+        stored = pl.DataFrame({"grasp_id": [g.grasp_id for g in gs],
+                               "stored_epsilon": [g.planned_epsilon for g in gs]}, schema={"grasp_id": pl.String,
+                                                                                        "stored_epsilon": pl.Float64})
+        frames.append(summary.join(radius, on="grasp_id", how="left").join(stored, on="grasp_id", how="left")
+                      .with_columns(pl.lit(oid).alias("object")))
         if not quiet:
             _say(f"evaluated {oid}: {len(gs)} grasps x {len(model)} poses")
     res = pl.concat(frames, how="diagonal_relaxed")
+    res = res.with_columns(pl.Series("replay_ok", [graspdb.replay_matches(a, b) for a, b in
+                                                   zip(res["planned_epsilon"], res["stored_epsilon"])], dtype=pl.Boolean))
     res = res.select(["object"] + [c for c in res.columns if c != "object"])
+    _report_replays(res)
     tmp = run / (RESULTS_FILE + ".tmp")
     res.write_parquet(tmp)
     os.replace(tmp, run / RESULTS_FILE)
-    tmp = run / (RUN_FILE + ".tmp")
-    tmp.write_text(json.dumps(info, indent=2, default=str))
-    os.replace(tmp, run / RUN_FILE)
+    _write_json(run / RUN_FILE, dict(info, status="complete", reused_grasps=reused))
     return res
+
+
+#: Per-grasp replay warnings printed before "... and N more" (all are in results.parquet).
+MAX_REPLAY_LINES = 20
+
+
+def _report_replays(res) -> None:
+    """One warning per grasp whose unperturbed replay did not reproduce its stored epsilon."""
+    import polars as pl
+
+    from pfc_rs import graspdb
+
+    bad = res.filter(pl.col("replay_ok") == False)  # noqa: E712 - polars expression
+    for r in bad.head(MAX_REPLAY_LINES).iter_rows(named=True):
+        _warn(f"grasp {r['grasp_id']} ({r['object']}): its unperturbed replay gives epsilon {r['planned_epsilon']:.6g}, "
+              f"the database stores {r['stored_epsilon']:.6g} (tolerance {graspdb.REPLAY_EPSILON_TOL:g} relative): "
+              "the mesh, hand or simulator differs from the one it was planned with, so its P(fc) is not for that grasp")
+    if bad.height > MAX_REPLAY_LINES:
+        _warn(f"... and {bad.height - MAX_REPLAY_LINES} more grasps whose replay differs")
+    if bad.height:
+        _warn(f"{bad.height} of {res.height} grasps do not reproduce their stored epsilon (column replay_ok = false "
+              "in results.parquet)")
 
 
 def _load_results(path: Path):
@@ -202,6 +370,9 @@ def _load_results(path: Path):
         raise PfcError(f"results {path}: no such file or directory")
     f = path / RESULTS_FILE if path.is_dir() else path
     if not f.exists():
+        if path.is_dir() and ((path / RUN_FILE).exists() or (path / "grid").is_dir()):
+            raise PfcError(f"results {path}: an unfinished run ({_progress_of(path)}; interrupted, or still running): "
+                           "rerun `pfc evaluate` with the same arguments to resume it")
         raise PfcError(f"results {path}: not a run directory (no {RESULTS_FILE}; run `pfc evaluate` first)")
     try:
         df = pl.read_csv(f) if f.suffix.lower() == ".csv" else pl.read_parquet(f)
@@ -213,6 +384,24 @@ def _load_results(path: Path):
     if df.height == 0:
         raise PfcError(f"results {f}: empty (no grasps)")
     return df
+
+
+def _progress_of(run: Path) -> str:
+    """"k of n grasps finished" of a run directory, from its manifests (lines, not verified)."""
+    done = set()
+    for m in sorted((run / "grid").glob("*/manifest.jsonl")) if (run / "grid").is_dir() else []:
+        for line in m.read_text(errors="replace").splitlines():
+            try:
+                done.add((m.parent.name, json.loads(line)["key"]))
+            except (json.JSONDecodeError, KeyError, TypeError):
+                continue
+    n = None
+    if (run / RUN_FILE).exists():
+        try:
+            n = json.loads((run / RUN_FILE).read_text()).get("n_grasps")
+        except (OSError, json.JSONDecodeError, AttributeError):
+            n = None
+    return f"{len(done)} of {n if n is not None else '?'} grasps finished"
 
 
 def _run_poses(run: Path):
@@ -236,9 +425,15 @@ def _run_poses(run: Path):
 def _print_table(df) -> None:
     import polars as pl
 
+    from pfc_rs import analysis
+
     cols = [c for c in ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius", "n_poses") if c in df.columns]
+    if "replay_ok" in df.columns and (df["replay_ok"] == False).any():  # noqa: E712
+        cols.append("replay_ok")
     with pl.Config(tbl_rows=1000, tbl_cols=20, float_precision=3, tbl_width_chars=160, tbl_hide_dataframe_shape=True):
         click.echo(df.select(cols))
+    if "radius" in cols:
+        click.echo(analysis.RADIUS_DEFINITION)
 
 
 def _report(results, out: Path, run: Path | None, scenes_objs: dict | None, grasps: list | None, quiet: bool) -> dict:
@@ -268,7 +463,34 @@ def cli() -> None:
 
 _quiet = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 _grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="XY_HALF_MM XY_STEP_MM TH_HALF_DEG TH_STEP_DEG",
-                         help="A symmetric grid instead of the default (e.g. 10 2 20 4).")
+                         help="A symmetric grid instead of the default (e.g. 10 2 20 4); each step must divide its half-range.")
+
+
+def _mesh_opts(recorded: bool):
+    """--units/--scale/--up and --allow-open/--allow-any-size, for commands that load meshes.
+    ``recorded``: the defaults come from the grasp database (evaluate, show)."""
+    default = "as recorded by `pfc plan`, else " if recorded else ""
+    opts = [
+        click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default=None,
+                     help=f"Units of the mesh files (default: {default}m)."),
+        click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=None, metavar="FACTOR",
+                     help="Any factor from file units to metres, e.g. 0.05 (instead of --units)."),
+        click.option("--up", nargs=3, type=float, default=None, metavar="X Y Z",
+                     help=f"Support-surface normal in the mesh frame (default: {default}its most probable stable pose)."),
+        click.option("--allow-open", is_flag=True,
+                     help="Use meshes that are not watertight (inside/outside tests off; CoG of the faces present)."),
+        click.option("--allow-any-size", is_flag=True,
+                     help="Accept objects outside the hand's size range (about 10-350 mm; usually a unit mistake)."),
+    ]
+    if recorded:
+        opts.append(click.option("--allow-mesh-mismatch", "allow_mismatch", is_flag=True,
+                                 help="Warn instead of refusing when a mesh is not the one the grasps were planned on."))
+
+    def deco(f):
+        for o in reversed(opts):
+            f = o(f)
+        return f
+    return deco
 
 
 @cli.command()
@@ -290,14 +512,15 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
     t0 = time.perf_counter()
     model = _error_model(full, grid)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
-    grasps = _plan(objs, k, seed, quiet)
+    grasps = _stamp(_plan(objs, k, seed, quiet), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on the built-in objects")
     out.mkdir(parents=True, exist_ok=True)
     _atomic_db(out / "grasps.parquet", grasps)
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
-                    {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner_seed": seed, "k": k})
+                    {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner_seed": seed, "k": k},
+                    fresh_on_other_db=True)
     ranked = analysis.rank(res, "pfc")
     ranked.write_csv(out / "grasps.csv")
     best = analysis.best_choices(res)
@@ -313,37 +536,38 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, quiet: 
 @cli.command()
 @click.argument("meshes", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
-@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default="m", show_default=True, help="Units of the mesh files.")
+@_mesh_opts(recorded=False)
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed (results are reproducible).")
 @_quiet
-def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, quiet: bool) -> None:
+def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | None, up, allow_open: bool,
+         allow_any_size: bool, k: int, seed: int, quiet: bool) -> None:
     """Plan the top K force-closure grasps of each MESH into a grasp database.
 
     The object id of each grasp is the mesh file's stem (mug.stl -> mug); `pfc evaluate
     --objects DIR` finds the mesh again by that name. A MESH may also be a built-in
-    object's name (e.g. hammer)."""
-    import dataclasses
-
+    object's name (e.g. hammer). Each grasp records the object's fingerprint (content
+    hash, units, size, CoG, torque radius, up), so later commands can tell its mesh."""
     from pfc_rs import datasets
 
+    opts = _mesh_options(units, scale, up, allow_open, allow_any_size)
     objs: dict[str, Any] = {}
-    unit_of: dict[str, str] = {}
+    paths: dict[str, Path] = {}
     for m in meshes:
         if m.exists():
-            if m.stem in objs:
-                raise PfcError(f"two meshes named {m.stem!r}: object ids must be unique")
-            objs[m.stem] = _mesh_object(m, units)
-            unit_of[m.stem] = units
+            if m.stem in paths:
+                raise PfcError(f"two meshes with object id {m.stem!r}: {paths[m.stem]} and {m}; object ids "
+                               "(file stems) must be unique")
+            paths[m.stem] = m
+            objs[m.stem] = _mesh_object(m, opts.units or "m", opts.scale, opts.up, opts=opts)
+            _check_size(objs[m.stem], opts)
         elif str(m) in datasets.KINDS:
             objs[str(m)] = _builtin(str(m))
         else:
             raise PfcError(f"mesh {m}: no such file (nor a built-in object name)")
-    grasps = _plan(objs, k, seed, quiet)
+    grasps = _stamp(_plan(objs, k, seed, quiet), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp; nothing written")
-    grasps = [dataclasses.replace(g, metadata=dict(g.metadata, units=unit_of[g.object_id])) if g.object_id in unit_of else g
-              for g in grasps]
     _atomic_db(out, grasps)
     click.echo(f"wrote {len(grasps)} grasps of {len(objs)} objects to {out}")
 
@@ -352,9 +576,9 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, qui
 @click.argument("db", type=click.Path(path_type=Path))
 @click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
               help="Directory of the object meshes (<object_id>.stl/.obj/...); default: built-in objects.")
-@click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Run directory (created; a rerun resumes).")
-@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default=None,
-              help="Units of the mesh files (default: as recorded by `pfc plan`, else m).")
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True,
+              help="Run directory (created; a rerun resumes; one writer at a time).")
+@_mesh_opts(recorded=True)
 @click.option("--full", is_flag=True, help="The paper's 18,081-pose grid (the default is 5 x 5 x 9 = 225 poses).")
 @_grid_opt
 @click.option("--mode", type=click.Choice(["fc", "epsilon"]), default="fc", show_default=True,
@@ -365,19 +589,31 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str, k: int, seed: int, qui
 @click.option("--cpus-per-task", type=click.IntRange(1), default=1, show_default=True,
               help="With --ray: CPUs (evaluator threads) per task.")
 @_quiet
-def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, full: bool, grid, mode: str,
-             ray_address: str | None, cpus_per_task: int, quiet: bool) -> None:
-    """P(fc) of every grasp in DB over the pose-error grid; writes OUT/results.parquet."""
+def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, scale: float | None, up, allow_open: bool,
+             allow_any_size: bool, allow_mismatch: bool, full: bool, grid, mode: str, ray_address: str | None,
+             cpus_per_task: int, quiet: bool) -> None:
+    """P(fc) of every grasp in DB over the pose-error grid; writes OUT/results.parquet.
+
+    Each mesh must be the one its grasps were planned on (their stored fingerprint), and
+    each grasp's unperturbed replay must reproduce its stored epsilon: a grasp that does
+    not is named on stderr and has replay_ok = false in results.parquet."""
+    from pfc_rs import graspdb
+    from pfc_rs import grid as grid_mod
+
+    opts = _mesh_options(units, scale, up, allow_open, allow_any_size, allow_mismatch)
+    model = _error_model(full, grid)
     grasps = _read_db(db)
     ids = list(dict.fromkeys(g.object_id for g in grasps))
-    units_of = {g.object_id: units or g.metadata.get("units", "m") for g in grasps}
-    objs = _resolve_objects(ids, objects_dir, units_of)
-    model = _error_model(full, grid)
+    units_of = {g.object_id: g.metadata.get("units", "m") for g in grasps}
+    objs = _resolve_objects(ids, objects_dir, units_of, opts, graspdb.object_fingerprints(grasps))
     t0 = time.perf_counter()
     res = _evaluate(grasps, objs, out, model, mode, quiet,
                     {"database": str(db.resolve()), "objects": str(objects_dir.resolve()) if objects_dir else "built-in",
-                     "units": units}, ray_address, cpus_per_task)
-    click.echo(f"evaluated {len(res)} grasps x {len(model)} poses in {time.perf_counter() - t0:.1f} s; "
+                     "units": units, "scale": scale, "up": list(up) if up else None, "allow_open": allow_open,
+                     "allow_any_size": allow_any_size, "allow_mesh_mismatch": allow_mismatch}, ray_address, cpus_per_task)
+    reused = grid_mod.last_run.get("reused", 0)
+    again = f" ({reused} reused from the earlier run in {out}, {len(res) - reused} computed)" if reused else ""
+    click.echo(f"evaluated {len(res)} grasps x {len(model)} poses in {time.perf_counter() - t0:.1f} s{again}; "
                f"results in {out / RESULTS_FILE}")
 
 
@@ -388,12 +624,17 @@ def evaluate(db: Path, objects_dir: Path | None, out: Path, units: str | None, f
 @click.option("--csv", "csv_out", type=click.Path(path_type=Path), default=None, help="Also write the ranked table as CSV.")
 def rank(results: Path, by: str, top: int | None, csv_out: Path | None) -> None:
     """Rank the grasps of each object in RESULTS (a run directory or results file) and print
-    the paper's statistics."""
+    the paper's statistics.
+
+    radius is the robustness radius: the smallest normalised pose error ||(dx/10 mm,
+    dy/10 mm, dtheta/20 deg)|| among the evaluated poses that are not force closure;
+    inf = no evaluated pose fails."""
     import polars as pl
 
     from pfc_rs import analysis
 
     df = _load_results(results)
+    _warn_replays(df, results)
     if by == "radius" and "radius" not in df.columns:
         raise PfcError(f"results {results}: no radius column; rank by pfc or epsilon")
     r = analysis.rank(df, by)
@@ -408,6 +649,19 @@ def rank(results: Path, by: str, top: int | None, csv_out: Path | None) -> None:
         os.replace(tmp, csv_out)
 
 
+def _warn_replays(df, where) -> None:
+    """Say so when results hold grasps whose replay did not reproduce their stored epsilon."""
+    import polars as pl
+
+    if "replay_ok" not in df.columns:
+        return
+    bad = df.filter(pl.col("replay_ok") == False)  # noqa: E712
+    if bad.height:
+        ids = ", ".join(bad["grasp_id"].head(5).to_list()) + (", ..." if bad.height > 5 else "")
+        _warn(f"{where}: {bad.height} of {df.height} grasps did not reproduce their stored epsilon when replayed "
+              f"({ids}; column replay_ok): their P(fc) may be for another mesh")
+
+
 @cli.command()
 @click.argument("results", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Report directory (created).")
@@ -418,7 +672,10 @@ def rank(results: Path, by: str, top: int | None, csv_out: Path | None) -> None:
 @_quiet
 def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, quiet: bool) -> None:
     """Write OUT/report.html (self-contained) and OUT/report.md with tables and figures."""
+    from pfc_rs import graspdb
+
     df = _load_results(results)
+    _warn_replays(df, results)
     run = results if results.is_dir() else None
     meta = _read_json(run / RUN_FILE) if run is not None and (run / RUN_FILE).exists() else {}
     db = db or (Path(meta["database"]) if meta.get("database") else None)
@@ -428,7 +685,11 @@ def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, 
         if objects_dir is None and meta.get("objects") not in (None, "built-in"):
             objects_dir = Path(meta["objects"])
         ids = [o for o in dict.fromkeys(g.object_id for g in grasps) if o in set(df["object"].to_list())]
-        objs = _resolve_objects(ids, objects_dir, {g.object_id: meta.get("units") or g.metadata.get("units", "m") for g in grasps})
+        # The meshes as the run read them (its --units/--scale/--up and --allow-* choices); renderings only.
+        opts = MeshOptions(meta.get("units"), meta.get("scale"), tuple(meta["up"]) if meta.get("up") else None,
+                           True, True, bool(meta.get("allow_mesh_mismatch")))
+        objs = _resolve_objects(ids, objects_dir, {g.object_id: g.metadata.get("units", "m") for g in grasps}, opts,
+                                graspdb.object_fingerprints(grasps), refuse_open=False)
     paths = _report(df, out, run, objs, grasps, quiet)
     click.echo(f"wrote {paths['html']} (self-contained) and {paths['markdown']}")
 
@@ -439,24 +700,33 @@ def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, 
 @click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
               help="Object meshes (default: built-in objects).")
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="PNG to write.")
-@click.option("--units", type=click.Choice(["m", "cm", "mm", "in"]), default=None, help="Units of the mesh file.")
+@_mesh_opts(recorded=True)
 @click.option("--dx", "dx_mm", type=float, default=10.0, show_default=True, help="Perturbation dx (mm), right panel.")
 @click.option("--dy", "dy_mm", type=float, default=0.0, show_default=True, help="Perturbation dy (mm).")
 @click.option("--dtheta", "dtheta_deg", type=float, default=20.0, show_default=True, help="Perturbation theta (deg).")
 @click.option("--html", "html_out", type=click.Path(path_type=Path), default=None,
               help="Also write an interactive, self-contained 3-D view (HTML).")
-def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: str | None, dx_mm: float, dy_mm: float,
+def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: str | None, scale: float | None, up,
+         allow_open: bool, allow_any_size: bool, allow_mismatch: bool, dx_mm: float, dy_mm: float,
          dtheta_deg: float, html_out: Path | None) -> None:
     """Render grasp GRASP_ID as planned and perturbed (the paper's Fig. 1) to a PNG."""
     import numpy as np
 
-    from pfc_rs import figures
+    from pfc_rs import figures, graspdb
+    from pfc_rs.planner import replay
 
+    opts = _mesh_options(units, scale, up, allow_open, allow_any_size, allow_mismatch)
     grasps = _read_db(db)
     g = next((x for x in grasps if x.grasp_id == grasp_id), None)
     if g is None:
         raise PfcError(f"grasp {grasp_id!r} is not in {db} (it has {', '.join(x.grasp_id for x in grasps[:5])}...)")
-    obj = _resolve_objects([g.object_id], objects_dir, {g.object_id: units or g.metadata.get("units", "m")})[g.object_id]
+    mates = [x for x in grasps if x.object_id == g.object_id]
+    obj = _resolve_objects([g.object_id], objects_dir, {g.object_id: g.metadata.get("units", "m")}, opts,
+                           graspdb.object_fingerprints(mates), refuse_open=False)[g.object_id]
+    eps = replay(_hand(), obj, g)["epsilon"]
+    if graspdb.replay_matches(eps, g.planned_epsilon) is False:
+        _warn(f"grasp {g.grasp_id}: its unperturbed replay gives epsilon {eps:.6g}, the database stores "
+              f"{g.planned_epsilon:.6g}: the rendering may not show the grasp as planned")
     p = (dx_mm * 1e-3, dy_mm * 1e-3, float(np.radians(dtheta_deg)))
     figures.render_grasp(_hand(), obj, g, out, perturbation=p)
     msg = f"wrote {out}"
@@ -491,7 +761,10 @@ def import_graspit(files: tuple[Path, ...], out: Path, allow_other_hands: bool) 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``pfc`` and ``python -m pfc_rs``: returns the exit code."""
     try:
-        rv = cli.main(args=argv, prog_name="pfc", standalone_mode=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = lambda message, *a, **k: _warn(str(message).removeprefix("pfc_rs.grid: "))
+            rv = cli.main(args=argv, prog_name="pfc", standalone_mode=False)
         return rv if isinstance(rv, int) else 0
     except click.exceptions.Exit as e:
         return e.exit_code

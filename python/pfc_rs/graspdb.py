@@ -47,6 +47,16 @@ Files
 
 Reading validates everything; problems raise ``ValueError`` naming the field and the row
 / grasp_id. Only numpy, polars and the standard library are used.
+
+Object identity
+---------------
+``pfc plan`` stores in every record's metadata, under ``object_fingerprint``
+(:data:`OBJECT_FINGERPRINT_KEY`), the fingerprint of the object as planned
+(:func:`pfc_rs.objects.fingerprint`: content hash of the repaired mesh in metres, units /
+scale as given, bounding box, CoG, torque radius, up axis), and ``units``. Commands that
+load the mesh again compare it (:func:`object_fingerprints`); records without one (older
+databases, imports) still work, with a warning. A replayed grasp reproduces its stored
+epsilon when :func:`replay_matches`.
 """
 
 from __future__ import annotations
@@ -74,6 +84,11 @@ __all__ = [
     "read_database",
     "read_database_frame",
     "database_schema",
+    "OBJECT_FINGERPRINT_KEY",
+    "REPLAY_EPSILON_TOL",
+    "with_object_fingerprint",
+    "object_fingerprints",
+    "replay_matches",
 ]
 
 #: Version of the record layout; bump on any incompatible change.
@@ -86,6 +101,12 @@ QUAT_TOL = 1e-6
 _QUAT_KEEP = 1e-12
 _BARRETT_NDOF = 4
 _KV_KEY = "pfc_rs.graspdb.schema_version"
+#: Metadata key of the fingerprint of the object a grasp was planned on.
+OBJECT_FINGERPRINT_KEY = "object_fingerprint"
+#: A replay reproduces a stored epsilon when ``|replay - stored| <= REPLAY_EPSILON_TOL *
+#: max(1, |stored|)``. The planner's records replay bit for bit; the slack only absorbs
+#: rounding of other builds. GraspIt!/CGDB epsilons (another simulator) do not replay.
+REPLAY_EPSILON_TOL = 1e-9
 _META_COL = "metadata_json"
 
 #: Field names in schema order (the ``metadata`` field is ``metadata_json`` in Parquet).
@@ -504,3 +525,49 @@ def read_database(path: str | os.PathLike) -> list[Grasp]:
         seen[g.grasp_id] = i
         out.append(g)
     return out
+
+
+# -- object identity ----------------------------------------------------------------------
+def with_object_fingerprint(grasps: Iterable[Grasp], fingerprints: Mapping[str, Mapping]) -> list[Grasp]:
+    """Copies of ``grasps`` whose metadata holds the fingerprint of their object
+    (``fingerprints[object_id]``, see :func:`pfc_rs.objects.fingerprint`) and its ``units``;
+    grasps of other objects unchanged."""
+    out = []
+    for g in grasps:
+        fp = fingerprints.get(g.object_id)
+        if fp is None:
+            out.append(g)
+            continue
+        meta = dict(g.metadata, **{OBJECT_FINGERPRINT_KEY: dict(fp)})
+        if fp.get("units"):
+            meta["units"] = fp["units"]
+        out.append(dataclasses.replace(g, metadata=meta))
+    return out
+
+
+def object_fingerprints(grasps: Iterable[Grasp]) -> dict[str, dict | None]:
+    """The stored fingerprint of each object id (None where its records have none).
+
+    Raises ``ValueError`` when the records of one object hold different fingerprints (they
+    were planned on different meshes), naming two of the grasps."""
+    out: dict[str, dict | None] = {}
+    first: dict[str, str] = {}
+    for g in grasps:
+        fp = g.metadata.get(OBJECT_FINGERPRINT_KEY)
+        if g.object_id not in out:
+            out[g.object_id], first[g.object_id] = fp, g.grasp_id
+        elif (out[g.object_id] or {}).get("sha256") != (fp or {}).get("sha256"):
+            raise ValueError(f"object {g.object_id!r}: grasps {first[g.object_id]!r} and {g.grasp_id!r} were planned on "
+                             "different meshes (their object fingerprints differ); split the database by mesh")
+    return out
+
+
+def replay_matches(replay_epsilon: float | None, stored_epsilon: float | None) -> bool | None:
+    """Does a replayed epsilon reproduce the stored one (within :data:`REPLAY_EPSILON_TOL`)?
+    None when either is missing."""
+    if replay_epsilon is None or stored_epsilon is None:
+        return None
+    a, b = float(replay_epsilon), float(stored_epsilon)
+    if a == b:
+        return True  # also equal infinities
+    return bool(math.isfinite(a) and math.isfinite(b) and abs(a - b) <= REPLAY_EPSILON_TOL * max(1.0, abs(b)))
