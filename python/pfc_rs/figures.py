@@ -72,7 +72,8 @@ def fig4(results: pl.DataFrame, path, high_epsilon: float = analysis.HIGH_EPSILO
 
 def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=(-20.0, -10.0, 0.0, 10.0, 20.0)) -> Path:
     """Force closure over (dx, dy) at the theta slices nearest ``thetas_deg`` (green: force
-    closure, red: not), and P(fc) against theta, for one grasp of a grid run."""
+    closure, red: not, white: no pose evaluated there; a legend says so), and P(fc) against
+    theta, for one grasp of a grid run."""
     lf = poses.lazy() if isinstance(poses, pl.DataFrame) else poses
     d = lf.filter(pl.col("grasp_id") == grasp_id).collect()
     if d.height == 0:
@@ -85,13 +86,16 @@ def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=
                              gridspec_kw={"width_ratios": [1] * len(slices) + [1.4]})
     from matplotlib.colors import ListedColormap
 
-    cm = ListedColormap(["#d9534f", "#5cb85c"])
+    colours = {"force closure": "#5cb85c", "not force closure": "#d9534f"}
+    cm = ListedColormap([colours["not force closure"], colours["force closure"]])
+    unevaluated = False
     for ax, t in zip(axes, slices):
         s = d.filter(pl.col("dtheta_deg") == t)
         img = np.full((len(ys), len(xs)), np.nan)
         ix = np.searchsorted(xs, s["dx_mm"].to_numpy())
         iy = np.searchsorted(ys, s["dy_mm"].to_numpy())
         img[iy, ix] = s["fc"].cast(pl.Float64).to_numpy()
+        unevaluated |= bool(np.isnan(img).any())
         ext = [xs[0] - 0.5 * _step(xs), xs[-1] + 0.5 * _step(xs), ys[0] - 0.5 * _step(ys), ys[-1] + 0.5 * _step(ys)]
         ax.imshow(img, origin="lower", extent=ext, cmap=cm, vmin=0, vmax=1, interpolation="nearest")
         ax.set_title(f"theta {t:+g} deg, P(fc) {np.nanmean(img):.2f}", fontsize=8)
@@ -107,6 +111,12 @@ def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=
     ax.set_title(f"{grasp_id}: P(fc) {d['fc'].mean():.3f}", fontsize=8)
     ax.grid(alpha=0.3)
     ax.tick_params(labelsize=7)
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, label=name) for name, c in colours.items()]
+    if unevaluated:
+        handles.append(Patch(facecolor="white", edgecolor="0.5", label="not evaluated"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     return _save(fig, path)
 
 

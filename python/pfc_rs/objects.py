@@ -280,9 +280,9 @@ def check_size(obj, size_m=HAND_OBJECT_SIZE_M) -> None:
     raw = ext / s  # the size in the file's own numbers
     fits = [u for u, f in UNIT_SCALE.items() if lo_m <= raw * f <= hi_m]
     given = r.get("units") or f"scale {s:g}"
-    hint = (f"if the file is in {' or '.join(fits)}, give --units {fits[0]}" if fits
-            else f"give --scale FACTOR (metres per file unit; {(lo_m * hi_m) ** 0.5 / raw:.3g} would make it "
-                 f"{(lo_m * hi_m) ** 0.5 * 1e3:.0f} mm)")
+    mid = (lo_m * hi_m) ** 0.5
+    hint = ((f"if the file is in {' or '.join(fits)}, give --units {fits[0]}; else " if fits else "give ")
+            + f"--scale FACTOR (metres per file unit: {mid / raw:.3g} would make it {mid * 1e3:.0f} mm)")
     raise ValueError(f"{r.get('source', lo.name)}: the object is {_size(ext)} across (largest extent, read as {given}); "
                      f"the Barrett hand grasps objects of about {lo_m * 1e3:g}-{hi_m * 1e3:g} mm: {hint}, "
                      "or pass --allow-any-size if it really is that size")
@@ -292,8 +292,8 @@ def _size(m: float) -> str:
     return f"{m * 1e3:.3g} mm" if m < 1.0 else f"{m:.3g} m"
 
 
-#: Relative tolerance of the box, CoG and radius in :func:`fingerprint_mismatch` (only
-#: used to explain a hash mismatch; the hash itself is compared exactly).
+#: Relative tolerance of the box in :func:`fingerprint_mismatch` (only used to explain a
+#: hash mismatch; the hash itself is compared exactly).
 FINGERPRINT_RTOL = 1e-9
 
 
@@ -303,7 +303,8 @@ def fingerprint(obj) -> dict:
     ``obj``: a pipeline ``GraspObject`` (its CoG and torque radius as the core simulates
     with) or a :class:`LoadedObject`. Returns a JSON-ready dict: ``sha256`` (of the repaired
     mesh in metres: its triangles as float64 coordinates, each started at its smallest
-    vertex and sorted, so vertex and face order do not matter), ``units`` and ``scale_to_m``
+    vertex and sorted, so the order of the faces does not matter; vertex order can, through
+    which of two near-coincident vertices the repair keeps), ``units`` and ``scale_to_m``
     as given, ``n_vertices, n_faces, watertight``, ``bbox_min_m, bbox_max_m, cog_m,
     max_radius_m``, ``up`` (the support normal used) and ``source`` (file or built-in name;
     informative only).
@@ -351,17 +352,17 @@ def _min_corner(tri: np.ndarray) -> np.ndarray:
 
 
 def fingerprint_mismatch(stored: dict, current: dict) -> str | None:
-    """None when two :func:`fingerprint` dicts describe the same object, else what differs
-    (sizes, with a likely unit factor), for an error message."""
+    """None when two :func:`fingerprint` dicts describe the same object (equal hashes), else
+    what differs (size, with a likely unit factor; units; counts; CoG), for an error message."""
     if stored.get("sha256") == current.get("sha256"):
         return None
     why = []
     try:
         a = np.subtract(stored["bbox_max_m"], stored["bbox_min_m"])
         b = np.subtract(current["bbox_max_m"], current["bbox_min_m"])
-        if not np.allclose(a, b, rtol=FINGERPRINT_RTOL, atol=0):
+        ratio = float(b.max() / a.max()) if a.max() > 0 else float("inf")
+        if not np.allclose(a, b, rtol=FINGERPRINT_RTOL, atol=0) and abs(ratio - 1) >= 1e-6:
             why.append(f"size {_dims(b)} vs {_dims(a)} planned")
-            ratio = float(b.max() / a.max()) if a.max() > 0 else float("inf")
             if ratio > 1.5 or ratio < 1 / 1.5:
                 why[-1] += f" ({ratio:.4g}x: check --units/--scale)"
         if (stored.get("units"), stored.get("scale_to_m")) != (current.get("units"), current.get("scale_to_m")):
@@ -369,11 +370,13 @@ def fingerprint_mismatch(stored: dict, current: dict) -> str | None:
         if (stored["n_vertices"], stored["n_faces"]) != (current["n_vertices"], current["n_faces"]):
             why.append(f"{current['n_vertices']} vertices / {current['n_faces']} faces vs "
                        f"{stored['n_vertices']} / {stored['n_faces']} planned")
-        if not np.allclose(stored["cog_m"], current["cog_m"], rtol=FINGERPRINT_RTOL, atol=1e-12):
-            why.append("another centre of gravity")
+        if not why:
+            d = max(float(np.abs(b - a).max()), float(np.abs(np.subtract(stored["cog_m"], current["cog_m"])).max()))
+            why.append(f"the same size and centre of gravity to {d * 1e3:.2g} mm, but not the same triangles "
+                       "(re-exported, rounded or reordered?)")
     except (KeyError, TypeError, ValueError):
         pass
-    return "; ".join(why) or "same size, different geometry"
+    return "; ".join(why) or "another geometry"
 
 
 def _dims(e) -> str:

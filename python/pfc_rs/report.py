@@ -57,7 +57,7 @@ def _html_table(df: pl.DataFrame) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-_TABLE_COLS = ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius", "n_poses", "planned_n_contacts")
+_TABLE_COLS = ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius", "n_poses", "planned_n_contacts", "replay_ok")
 
 
 def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None = None, scenes: dict | None = None,
@@ -95,7 +95,7 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         if poses is not None:
             for obj_name, gid in chosen[:max_maps]:
                 safe = _safe(f"{gid}")
-                figs.append(("Force-closure maps", f"{obj_name} / {gid}: force closure over (dx, dy) at theta slices, P(fc) vs theta.",
+                figs.append(("Force-closure maps", f"{obj_name} / {gid}: force closure over (dx, dy) at theta slices (green: force closure, red: not), P(fc) vs theta.",
                              figures.fc_maps(poses, gid, figdir / f"fcmap_{safe}.png")))
         views: list[tuple[str, str]] = []
         for obj_name, gid in chosen[:max_maps]:
@@ -116,9 +116,10 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         vers = versions()
         stat_text = analysis.format_statistics(stats)
 
+        note = analysis.RADIUS_DEFINITION if "radius" in table.columns else ""
         md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", "",
               "## Best grasp per object: by planned epsilon vs by P(fc)", "", _md_table(best), "",
-              "## Every grasp, ranked by P(fc) within its object", "", _md_table(table), ""]
+              "## Every grasp, ranked by P(fc) within its object", "", _md_table(table), "", note, ""]
         sections: dict[str, list] = {}
         for sec, cap, png in figs:
             sections.setdefault(sec, []).append((cap, png))
@@ -138,7 +139,8 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
              "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>", "<h2>Statistics (Weisz &amp; Allen 2012, Sec. III)</h2>",
              f"<pre>{html.escape(stat_text)}</pre>", "<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
-             _html_table(best), "<h2>Every grasp, ranked by P(fc) within its object</h2>", _html_table(table)]
+             _html_table(best), "<h2>Every grasp, ranked by P(fc) within its object</h2>", _html_table(table),
+             f"<p>{html.escape(note)}</p>"]
         for sec, items in sections.items():
             h.append(f"<h2>{html.escape(sec)}</h2>")
             for cap, png in items:
