@@ -292,3 +292,20 @@ def test_corrupt_run_file_is_named(study, tmp_path, capsys):
     *report, err = capsys.readouterr().err.strip().splitlines()  # the mesh's repair report, then the error
     assert all(line.startswith("pfc: mesh ") for line in report)
     assert err.startswith("pfc: error:") and str(run / "run.json") in err
+
+
+def test_fc_maps_have_a_colour_legend(tmp_path, monkeypatch):
+    from pfc_rs import figures
+
+    seen = []
+    real = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path: (seen.append([t.get_text() for leg in fig.legends
+                                                                           for t in leg.get_texts()]), real(fig, path))[1])
+    xs = np.arange(-10, 11, 5.0)
+    g = np.array([(x, y, t) for x in xs for y in xs for t in (-20.0, 0.0, 20.0)])
+    poses = pl.DataFrame({"grasp_id": "a", "dx_mm": g[:, 0], "dy_mm": g[:, 1], "dtheta_deg": g[:, 2], "fc": g[:, 0] < 3})
+    _png_ok(figures.fc_maps(poses, "a", tmp_path / "m.png"))
+    assert seen == [["force closure", "not force closure"]]
+    hole = (pl.col("dx_mm") == 0) & (pl.col("dy_mm") == 0) & (pl.col("dtheta_deg") == 0)
+    _png_ok(figures.fc_maps(poses.filter(~hole), "a", tmp_path / "m2.png"))  # a pose missing from the grid
+    assert seen[-1] == ["force closure", "not force closure", "not evaluated"]

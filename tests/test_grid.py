@@ -306,3 +306,48 @@ def test_grid_uses_the_objects_given_centre_of_gravity_and_radius():
     rebuilt = _core.GridScene(v, f, "barrett", **ov)
     assert rebuilt.max_radius_m == grid.scene(hand, moved).max_radius_m == moved.max_radius_m
     assert evaluate(hand, rebuilt, [g], em, up=moved.up)["planned_epsilon"][0] == sims["moved"].epsilon
+
+
+def test_grid_step_must_divide_the_half_range():
+    with pytest.raises(ValueError, match=r"xy step 3 mm does not divide the half-range 10 mm \(the grid would stop at \+-9 mm\)"):
+        ErrorModel.grid(10, 3, 20, 4)
+    with pytest.raises(ValueError, match="theta step 3 deg does not divide"):
+        ErrorModel.grid(10, 2, 20, 3)
+    with pytest.raises(ValueError, match="step > 0"):
+        ErrorModel.grid(10, 0, 20, 4)
+    m = ErrorModel.grid(10, 2.5, 0.3, 0.1)  # divides, up to rounding of 0.3 / 0.1
+    p = m.poses()
+    assert p["dx_mm"].max() == 10 and p["dtheta_deg"].max() == pytest.approx(0.3)
+    assert len(m) == 9 * 9 * 7
+
+
+HOLD_LOCK = """
+import sys, time
+from pfc_rs import grid
+with grid.run_lock(sys.argv[1]):
+    print("locked", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_grid_run_directory_has_one_writer(box, tmp_path):
+    import subprocess
+    import sys
+
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(grid.RunInUseError, match=f"pid {holder.pid}"):
+            evaluate("barrett", box, box_grasps(1), COARSE, out_dir=tmp_path, progress=False)
+        assert not (tmp_path / "manifest.jsonl").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    with pytest.warns(UserWarning, match=f"stale lock of pid {holder.pid}"):
+        evaluate("barrett", box, box_grasps(2), COARSE, out_dir=tmp_path, progress=False)
+    assert grid.last_run == {"reused": 0, "computed": 2}
+    assert (tmp_path / ".lock").read_text() == ""  # released cleanly: nothing stale left
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no takeover warning after a clean release
+        evaluate("barrett", box, box_grasps(3), COARSE, out_dir=tmp_path, progress=False)
+    assert grid.last_run == {"reused": 2, "computed": 1}

@@ -54,3 +54,85 @@ def test_unusable_meshes_are_refused(tmp_path):
         prepare(trimesh.Trimesh(np.array([[np.nan, 0, 0], [1, 0, 0], [0, 1, 0]]), [[0, 1, 2]], process=False))
     with pytest.raises(ValueError, match="units"):
         prepare(trimesh.creation.box(), units="furlong")
+
+
+# ---------------------------------------------------------------------------
+# issue 11: repair that keeps closed meshes closed, fingerprints, size against the hand
+
+
+def _open_edges(faces):
+    """Edges used by exactly one face, counted independently of trimesh."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    _, n = np.unique(e, axis=0, return_counts=True)
+    return int((n == 1).sum())
+
+
+def test_repair_keeps_a_closed_mesh_closed():
+    from pfc_rs import datasets
+
+    mug = datasets.get("mug").mesh  # a boolean union: its seam is stitched by sub-nm slivers
+    assert _open_edges(np.asarray(mug.faces)) == 0
+    obj = prepare(mug, up=[0, 0, 1])
+    assert _open_edges(obj.faces) == 0 and obj.repairs["watertight"] and obj.repairs["open_edges"] == 0
+    assert obj.repairs["merged_vertices"] > 0 and obj.repairs["slivers_kept"] > 0
+
+
+def test_open_mesh_is_reported():
+    from pfc_rs.objects import repair_summary
+
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    obj = prepare(trimesh.Trimesh(box.vertices, box.faces[1:], process=False), up=[0, 0, 1], source="dir/box.stl")
+    assert not obj.repairs["watertight"] and obj.repairs["open_edges"] == _open_edges(obj.faces) == 3
+    s = repair_summary(obj)
+    assert s.startswith("dir/box.stl (m): 8 vertices, 11 faces, 50 x 50 x 50 mm") and "NOT watertight (3 open edges)" in s
+
+
+def test_fingerprint_identity_and_differences():
+    from pfc_rs.objects import fingerprint, fingerprint_mismatch
+
+    box = trimesh.creation.box((0.04, 0.02, 0.01))
+    a = fingerprint(prepare(box, up=[0, 0, 1]))
+    rng = np.random.default_rng(1)
+    shuffled = trimesh.Trimesh(box.vertices, np.roll(box.faces[rng.permutation(12)], 1, axis=1), process=False)
+    assert fingerprint_mismatch(a, fingerprint(prepare(shuffled, up=[0, 0, 1]))) is None  # face order is not identity
+    mm = fingerprint(prepare(box.copy().apply_scale(1000.0), units="m", up=[0, 0, 1]))
+    why = fingerprint_mismatch(a, mm)
+    assert "1000x" in why and "check --units/--scale" in why
+    np.testing.assert_allclose(np.subtract(a["bbox_max_m"], a["bbox_min_m"]), [0.04, 0.02, 0.01], atol=1e-15)
+    assert a["max_radius_m"] == pytest.approx(np.linalg.norm([0.02, 0.01, 0.005]))
+    assert fingerprint_mismatch(a, fingerprint(prepare(box, scale=0.999999, up=[0, 0, 1])))
+
+
+def test_size_checked_against_the_hand():
+    from pfc_rs.objects import HAND_OBJECT_SIZE_M, check_size
+
+    mug = trimesh.creation.cylinder(radius=0.04, height=0.1)
+    check_size(prepare(mug, up=[0, 0, 1]))
+    with pytest.raises(ValueError, match=r"100 m across .*read as m.*--units mm"):
+        check_size(prepare(mug.copy().apply_scale(1000.0), up=[0, 0, 1]))
+    with pytest.raises(ValueError, match=r"0.1 mm across .*--units m"):
+        check_size(prepare(mug, units="mm", up=[0, 0, 1]))
+    assert HAND_OBJECT_SIZE_M[0] <= 0.0101 and HAND_OBJECT_SIZE_M[1] >= 0.30  # the Barrett's roughly 10-300 mm
+
+
+def test_any_scale_factor():
+    box = trimesh.creation.box((1.0, 0.5, 0.25))  # URDF mesh with <mesh scale="0.05 ...">
+    obj = prepare(box, scale=0.05, up=[0, 0, 1])
+    np.testing.assert_allclose(np.ptp(obj.vertices, axis=0), [0.05, 0.025, 0.0125], atol=1e-15)
+    assert obj.repairs["scale_to_m"] == 0.05 and obj.repairs["units"] is None
+    with pytest.raises(ValueError, match="scale"):
+        prepare(box, scale="big")
+
+
+def test_errors_name_the_path(tmp_path):
+    (tmp_path / "a").mkdir()
+    p = tmp_path / "a" / "empty.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 0 1\n")
+    with pytest.raises(ValueError) as e:
+        load_object(p)
+    assert str(p) in str(e.value)
+    flat = tmp_path / "a" / "flat.obj"
+    trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]).export(flat)
+    with pytest.raises(ValueError, match="--up X Y Z") as e:
+        load_object(flat)
+    assert str(flat) in str(e.value)
