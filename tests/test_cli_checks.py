@@ -157,6 +157,8 @@ def test_any_scale_factor_and_size_override(study, tmp_path, capsys):
     assert fp["scale_to_m"] == 0.05 and fp["units"] is None
     planned = graspdb.read_database(study / "db.parquet")[0].metadata["object_fingerprint"]
     np.testing.assert_allclose(fp["bbox_max_m"], planned["bbox_max_m"], rtol=1e-6)  # the metre mug (PLY: float32)
+    rc, _, err = run(capsys, evaluate(study, tmp_path / "run", objects=d, db=tmp_path / "s.parquet"))
+    assert rc == 0 and pl.read_parquet(tmp_path / "run" / "results.parquet")["replay_ok"].all(), err  # scale as recorded
     big = tmp_path / "big.stl"
     trimesh.creation.box((2.0, 0.05, 0.05)).export(big)  # a 2 m pole
     rc, _, err = run(capsys, ["plan", big, "--out", tmp_path / "b.parquet", "-q"])

@@ -181,8 +181,10 @@ def _resolve_objects(object_ids: list[str], objects_dir: Path | None, units_of: 
                                f"{' and '.join(map(str, files[oid]))}; keep only the one its grasps were planned on")
             units, scale, up = opts.units, opts.scale, opts.up
             if units is None and scale is None:  # as planned
-                units = (fp or {}).get("units") or units_of.get(oid) or ("m" if not fp else None)
-                scale = None if units else fp.get("scale_to_m")
+                if fp:
+                    units, scale = fp.get("units"), (None if fp.get("units") else fp.get("scale_to_m"))
+                else:
+                    units = units_of.get(oid, "m")
             if up is None and fp and fp.get("up"):
                 up = fp["up"]
             obj = _mesh_object(files[oid][0], units, scale, up, opts=opts, refuse_open=refuse_open)
