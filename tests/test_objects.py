@@ -75,6 +75,8 @@ def test_repair_keeps_a_closed_mesh_closed():
     obj = prepare(mug, up=[0, 0, 1])
     assert _open_edges(obj.faces) == 0 and obj.repairs["watertight"] and obj.repairs["open_edges"] == 0
     assert obj.repairs["merged_vertices"] > 0 and obj.repairs["slivers_kept"] > 0
+    for kind in datasets.KINDS:  # every built-in stays closed through the repair
+        assert _open_edges(prepare(datasets.get(kind).mesh, up=[0, 0, 1]).faces) == 0, kind
 
 
 def test_open_mesh_is_reported():

@@ -10,6 +10,12 @@ Errors are one line on stderr, ``pfc: error: ...``; exit code 1 for bad input or
 run, 2 for a bad command line, 3 for an internal error (``PFC_DEBUG=1`` shows its traceback). Outputs are written to a temporary name and renamed, so a
 failure leaves no half-written file; an interrupted ``evaluate`` keeps every finished grasp
 and resumes when rerun with the same arguments.
+
+No silent wrong answers (issue 11): meshes are reported as repaired, refused when open
+(``--allow-open``) or outside the hand's size range (``--allow-any-size``), and checked
+against the fingerprint their grasps were planned on (``--allow-mesh-mismatch``); grasps
+whose replay misses their stored epsilon are named (``replay_ok``); a run directory has one
+writer and one database.
 """
 
 from __future__ import annotations
