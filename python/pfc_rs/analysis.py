@@ -285,7 +285,11 @@ def study_statistics(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame |
     sd = float(np.std(gains, ddof=1)) if len(gains) > 1 else float("nan")
     half = Z95 * sd / math.sqrt(len(gains)) if len(gains) > 1 else float("nan")
     saturated = df.group_by("object").agg((pl.col("p_fc") >= 0.99).all().alias("all")).filter(pl.col("all")).height
+    lo_ = df.filter(pl.col("planned_epsilon") <= high_epsilon)
+    rho_l, p_l = spearman(lo_["planned_epsilon"], lo_["p_fc"]) if lo_.height else (None, None)
     s.update({
+        "spearman_rho_low": rho_l,
+        "spearman_p_low": p_l,
         "mean_gain_ci95": (s["mean_gain"] - half, s["mean_gain"] + half),
         "n_differ_beyond": int(cu["differ_beyond"].sum()),
         "n_objects_saturated": saturated,
@@ -317,7 +321,8 @@ def format_study(s: dict) -> str:
         f"(paper: {PAPER['n_differ']} of {PAPER['n_objects']})",
         f"objects with every grasp at P(fc) >= 0.99 (no choice can gain): {s.get('n_objects_saturated', 'n/a')}",
         f"Spearman rho(planned epsilon, P(fc)): {f(s['spearman_rho'])} (p = {f(s['spearman_p'], '.3g')}); "
-        f"paper: no correlation below epsilon {s['high_epsilon']:g}",
+        f"at planned epsilon <= {s['high_epsilon']:g}: {f(s.get('spearman_rho_low'))} (p = {f(s.get('spearman_p_low'), '.3g')}); "
+        f"paper: no correlation below {s['high_epsilon']:g}",
         f"  planned epsilon > {s['high_epsilon']:g}: {s['n_high']} grasps on {s['n_objects_high']} objects "
         f"(paper: {PAPER['n_objects_high']} objects), rho {f(s['spearman_rho_high'])}",
         f"planned epsilon: median {f(s.get('median_planned_epsilon'))}, "
@@ -353,9 +358,20 @@ def why_they_differ(results: pl.DataFrame, s: dict | None = None) -> list[str]:
         elif ft:
             msg += f" Their mean P(fc) is {ft['mean_p_fc']:.3f}, {100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9."
         out.append(msg)
+    counts = df.group_by("object").len()["len"]
+    short = int((counts < counts.max()).sum())
+    if short:
+        out.append(f"{short} of {s['n_objects']} objects have fewer than {counts.max()} grasps (the planner found fewer "
+                   f"distinct force-closure final grasps), so fewer choices and less room for a gain there.")
     out.append(
         f"{s['n_objects_saturated']} of {s['n_objects']} objects have every grasp at P(fc) >= 0.99, where no choice can gain; "
         f"median P(fc) is {s['median_p_fc']:.3f} and {100 * s['share_p_fc_below_0.9']:.0f}% of grasps are below 0.9.")
+    if "nominal_epsilon" in df.columns:
+        same = (df["nominal_epsilon"] - df["planned_epsilon"]).abs() <= 1e-6
+        out.append(
+            f"The pipeline's unperturbed simulation (approach from the initial pose, pre-shape, close) reproduces the "
+            f"planner's final grasp (closed from the pre-grasp) within 1e-6 in epsilon on {100 * float(same.mean()):.0f}% of "
+            f"grasps; the rest touch during the approach or pre-shape, as a pipeline run from a CGDB pre-grasp does.")
     out.append(
         f"The choices differ on {s['n_differ']} objects, {s['n_differ_beyond']} of them beyond the sampling uncertainty of the "
         f"gain (1.96 standard errors over the evaluated poses); ties in P(fc) count as the same choice.")
