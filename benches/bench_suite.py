@@ -1,0 +1,121 @@
+"""A benchmark suite of what users run: per-phase cost of one simulation and grid throughput
+on every built-in object kind plus generated hard cases, for several grasp types.
+
+    python benches/bench_suite.py [--poses 400] [--grid] [--objects KIND ...] [--json out.json]
+
+Objects: every kind of ``pfc_rs.datasets`` (21) plus a torus (9.2k triangles), the built-in
+mallet subdivided twice (19k triangles) and a thin plate. Grasp types per object: the
+Eigengrasp planner's best (usually fingertip), the sampling planner's best (power grasp),
+and an oblique grasp (the sampling planner's best turned 35 deg about the palm's x axis and
+re-aimed at the object centre). For each grasp: ``--poses`` simulations at poses drawn from
+the paper's error ranges (seeded), fc mode, single-threaded, with per-phase wall times
+from the simulator (closing casts = phases 1a-3, contacts, quality); median and worst over the
+suite per phase. ``--grid``: also one full 18,081-pose fc grid per grasp on all cores (wall
+seconds), the issue's <= 5 s goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+import trimesh
+
+from pfc_rs import _core, datasets, grid
+from pfc_rs.pipeline import GraspObject, Hand
+from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan
+
+
+def hard_cases() -> dict[str, trimesh.Trimesh]:
+    torus = trimesh.creation.torus(major_radius=0.06, minor_radius=0.018, major_sections=96, minor_sections=48)
+    mallet = datasets.get("mallet").mesh.subdivide().subdivide()
+    plate = trimesh.creation.box(extents=[0.16, 0.10, 0.006])
+    return {"torus_9k": torus, f"mallet_{len(mallet.faces) // 1000}k": mallet, "thin_plate": plate}
+
+
+def grasp_dict(g) -> dict:
+    d = {"position": list(g.pregrasp_position_m), "quaternion": list(g.pregrasp_quaternion_wxyz), "dofs": list(g.pregrasp_dofs)}
+    if g.planned_contacts_m:
+        d["contacts"] = np.asarray(g.planned_contacts_m, dtype=np.float64).reshape(-1, 3)
+        d["contact_links"] = [int(k) for k in g.planned_contact_links]
+    return d
+
+
+def oblique(g, obj: GraspObject) -> dict:
+    from pfc_rs.pipeline import pose_matrix, quaternion_wxyz
+
+    p = pose_matrix(g.pregrasp_position_m, g.pregrasp_quaternion_wxyz)
+    c = obj.mesh.bounds.mean(axis=0)
+    r = trimesh.transformations.rotation_matrix(np.radians(35.0), p[:3, 0], point=c)
+    q = r @ p
+    return {"position": list(q[:3, 3]), "quaternion": quaternion_wxyz(q[:3, :3]), "dofs": list(g.pregrasp_dofs)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--poses", type=int, default=400)
+    ap.add_argument("--grid", action="store_true")
+    ap.add_argument("--objects", nargs="*", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    hand = Hand.barrett()
+    meshes = {n: datasets.get(n) for n in datasets.names()}
+    objs = {n: GraspObject.from_mesh(b.mesh, n, up=b.up) for n, b in meshes.items()}
+    for n, m in hard_cases().items():
+        objs[n] = GraspObject.from_mesh(m, n, up=[0, 0, 1])
+    if args.objects:
+        objs = {n: o for n, o in objs.items() if n in args.objects}
+    rng = np.random.default_rng(0)
+    lim = np.array([_core.GRID_XY_HALF_RANGE_MM * 1e-3, _core.GRID_XY_HALF_RANGE_MM * 1e-3,
+                    np.radians(_core.GRID_THETA_HALF_RANGE_DEG)])
+    perts = rng.uniform(-1, 1, size=(args.poses, 3)) * lim
+    rows = []
+    for name, obj in objs.items():
+        grasps = {}
+        eg = plan(hand, obj, 1, seed=0, options=EigengraspOptions(), quiet=True)
+        if eg:
+            grasps["eigengrasp"] = grasp_dict(eg[0])
+        sp = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)
+        if sp:
+            grasps["power"] = grasp_dict(sp[0])
+            grasps["oblique"] = oblique(sp[0], obj)
+        for kind, g in grasps.items():
+            t = {k: [] for k in ("closing", "contacts", "quality", "total")}
+            for p in perts:
+                r = _core.simulate(hand._core, obj._core, g, tuple(p), up=[float(u) for u in obj.up],
+                                   options={"timing": True, "compute_quality": True})
+                ts = r["times"]
+                closing = sum(ts[k] for k in ("phase1a_ns", "phase1b_ns", "phase2a_ns", "phase2b_ns", "phase3_ns"))
+                t["closing"].append(closing / 1e3)
+                t["contacts"].append(ts["contacts_ns"] / 1e3)
+                t["quality"].append(ts["quality_ns"] / 1e3)
+                t["total"].append((closing + ts["contacts_ns"] + ts["quality_ns"]) / 1e3)
+            row = {"object": name, "grasp": kind, "triangles": int(len(obj.mesh.faces))}
+            row.update({f"{k}_us": float(np.median(v)) for k, v in t.items()})
+            if args.grid:
+                g2 = dict(g, grasp_id=0)
+                t0 = time.perf_counter()
+                grid.evaluate(hand, obj, [g2], grid.ErrorModel(), progress=False)
+                row["grid_fc_s"] = time.perf_counter() - t0
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    tot = np.array([r["total_us"] for r in rows])
+    print(f"simulation (median over poses, epsilon incl.): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
+          f"({rows[int(tot.argmax())]['object']} / {rows[int(tot.argmax())]['grasp']})")
+    for k in ("closing_us", "contacts_us", "quality_us"):
+        v = np.array([r[k] for r in rows])
+        print(f"  {k}: median {np.median(v):.0f}, worst {v.max():.0f}")
+    if args.grid:
+        gs = np.array([r["grid_fc_s"] for r in rows])
+        print(f"18,081-pose fc grid: median {np.median(gs):.2f} s, worst {gs.max():.2f} s")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": platform.platform(),
+                                "poses": args.poses}, "rows": rows}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
