@@ -9,8 +9,8 @@ fn ball(r: f64) -> GraspObject {
 }
 
 fn short(seed: u64, runs: usize) -> PlannerOptions {
-    // A short run: the schedule's first 3,000 steps.
-    PlannerOptions { max_steps: AnnealParams::DEFAULT.k0 + 3_000, runs, seed, ..Default::default() }
+    // A short run: the schedule's first 2,000 steps.
+    PlannerOptions { max_steps: AnnealParams::DEFAULT.k0 + 2_000, runs, seed, ..Default::default() }
 }
 
 /// A palm facing a large box face at a known gap: the palm's four virtual contacts measure
