@@ -17,6 +17,21 @@ pub fn norm6(a: &Wrench) -> f64 {
     dot6(a, a).sqrt()
 }
 
+/// The norm without spurious overflow or underflow of the squares: the plain formula while
+/// its square is a normal f64, else rescaled by the largest entry. The magnitude limits are
+/// decided on it (a set of norm 1e-170 has squares that flush to 0 and would pass for zero).
+pub fn norm6_robust(a: &Wrench) -> f64 {
+    let d = dot6(a, a);
+    if d.is_finite() && (d >= f64::MIN_POSITIVE || a.iter().all(|v| *v == 0.0)) {
+        return d.sqrt();
+    }
+    let m = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return if a.iter().any(|v| v.is_nan()) { f64::NAN } else { m };
+    }
+    m * a.iter().map(|v| (v / m) * (v / m)).sum::<f64>().sqrt()
+}
+
 /// Remove from `v` its components along the orthonormal vectors `basis` (two passes of
 /// modified Gram-Schmidt: "twice is enough" for orthogonality to rounding level).
 #[inline]
