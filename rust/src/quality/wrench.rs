@@ -74,11 +74,27 @@ pub fn validate_contacts(contacts: &[Contact], scale: &TorqueScale) -> Result<Ve
             if c.point.iter().chain(c.normal.iter()).any(|v| !v.is_finite()) {
                 return Err(QualityError::InvalidInput(format!("contact {i} has a non-finite coordinate")));
             }
-            let len = dot3(&c.normal, &c.normal).sqrt();
+            let mut n = c.normal;
+            if !dot3(&n, &n).is_finite() {
+                // A huge normal's squares overflow (and 1/inf would zero it): scale it first.
+                let m = n.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                n = n.map(|v| v / m);
+            }
+            let len = dot3(&n, &n).sqrt();
             if len < 1e-12 {
                 return Err(QualityError::InvalidInput(format!("contact {i} has a zero normal")));
             }
-            Ok(Contact { point: c.point, normal: [c.normal[0] / len, c.normal[1] / len, c.normal[2] / len] })
+            let c = Contact { point: c.point, normal: [n[0] / len, n[1] / len, n[2] / len] };
+            // The torque (p - center) x f / radius can overflow for finite input (far points,
+            // tiny radius): refuse it here rather than hand on inf or NaN wrenches.
+            if contact_map(&c, scale).iter().flatten().any(|v| !v.is_finite()) {
+                return Err(QualityError::InvalidInput(format!(
+                    "contact {i}: its wrench is not finite (torque of point {:?} about center {:?} / radius {} \
+                     overflows): check units, center and radius",
+                    c.point, scale.center, scale.radius_m
+                )));
+            }
+            Ok(c)
         })
         .collect()
 }
@@ -108,6 +124,11 @@ pub fn contact_wrenches(
             let mut w = [0.0; 6];
             for k in 0..6 {
                 w[k] = g[0][k] + s1 * g[1][k] + s2 * g[2][k];
+            }
+            if w.iter().any(|v| !v.is_finite()) {
+                return Err(QualityError::InvalidInput(format!(
+                    "contact wrenches are not finite with mu = {mu:e}: friction too large for f64"
+                )));
             }
             out.push(w);
         }
