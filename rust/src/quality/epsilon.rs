@@ -140,6 +140,11 @@ pub fn exact_cone_quality(
         return Err(QualityError::InvalidInput("max_iterations must be >= 1, got 0".into()));
     }
     let set = DiscSet::new(&contacts, mu, scale, CONE_EDGES);
+    if set.seed_points().iter().flatten().any(|v| !v.is_finite()) {
+        return Err(QualityError::InvalidInput(format!(
+            "exact-cone wrenches are not finite with mu = {mu:e}: mu times the contact torques overflows"
+        )));
+    }
     check_magnitude(set.scale())?;
     Ok(quality_of(&set, &[], opts))
 }

@@ -87,11 +87,15 @@ pub struct Tolerances {
     /// Relative residual below which points are taken as affinely dependent.
     pub rank_rel: f64,
     pub max_iterations: usize,
+    /// Facets the inner polytope may create before the search stops at its certified
+    /// bracket, as at `max_iterations`: on curved sets (exact cones with a large mu) facets
+    /// grow roughly as the cube of the points (1.4 M facets, 3 s for 3 contacts at mu 4.9).
+    pub max_facets: usize,
 }
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Tolerances { gap_rel: 1e-12, rank_rel: 1e-10, max_iterations: 4096 }
+        Tolerances { gap_rel: 1e-12, rank_rel: 1e-10, max_iterations: 4096, max_facets: 1 << 18 }
     }
 }
 
@@ -121,7 +125,8 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         None => return Outcome::LowerDimensional { rank: 6 },
     };
     let mut best = Bracket { lower: f64::NEG_INFINITY, upper: f64::INFINITY, normal: [0.0; 6], iterations: 0, vertices: 7, facets: 7 };
-    for it in 1..=tol.max_iterations as u32 {
+    // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
+    for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
         let f = q.nearest();
         let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
         let (p, h) = set.support(&n);
@@ -147,6 +152,9 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         }
         if !q.add_point(f, p) {
             return Outcome::Failed(best);
+        }
+        if q.facets.len() > tol.max_facets {
+            return Outcome::MaxIterations(best);
         }
     }
     Outcome::MaxIterations(best)

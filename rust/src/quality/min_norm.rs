@@ -38,6 +38,7 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
     let mut x = start;
     let mut lower = 0.0f64;
     let mut best = x;
+    let max_iter = max_iter.min(u32::MAX as usize); // a larger count must not wrap to 0
     for it in 1..=max_iter as u32 {
         let xx = dot6(&x, &x);
         // Wolfe's iterates decrease strictly in exact arithmetic; a rise is rounding noise
@@ -64,8 +65,14 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
         }
         corral.push(p);
         lambda.push(0.0);
-        // Minor cycles: move toward the affine minimiser while staying in the simplex.
+        // Minor cycles: move toward the affine minimiser while staying in the simplex. Each
+        // one drops a point, so many more cycles than points means NaN arithmetic: stop.
+        let mut minor = 0;
         loop {
+            minor += 1;
+            if minor > 4 * MAX_CORRAL || corral.is_empty() {
+                return MinNorm { distance: norm6(&best), point: best, lower: lower.max(0.0), iterations: it, converged: false };
+            }
             let Some(alpha) = affine_min_norm(&corral) else {
                 let k = argmin(&lambda[..lambda.len() - 1]);
                 corral.remove(k);
