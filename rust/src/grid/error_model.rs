@@ -45,6 +45,9 @@ pub struct GridAxis {
 /// e.g. max = 0.3 with step = 0.1 includes 3 * 0.1.
 const LATTICE_SLACK: f64 = 1e-9;
 
+/// Largest |value / step| of a valid axis: beyond 2^53 lattice indices are not exact.
+const MAX_LATTICE_INDEX: f64 = 9_007_199_254_740_992.0;
+
 impl GridAxis {
     /// The symmetric axis `[-half_range, half_range]`.
     pub fn symmetric(half_range: f64, step: f64) -> Self {
@@ -60,6 +63,13 @@ impl GridAxis {
         }
         if self.min > self.max {
             return Err(format!("{name}: min {} > max {}", self.min, self.max));
+        }
+        // Lattice indices i = value / step must be exact integers (and fit an i64).
+        if (self.min / self.step).abs() > MAX_LATTICE_INDEX || (self.max / self.step).abs() > MAX_LATTICE_INDEX {
+            return Err(format!(
+                "{name}: [{}, {}] spans more than 2^53 steps of {} from 0: use a larger step",
+                self.min, self.max, self.step
+            ));
         }
         if self.is_empty() {
             return Err(format!("{name}: no multiple of step {} in [{}, {}]", self.step, self.min, self.max));
@@ -80,7 +90,8 @@ impl GridAxis {
     /// Number of values.
     pub fn len(&self) -> usize {
         let (lo, hi) = self.index_range();
-        (hi - lo + 1).max(0) as usize
+        // i128: unchecked axes may saturate lo and hi at the i64 limits.
+        (hi as i128 - lo as i128 + 1).clamp(0, usize::MAX as i128) as usize
     }
 
     pub fn is_empty(&self) -> bool {
