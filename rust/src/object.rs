@@ -159,6 +159,13 @@ impl ConvexHull {
     /// `None` when parry cannot build a hull (degenerate input) or the one it builds fails
     /// the containment check.
     fn new(points: &[Point<Real>]) -> Option<Self> {
+        // parry's hull of a nearly flat cloud can drop vertices or have a vertex graph on
+        // which hill climbing stops short (fuzzing found a plate 1e-5 as thick as wide whose
+        // support missed by its full width), and the containment check below probes only
+        // 64 directions: use no hull (the exact BVH path) for clouds thinner than 1e-3.
+        if is_nearly_flat(points) {
+            return None;
+        }
         let (hp, tris) = std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points)).ok()?.ok()?;
         if hp.is_empty() || tris.is_empty() || hp.len() > u32::MAX as usize {
             return None;
@@ -251,6 +258,22 @@ impl ConvexHull {
     }
 }
 
+/// True when the cloud's thinnest spread is below 1e-3 of its widest (covariance
+/// eigenvalues below 1e-6 of the largest), or it has fewer than 4 points.
+fn is_nearly_flat(points: &[Point<Real>]) -> bool {
+    if points.len() < 4 {
+        return true;
+    }
+    let n = points.len() as f64;
+    let c = points.iter().fold(nalgebra::Vector3::zeros(), |a, p| a + p.coords) / n;
+    let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |a, p| {
+        let d = p.coords - c;
+        a + d * d.transpose()
+    }) / n;
+    let ev = cov.symmetric_eigenvalues();
+    !(ev.min() > 1e-6 * ev.max() && ev.max() > 0.0)
+}
+
 /// Rounding allowance (metres) of hull support values: gap lower bounds from the hull are
 /// lowered by it (far below the 25 um contact tolerance).
 pub const HULL_SLACK_M: f64 = 1e-9;
@@ -320,6 +343,13 @@ impl GraspObject {
             return Err(ObjectError::InvalidOption(
                 "max radius is 0 (every vertex is at the centre of gravity); give max_radius_override_m".into(),
             ));
+        }
+        if !max_radius_m.is_finite() {
+            // Finite vertices and CoG can still be too far apart for f64 (huge cog_override).
+            return Err(ObjectError::InvalidOption(format!(
+                "max radius (largest vertex distance from the centre of gravity {:?}) overflows: check the CoG and units",
+                cog.coords.as_slice()
+            )));
         }
 
         // Repair already merged and filtered, so parry is asked only for the BVH and,
@@ -490,7 +520,8 @@ fn merge_vertices(vertices: &[[f64; 3]], tol: f64) -> Vec<u32> {
         'search: for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                    // Saturating: coordinates / tol beyond i64 clamp to the edge cells (still sound).
+                    if let Some(list) = grid.get(&[c[0].saturating_add(dx), c[1].saturating_add(dy), c[2].saturating_add(dz)]) {
                         for &j in list {
                             let w = &vertices[j as usize];
                             let d2 = (0..3).map(|k| (v[k] - w[k]).powi(2)).sum::<f64>();
