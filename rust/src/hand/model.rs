@@ -11,6 +11,15 @@ use std::f64::consts::FRAC_PI_2;
 /// [`Link::mesh`]; the collider itself stays exact.
 const ROUND_MESH_SEGMENTS: usize = 24;
 
+/// Largest size or coordinate (metres) of a hand description: beyond it a value is a units
+/// mistake, and the collision queries' squared distances overflow (fuzzing found a 1e300 m
+/// palm box giving contacts at -inf gaps).
+pub const MAX_HAND_EXTENT_M: f64 = 1e6;
+
+fn within_extent(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite() && x.abs() <= MAX_HAND_EXTENT_M)
+}
+
 /// A convex collision shape in its part frame (metres). Combined with a part pose it
 /// places one convex piece of a link.
 #[derive(Clone, Debug, PartialEq)]
@@ -92,15 +101,16 @@ impl LinkPart {
             .vector
             .iter()
             .chain(pose.rotation.coords.iter())
-            .all(|v| v.is_finite());
+            .all(|v| v.is_finite())
+            && within_extent(pose.translation.vector.as_slice());
         if !pose_ok {
-            return Err(bad("part pose is not finite".into()));
+            return Err(bad(format!("part pose is not finite or farther than {MAX_HAND_EXTENT_M} m")));
         }
         let positive = |what: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+            if v.is_finite() && v > 0.0 && v <= MAX_HAND_EXTENT_M {
                 Ok(())
             } else {
-                Err(bad(format!("{what} must be finite and > 0 m, got {v}")))
+                Err(bad(format!("{what} must be > 0 and <= {MAX_HAND_EXTENT_M} m, got {v}")))
             }
         };
         // Sample points whose hull is the shape (exactly, or to 24 segments for round ones).
@@ -126,8 +136,10 @@ impl LinkPart {
                     .iter()
                     .chain(b.coords.iter())
                     .all(|v| v.is_finite()))
+                    || !within_extent(a.coords.as_slice())
+                    || !within_extent(b.coords.as_slice())
                 {
-                    return Err(bad("capsule end points are not finite".into()));
+                    return Err(bad(format!("capsule end points are not finite or beyond {MAX_HAND_EXTENT_M} m")));
                 }
                 let mut pts = sphere_points(a, *radius);
                 pts.extend(sphere_points(b, *radius));
@@ -139,6 +151,13 @@ impl LinkPart {
             } => {
                 positive("cylinder half height", *half_height)?;
                 positive("cylinder radius", *radius)?;
+                // The contact queries use a circumscribed prism; parry cannot build one for
+                // a disc or needle far thinner than wide (found by fuzzing: a panic then).
+                if cylinder_proxy(*half_height, *radius).is_none() {
+                    return Err(bad(format!(
+                        "cylinder (half height {half_height} m, radius {radius} m) is too flat or too thin to be queried"
+                    )));
+                }
                 let mut pts = Vec::with_capacity(2 * ROUND_MESH_SEGMENTS);
                 for z in [-*half_height, *half_height] {
                     for i in 0..ROUND_MESH_SEGMENTS {
@@ -160,9 +179,9 @@ impl LinkPart {
             LinkShape::ConvexHull { points } => {
                 if let Some(i) = points
                     .iter()
-                    .position(|p| !p.coords.iter().all(|v| v.is_finite()))
+                    .position(|p| !within_extent(p.coords.as_slice()))
                 {
-                    return Err(bad(format!("hull point {i} is not finite")));
+                    return Err(bad(format!("hull point {i} is not finite or beyond {MAX_HAND_EXTENT_M} m")));
                 }
                 // parry accepts coplanar input and returns a flat polyhedron: reject it here.
                 if !spans_3d(points) {
@@ -193,6 +212,20 @@ impl LinkPart {
             mesh_triangles,
         })
     }
+}
+
+/// The 64-sided prism circumscribing parry's cylinder (axis y) that the contact and
+/// penetration queries use in its place; `None` when parry cannot build its hull.
+pub(crate) fn cylinder_proxy(half_height: f64, radius: f64) -> Option<SharedShape> {
+    const N: usize = 64;
+    let r = radius / (std::f64::consts::PI / N as f64).cos();
+    let pts: Vec<Point3<f64>> = (0..N)
+        .flat_map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / N as f64;
+            [Point3::new(r * a.cos(), -half_height, r * a.sin()), Point3::new(r * a.cos(), half_height, r * a.sin())]
+        })
+        .collect();
+    SharedShape::convex_hull(&pts)
 }
 
 /// True when the points are not (nearly) coplanar: the thinnest spread of the cloud is
@@ -428,6 +461,9 @@ impl HandModel {
             {
                 return bad(format!("chain {c} ({}) base pose is not finite", ch.name));
             }
+            if !within_extent(b.translation.vector.as_slice()) {
+                return bad(format!("chain {c} ({}) base is farther than {MAX_HAND_EXTENT_M} m", ch.name));
+            }
             joint_start.push(next_joint);
             let mut moving = Vec::new();
             for (k, j) in ch.joints.iter().enumerate() {
@@ -445,6 +481,9 @@ impl HandModel {
                     .all(|v| v.is_finite())
                 {
                     return bad(format!("{where_}: DH parameters and ratio must be finite"));
+                }
+                if !within_extent(&[dh.d, dh.a]) {
+                    return bad(format!("{where_}: DH d and a must be within {MAX_HAND_EXTENT_M} m"));
                 }
                 if !(j.limits.0.is_finite() && j.limits.1.is_finite() && j.limits.0 <= j.limits.1) {
                     return bad(format!(

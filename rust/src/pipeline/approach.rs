@@ -36,6 +36,24 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
     let v = a.cross(&u);
     let proj = |p: &Point3<f64>| Point2::new(p.coords.dot(&u), p.coords.dot(&v));
 
+    // How far each DOF can open: its min, or higher where a coupled joint's limit is
+    // tighter (else the posture would leave the joint limits: fuzzing found such hands).
+    let open_min: Vec<f64> = (0..hand.num_dofs())
+        .map(|d| {
+            let m = hand.dof_joints(d).iter().fold(hand.dofs()[d].min, |m, &g| {
+                let j = hand.joint(g).expect("joint");
+                if j.ratio > 0.0 {
+                    m.max(j.limits.0 / j.ratio)
+                } else if j.ratio < 0.0 {
+                    m.max(j.limits.1 / j.ratio)
+                } else {
+                    m
+                }
+            });
+            // (Below the limit slack it is the DOF's own min, bit for bit: the Barrett's case.)
+            if m > hand.dofs()[d].min + 1e-9 { m.min(pregrasp_dofs[d]) } else { hand.dofs()[d].min }
+        })
+        .collect();
     let mut opening = vec![0.0f64; hand.num_dofs()];
     let mut poses = Vec::with_capacity(hand.num_links());
     let mut joints = vec![0.0; hand.num_joints()];
@@ -69,7 +87,7 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
         let mut outside = |s: f64| -> Result<bool, HandError> {
             dofs.copy_from_slice(pregrasp_dofs);
             for &d in &closing {
-                dofs[d] = (pregrasp_dofs[d] - s).max(hand.dofs()[d].min);
+                dofs[d] = (pregrasp_dofs[d] - s).max(open_min[d]);
             }
             for (g, jv) in joints.iter_mut().enumerate() {
                 let j = hand.joint(g).expect("joint");
@@ -79,7 +97,7 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
             let t = proj(&(poses[tip] * tip_local));
             Ok(!inside_convex(&hull, &t) && t.coords.norm() > centroid_r)
         };
-        let s_max = closing.iter().map(|&d| pregrasp_dofs[d] - hand.dofs()[d].min).fold(0.0, f64::max);
+        let s_max = closing.iter().map(|&d| pregrasp_dofs[d] - open_min[d]).fold(0.0, f64::max);
         let s = if outside(0.0)? {
             0.0
         } else {
@@ -117,8 +135,8 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
     let mut out = pregrasp_dofs.to_vec();
     for (d, dof) in hand.dofs().iter().enumerate() {
         if dof.closes {
-            let q = (pregrasp_dofs[d] - opening[d]).max(dof.min);
-            out[d] = q - EXTRA_OPENING_FRACTION * (q - dof.min);
+            let q = (pregrasp_dofs[d] - opening[d]).max(open_min[d]);
+            out[d] = q - EXTRA_OPENING_FRACTION * (q - open_min[d]);
         }
     }
     Ok(out)

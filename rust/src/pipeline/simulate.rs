@@ -186,7 +186,8 @@ pub struct SimResult {
     pub contacts: Vec<SimContact>,
     /// Signed epsilon (-inf without contacts or quality), GraspIt!-scaled wrench space.
     pub epsilon: f64,
-    /// epsilon > fc_delta.
+    /// Force closure with margin: the grasp is force closure and epsilon > fc_delta (so a
+    /// negative fc_delta does not make a non-force-closure grasp count).
     pub force_closure: bool,
     pub quality_status: Option<QualityStatus>,
     /// Largest link penetration (metres) when [`SimOptions::check_penetration`].
@@ -586,15 +587,7 @@ fn queryable<'a>(
 
 /// A prism circumscribing parry's cylinder (axis y), 64 sides.
 fn cylinder_proxy(half_height: f64, radius: f64) -> parry3d_f64::shape::SharedShape {
-    const N: usize = 64;
-    let r = radius / (std::f64::consts::PI / N as f64).cos();
-    let pts: Vec<Point3<f64>> = (0..N)
-        .flat_map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / N as f64;
-            [Point3::new(r * a.cos(), -half_height, r * a.sin()), Point3::new(r * a.cos(), half_height, r * a.sin())]
-        })
-        .collect();
-    parry3d_f64::shape::SharedShape::convex_hull(&pts).expect("a prism is a valid hull")
+    crate::hand::model::cylinder_proxy(half_height, radius).expect("Link::new refuses cylinders without a proxy")
 }
 
 fn obj_aabb(scene: &Scene) -> parry3d_f64::bounding_volume::Aabb {
