@@ -1,0 +1,128 @@
+//! One readable test per bug the fuzzing campaign found (RELIABILITY.md); each failed
+//! before its fix. The raw reproducers are also replayed by `fuzz_corpus.rs`.
+
+use pfc_rs::grid::{ErrorModel, GridAxis};
+use pfc_rs::object::{GraspObject, ObjectOptions};
+use pfc_rs::quality::{self, epsilon::exact_cone_quality, Contact, QualityOptions, QualityStatus, TorqueScale, Wrench};
+
+/// conv{+-s e_k}: force closure with epsilon s / sqrt(6).
+fn cross_polytope(s: f64) -> Vec<Wrench> {
+    (0..12)
+        .map(|i| {
+            let mut w = [0.0; 6];
+            w[i / 2] = if i % 2 == 0 { s } else { -s };
+            w
+        })
+        .collect()
+}
+
+#[test]
+fn wrench_sets_below_the_magnitude_limit_are_refused() {
+    // |w|^2 flushed to 0, so the set passed as all-zero: epsilon 0, "lower_dimensional".
+    assert!(quality::grasp_quality(&cross_polytope(1e-170), &QualityOptions::default()).is_err());
+    assert!(quality::force_closure(&cross_polytope(1e-170), 0.0).is_err());
+    let q = quality::grasp_quality(&cross_polytope(1e-90), &QualityOptions::default()).unwrap();
+    assert_eq!(q.status, QualityStatus::ForceClosure);
+}
+
+#[test]
+fn max_iterations_beyond_u32_does_not_wrap_to_zero() {
+    // `max_iterations as u32` made 2^32 iterations zero: epsilon = +inf.
+    let mut opts = QualityOptions::default();
+    opts.tolerances.max_iterations = 1 << 32;
+    let q = quality::grasp_quality(&cross_polytope(1.0), &opts).unwrap();
+    assert!((q.epsilon - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{q:?}");
+}
+
+#[test]
+fn huge_normals_are_normalised_and_overflowing_torques_refused() {
+    let scale = TorqueScale { center: [0.0; 3], radius_m: 0.05 };
+    // |n|^2 overflowed to inf, n / inf = 0, and the wrenches were NaN.
+    let c = Contact { point: [0.05, 0.0, 0.0], normal: [-1e200, 1e190, 0.0] };
+    let w = quality::contact_wrenches(&[c], 1.0, 8, &scale).unwrap();
+    assert!(w.iter().flatten().all(|v| v.is_finite()));
+    // (p - c) x f / r overflows: an error, not inf wrenches.
+    let c = Contact { point: [1e300, 1e300, 0.0], normal: [0.0, 0.0, 1.0] };
+    let tiny = TorqueScale { center: [-1e300, 0.0, 0.0], radius_m: 1e-10 };
+    assert!(quality::contact_wrenches(&[c], 1.0, 8, &tiny).is_err());
+    assert!(exact_cone_quality(&[c], 1.0, &tiny, &QualityOptions::default()).is_err());
+}
+
+#[test]
+fn exact_cones_stay_finite_for_tiny_mu_with_a_tiny_radius() {
+    // Tangential columns ~1e298 (radius 1e-300) squared to inf inside the disc support,
+    // though mu = 1e-300 times them is ordinary: epsilon came out +inf.
+    let s = 0.5773502691896258;
+    let c = |p: [f64; 3], n: [f64; 3]| Contact { point: p, normal: n };
+    let cs = [
+        c([-0.05, -0.05, -0.05], [s, s, s]),
+        c([0.0, -0.05, 0.05], [0.0, 0.7071067811865475, -0.7071067811865475]),
+        c([-0.05, 0.05, -0.05], [s, -s, s]),
+        c([0.05, -0.05, -0.05], [-s, s, s]),
+        c([-0.05, 0.05, 0.05], [s, -s, -s]),
+    ];
+    let q = exact_cone_quality(&cs, 1e-300, &TorqueScale { center: [0.0; 3], radius_m: 1e-300 }, &QualityOptions::default()).unwrap();
+    assert!(q.epsilon.is_finite() && q.lower.is_finite() && q.upper.is_finite(), "{q:?}");
+}
+
+#[test]
+fn exact_cones_with_overflowing_seeds_are_refused_not_looped_on() {
+    // mu 1e300 x torques 1e298: inf and NaN seeds, whose NaN norms f64::max skipped (scale
+    // 0, accepted), then Wolfe's minor cycles never ended on NaN weights.
+    let c = Contact { point: [0.05, -0.05, -0.05], normal: [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258] };
+    let r = exact_cone_quality(&[c], 1e300, &TorqueScale { center: [0.0; 3], radius_m: 1e-300 }, &QualityOptions::default());
+    assert!(r.is_err(), "{r:?}");
+}
+
+#[test]
+fn exact_cones_with_a_large_mu_stop_at_the_facet_budget() {
+    // 3 contacts, mu 4.86: 1.4 M facets and 3 s (release) before; now a certified bracket.
+    let c = |p: [f64; 3], n: [f64; 3]| Contact { point: p, normal: n };
+    let cs = [c([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0]), c([0.0, 0.0, 0.05], [0.0, 0.0, -1.0]), c([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0])];
+    let q = exact_cone_quality(&cs, 4.858992034536552, &TorqueScale { center: [0.0; 3], radius_m: 0.05 }, &QualityOptions::default()).unwrap();
+    assert!(q.facets as usize <= (1 << 18) + 64, "{q:?}");
+    assert!(q.force_closure && q.lower > 2.06 && q.upper < 2.07 && q.lower <= q.upper, "{q:?}");
+}
+
+#[test]
+fn grid_axes_of_more_than_2_pow_53_steps_are_refused() {
+    // hi - lo + 1 overflowed i64 (a panic in debug, a wrapped length in release).
+    let m = ErrorModel { x_mm: GridAxis { min: -1e300, max: 1e300, step: 1e-300 }, ..Default::default() };
+    assert!(m.validate().is_err());
+    assert_eq!(m.x_mm.len(), usize::MAX); // saturated, no panic
+    let m = ErrorModel { x_mm: GridAxis { min: 1e300, max: 1e300, step: 1.0 }, ..Default::default() };
+    assert!(m.validate().is_err(), "indices beyond i64 gave value 9.2e18 outside [min, max]");
+}
+
+#[test]
+fn merging_with_a_tiny_tolerance_far_from_the_origin_does_not_overflow() {
+    // (c / tol).floor() as i64 saturates; the neighbour cell c + 1 then overflowed.
+    let (v, t) = (vec![[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0], [2.0, 1.0, 1.0]], vec![[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]);
+    let opts = ObjectOptions { merge_tolerance_m: 1e-300, ..Default::default() };
+    let o = GraspObject::with_options(v, t, &opts).unwrap();
+    assert_eq!(o.repair_report().merged_vertices, 0);
+}
+
+#[test]
+fn a_cog_override_too_far_for_f64_is_refused() {
+    let (v, t) = (vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);
+    let opts = ObjectOptions { cog_override: Some([1e300, -1e300, 1e300]), ..Default::default() };
+    assert!(GraspObject::with_options(v, t, &opts).is_err(), "max radius was +inf");
+}
+
+#[test]
+fn nearly_flat_objects_get_no_hull_whose_support_could_miss() {
+    // A 60 x 60 um plate 0.6 nm thick with one corner vertex merged away: parry's hull
+    // passed the 64-direction check but hill climbing along -(1,1,1) missed by the width.
+    let v = vec![
+        [3e-8, -3e-8, 3e-13], [3e-8, -3e-8, -3e-13], [-3e-8, 3e-8, -3e-13], [3e-8, 3e-8, -3e-13],
+        [-3e-8, -3e-8, 3e-13], [3e-8, -3e-8, 3e-13], [-3e-8, 3e-8, 3e-13], [3e-8, 3e-8, 3e-13],
+    ];
+    let t = vec![[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]];
+    let o = GraspObject::new(v, t).unwrap();
+    if let Some(h) = o.convex_hull() {
+        let d = -nalgebra::Vector3::new(1.0, 1.0, 1.0).normalize();
+        let best = o.vertices().iter().map(|p| p.coords.dot(&d)).fold(f64::NEG_INFINITY, f64::max);
+        assert!(h.points()[h.support(&d) as usize].coords.dot(&d) >= best - pfc_rs::object::HULL_SLACK_M);
+    }
+}
