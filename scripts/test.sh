@@ -9,6 +9,20 @@ PY=${PYTHON:-python3}
 echo "== cargo test (Rust core, no Python needed)"
 cargo test --locked
 
+echo "== fuzz smoke run (corpus replay is in cargo test: rust/tests/fuzz_corpus.rs)"
+# Only where cargo-fuzz is installed (stable toolchain, no sanitizer): 3 s per target on top
+# of the kept corpus. Elsewhere the replay above is the whole check. See RELIABILITY.md.
+if cargo fuzz --version >/dev/null 2>&1; then
+    for t in $(cargo fuzz list --fuzz-dir fuzz); do
+        mkdir -p target/fuzz-smoke/"$t"   # new inputs go here, the kept corpus stays as is
+        cargo fuzz run --fuzz-dir fuzz --sanitizer none "$t" target/fuzz-smoke/"$t" fuzz/corpus/"$t" -- \
+            -timeout=3 -max_total_time=3 -max_len=4096 -rss_limit_mb=4096 2>&1 | grep -E "^Done|ERROR|panicked" || true
+        [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "fuzz target $t failed (artifact in fuzz/artifacts/$t)"; exit 1; }
+    done
+else
+    echo "cargo-fuzz not installed: skipped"
+fi
+
 echo "== pip install .[test] into .venv"
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
