@@ -46,7 +46,8 @@ def wrench_sets(draw, specials=True):
         w = rng.normal(size=(n, d)) @ rng.normal(size=(d, 6))
     else:
         w = np.array(draw(st.lists(any_float, min_size=6 * n, max_size=6 * n)), dtype=float).reshape(n, 6)
-    return w * 2.0 ** draw(st.integers(-60, 60))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return w * 2.0 ** draw(st.integers(-60, 60))
 
 
 @FAST
@@ -140,7 +141,7 @@ def test_object_mesh_valid_or_value_error(mesh, merge, radius):
     except DOCUMENTED:
         return
     assert math.isfinite(o.max_radius_m) and o.max_radius_m > 0
-    assert np.all(np.isfinite(o.center_of_gravity))
+    assert np.all(np.isfinite(o.cog))
 
 
 # ---------------------------------------------------------------------------
