@@ -1,6 +1,7 @@
 """Type stubs of the compiled extension (the binding layer over the Rust core)."""
 
 from collections.abc import Sequence
+from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
@@ -68,6 +69,7 @@ class Hand:
         self, joints: NDArray[np.float64], palm_pose: NDArray[np.float64] | None = None
     ) -> list[tuple[NDArray[np.float64], NDArray[np.int64]]]: ...
     def initial_posture(self, pregrasp_dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def describe(self) -> dict[str, Any]: ...
 
 class Object:
     def __init__(

@@ -125,6 +125,13 @@ class Hand:
         pose = None if palm_pose is None else np.ascontiguousarray(palm_pose, dtype=np.float64)
         return [trimesh.Trimesh(v, f, process=False) for v, f in self._core.link_meshes(_opt1(joints), pose)]
 
+    def describe(self) -> dict:
+        """The hand description as plain data (chains, DH joints with limits, coupling ratios
+        and breakaway flags, DOFs, each link's convex parts as meshes in its link frame), so
+        another simulator builds the same hand (see :mod:`pfc_rs.lift`); the keys are those
+        of ``_core.Hand.describe``."""
+        return self._core.describe()
+
     def initial_posture(self, pregrasp_dofs) -> np.ndarray:
         """Phase 1a's opened posture for given pre-grasp DOFs (paper Fig. 2)."""
         return self._core.initial_posture(np.ascontiguousarray(pregrasp_dofs, dtype=np.float64))

@@ -213,6 +213,80 @@ impl Hand {
             .collect())
     }
 
+    /// The whole description as plain data, so another simulator (the MuJoCo lift test,
+    /// `pfc_rs.lift`) builds the same hand: a dict with `name`, `mu`, `approach` (3,),
+    /// `dofs` (list of {name, min, max, closes}; radians), `palm` ({name, index 0, parts})
+    /// and `chains` (list of {name, base (4x4, palm frame, metres), joints, links}). A joint
+    /// is {index (global), d, a (metres), alpha, theta_offset (radians), dof, ratio, min, max
+    /// (joint value limits, radians, the DH offset excluded), breakaway}; joint k is followed by
+    /// link k, whose frame is the frame after joint k's DH transform
+    /// `Rz(ratio * dof + theta_offset) Tz(d) Tx(a) Rx(alpha)`. A link is {name, index
+    /// (global), parts}; each part is (vertices (n, 3), faces (m, 3)), the closed convex
+    /// mesh of one convex piece in its link frame (metres; round shapes to 24 segments).
+    fn describe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let h = &self.inner;
+        let parts_of = |link: &pfc_rs::hand::Link| -> PyResult<Bound<'py, PyList>> {
+            let out = PyList::empty(py);
+            for part in link.parts() {
+                let (v, t) = part.mesh();
+                let faces = Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
+                out.append((points_array(py, v.iter().map(|p| [p.x, p.y, p.z])), faces))?;
+            }
+            Ok(out)
+        };
+        let d = PyDict::new(py);
+        d.set_item("name", h.name())?;
+        d.set_item("mu", h.mu())?;
+        d.set_item("approach", PyArray1::from_slice(py, h.approach().as_slice()))?;
+        let dofs = PyList::empty(py);
+        for dof in h.dofs() {
+            let dd = PyDict::new(py);
+            dd.set_item("name", &dof.name)?;
+            dd.set_item("min", dof.min)?;
+            dd.set_item("max", dof.max)?;
+            dd.set_item("closes", dof.closes)?;
+            dofs.append(dd)?;
+        }
+        d.set_item("dofs", dofs)?;
+        let palm = PyDict::new(py);
+        palm.set_item("name", h.palm().name())?;
+        palm.set_item("index", 0)?;
+        palm.set_item("parts", parts_of(h.palm())?)?;
+        d.set_item("palm", palm)?;
+        let chains = PyList::empty(py);
+        for (c, ch) in h.chains().iter().enumerate() {
+            let cd = PyDict::new(py);
+            cd.set_item("name", &ch.name)?;
+            cd.set_item("base", matrix_of_pose(py, &ch.base))?;
+            let joints = PyList::empty(py);
+            let links = PyList::empty(py);
+            for (k, (j, l)) in ch.joints.iter().zip(&ch.links).enumerate() {
+                let jd = PyDict::new(py);
+                jd.set_item("index", h.joint_index(c, k))?;
+                jd.set_item("d", j.dh.d)?;
+                jd.set_item("a", j.dh.a)?;
+                jd.set_item("alpha", j.dh.alpha)?;
+                jd.set_item("theta_offset", j.dh.theta_offset)?;
+                jd.set_item("dof", j.dof)?;
+                jd.set_item("ratio", j.ratio)?;
+                jd.set_item("min", j.limits.0)?;
+                jd.set_item("max", j.limits.1)?;
+                jd.set_item("breakaway", j.breakaway)?;
+                joints.append(jd)?;
+                let ld = PyDict::new(py);
+                ld.set_item("name", l.name())?;
+                ld.set_item("index", h.link_index(c, k))?;
+                ld.set_item("parts", parts_of(l)?)?;
+                links.append(ld)?;
+            }
+            cd.set_item("joints", joints)?;
+            cd.set_item("links", links)?;
+            chains.append(cd)?;
+        }
+        d.set_item("chains", chains)?;
+        Ok(d)
+    }
+
     /// Phase 1a's initial posture (DOFs, radians) for pre-grasp DOFs (paper Fig. 2).
     fn initial_posture<'py>(&self, py: Python<'py>, pregrasp_dofs: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let d = approach::initial_posture(&self.inner, &vec_f64(&pregrasp_dofs)).map_err(value_error)?;
