@@ -1,0 +1,251 @@
+"""Many lift trials: pose errors per object, parallel processes, resumable Parquet parts.
+
+Layout of a lift directory (by default ``RUN/lift/`` next to a P(fc) run)::
+
+    lift.json          settings, seed, trials per grasp, which grasps, status
+    parts/<key>.parquet  the trials of one grasp (key: SHA-256 of everything they depend on)
+    trials.parquet     one row per trial (every grasp of this lift run, in order)
+    grasps.parquet     one row per grasp: success counts and rates, the P(fc) run's columns
+
+A rerun with the same settings reuses every part whose key matches (a changed grasp, mesh,
+seed, trial count or setting gives a new key, so nothing stale is mixed in).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import os
+import zlib
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from pfc_rs.lift.options import LiftOptions
+
+TRIALS_FILE, GRASPS_FILE, CONFIG_FILE = "trials.parquet", "grasps.parquet", "lift.json"
+
+_SCHEMA = {
+    "object": pl.String, "grasp_id": pl.String, "trial": pl.Int64, "dx_mm": pl.Float64, "dy_mm": pl.Float64,
+    "dtheta_deg": pl.Float64, "status": pl.String, "success": pl.Boolean, "slip_m": pl.Float64,
+    "height_gain_m": pl.Float64, "n_contacts": pl.Int64, "n_contact_links": pl.Int64, "n_contacts_closed": pl.Int64,
+    "t_loss_s": pl.Float64, "max_penetration_m": pl.Float64, "approach_contact": pl.Boolean, "phase2b_ran": pl.Boolean,
+    "close_time_s": pl.Float64, "sim_time_s": pl.Float64, "steps": pl.Int64, "wall_s": pl.Float64,
+    "kinematic_fc": pl.Boolean, "kinematic_epsilon": pl.Float64, "kinematic_status": pl.String,
+}
+
+
+def perturbations(object_id: str, n: int, seed: int = 0) -> np.ndarray:
+    """The ``n`` pose errors (rows dx_mm, dy_mm, dtheta_deg) of an object's trials: uniform
+    over the paper's box (:meth:`pfc_rs.grid.ErrorModel.uniform`), seeded by ``seed`` and the
+    object id, so both grasps of an object see the same errors (as in the paper, Sec. IV)."""
+    from pfc_rs.grid import ErrorModel
+
+    s = zlib.crc32(f"{int(seed)}/{object_id}".encode())
+    p = ErrorModel.uniform(int(n), seed=s).poses()
+    return np.stack([p["dx_mm"].to_numpy(), p["dy_mm"].to_numpy(), p["dtheta_deg"].to_numpy()], axis=1)
+
+
+def _grasp_json(g) -> str:
+    from pfc_rs import graspdb
+
+    return graspdb.grasp_to_json(g, indent=None)
+
+
+def task_key(options: LiftOptions, loaded, grasp, errors: np.ndarray) -> str:
+    """SHA-256 of everything a grasp's trials depend on."""
+    from pfc_rs.lift.scene import mesh_digest
+
+    h = hashlib.sha256()
+    h.update(options.digest().encode())
+    h.update(mesh_digest(loaded.vertices, loaded.faces).encode())
+    h.update(np.asarray(loaded.up, dtype=np.float64).tobytes())
+    h.update(_grasp_json(grasp).encode())
+    h.update(np.ascontiguousarray(errors, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+# one scene per object and process
+_SCENES: dict = {}
+
+
+def _scene_for(loaded, options: LiftOptions, cache):
+    from pfc_rs.lift.scene import build_scene, mesh_digest
+    from pfc_rs.pipeline import GraspObject, Hand
+
+    key = (mesh_digest(loaded.vertices, loaded.faces), tuple(loaded.up), options.digest())
+    if key not in _SCENES:
+        _SCENES.clear()  # objects come in order: keep one
+        hand, obj = Hand.barrett(), GraspObject(loaded)
+        _SCENES[key] = (hand, obj, build_scene(hand, obj, options, cache=cache))
+    return _SCENES[key]
+
+
+def _run_task(loaded, object_id: str, grasp, errors: np.ndarray, options: LiftOptions, cache) -> list[dict]:
+    from pfc_rs.lift.trial import run_trial
+
+    hand, obj, scene = _scene_for(loaded, options, cache)
+    rows = []
+    for i, (dx, dy, dt) in enumerate(errors):
+        r = run_trial(scene, hand, obj, grasp, (dx * 1e-3, dy * 1e-3, np.radians(dt)))
+        rows.append(dict(r, object=object_id, grasp_id=grasp.grasp_id, trial=i, dx_mm=float(dx), dy_mm=float(dy),
+                         dtheta_deg=float(dt)))
+    return rows
+
+
+def _frame(rows: list[dict]) -> pl.DataFrame:
+    cols = {k: [r.get(k) for r in rows] for k in _SCHEMA}
+    return pl.DataFrame(cols, schema=_SCHEMA)
+
+
+def _write(path: Path, df: pl.DataFrame) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    df.write_parquet(tmp)
+    os.replace(tmp, path)
+
+
+def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10, seed: int = 0, out_dir=None,
+                workers: int | None = None, progress: bool | None = None, cache=None) -> pl.DataFrame:
+    """Lift trials of many grasps; returns one row per trial (columns: object, grasp_id,
+    trial, dx_mm, dy_mm, dtheta_deg, then :func:`pfc_rs.lift.run_trial`'s record).
+
+    ``items``: ``[(object_id, GraspObject, [grasp records]), ...]`` (Barrett records of the
+    grasp database). Each object gets ``n_trials`` pose errors from :func:`perturbations`
+    (``seed``), shared by its grasps. ``workers`` processes (default: the CPU count; 1 runs
+    in this process); each grasp's trials run in one process, in order, so results do not
+    depend on ``workers``. ``out_dir``: write and reuse ``parts/`` there (resumable; see
+    the module doc) and ``trials.parquet``. ``cache``: the CoACD cache directory
+    (:func:`pfc_rs.lift.scene.cache_dir`)."""
+    from pfc_rs.lift.scene import decompose
+    from pfc_rs.progress import Progress
+
+    o = options or LiftOptions()
+    out = None if out_dir is None else Path(out_dir)
+    tasks = []
+    for oid, obj, grasps in items:
+        errs = perturbations(oid, n_trials, seed)
+        for g in grasps:
+            tasks.append((task_key(o, obj.loaded, g, errs), oid, obj, g, errs))
+    done: dict[str, pl.DataFrame] = {}
+    todo = []
+    for t in tasks:
+        p = None if out is None else out / "parts" / f"{t[0][:32]}.parquet"
+        if p is not None and p.exists():
+            try:
+                done[t[0]] = pl.read_parquet(p)
+                continue
+            except Exception:  # noqa: BLE001 - a damaged part is recomputed
+                pass
+        todo.append(t)
+    seen = set()
+    for _, _, obj, _, _ in todo:  # decompose once, here, so workers only read the cache
+        k = id(obj)
+        if k not in seen:
+            seen.add(k)
+            decompose(obj.loaded.mesh, o, cache)
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    with Progress(len(tasks) * n_trials, "trials", quiet=(not progress) if progress is not None else None) as bar:
+        bar.update(len(done) * n_trials)
+
+        def finish(t, rows):
+            df = _frame(rows)
+            if out is not None:
+                _write(out / "parts" / f"{t[0][:32]}.parquet", df)
+            done[t[0]] = df
+            bar.update(n_trials)
+
+        if n_workers == 1:
+            for t in todo:
+                finish(t, _run_task(t[2].loaded, t[1], t[3], t[4], o, cache))
+        else:
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=mp.get_context("spawn")) as pool:
+                futs = {pool.submit(_run_task, t[2].loaded, t[1], t[3], t[4], o, cache): t for t in todo}
+                for f in cf.as_completed(futs):
+                    finish(futs[f], f.result())
+    frames = [done[t[0]] for t in tasks]
+    trials = pl.concat(frames, how="vertical_relaxed") if frames else _frame([])
+    if out is not None:
+        _write(out / TRIALS_FILE, trials)
+    return trials
+
+
+def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best") -> tuple[list, dict]:
+    """The grasps to lift and each one's role: ``which="best"`` (needs P(fc) results): per
+    object the epsilon-best and the P(fc)-best grasp (:func:`pfc_rs.analysis.best_choices`);
+    ``"all"``: every grasp. Roles: ``{grasp_id: "epsilon_best" | "pfc_best" | "both" | ""}``."""
+    from pfc_rs import analysis
+
+    role: dict[str, str] = {g.grasp_id: "" for g in grasps}
+    if results is not None:
+        for r in analysis.best_choices(results).iter_rows(named=True):
+            e, p = r["best_by_epsilon"], r["best_by_pfc"]
+            if e == p:
+                role[e] = "both"
+            else:
+                role[e], role[p] = "epsilon_best", "pfc_best"
+    if which == "best":
+        if results is None:
+            raise ValueError("lifting the epsilon-best and P(fc)-best grasps needs a P(fc) run (results); use which='all'")
+        chosen = [g for g in grasps if role.get(g.grasp_id)]
+    elif which == "all":
+        chosen = list(grasps)
+    else:
+        raise ValueError(f"which must be 'best' or 'all', got {which!r}")
+    return chosen, role
+
+
+def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | None = None, which: str = "best",
+             options: LiftOptions | None = None, n_trials: int = 10, seed: int = 0, workers: int | None = None,
+             progress: bool | None = None, cache=None, meta: dict | None = None) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """The lift study of a grasp database (``grasps``, records) on ``objects``
+    (``{object_id: GraspObject}``), optionally with its P(fc) ``results``: selects the grasps
+    (:func:`select_grasps`), runs :func:`lift_grasps` into ``out_dir`` and writes
+    ``grasps.parquet`` (per-grasp summary, :func:`pfc_rs.lift.summarize`) and ``lift.json``.
+    Returns (trials, grasp summary)."""
+    from pfc_rs.lift.analysis import summarize
+
+    o = options or LiftOptions()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    chosen, role = select_grasps(grasps, results, which)
+    if not chosen:
+        raise ValueError("no grasp to lift")
+    by_obj: dict[str, list] = {}
+    for g in chosen:
+        if g.object_id not in objects:
+            raise ValueError(f"grasp {g.grasp_id}: object {g.object_id!r} not given")
+        by_obj.setdefault(g.object_id, []).append(g)
+    config = {"options": o.to_dict(), "n_trials": n_trials, "seed": seed, "which": which,
+              "n_grasps": len(chosen), "objects": sorted(by_obj), **(meta or {})}
+    _write_json(out / CONFIG_FILE, dict(config, status="partial"))
+    trials = lift_grasps([(oid, objects[oid], gs) for oid, gs in by_obj.items()], o, n_trials=n_trials, seed=seed,
+                         out_dir=out, workers=workers, progress=progress, cache=cache)
+    # Without a P(fc) run the database's planned epsilon still goes beside each grasp.
+    known = results if results is not None else pl.DataFrame(
+        {"grasp_id": [g.grasp_id for g in chosen], "planned_epsilon": [g.planned_epsilon for g in chosen]},
+        schema={"grasp_id": pl.String, "planned_epsilon": pl.Float64})
+    summary = summarize(trials, known, role)
+    _write(out / GRASPS_FILE, summary)
+    _write_json(out / CONFIG_FILE, dict(config, status="complete"))
+    return trials, summary
+
+
+def _write_json(path: Path, d: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(d, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def read_lift(lift_dir) -> tuple[pl.DataFrame, pl.DataFrame, dict]:
+    """(trials, grasp summary, lift.json) of a finished lift directory; a ValueError naming
+    what is missing otherwise."""
+    d = Path(lift_dir)
+    missing = [f for f in (TRIALS_FILE, GRASPS_FILE, CONFIG_FILE) if not (d / f).exists()]
+    if missing:
+        raise ValueError(f"{d}: not a finished lift run ({', '.join(missing)} missing; rerun `pfc lift` to resume)")
+    return pl.read_parquet(d / TRIALS_FILE), pl.read_parquet(d / GRASPS_FILE), json.loads((d / CONFIG_FILE).read_text())
