@@ -866,6 +866,77 @@ def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: st
     click.echo(msg)
 
 
+@cli.command("lift")
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
+              help="Object meshes (default: the run's, else built-in objects).")
+@click.option("--out", "out", type=click.Path(path_type=Path), default=None,
+              help="Lift directory (default: RUN/lift; for a database, <db stem>_lift beside it). A rerun resumes.")
+@click.option("--trials", "n_trials", type=click.IntRange(1, 1000), default=10, show_default=True,
+              help="Trials per grasp (the paper: up to 10).")
+@click.option("--grasps", "which", type=click.Choice(["best", "all"]), default=None,
+              help="best: each object's epsilon-best and P(fc)-best grasp (the default for a run); all: every grasp "
+                   "(the default for a database).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the pose errors.")
+@click.option("--workers", type=click.IntRange(1), default=None, help="Processes (default: the CPU count).")
+@click.option("--density", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Object density in kg/m^3 (default: LiftOptions.density_kg_m3, 500).")
+@click.option("--render/--no-render", "render", default=True, show_default=True,
+              help="Render a held and a failed trial (headless; skipped with a message without OpenGL).")
+@_quiet
+def lift_cmd(source: Path, objects_dir: Path | None, out: Path | None, n_trials: int, which: str | None, seed: int,
+             workers: int | None, density: float | None, render: bool, quiet: bool) -> None:
+    """The paper's lift test (Sec. IV) in MuJoCo, on a P(fc) run (RUN) or a grasp database (DB).
+
+    Each grasp is executed in physics on its object resting on a table under pose errors
+    drawn from the error model, lifted 15 cm and held 2 s (pfc_rs.lift; needs the `lift`
+    extra). Writes trials.parquet, grasps.parquet, report.md/.html (Table I from physics)
+    into the lift directory."""
+    from pfc_rs import graspdb
+    from pfc_rs import lift as lifting
+
+    results, meta = None, {}
+    if source.is_dir():
+        results = _load_results(source)
+        meta = _read_json(source / RUN_FILE) if (source / RUN_FILE).exists() else {}
+        if not meta.get("database"):
+            raise PfcError(f"{source}: the run records no grasp database ({RUN_FILE})")
+        db, out = Path(meta["database"]), out or source / "lift"
+        if objects_dir is None and meta.get("objects") not in (None, "built-in") and Path(str(meta["objects"])).is_dir():
+            objects_dir = Path(meta["objects"])
+    else:
+        db, out = source, out or source.with_name(source.stem + "_lift")
+    grasps = _read_db(db)
+    if results is not None:
+        grasps = [g for g in grasps if g.grasp_id in set(results["grasp_id"].to_list())]
+    ids = list(dict.fromkeys(g.object_id for g in grasps))
+    opts = MeshOptions(meta.get("units"), meta.get("scale"), tuple(meta["up"]) if meta.get("up") else None,
+                       bool(meta.get("allow_open")), bool(meta.get("allow_any_size")), bool(meta.get("allow_mesh_mismatch")))
+    objs = _resolve_objects(ids, objects_dir, {g.object_id: g.metadata.get("units", "m") for g in grasps}, opts,
+                            graspdb.object_fingerprints(grasps))
+    options = lifting.LiftOptions() if density is None else lifting.LiftOptions(density_kg_m3=density)
+    t0 = time.perf_counter()
+    try:
+        trials, _ = lifting.run_lift(grasps, objs, out, results=results, which=which or ("best" if results is not None else "all"),
+                                     options=options, n_trials=n_trials, seed=seed, workers=workers,
+                                     progress=False if quiet else None, meta={"source": str(source.resolve()),
+                                                                               "database": str(db.resolve())})
+    except ImportError as e:
+        raise PfcError(f"{e} (pip install \"pfc_rs[lift]\")") from None
+    wall = time.perf_counter() - t0
+    renders = []
+    if render:
+        paths, msg = lifting.render_examples(trials, objs, grasps, out / "figures", options=options)
+        renders = [p for p in paths if p is not None and str(p).endswith(".png")]
+        _say(f"pfc: {msg}")
+    sec = lifting.write_report(out, renders=renders)
+    for line in sec["lines"]:
+        click.echo(line)
+    click.echo(f"{trials.height} trials of {trials['grasp_id'].n_unique()} grasps in {wall:.0f} s "
+               f"({trials['wall_s'].sum() / max(trials.height, 1):.2f} core-s per trial); outputs in {out}/: trials.parquet, "
+               f"grasps.parquet, report.md, report.html")
+
+
 @cli.command("import-graspit")
 @click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
