@@ -44,18 +44,18 @@ def record(gid, pose, dofs, contacts=None, links=None, obj="cube"):
                          planned_contact_links=None if links is None else tuple(links))
 
 
-def power_grasp():
+def power_grasp(sign: float = 1.0, h: float = CUBE_M / 2):
     """Centred over the cube, palm down 4 cm above its top, fingers open: the three fingers
-    close around its sides (planned contacts on the fingertips: no phase 2b)."""
-    h = CUBE_M / 2
-    g = look_at_grasp([0, 0, h], [0, 0, 1], standoff_m=0.04, dofs=[0, 0, 0, 0])
+    close around its sides (planned contacts on the fingertips: no phase 2b). ``sign``: the
+    object's up is +z (1) or -z (-1)."""
+    g = look_at_grasp([0, 0, sign * h], [0, 0, sign], standoff_m=0.04, dofs=[0, 0, 0, 0])
     return record("power", g.pose, [0, 0, 0, 0], [[0.025, h, 0], [-0.025, h, 0], [0, -h, 0]], [3, 6, 8])
 
 
-def air_grasp():
+def air_grasp(sign: float = 1.0, h: float = CUBE_M / 2):
     """A fingertip grasp planned 25 cm above the cube: it closes on air."""
-    g = look_at_grasp([0, 0, CUBE_M / 2], [0, 0, 1], standoff_m=0.25, dofs=[0, 0.5, 0.5, 0.5])
-    return record("air", g.pose, [0, 0.5, 0.5, 0.5], [[0, 0.03, 0.04], [0, -0.03, 0.04]], [3, 8])
+    g = look_at_grasp([0, 0, sign * h], [0, 0, sign], standoff_m=0.25, dofs=[0, 0.5, 0.5, 0.5])
+    return record("air", g.pose, [0, 0.5, 0.5, 0.5], [[0, 0.03, sign * 0.04], [0, -0.03, sign * 0.04]], [3, 8])
 
 
 def test_hand_in_mujoco_is_the_core_hand(hand, cube):
@@ -230,9 +230,13 @@ def test_pfc_lift_on_a_database_and_on_a_run(tmp_path):
 
     objs = tmp_path / "objs"
     objs.mkdir()
-    trimesh.creation.box((CUBE_M, CUBE_M, CUBE_M)).export(objs / "cube.stl")
+    # Flatter than a cube, so its stable pose (the CLI's default up) is +-z; grasps from above.
+    trimesh.creation.box((CUBE_M, CUBE_M, 0.06)).export(objs / "cube.stl")
+    from pfc_rs import objects
+
+    sign = float(np.sign(objects.load_object(objs / "cube.stl").up[2]))
     db = tmp_path / "db.parquet"
-    graspdb.write_database(db, [power_grasp(), air_grasp()])
+    graspdb.write_database(db, [power_grasp(sign, 0.03), air_grasp(sign, 0.03)])
     assert main(["lift", str(db), "--objects", str(objs), "--trials", "1", "--workers", "1", "--no-render", "-q"]) == 0
     out = tmp_path / "db_lift"
     t = pl.read_parquet(out / "trials.parquet")
@@ -244,3 +248,17 @@ def test_pfc_lift_on_a_database_and_on_a_run(tmp_path):
     s = pl.read_parquet(run / "lift" / "grasps.parquet")
     assert set(s["role"]) <= {"epsilon_best", "pfc_best", "both"} and s.height >= 1
     assert "p_fc" in s.columns and "Table I" in (run / "lift" / "report.md").read_text()
+
+
+def test_grasps_through_the_table_are_unreachable_and_fail(hand, cube):
+    """A grasp planned from below (the planner knows no table) cannot be executed: it is
+    not table-reachable, and its trial fails at once as an initial collision."""
+    from pfc_rs.lift.trial import table_reachable
+
+    obj, scene, _ = cube
+    h = CUBE_M / 2
+    g = look_at_grasp([0, 0, -h], [0, 0, -1], standoff_m=0.01)
+    below = record("below", g.pose, [0, 0, 0, 0], [[0, 0, -h]], [0])
+    assert table_reachable(scene, hand, obj, power_grasp()) and not table_reachable(scene, hand, obj, below)
+    r = lift.run_trial(scene, hand, obj, below)
+    assert r["status"] == "initial_collision" and not r["success"]

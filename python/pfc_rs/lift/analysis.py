@@ -167,8 +167,8 @@ def figure(summary: pl.DataFrame, path) -> Path:
             r = summary.filter((pl.col("object") == o) & pl.col("role").is_in(list(roles)))
             if r.height:
                 rate.append(r["success_rate"][0])
-                lo.append(r["success_rate"][0] - r["ci_low"][0])
-                hi.append(r["ci_high"][0] - r["success_rate"][0])
+                lo.append(max(0.0, r["success_rate"][0] - r["ci_low"][0]))
+                hi.append(max(0.0, r["ci_high"][0] - r["success_rate"][0]))
             else:
                 rate.append(np.nan), lo.append(0), hi.append(0)
         ax.bar(x + off, rate, 0.38, yerr=[lo, hi], capsize=2, label=label, color=colour, alpha=0.85)
@@ -243,6 +243,10 @@ def report_section(lift, figdir, *, renders: list | None = None, level: int = 2)
              f"{_f(opts.get('lift_height_m'), 'g')} m above the table after a {_f(opts.get('hold_s'), 'g')} s hold, slip at "
              f"most {_f(opts.get('max_slip_m'), 'g')} m; mu {_f(opts.get('mu'), 'g')}, density "
              f"{_f(opts.get('density_kg_m3'), 'g')} kg/m^3. Physics model: `pfc_rs.lift` (README).")
+    if config.get("n_grasps_checked"):
+        setup += (f" {config['n_grasps_unreachable']} of {config['n_grasps_checked']} planned grasps would put the hand "
+                  f"through the table (the planner knows no table); with --grasps best the two choices are made among "
+                  f"the others, and {len(config.get('objects_without_reachable_grasp', []))} objects have none.")
     lines = []
     if totals.get("n_objects"):
         mc = totals["mcnemar"]

@@ -174,14 +174,33 @@ def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10
     return trials
 
 
-def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best") -> tuple[list, dict]:
+def reachability(grasps: list, objects: dict, options: LiftOptions | None = None, cache=None) -> dict[str, bool]:
+    """``{grasp_id: the planned motion clears the table}`` (:func:`pfc_rs.lift.trial.table_reachable`)."""
+    from pfc_rs.lift.scene import build_scene
+    from pfc_rs.lift.trial import table_reachable
+    from pfc_rs.pipeline import Hand
+
+    hand, out, scenes = Hand.barrett(), {}, {}
+    for g in grasps:
+        if g.object_id not in scenes:
+            scenes[g.object_id] = build_scene(hand, objects[g.object_id], options, cache=cache)
+        out[g.grasp_id] = table_reachable(scenes[g.object_id], hand, objects[g.object_id], g)
+    return out
+
+
+def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best",
+                  reachable: dict | None = None) -> tuple[list, dict]:
     """The grasps to lift and each one's role: ``which="best"`` (needs P(fc) results): per
-    object the epsilon-best and the P(fc)-best grasp (:func:`pfc_rs.analysis.best_choices`);
-    ``"all"``: every grasp. Roles: ``{grasp_id: "epsilon_best" | "pfc_best" | "both" | ""}``."""
+    object the epsilon-best and the P(fc)-best grasp (:func:`pfc_rs.analysis.best_choices`)
+    among the grasps whose motion clears the table (``reachable``, when given: as the
+    paper's experimenters could only try those); ``"all"``: every grasp. Roles:
+    ``{grasp_id: "epsilon_best" | "pfc_best" | "both" | ""}``."""
     from pfc_rs import analysis
 
     role: dict[str, str] = {g.grasp_id: "" for g in grasps}
-    if results is not None:
+    if results is not None and reachable is not None:
+        results = results.filter(pl.col("grasp_id").is_in([k for k, v in reachable.items() if v]))
+    if results is not None and results.height:
         for r in analysis.best_choices(results).iter_rows(named=True):
             e, p = r["best_by_epsilon"], r["best_by_pfc"]
             if e == p:
@@ -212,16 +231,20 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
     o = options or LiftOptions()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    chosen, role = select_grasps(grasps, results, which)
+    reach = reachability([g for g in grasps if g.object_id in objects], objects, o, cache)
+    chosen, role = select_grasps(grasps, results, which, reach)
     if not chosen:
-        raise ValueError("no grasp to lift")
+        raise ValueError("no grasp to lift (with --grasps best: no grasp whose motion clears the table)")
     by_obj: dict[str, list] = {}
     for g in chosen:
         if g.object_id not in objects:
             raise ValueError(f"grasp {g.grasp_id}: object {g.object_id!r} not given")
         by_obj.setdefault(g.object_id, []).append(g)
     config = {"options": o.to_dict(), "n_trials": n_trials, "seed": seed, "which": which,
-              "n_grasps": len(chosen), "objects": sorted(by_obj), **(meta or {})}
+              "n_grasps": len(chosen), "objects": sorted(by_obj),
+              "n_grasps_unreachable": sum(not v for v in reach.values()), "n_grasps_checked": len(reach),
+              "objects_without_reachable_grasp": sorted({g.object_id for g in grasps if g.object_id in objects}
+                                                        - set(by_obj)), **(meta or {})}
     _write_json(out / CONFIG_FILE, dict(config, status="partial"))
     trials = lift_grasps([(oid, objects[oid], gs) for oid, gs in by_obj.items()], o, n_trials=n_trials, seed=seed,
                          out_dir=out, workers=workers, progress=progress, cache=cache)
@@ -230,6 +253,8 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
         {"grasp_id": [g.grasp_id for g in chosen], "planned_epsilon": [g.planned_epsilon for g in chosen]},
         schema={"grasp_id": pl.String, "planned_epsilon": pl.Float64})
     summary = summarize(trials, known, role)
+    summary = summary.with_columns(pl.Series("table_reachable", [reach.get(g) for g in summary["grasp_id"]],
+                                             dtype=pl.Boolean))
     _write(out / GRASPS_FILE, summary)
     _write_json(out / CONFIG_FILE, dict(config, status="complete"))
     return trials, summary

@@ -358,6 +358,36 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
                 approach_contact=approach_contact, phase2b_ran=ran_2b, close_time_s=close_time)
 
 
+def table_reachable(scene: Scene, hand, obj, grasp) -> bool:
+    """Whether the planned motion clears the table: the hand at the initial pose (initial
+    posture) and at the pre-grasp (pre-grasp DOFs), the object unperturbed, touches no table.
+    Planners that know no table (GraspIt!'s, ours, as the CGDB's) also plan grasps from
+    below or beside a flat object that no hand could execute on a table."""
+    import mujoco
+
+    from pfc_rs.pipeline import simulate
+
+    m, d = scene.model, scene.data
+    pose_obj, pre_dofs, _, _ = grasp_parts(grasp)
+    kin0 = simulate(hand, obj, _planned(grasp))
+    backoff = float(kin0.raw["backoff_m"]) if np.isfinite(kin0.raw["backoff_m"]) else 0.0
+    w = scene.world_from_object
+    plan = w @ pose_obj
+    a = plan[:3, :3] @ np.asarray(scene.hand_desc["approach"], dtype=np.float64)
+    init = plan.copy()
+    init[:3, 3] -= a * backoff
+    sim = _Sim(scene)
+    for pose, dofs in ((init, np.asarray(kin0.raw["initial_dofs"], dtype=np.float64)), (plan, pre_dofs)):
+        mujoco.mj_resetData(m, d)
+        _set_free(d, scene.object_qpos, w)
+        _set_free(d, scene.palm_qpos, pose)
+        d.qpos[scene.joint_qpos] = np.asarray(hand._core.joint_values(dofs))
+        mujoco.mj_forward(m, d)
+        if sim.contacts()[1]:
+            return False
+    return True
+
+
 def drop_test(scene: Scene, height_m: float = 0.03, duration_s: float = 1.5) -> dict:
     """The object alone (the hand parked 1 m above the table), released ``height_m`` above
     its resting pose: it must fall to the table and stay. Returns ``rest_offset_m`` (centre
