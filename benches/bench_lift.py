@@ -1,0 +1,84 @@
+"""The MuJoCo lift test: trials per second per core on typical objects, and an estimate for
+the paper-scale lift study (96 objects x 2 grasps x 10 trials).
+
+    python benches/bench_lift.py [--objects drill mug hammer] [--grasps 2] [--trials 5] [--json out.json]
+
+For each object: the Eigengrasp planner's top grasps (``--grasps``, seed 0), then
+``--trials`` pose errors per grasp, one process (single core). Reported: CoACD time (first
+decomposition, not cached: a temporary cache), convex parts, scene build time, per trial
+wall time, simulated time, steps per second, contacts at the end, successes; and the
+study estimate ``96 x 2 x 10 x median trial time / cores``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import tempfile
+import time
+
+import numpy as np
+
+from pfc_rs import datasets, lift
+from pfc_rs.lift.scene import decompose
+from pfc_rs.pipeline import GraspObject, Hand
+from pfc_rs.planner import plan
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", nargs="+", default=["drill", "mug", "hammer"])
+    ap.add_argument("--grasps", type=int, default=2)
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    hand = Hand.barrett()
+    rows, per_trial = [], []
+    with tempfile.TemporaryDirectory() as cache:
+        for name in args.objects:
+            b = datasets.get(name)
+            obj = GraspObject.from_mesh(b.mesh, name, up=b.up)
+            t = time.perf_counter()
+            parts = decompose(obj.loaded.mesh, cache=cache)
+            t_coacd = time.perf_counter() - t
+            t = time.perf_counter()
+            scene = lift.build_scene(hand, obj, cache=cache)
+            t_build = time.perf_counter() - t
+            grasps = plan(hand, obj, args.grasps, seed=0, object_id=name, quiet=True)
+            errs = lift.perturbations(name, args.trials, seed=0)
+            recs = []
+            for g in grasps:
+                for dx, dy, dt in errs:
+                    recs.append(lift.run_trial(scene, hand, obj, g, (dx * 1e-3, dy * 1e-3, math.radians(dt))))
+            walls = [r["wall_s"] for r in recs]
+            per_trial += walls
+            row = {"object": name, "triangles": int(len(obj.loaded.faces)), "convex_parts": len(parts),
+                   "coacd_s": t_coacd, "build_s": t_build, "trials": len(recs),
+                   "median_trial_s": float(np.median(walls)), "mean_trial_s": float(np.mean(walls)),
+                   "sim_s_per_trial": float(np.mean([r["sim_time_s"] for r in recs])),
+                   "steps_per_s": float(sum(r["steps"] for r in recs) / sum(walls)),
+                   "mean_contacts_end": float(np.mean([r["n_contacts"] for r in recs])),
+                   "successes": int(sum(r["success"] for r in recs))}
+            rows.append(row)
+            print(f"{name}: {row['triangles']} triangles, {row['convex_parts']} convex parts (CoACD {t_coacd:.1f} s, "
+                  f"build {t_build:.2f} s); {row['trials']} trials, median {row['median_trial_s']:.2f} s "
+                  f"({1 / row['median_trial_s']:.2f} trials/s/core), {row['sim_s_per_trial']:.1f} s simulated, "
+                  f"{row['steps_per_s']:.0f} steps/s, {row['mean_contacts_end']:.1f} contacts at the end, "
+                  f"{row['successes']}/{row['trials']} held", flush=True)
+    med = float(np.median(per_trial))
+    cores = os.cpu_count() or 1
+    study = 96 * 2 * 10 * med
+    print(f"all: median {med:.2f} s per trial = {1 / med:.2f} trials/s/core; the 96-object study (96 x 2 grasps x 10 "
+          f"trials) = {study / 3600:.2f} core-hours, {study / cores / 60:.0f} min on {cores} cores "
+          f"(+ CoACD once per object, cached)")
+    meta = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "cores": cores, "args": vars(args)}
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "rows": rows, "median_trial_s": med, "study_core_s": study}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
