@@ -68,7 +68,8 @@ def render_examples(trials, objects: dict, grasps: list, out_dir, *, options=Non
 
     by_id = {g.grasp_id: g for g in grasps}
     out, said = [], []
-    for name, cond in (("success", pl.col("success")), ("failure", ~pl.col("success"))):
+    ran = ~pl.col("status").is_in(["initial_collision", "unstable"])
+    for name, cond in (("success", pl.col("success")), ("failure", ~pl.col("success") & ran)):
         rows = trials.filter(cond)
         if rows.height == 0:
             said.append(f"no {name} to render")
@@ -125,7 +126,7 @@ def _job(job: dict) -> dict:
         return idx[-1] if idx else None
 
     lift = [i for i, f in enumerate(frames) if f[0] == "lift"]
-    picks = [last({"approach", "preshape", "approach2b"}), last({"close", "settle"}),
+    picks = [last({"init", "approach", "preshape", "approach2b"}), last({"close", "settle"}),
              lift[len(lift) // 2] if lift else None, len(frames) - 1]
     names = ["approach", "closed", "lifting", "end"]
     imgs = [_label(Image.fromarray(frames[i][2]), f"{n}  t = {frames[i][1]:.1f} s")

@@ -211,6 +211,8 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
         return _record(status=status, max_penetration_m=sim.max_pen, sim_time_s=sim.t, steps=sim.steps,
                        wall_s=time.perf_counter() - wall0, **kin_fields, **kw)
 
+    if frame_callback is not None:
+        frame_callback(scene, "init", 0.0)
     on_obj, on_table, _, _ = sim.contacts()
     if on_obj or on_table:
         return done("initial_collision")
