@@ -265,20 +265,22 @@ def scene_xml(desc: dict, object_parts: list, mass: float, com, inertia, o: Lift
 </mujoco>"""
 
 
-def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None) -> Scene:
+def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hull_only: bool = False) -> Scene:
     """The scene for ``hand`` (a :class:`pfc_rs.pipeline.Hand`) and ``obj`` (a
     :class:`pfc_rs.pipeline.GraspObject`: its repaired, watertight mesh in metres, resting on
     the table with its ``up`` axis), the same pair the kinematic pipeline simulates.
 
     Mass: ``options.mass_kg``, else ``density_kg_m3`` x the mesh volume; centre of mass and
-    inertia from the mesh. Raises ValueError for a mesh that is not a closed volume."""
+    inertia from the mesh. ``hull_only``: the object's convex hull as its one collision part
+    (no CoACD; the table height is the same): enough for checks of the hand against the
+    table. Raises ValueError for a mesh that is not a closed volume."""
     import mujoco
 
     o = options or LiftOptions()
     mesh, up = obj.loaded.mesh, obj.up
     if not mesh.is_volume:
         raise ValueError("the lift test needs a watertight mesh with positive volume (its mass and inertia come from it)")
-    parts = decompose(mesh, o, cache)
+    parts = [np.asarray(mesh.convex_hull.vertices, dtype=np.float64)] if hull_only else decompose(mesh, o, cache)
     r = up_to_z(up)
     low = min(float((p @ r.T)[:, 2].min()) for p in parts)
     w = np.eye(4)

@@ -183,7 +183,8 @@ def reachability(grasps: list, objects: dict, options: LiftOptions | None = None
     hand, out, scenes = Hand.barrett(), {}, {}
     for g in grasps:
         if g.object_id not in scenes:
-            scenes[g.object_id] = build_scene(hand, objects[g.object_id], options, cache=cache)
+            # Only the hand against the table matters here: the convex hull spares CoACD.
+            scenes[g.object_id] = build_scene(hand, objects[g.object_id], options, cache=cache, hull_only=True)
         out[g.grasp_id] = table_reachable(scenes[g.object_id], hand, objects[g.object_id], g)
     return out
 
