@@ -9,6 +9,8 @@ pub const CONE_EDGES: usize = 8;
 pub const FC_DELTA: f64 = 0.001;
 /// Contact threshold of GraspIt! 2012: link-object gaps below this are contacts (metres).
 pub const CONTACT_THRESHOLD_M: f64 = 1.0e-4;
+/// GraspIt!'s `Contact::THRESHOLD` in today's source (qt5 branch): for like-for-like runs.
+pub const GRASPIT_CONTACT_THRESHOLD_M: f64 = 2.0e-4;
 /// Pose-error grid of the paper: x, y in [-10, 10] mm, theta in [-20, 20] deg, 1 mm / 1 deg steps.
 pub const GRID_XY_HALF_RANGE_MM: f64 = 10.0;
 pub const GRID_XY_STEP_MM: f64 = 1.0;

@@ -7,6 +7,7 @@
 //! finger link frame (DH frame at the link's distal end) x runs along the link, z is the joint
 //! axis and the grasping (inner) face is on +y: closing turns x toward +y.
 
+use super::material::Material;
 use super::model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkShape, VirtualContact};
 use super::HandError;
 use crate::defaults::MU;
@@ -88,6 +89,7 @@ fn palm() -> Result<Link, HandError> {
             (finger3_base(), joint_housing()),
         ],
     )
+    .map(|l| l.with_material(Some(Material::Plastic)))
 }
 
 fn knuckle(name: &str) -> Result<Link, HandError> {
@@ -105,6 +107,7 @@ fn knuckle(name: &str) -> Result<Link, HandError> {
             ),
         ],
     )
+    .map(|l| l.with_material(Some(Material::Wood)))
 }
 
 fn proximal(name: &str) -> Result<Link, HandError> {
@@ -126,6 +129,7 @@ fn proximal(name: &str) -> Result<Link, HandError> {
             ]),
         )],
     )
+    .map(|l| l.with_material(Some(Material::Wood)))
 }
 
 fn distal(name: &str) -> Result<Link, HandError> {
@@ -150,6 +154,7 @@ fn distal(name: &str) -> Result<Link, HandError> {
             ]),
         )],
     )
+    .map(|l| l.with_material(Some(Material::Wood)))
 }
 
 fn finger3_base() -> Isometry3<f64> {
@@ -328,7 +333,9 @@ fn virtual_contacts(hand: &HandModel) -> Result<Vec<VirtualContact>, HandError> 
 /// The Barrett BH8-280: 4 DOFs (0 spread 0..180 deg, 1-3 closing of fingers 1-3,
 /// 0..144 deg), 8 joints in global order [f1 spread, f1 proximal, f1 distal, f2 spread,
 /// f2 proximal, f2 distal, f3 proximal, f3 distal], 9 links (palm, then the chains' links
-/// in the same order), approach +z, mu = [`MU`]. Built from constants checked by the tests.
+/// in the same order), approach +z, mu = [`MU`]. Materials as GraspIt!'s Barrett files give
+/// them (palm plastic, finger links wood), used only with
+/// [`crate::pipeline::Friction::Materials`]. Built from constants checked by the tests.
 pub fn barrett_bh8_280() -> HandModel {
     build().expect("the built-in Barrett model is valid")
 }
@@ -376,6 +383,8 @@ mod tests {
         assert_eq!(h.dof_joints(3), &[6, 7]);
         assert!(h.joint(2).unwrap().breakaway && !h.joint(1).unwrap().breakaway);
         assert!(!h.dofs()[0].closes && h.dofs()[1..].iter().all(|d| d.closes));
+        assert_eq!(h.palm().material(), Some(Material::Plastic));
+        assert!((1..9).all(|l| h.link(l).unwrap().material() == Some(Material::Wood)));
     }
 
     #[test]

@@ -8,16 +8,19 @@
 //!
 //! - [`model`]: the declarative description and its validation;
 //! - [`kinematics`]: DOF -> joint coupling, forward kinematics, collision meshes;
+//! - [`material`]: link and object materials, GraspIt!'s friction table;
 //! - [`barrett`]: the built-in Barrett BH8-280, the paper's hand.
 //!
 //! Units: metres and radians. Poses are palm-frame unless a function takes a palm pose.
 
 pub mod barrett;
 pub mod kinematics;
+pub mod material;
 pub mod model;
 
 pub use barrett::barrett_bh8_280;
 pub use kinematics::{dh_transform, Mesh};
+pub use material::{static_friction, Material, STATIC_FRICTION};
 pub use model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkInfo, LinkPart, LinkShape, VirtualContact};
 
 /// Errors of the hand model: a malformed hand description, or DOF / joint values that do

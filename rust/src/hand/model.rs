@@ -1,6 +1,7 @@
 //! The declarative hand description: links with convex collision shapes, DH chains, DOFs
 //! and their coupling. Everything is validated once, in the constructors.
 
+use super::material::Material;
 use super::HandError;
 use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::shape::{ConvexPolyhedron, SharedShape};
@@ -230,6 +231,7 @@ fn sphere_points(c: &Point3<f64>, r: f64) -> Vec<Point3<f64>> {
 pub struct Link {
     name: String,
     parts: Vec<LinkPart>,
+    material: Option<Material>,
 }
 
 impl Link {
@@ -245,7 +247,19 @@ impl Link {
             .enumerate()
             .map(|(i, (pose, shape))| LinkPart::new(&name, i, pose, shape))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Link { name, parts })
+        Ok(Link { name, parts, material: None })
+    }
+
+    /// A copy with this surface material (GraspIt!'s friction table gives its friction
+    /// against the object's material).
+    pub fn with_material(mut self, material: Option<Material>) -> Self {
+        self.material = material;
+        self
+    }
+
+    /// The surface material, if given.
+    pub fn material(&self) -> Option<Material> {
+        self.material
     }
 
     /// A link from its own mesh (e.g. a GraspIt!/URDF link mesh): vertices in the link frame,

@@ -33,9 +33,9 @@ use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
 use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA, MAX_CONE_EDGES};
-use crate::hand::HandModel;
+use crate::hand::{static_friction, HandModel, Material};
 use crate::object::GraspObject;
-use crate::quality::{contact_wrenches, grasp_quality, Contact, QualityOptions, QualityStatus};
+use crate::quality::{contact_wrenches_each, grasp_quality, Contact, QualityOptions, QualityStatus};
 
 /// When phase 2b (approach on until contact) runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,13 +49,25 @@ pub enum Phase2b {
     Never,
 }
 
+/// Where each contact's friction coefficient comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Friction {
+    /// One coefficient for every contact: [`SimOptions::mu`], else the hand's (the paper's
+    /// 2.0 for the Barrett).
+    Hand,
+    /// GraspIt!'s: the friction table's entry for the touching link's material and this
+    /// object material; every link that can touch needs a material.
+    Materials(Material),
+}
+
 /// Options of one simulation (defaults: the paper's setup).
 #[derive(Clone, Copy, Debug)]
 pub struct SimOptions {
     /// Contact threshold (metres); motions stop with gaps in `(threshold/4, threshold/2]`.
     pub threshold_m: f64,
-    /// Friction coefficient; `None` = the hand's (2.0 for the Barrett).
+    /// Friction coefficient with [`Friction::Hand`]; `None` = the hand's (2.0 for the Barrett).
     pub mu: Option<f64>,
+    pub friction: Friction,
     pub cone_edges: usize,
     /// Force closure = epsilon > `fc_delta` (the paper's P(fc) criterion).
     pub fc_delta: f64,
@@ -84,6 +96,7 @@ impl Default for SimOptions {
         SimOptions {
             threshold_m: CONTACT_THRESHOLD_M,
             mu: None,
+            friction: Friction::Hand,
             cone_edges: CONE_EDGES,
             fc_delta: FC_DELTA,
             phase2b: Phase2b::Auto,
@@ -296,6 +309,10 @@ fn simulate_inner(
             opts.threshold_m, opts.cone_edges, opts.fc_delta
         ));
     }
+    let link_mu = match link_friction(hand, opts) {
+        Ok(m) => m,
+        Err(e) => return invalid(e),
+    };
     let copts = CollisionOptions {
         threshold_m: opts.threshold_m,
         target_gap_m: 0.25 * opts.threshold_m,
@@ -438,7 +455,8 @@ fn simulate_inner(
             .iter()
             .map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() })
             .collect();
-        let q = contact_wrenches(&cs, mu, opts.cone_edges, &obj.torque_scale())
+        let mus: Vec<f64> = result.contacts.iter().map(|c| link_mu[c.link]).collect();
+        let q = contact_wrenches_each(&cs, &mus, opts.cone_edges, &obj.torque_scale())
             .and_then(|w| grasp_quality(&w, &QualityOptions::default()));
         match q {
             Ok(q) => {
@@ -457,6 +475,34 @@ fn simulate_inner(
         result.times = Some(times);
     }
     result
+}
+
+/// The friction coefficient of a contact on each link (global link order) under
+/// `opts.friction`. Fails, naming the link, when materials are asked for and a link with
+/// collision shapes has none, or when `opts.mu` is negative or not finite.
+pub fn link_friction(hand: &HandModel, opts: &SimOptions) -> Result<Vec<f64>, String> {
+    match opts.friction {
+        Friction::Hand => {
+            let mu = opts.mu.unwrap_or(hand.mu());
+            if !(mu.is_finite() && mu >= 0.0) {
+                return Err(format!("options: mu must be finite and >= 0, got {mu}"));
+            }
+            Ok(vec![mu; hand.num_links()])
+        }
+        Friction::Materials(object) => (0..hand.num_links())
+            .map(|l| {
+                let link = hand.link(l).expect("l < num_links");
+                match link.material() {
+                    Some(m) => Ok(static_friction(m, object)),
+                    None if link.parts().is_empty() => Ok(0.0), // never touches
+                    None => Err(format!(
+                        "friction from materials: link {l} ('{}') has no material (give every link one)",
+                        link.name()
+                    )),
+                }
+            })
+            .collect(),
+    }
 }
 
 fn fingers(pre: &[super::preshape::PreshapeOutcome], closed: Vec<CloseOutcome>) -> Vec<FingerResult> {
@@ -648,6 +694,27 @@ fn max_penetration(scene: &Scene, state: &HandState) -> Result<f64, collision::C
 mod tests {
     use super::*;
     use parry3d_f64::query::PointQuery;
+
+    /// Per-link friction: one coefficient (the option's, else the hand's), or GraspIt!'s table
+    /// for each link's material against the object's; a link without one is named.
+    #[test]
+    fn link_friction_from_the_hand_or_the_materials() {
+        let h = crate::hand::barrett_bh8_280();
+        let o = SimOptions::default();
+        assert_eq!(link_friction(&h, &o).unwrap(), vec![2.0; 9]);
+        assert_eq!(link_friction(&h, &SimOptions { mu: Some(0.5), ..o }).unwrap(), vec![0.5; 9]);
+        assert!(link_friction(&h, &SimOptions { mu: Some(-1.0), ..o }).is_err());
+        let m = link_friction(&h, &SimOptions { friction: Friction::Materials(Material::Glass), ..o }).unwrap();
+        assert_eq!(m[0], 0.2); // plastic palm on glass
+        assert!(m[1..].iter().all(|&v| v == 0.3)); // wood fingers on glass
+        let bare = crate::hand::Link::new("bare", vec![(Isometry3::identity(), crate::hand::LinkShape::Box {
+            half_extents: Vector3::new(0.01, 0.01, 0.01),
+        })])
+        .unwrap();
+        let h2 = HandModel::new("one", bare, vec![], vec![], Vector3::z(), 1.0).unwrap();
+        let e = link_friction(&h2, &SimOptions { friction: Friction::Materials(Material::Glass), ..o }).unwrap_err();
+        assert!(e.contains("'bare'"), "{e}");
+    }
 
     /// The cylinder proxy contains the cylinder and exceeds it by at most 0.12% of its radius.
     #[test]

@@ -22,7 +22,7 @@ pub use epsilon::{
     QualityStatus,
 };
 pub use support::{DiscSet, PointSet, SupportSet};
-pub use wrench::{contact_map, contact_wrenches, tangents, Contact, TorqueScale, Wrench};
+pub use wrench::{contact_map, contact_wrenches, contact_wrenches_each, tangents, Contact, TorqueScale, Wrench};
 
 /// Errors of the quality engine: always about the caller's input.
 #[derive(Clone, Debug, PartialEq)]

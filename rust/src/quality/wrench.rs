@@ -95,12 +95,29 @@ pub fn contact_wrenches(
     if !(mu.is_finite() && mu >= 0.0) {
         return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
     }
+    contact_wrenches_each(contacts, &vec![mu; contacts.len()], cone_edges, scale)
+}
+
+/// [`contact_wrenches`] with a friction coefficient per contact (`mu[i]` for contact i):
+/// GraspIt!'s per-contact coefficient from the two bodies' materials.
+pub fn contact_wrenches_each(
+    contacts: &[Contact],
+    mu: &[f64],
+    cone_edges: usize,
+    scale: &TorqueScale,
+) -> Result<Vec<Wrench>, QualityError> {
+    if mu.len() != contacts.len() {
+        return Err(QualityError::InvalidInput(format!("{} friction coefficients for {} contacts", mu.len(), contacts.len())));
+    }
+    if let Some(m) = mu.iter().find(|m| !(m.is_finite() && **m >= 0.0)) {
+        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {m}")));
+    }
     if !(1..=MAX_CONE_EDGES).contains(&cone_edges) {
         return Err(QualityError::InvalidInput(format!("cone_edges must be in [1, {MAX_CONE_EDGES}], got {cone_edges}")));
     }
     let contacts = validate_contacts(contacts, scale)?;
     let mut out = Vec::with_capacity(contacts.len() * cone_edges);
-    for c in &contacts {
+    for (c, &mu) in contacts.iter().zip(mu) {
         let g = contact_map(c, scale);
         for j in 0..cone_edges {
             let a = 2.0 * std::f64::consts::PI * j as f64 / cone_edges as f64;
@@ -145,6 +162,20 @@ mod tests {
             }
             assert!(((f[1] * f[1] + f[2] * f[2]).sqrt() - 0.5).abs() < 1e-15);
         }
+    }
+
+    /// Per-contact friction: each contact's edges are those of a one-contact call with its mu.
+    #[test]
+    fn per_contact_mu_matches_single_contact_calls() {
+        let s = TorqueScale { center: [0.0; 3], radius_m: 0.1 };
+        let a = Contact { point: [0.1, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] };
+        let b = Contact { point: [-0.1, 0.02, 0.0], normal: [1.0, 0.0, 0.0] };
+        let w = contact_wrenches_each(&[a, b], &[0.3, 2.0], 8, &s).unwrap();
+        assert_eq!(w[..8], contact_wrenches(&[a], 0.3, 8, &s).unwrap()[..]);
+        assert_eq!(w[8..], contact_wrenches(&[b], 2.0, 8, &s).unwrap()[..]);
+        assert!(contact_wrenches_each(&[a, b], &[0.3], 8, &s).is_err());
+        assert!(contact_wrenches_each(&[a], &[f64::NAN], 8, &s).is_err());
+        assert!(contact_wrenches(&[], -1.0, 8, &s).is_err());
     }
 
     #[test]
