@@ -13,8 +13,8 @@ use super::error_model::{ErrorModel, PoseError};
 use crate::defaults::FC_DELTA;
 use crate::hand::HandModel;
 use crate::object::GraspObject;
-use crate::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SimStatus};
-use crate::quality::{contact_wrenches, force_closure, Contact};
+use crate::pipeline::{link_friction, simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SimStatus};
+use crate::quality::{contact_wrenches_each, force_closure, Contact};
 
 /// What is computed per pose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -136,8 +136,8 @@ pub fn planned_simulation(hand: &HandModel, obj: &GraspObject, grasp: &Grasp, op
 }
 
 /// One pose: a full [`simulate`] in epsilon mode; in fc mode the simulation without quality,
-/// then the certified force-closure test on its contact wrenches (same mu, cone edges and
-/// torque scale as `simulate`).
+/// then the certified force-closure test on its contact wrenches (same friction, cone edges
+/// and torque scale as `simulate`).
 pub fn evaluate_pose(
     hand: &HandModel,
     obj: &GraspObject,
@@ -147,11 +147,25 @@ pub fn evaluate_pose(
     mode: EvalMode,
     sim: &SimOptions,
 ) -> PoseRecord {
+    evaluate_pose_detailed(hand, obj, grasp, frame, pose, mode, sim).0
+}
+
+/// [`evaluate_pose`] with the simulation behind the record (contacts, links, phase-2b
+/// travel, breakaway): the per-pose detail of a grid, on demand.
+pub fn evaluate_pose_detailed(
+    hand: &HandModel,
+    obj: &GraspObject,
+    grasp: &Grasp,
+    frame: ErrorFrame,
+    pose: PoseError,
+    mode: EvalMode,
+    sim: &SimOptions,
+) -> (PoseRecord, SimResult) {
     let p = pose.perturbation(frame);
     match mode {
         EvalMode::Epsilon => {
             let r = simulate(hand, obj, grasp, &p, &SimOptions { compute_quality: true, ..*sim });
-            PoseRecord { pose, epsilon: r.epsilon, fc: r.force_closure, n_contacts: r.contacts.len() as u32, status: r.status }
+            (PoseRecord { pose, epsilon: r.epsilon, fc: r.force_closure, n_contacts: r.contacts.len() as u32, status: r.status }, r)
         }
         EvalMode::Fc => {
             let r = simulate(hand, obj, grasp, &p, &SimOptions { compute_quality: false, ..*sim });
@@ -159,15 +173,21 @@ pub fn evaluate_pose(
             if r.status == SimStatus::Ok {
                 let cs: Vec<Contact> =
                     r.contacts.iter().map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() }).collect();
-                let mu = sim.mu.unwrap_or(hand.mu());
-                match contact_wrenches(&cs, mu, sim.cone_edges, &obj.torque_scale()).and_then(|w| force_closure(&w, sim.fc_delta)) {
+                // simulate accepted these options, so the friction is defined
+                let fc = link_friction(hand, sim).map_err(|_| ()).and_then(|link_mu| {
+                    let mus: Vec<f64> = r.contacts.iter().map(|c| link_mu[c.link]).collect();
+                    contact_wrenches_each(&cs, &mus, sim.cone_edges, &obj.torque_scale())
+                        .and_then(|w| force_closure(&w, sim.fc_delta))
+                        .map_err(|_| ())
+                });
+                match fc {
                     Ok(fc) => rec.fc = fc,
-                    Err(_) => rec.status = SimStatus::QualityFailed,
+                    Err(()) => rec.status = SimStatus::QualityFailed,
                 }
             } else if r.status == SimStatus::NoContact {
                 rec.epsilon = f64::NEG_INFINITY; // known without computing
             }
-            rec
+            (rec, r)
         }
     }
 }
@@ -183,6 +203,22 @@ pub fn evaluate_indices(
     opts: &EvalOptions,
 ) -> Vec<PoseRecord> {
     indices.into_par_iter().map(|k| evaluate_pose(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim)).collect()
+}
+
+/// [`evaluate_indices`] keeping each pose's simulation (more memory: for detail on demand).
+pub fn evaluate_indices_detailed(
+    hand: &HandModel,
+    obj: &GraspObject,
+    grasp: &Grasp,
+    frame: ErrorFrame,
+    model: &ErrorModel,
+    indices: std::ops::Range<usize>,
+    opts: &EvalOptions,
+) -> Vec<(PoseRecord, SimResult)> {
+    indices
+        .into_par_iter()
+        .map(|k| evaluate_pose_detailed(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim))
+        .collect()
 }
 
 /// Linear-interpolation quantile of sorted values (numpy's default).
