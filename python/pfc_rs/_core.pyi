@@ -49,6 +49,13 @@ def exact_cone_force_closure(
 class Hand:
     @staticmethod
     def barrett() -> "Hand": ...
+    @staticmethod
+    def from_dict(description: dict) -> "Hand": ...
+    def to_dict(self) -> dict: ...
+    link_materials: list[str | None]
+    num_joints: int
+    joints: list[tuple[int, float, bool, float, float]]
+    dof_closes: list[bool]
     name: str
     dof_names: list[str]
     dof_limits: NDArray[np.float64]
@@ -136,12 +143,14 @@ class GridScene:
         self,
         vertices: NDArray[np.float64],
         triangles: NDArray[np.int64],
-        hand: str = "barrett",
+        hand: str | Hand | None = None,
         cog: Sequence[float] | None = None,
         max_radius_m: float | None = None,
     ) -> None: ...
     @staticmethod
-    def from_object(object: Object, hand: str = "barrett") -> GridScene: ...
+    def from_object(object: Object, hand: str | Hand | None = None) -> GridScene: ...
+    @property
+    def hand_name(self) -> str: ...
     @property
     def max_radius_m(self) -> float: ...
     @property
@@ -160,8 +169,12 @@ def grid_evaluate(
     chunk: int = 2048,
     progress: object | None = None,
     pose_range: tuple[int, int] | None = None,
+    detail: bool = False,
 ) -> tuple[dict[str, NDArray], dict]: ...
 def grid_summarize(columns: dict[str, NDArray]) -> dict: ...
+def grid_center(scene: GridScene, grasp: dict, options: dict) -> dict: ...
+def friction_table() -> dict: ...
+GRASPIT_CONTACT_THRESHOLD_M: float
 def grid_robustness(
     scene: GridScene,
     grasp: dict,

@@ -17,8 +17,8 @@ use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::{GraspObject, ObjectOptions};
 use std::sync::Arc;
 
-use crate::pipeline::Object;
-use pfc_rs::pipeline::{Grasp, Phase2b, PlannedContact};
+use crate::pipeline::{check_friction, friction_of, result_dict, Hand, Object};
+use pfc_rs::pipeline::{Grasp, Phase2b, PlannedContact, SimResult};
 
 use crate::value_error as err;
 
@@ -30,10 +30,15 @@ pub struct GridScene {
     obj: Arc<GraspObject>,
 }
 
-fn builtin_hand(name: &str) -> PyResult<HandModel> {
+/// A hand given as a built-in's name ("barrett") or as a `Hand` (any description).
+fn hand_of(hand: &Bound<'_, PyAny>) -> PyResult<HandModel> {
+    if let Ok(h) = hand.downcast::<Hand>() {
+        return Ok((*h.get().inner).clone());
+    }
+    let name: String = hand.extract().map_err(|_| PyValueError::new_err("hand: expected a Hand or a built-in hand's name"))?;
     match name.to_ascii_lowercase().as_str() {
         "barrett" | "barrett_bh8_280" | "bh8-280" => Ok(barrett_bh8_280()),
-        other => Err(PyValueError::new_err(format!("hand: unknown hand {other:?} (known: \"barrett\")"))),
+        other => Err(PyValueError::new_err(format!("hand: unknown hand {other:?} (known: \"barrett\"; give a Hand for others)"))),
     }
 }
 
@@ -43,16 +48,19 @@ impl GridScene {
     /// `hand` the name of a built-in hand ("barrett"); `cog` (3,) and `max_radius_m`
     /// override GraspIt!'s centre of gravity and torque radius, as for `Object`.
     #[new]
-    #[pyo3(signature = (vertices, triangles, hand="barrett", cog=None, max_radius_m=None))]
+    #[pyo3(signature = (vertices, triangles, hand=None, cog=None, max_radius_m=None))]
     fn new(
         py: Python<'_>,
         vertices: PyReadonlyArray2<f64>,
         triangles: PyReadonlyArray2<i64>,
-        hand: &str,
+        hand: Option<&Bound<'_, PyAny>>,
         cog: Option<[f64; 3]>,
         max_radius_m: Option<f64>,
     ) -> PyResult<Self> {
-        let hand = builtin_hand(hand)?;
+        let hand = match hand {
+            Some(h) => hand_of(h)?,
+            None => barrett_bh8_280(),
+        };
         if vertices.shape()[1] != 3 || triangles.shape()[1] != 3 {
             return Err(PyValueError::new_err(format!(
                 "vertices and triangles must have shape (n, 3), got {:?} and {:?}",
@@ -76,9 +84,19 @@ impl GridScene {
     /// A scene on a pipeline `Object`: shares its mesh, BVH, centre of gravity and torque
     /// radius (overrides included), so grid and `simulate` see the same object.
     #[staticmethod]
-    #[pyo3(signature = (object, hand="barrett"))]
-    fn from_object(object: &Bound<'_, Object>, hand: &str) -> PyResult<Self> {
-        Ok(GridScene { hand: builtin_hand(hand)?, obj: object.get().shared() })
+    #[pyo3(signature = (object, hand=None))]
+    fn from_object(object: &Bound<'_, Object>, hand: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let hand = match hand {
+            Some(h) => hand_of(h)?,
+            None => barrett_bh8_280(),
+        };
+        Ok(GridScene { hand, obj: object.get().shared() })
+    }
+
+    /// The scene's hand name.
+    #[getter]
+    fn hand_name(&self) -> String {
+        self.hand.name().to_string()
     }
 
     /// GraspIt!'s torque radius of the object (metres).
@@ -180,6 +198,9 @@ fn options_of(d: &Bound<'_, PyDict>) -> PyResult<EvalOptions> {
     }
     o.center = get::<[f64; 3]>(d, "center", "options")?.map(Point3::from);
     o.sim.mu = get(d, "mu", "options")?;
+    if let Some(f) = get::<String>(d, "friction", "options")? {
+        o.sim.friction = friction_of(&f)?;
+    }
     if let Some(x) = get(d, "fc_delta", "options")? {
         o.sim.fc_delta = x;
     }
@@ -258,7 +279,7 @@ fn statistics_into(d: &Bound<'_, PyDict>, s: &grid::PoseStatistics) -> PyResult<
 /// GIL released; between chunks `progress(n_done_poses)` is called (an exception from it
 /// stops the evaluation) and Ctrl-C is checked.
 #[pyfunction]
-#[pyo3(signature = (scene, grasp, error_model, options, threads=None, chunk=2048, progress=None, pose_range=None))]
+#[pyo3(signature = (scene, grasp, error_model, options, threads=None, chunk=2048, progress=None, pose_range=None, detail=false))]
 #[allow(clippy::too_many_arguments)]
 fn grid_evaluate<'py>(
     py: Python<'py>,
@@ -270,12 +291,14 @@ fn grid_evaluate<'py>(
     chunk: usize,
     progress: Option<Bound<'py, PyAny>>,
     pose_range: Option<(usize, usize)>,
+    detail: bool,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let g = grasp_of(grasp)?;
     let model = model_of(error_model)?;
     let opts = options_of(options)?;
     let pool = thread_pool(threads)?;
     let sc = scene.get();
+    check_friction(&sc.hand, &opts.sim)?;
     let (start, end) = pose_range.unwrap_or((0, model.len()));
     if start > end || end > model.len() {
         return Err(PyValueError::new_err(format!(
@@ -287,12 +310,23 @@ fn grid_evaluate<'py>(
         .allow_threads(|| run(&pool, || grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)))
         .map_err(err)?;
     let mut recs: Vec<PoseRecord> = Vec::with_capacity(end - start);
+    let mut sims: Vec<SimResult> = Vec::new();
     let step = chunk.max(1);
     let mut lo = start;
     while lo < end {
         let hi = (lo + step).min(end);
-        let part = py.allow_threads(|| run(&pool, || grid::evaluate_indices(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts)));
-        recs.extend(part);
+        if detail {
+            let part = py.allow_threads(|| {
+                run(&pool, || grid::evaluate_indices_detailed(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts))
+            });
+            for (r, s) in part {
+                recs.push(r);
+                sims.push(s);
+            }
+        } else {
+            let part = py.allow_threads(|| run(&pool, || grid::evaluate_indices(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts)));
+            recs.extend(part);
+        }
         lo = hi;
         py.check_signals()?;
         if let Some(cb) = &progress {
@@ -313,7 +347,43 @@ fn grid_evaluate<'py>(
     statistics_into(&d, &stats)?;
     let c = frame.center;
     d.set_item("center_m", [c.x, c.y, c.z])?;
-    Ok((records_dict(py, &recs)?, d))
+    let cols = records_dict(py, &recs)?;
+    if detail {
+        cols.set_item("detail", sims.iter().map(|s| result_dict(py, s, &sc.hand)).collect::<PyResult<Vec<_>>>()?)?;
+    }
+    Ok((cols, d))
+}
+
+/// The error model's rotation centre of a grasp (object frame, metres) and the unperturbed
+/// simulation behind it: `{"center_m": [x, y, z], "source": "option" | "planned_contacts" |
+/// "simulated_contacts" | "center_of_gravity"}`.
+#[pyfunction]
+fn grid_center<'py>(
+    py: Python<'py>,
+    scene: &Bound<'py, GridScene>,
+    grasp: &Bound<'py, PyDict>,
+    options: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let g = grasp_of(grasp)?;
+    let opts = options_of(options)?;
+    let sc = scene.get();
+    check_friction(&sc.hand, &opts.sim)?;
+    let (planned, frame) = py.allow_threads(|| grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)).map_err(err)?;
+    let source = if opts.center.is_some() {
+        "option"
+    } else if g.contact_centroid().is_some() {
+        "planned_contacts"
+    } else if !planned.contacts.is_empty() {
+        "simulated_contacts"
+    } else {
+        "center_of_gravity"
+    };
+    let d = PyDict::new(py);
+    let c = frame.center;
+    d.set_item("center_m", [c.x, c.y, c.z])?;
+    d.set_item("source", source)?;
+    d.set_item("up", [frame.up.x, frame.up.y, frame.up.z])?;
+    Ok(d)
 }
 
 /// The pose statistics (the summary keys that depend on the poses only) of per-pose
@@ -380,6 +450,7 @@ fn grid_robustness<'py>(
     ro.xy_scale_mm = xy_scale_mm.unwrap_or(ro.xy_scale_mm);
     ro.theta_scale_deg = theta_scale_deg.unwrap_or(ro.theta_scale_deg);
     let sc = scene.get();
+    check_friction(&sc.hand, &opts.sim)?;
     let r = py
         .allow_threads(|| run(&pool, || grid::robustness_radius(&sc.hand, &sc.obj, &g, &model, &opts, &ro)))
         .map_err(err)?;
@@ -435,6 +506,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(grid_poses, m)?)?;
     m.add_function(wrap_pyfunction!(grid_len, m)?)?;
     m.add_function(wrap_pyfunction!(grid_summarize, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_center, m)?)?;
     m.add("STATUS_NAMES", STATUSES.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     m.add("GAUSSIAN_SIGMA_XY_MM", defaults::GAUSSIAN_SIGMA_XY_MM)?;
     m.add("GAUSSIAN_SIGMA_THETA_DEG", defaults::GAUSSIAN_SIGMA_THETA_DEG)?;

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 mod grid;
+mod hand;
 mod pipeline;
 mod planner;
 
@@ -228,6 +229,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(exact_cone_distance, m)?)?;
     m.add_function(wrap_pyfunction!(exact_cone_force_closure, m)?)?;
     pipeline::register(m)?;
+    hand::register(m)?;
     grid::register(m)?;
     planner::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -12,12 +12,12 @@ use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 
 use pfc_rs::defaults::ROTATION_TOLERANCE;
-use pfc_rs::hand::{barrett_bh8_280, HandModel};
+use pfc_rs::hand::{barrett_bh8_280, HandModel, Material};
 use pfc_rs::object::{GraspObject, ObjectOptions};
 use pfc_rs::pipeline::grasp::{check_pose, pose_from_position_quaternion};
 use pfc_rs::pipeline::{
-    approach, simulate as core_simulate, ErrorFrame, Grasp, Perturbation, Phase2b, PlannedContact, SimOptions,
-    SimResult,
+    approach, link_friction, simulate as core_simulate, ErrorFrame, Friction, Grasp, Perturbation, Phase2b, PlannedContact,
+    SimOptions, SimResult,
 };
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -100,9 +100,50 @@ impl Hand {
         Hand { inner: Arc::new(barrett_bh8_280()) }
     }
 
+    /// A hand from its description (plain dicts and lists; the format of `pfc_rs.hands`).
+    /// Raises ValueError naming the field on any problem.
+    #[staticmethod]
+    fn from_dict(description: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Hand { inner: Arc::new(crate::hand::hand_from_dict(description)?) })
+    }
+
+    /// The description of this hand (reloads with `from_dict` to the identical model).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::hand::hand_to_dict(py, &self.inner)
+    }
+
     #[getter]
     fn name(&self) -> String {
         self.inner.name().to_string()
+    }
+
+    /// Link materials (global link order; None where not given).
+    #[getter]
+    fn link_materials(&self) -> Vec<Option<&'static str>> {
+        (0..self.inner.num_links()).map(|i| self.inner.link(i).and_then(|l| l.material()).map(|m| m.as_str())).collect()
+    }
+
+    /// Number of joints (global order: every chain's joints in turn).
+    #[getter]
+    fn num_joints(&self) -> usize {
+        self.inner.num_joints()
+    }
+
+    /// For every joint: (dof, ratio, breakaway, min_rad, max_rad).
+    #[getter]
+    fn joints(&self) -> Vec<(usize, f64, bool, f64, f64)> {
+        (0..self.inner.num_joints())
+            .map(|g| {
+                let j = self.inner.joint(g).expect("g < num_joints");
+                (j.dof, j.ratio, j.breakaway, j.limits.0, j.limits.1)
+            })
+            .collect()
+    }
+
+    /// Whether each DOF closes in phase 3 (false: held, like the Barrett spread).
+    #[getter]
+    fn dof_closes(&self) -> Vec<bool> {
+        self.inner.dofs().iter().map(|d| d.closes).collect()
     }
 
     /// DOF names, in the order DOF arrays use.
@@ -367,6 +408,31 @@ fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
     Ok(Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs, final_dofs, planned_contacts: planned })
 }
 
+/// With friction from materials, a hand link without a material is the caller's error
+/// (raised here, naming the link); other bad options stay per-simulation statuses.
+pub(crate) fn check_friction(hand: &HandModel, o: &SimOptions) -> PyResult<()> {
+    if matches!(o.friction, Friction::Materials(_)) {
+        link_friction(hand, o).map_err(PyValueError::new_err)?;
+    }
+    Ok(())
+}
+
+/// `"hand"` (one coefficient) or `"materials:<object material>"` (GraspIt!'s table).
+pub(crate) fn friction_of(s: &str) -> PyResult<Friction> {
+    if s == "hand" {
+        return Ok(Friction::Hand);
+    }
+    if let Some(m) = s.strip_prefix("materials:") {
+        return Material::from_name(m).map(Friction::Materials).ok_or_else(|| {
+            let known: Vec<&str> = Material::ALL.iter().map(|m| m.as_str()).collect();
+            PyValueError::new_err(format!("options['friction']: unknown object material {m:?} (GraspIt!'s: {})", known.join(", ")))
+        });
+    }
+    Err(PyValueError::new_err(format!(
+        "options['friction'] must be \"hand\" or \"materials:<object material>\", got {s:?}"
+    )))
+}
+
 /// An option's value, or a ValueError naming the option.
 fn option<'py, T: FromPyObject<'py>>(v: &Bound<'py, PyAny>, key: &str) -> PyResult<T> {
     v.extract().map_err(|e| PyValueError::new_err(format!("options[{key:?}]: {e}")))
@@ -381,6 +447,7 @@ pub(crate) fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> 
         match k.as_str() {
             "threshold_m" => o.threshold_m = option(v, &k)?,
             "mu" => o.mu = option(v, &k)?,
+            "friction" => o.friction = friction_of(&option::<String>(v, &k)?)?,
             "cone_edges" => o.cone_edges = option(v, &k)?,
             "fc_delta" => o.fc_delta = option(v, &k)?,
             "phase2b" => {
@@ -489,6 +556,7 @@ fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let g = grasp_of(grasp)?;
     let o = options_of(options)?;
+    check_friction(&hand.inner, &o)?;
     let frame = frame_of(&g, &obj.inner, up, center)?;
     let p = Perturbation::new(frame, perturbation.0, perturbation.1, perturbation.2);
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
@@ -513,6 +581,7 @@ fn simulate_many<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let g = grasp_of(grasp)?;
     let o = options_of(options)?;
+    check_friction(&hand.inner, &o)?;
     let frame = frame_of(&g, &obj.inner, up, center)?;
     let ps: Vec<Perturbation> =
         rows::<3>(&perturbations, "perturbations")?.into_iter().map(|p| Perturbation::new(frame, p[0], p[1], p[2])).collect();
@@ -546,6 +615,7 @@ fn simulate_grasps<'py>(
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let gs: Vec<Grasp> = grasps.iter().map(grasp_of).collect::<PyResult<_>>()?;
     let o = options_of(options)?;
+    check_friction(&hand.inner, &o)?;
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
     let results: Vec<_> =
         py.allow_threads(|| gs.par_iter().map(|g| core_simulate(&h, &ob, g, &Perturbation::none(), &o)).collect());
