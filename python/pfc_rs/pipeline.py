@@ -79,15 +79,77 @@ def pose_matrix(position, quaternion_wxyz) -> np.ndarray:
 
 
 class Hand:
-    """A hand model (the Rust core's declarative description). Use :meth:`barrett`."""
+    """A hand model (the Rust core's declarative description): :meth:`barrett`, or any
+    description (:mod:`pfc_rs.hands`) with :meth:`from_description` / :meth:`load`."""
 
-    def __init__(self, core):
+    def __init__(self, core, source: str | None = None):
         self._core = core
+        self._source = source
+        self._sha: str | None = None
 
     @classmethod
     def barrett(cls) -> "Hand":
         """The built-in Barrett BH8-280 (4 DOFs, mu = 2.0)."""
-        return cls(_core.Hand.barrett())
+        return cls(_core.Hand.barrett(), "pfc_rs built-in Barrett BH8-280 (rust/src/hand/barrett.rs)")
+
+    @classmethod
+    def from_description(cls, description: dict) -> "Hand":
+        """A hand from a description (the ``pfc_rs.hand`` format, see :mod:`pfc_rs.hands`);
+        ValueError naming the field on any problem."""
+        from pfc_rs import hands
+
+        d = hands._normalise(description, "hand")
+        return cls(_core.Hand.from_dict(d), d.get("source"))
+
+    @classmethod
+    def load(cls, path) -> "Hand":
+        """A hand from a file: ``pfc_rs.hand`` JSON or a GraspIt! robot XML."""
+        from pfc_rs import hands
+
+        return hands.load_hand(path)
+
+    def save(self, path):
+        """Write this hand as a ``pfc_rs.hand`` JSON file (reloads to the identical model)."""
+        from pfc_rs import hands
+
+        return hands.save_hand(self, path)
+
+    def to_dict(self) -> dict:
+        """The model's description (no file header)."""
+        return self._core.to_dict()
+
+    def description(self) -> dict:
+        """The file content: header, model, ``source``."""
+        from pfc_rs import hands
+
+        d = {"format": hands.FORMAT, "version": hands.VERSION, **self._core.to_dict()}
+        if self._source:
+            d["source"] = self._source
+        return d
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the model (see :func:`pfc_rs.hands.hand_sha256`)."""
+        if self._sha is None:
+            from pfc_rs import hands
+
+            self._sha = hands.hand_sha256(self)
+        return self._sha
+
+    @property
+    def record_name(self) -> str:
+        """The ``hand`` field grasp records store (``barrett_bh8_280`` for the built-in)."""
+        from pfc_rs import hands
+
+        return hands.BARRETT_RECORD_NAME if self.sha256 == hands._barrett_sha256() else self.name
+
+    @property
+    def link_materials(self) -> list:
+        return self._core.link_materials
+
+    @property
+    def num_dofs(self) -> int:
+        return len(self._core.dof_names)
 
     @property
     def name(self) -> str:
@@ -141,9 +203,11 @@ class GraspObject:
     """An object ready for simulation: the repaired mesh, its BVH (built once in Rust and
     shared read-only by every thread) and its support-surface ``up`` axis."""
 
-    def __init__(self, loaded: LoadedObject):
+    def __init__(self, loaded: LoadedObject, material: str | None = None):
         self.loaded = loaded
         self.up = np.asarray(loaded.up, dtype=np.float64)
+        #: GraspIt! material (from an object XML, or given): ``friction="materials"`` uses it.
+        self.material = material or loaded.repairs.get("material")
         # The core computes GraspIt!'s CoG and radius itself unless they were given, so every
         # path (simulate, grid, planner) sees bit-identical torque scales.
         r = loaded.repairs
@@ -235,6 +299,18 @@ class SimResult:
         return len(self.contacts["points"])
 
 
+def core_options(options: dict | None, obj) -> dict | None:
+    """Simulation options for the core: ``friction="materials"`` becomes
+    ``"materials:<the object's material>"`` (a ValueError when the object has none)."""
+    if not options or options.get("friction") != "materials":
+        return options
+    mat = getattr(obj, "material", None)
+    if mat is None:
+        raise ValueError('options: friction="materials" needs the object\'s material (a GraspIt! object XML\'s '
+                         '<material>, or GraspObject(..., material=...)); or use friction="materials:<name>"')
+    return dict(options, friction=f"materials:{mat}")
+
+
 def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.0, 0.0, 0.0), *,
              center=None, options: dict | None = None) -> SimResult:
     """Run the grasping pipeline once.
@@ -245,16 +321,18 @@ def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.
         Object pose error in the support plane (normal ``obj.up``), rotation about ``up``
         through ``center`` (default: planned contacts' centroid, else the CoG).
     options : dict, optional
-        ``threshold_m`` (0.1 mm), ``mu`` (2.0), ``cone_edges`` (8), ``phase2b``
-        (``auto``/``always``/``never``), ``support_plane`` (False), ``compute_quality``,
-        ``check_penetration``, ``timing``.
+        ``threshold_m`` (0.1 mm; GraspIt! qt5: ``hands.GRASPIT_CONTACT_THRESHOLD_M`` = 0.2 mm),
+        ``mu`` (2.0), ``friction`` (``"hand"``: ``mu`` for every contact; ``"materials"``:
+        GraspIt!'s table for each link's material and the object's), ``cone_edges`` (8),
+        ``phase2b`` (``auto``/``always``/``never``), ``support_plane`` (False),
+        ``compute_quality``, ``check_penetration``, ``timing``.
     """
     p = tuple(float(x) for x in perturbation)
     if len(p) != 3 or not np.isfinite(p).all():
         raise ValueError(f"perturbation must be 3 finite numbers (dx_m, dy_m, dtheta_rad), got {perturbation!r}")
     c = None if center is None else vector(center, "center", 3)
     r = _core.simulate(hand._core, obj._core, grasp.to_core(), p, up=[float(u) for u in obj.up], center=c,
-                       options=options)
+                       options=core_options(options, obj))
     return SimResult(r["status"], r["epsilon"], r["force_closure"], r["palm_pose"], r["dofs"], r["joints"],
                      r["fingers"], r["contacts"], r)
 
@@ -266,7 +344,7 @@ def simulate_many(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbatio
     ps = rows3(perturbations, "perturbations")
     c = None if center is None else vector(center, "center", 3)
     return _core.simulate_many(hand._core, obj._core, grasp.to_core(), ps, up=[float(u) for u in obj.up],
-                               center=c, options=options)
+                               center=c, options=core_options(options, obj))
 
 
 def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0, dofs=(0.0, 0.0, 0.0, 0.0),
