@@ -89,6 +89,8 @@ __all__ = [
     "with_object_fingerprint",
     "object_fingerprints",
     "replay_matches",
+    "HAND_SHA256_KEY",
+    "hand_mismatch",
 ]
 
 #: Version of the record layout; bump on any incompatible change.
@@ -101,6 +103,9 @@ QUAT_TOL = 1e-6
 _QUAT_KEEP = 1e-12
 _BARRETT_NDOF = 4
 _KV_KEY = "pfc_rs.graspdb.schema_version"
+#: Metadata key of the SHA-256 of the hand model a grasp was planned with
+#: (:func:`pfc_rs.hands.hand_sha256`); with the ``hand`` name it ties a record to its hand.
+HAND_SHA256_KEY = "hand_sha256"
 #: Metadata key of the fingerprint of the object a grasp was planned on.
 OBJECT_FINGERPRINT_KEY = "object_fingerprint"
 #: A replay reproduces a stored epsilon when ``|replay - stored| <= REPLAY_EPSILON_TOL *
@@ -130,6 +135,21 @@ FIELDS = (
 )
 _REQUIRED = ("grasp_id", "object_id", "hand", "pregrasp_position_m",
              "pregrasp_quaternion_wxyz", "pregrasp_dofs")
+
+
+def hand_mismatch(grasp: "Grasp", hand) -> str | None:
+    """Why ``grasp`` was not planned with ``hand`` (a ``pipeline.Hand``), or None: its
+    ``hand`` name differs from the hand's record name, or its stored hand SHA-256 differs
+    from the hand model's. Records without a hash (older databases, imports) are checked by
+    name only."""
+    if grasp.hand != hand.record_name:
+        return (f"grasp {grasp.grasp_id!r} was planned with hand {grasp.hand!r}, not {hand.record_name!r} "
+                "(give its hand file with --hand / hand=)")
+    sha = grasp.metadata.get(HAND_SHA256_KEY)
+    if sha is not None and sha != hand.sha256:
+        return (f"grasp {grasp.grasp_id!r} was planned with another model of hand {grasp.hand!r} "
+                f"(SHA-256 {str(sha)[:12]}..., this one {hand.sha256[:12]}...)")
+    return None
 
 
 def _where(grasp_id: Any = None, row: int | None = None) -> str:

@@ -158,15 +158,46 @@ def scene(hand: Any = "barrett", obj: Any = None) -> "_core.GridScene":
     """A hand + object ready for simulation (the object's BVH is built once).
 
     ``obj``: a ``trimesh.Trimesh``, a :class:`pfc_rs.datasets.BuiltinObject`, a
-    ``(vertices, faces)`` pair (metres) or an existing scene. ``hand``: ``"barrett"``.
+    ``(vertices, faces)`` pair (metres) or an existing scene. ``hand``: ``"barrett"`` or a
+    :class:`pfc_rs.pipeline.Hand` (any hand description).
     """
     if isinstance(obj, _core.GridScene):
         return obj
     core = getattr(obj, "_core", None)
     if isinstance(core, _core.Object):  # a pipeline GraspObject: share its BVH and overrides
-        return _core.GridScene.from_object(core, _hand_name(hand))
+        return _core.GridScene.from_object(core, _core_hand(hand))
     v, f = _mesh_arrays(obj)
-    return _core.GridScene(v, f, _hand_name(hand))
+    return _core.GridScene(v, f, _core_hand(hand))
+
+
+def _core_hand(hand: Any):
+    """The core hand (``_core.Hand``) of a ``pipeline.Hand``, or the built-in's name."""
+    if hand is None:
+        return "barrett"
+    if isinstance(hand, _core.Hand):
+        return hand
+    core = getattr(hand, "_core", None)
+    if isinstance(core, _core.Hand):
+        return core
+    if isinstance(hand, str):
+        return hand
+    raise ValueError(f"hand: expected a pipeline.Hand or \"barrett\", got {type(hand).__name__}")
+
+
+def _hand_identity(hand: Any) -> tuple[str, dict | None]:
+    """``(key, description)`` of a hand for run configs and cluster tasks: the built-in
+    Barrett is ``("barrett", None)`` (its runs stay valid); any other hand is keyed by its
+    model's SHA-256 and travels as its description."""
+    from pfc_rs import hands
+
+    core = _core_hand(hand)
+    if isinstance(core, str):
+        if "barrett" not in core.lower():
+            raise ValueError(f"hand: unknown hand {core!r} (built-in: \"barrett\"; give a pipeline.Hand for others)")
+        return "barrett", None
+    if hands.is_builtin_barrett(core):
+        return "barrett", None
+    return "sha256:" + hands.hand_sha256(core), core.to_dict()
 
 
 def _overrides(obj: Any) -> dict:
@@ -182,12 +213,6 @@ def _overrides_given(obj: Any) -> bool:
     """Was a pipeline GraspObject given its centre of gravity or torque radius?"""
     r = getattr(getattr(obj, "loaded", None), "repairs", {})
     return bool(r.get("center_of_gravity_given") or r.get("max_radius_given"))
-
-
-def _hand_name(hand: Any) -> str:
-    """``"barrett"`` for the name or for a ``pfc_rs._core.Hand`` of the built-in Barrett."""
-    name = str(getattr(hand, "name", hand) or "barrett")
-    return "barrett" if "barrett" in name.lower() else name
 
 
 def _mesh_arrays(obj: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -294,16 +319,20 @@ def _grasp_list(grasps: Any) -> list[tuple[Any, dict]]:
     return out
 
 
-def _options(mode: str, up, center, sim: Mapping | None) -> dict:
+def _options(mode: str, up, center, sim: Mapping | None, obj: Any = None) -> dict:
     if mode not in ("fc", "epsilon"):
         raise ValueError(f'mode must be "fc" or "epsilon", got {mode!r}')
     o = {"mode": mode, "up": up}
     if center is not None:
         o["center"] = [float(x) for x in np.asarray(center, dtype=np.float64).reshape(3)]
     for k, v in (sim or {}).items():
-        if k not in ("mu", "fc_delta", "cone_edges", "threshold_m", "support_plane", "phase2b"):
+        if k not in ("mu", "fc_delta", "cone_edges", "threshold_m", "support_plane", "phase2b", "friction"):
             raise ValueError(f"sim_options: unknown option {k!r}")
         o[k] = v
+    if o.get("friction") == "materials":
+        from pfc_rs.pipeline import core_options
+
+        o = core_options(o, obj)
     return o
 
 
@@ -315,7 +344,7 @@ def _pose_frame(gid: Any, cols: dict) -> pl.DataFrame:
     n = len(cols["dx_mm"])
     eps = pl.Series("epsilon", cols["epsilon"], dtype=pl.Float64).fill_nan(None)
     status = pl.Series("status", np.asarray(STATUS_NAMES, dtype=object)[cols["status"]].tolist(), dtype=STATUS_DTYPE)
-    return pl.DataFrame(
+    df = pl.DataFrame(
         [
             pl.Series("grasp_id", [gid] * n),
             pl.Series("dx_mm", cols["dx_mm"], dtype=pl.Float64),
@@ -327,6 +356,34 @@ def _pose_frame(gid: Any, cols: dict) -> pl.DataFrame:
             status,
         ]
     )
+    if "detail" in cols:
+        df = pl.concat([df, _detail_frame(cols["detail"])], how="horizontal")
+    return df
+
+
+#: Per-pose detail columns (``evaluate(..., detail=True)``), after the per-pose columns.
+DETAIL_COLUMNS = ("contact_points_m", "contact_normals", "contact_links", "links_touched", "phase2b_ran",
+                  "phase2b_travel_mm", "approach_contact_link", "pregrasp_shortfall_mm", "joints_rad",
+                  "breakaway_rad", "finger_stops")
+
+
+def _detail_frame(details: list[dict]) -> pl.DataFrame:
+    """The detail columns of per-pose simulation dicts (the core's result dicts)."""
+    f64l, i64l = pl.List(pl.Float64), pl.List(pl.Int64)
+    cols = {
+        "contact_points_m": ([np.asarray(d["contacts"]["points"]).tolist() for d in details], pl.List(f64l)),
+        "contact_normals": ([np.asarray(d["contacts"]["normals"]).tolist() for d in details], pl.List(f64l)),
+        "contact_links": ([[int(x) for x in d["contacts"]["links"]] for d in details], i64l),
+        "links_touched": ([sorted({int(x) for x in d["contacts"]["links"]}) for d in details], i64l),
+        "phase2b_ran": ([bool(d["phase2b_ran"]) for d in details], pl.Boolean),
+        "phase2b_travel_mm": ([1e3 * float(d["phase2b_travel_m"]) for d in details], pl.Float64),
+        "approach_contact_link": ([d["approach_contact_link"] for d in details], pl.Int64),
+        "pregrasp_shortfall_mm": ([1e3 * float(d["pregrasp_shortfall_m"]) for d in details], pl.Float64),
+        "joints_rad": ([[float(x) for x in d["joints"]] for d in details], f64l),
+        "breakaway_rad": ([[float(f["breakaway_rad"]) for f in d["fingers"]] for d in details], f64l),
+        "finger_stops": ([[str(f["stop"]) for f in d["fingers"]] for d in details], pl.List(pl.String)),
+    }
+    return pl.DataFrame([pl.Series(k, v, dtype=t) for k, (v, t) in cols.items()])
 
 
 def _empty_poses() -> pl.DataFrame:
@@ -557,7 +614,7 @@ EXECUTORS = ("local", "ray")
 class _Job:
     """One object's grasps in a run: its inputs, resume state and the results so far."""
 
-    hand: str
+    hand: Any
     obj: Any
     mode: str
     model: ErrorModel
@@ -566,6 +623,7 @@ class _Job:
     out: Path | None
     per_pose: bool
     done: dict[str, dict]
+    detail: bool = False
     summaries: dict[str, dict] = dataclasses.field(default_factory=dict)
     frames: dict[str, pl.DataFrame] = dataclasses.field(default_factory=dict)
     _scene: Any = None
@@ -575,6 +633,16 @@ class _Job:
     @property
     def model_dict(self) -> dict:
         return self.model.to_dict()
+
+    @property
+    def hand_key(self) -> str:
+        """``"barrett"`` for the built-in, else ``"sha256:<model hash>"``."""
+        return _hand_identity(self.hand)[0]
+
+    @property
+    def hand_description(self) -> dict | None:
+        """The hand's description for other processes (None: the built-in Barrett)."""
+        return _hand_identity(self.hand)[1]
 
     @property
     def todo(self) -> list[tuple[Any, dict]]:
@@ -634,16 +702,41 @@ class _Job:
         return summary, (pl.concat(frames) if frames else _empty_poses())
 
 
-def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_options) -> _Job:
+def _check_records_hand(hand: Any, grasps: Any) -> None:
+    """Grasp-database records (``graspdb.Grasp``) must have been planned with ``hand``: the
+    same name and, when recorded, the same model hash (``graspdb.hand_mismatch``)."""
+    from pfc_rs.graspdb import Grasp, hand_mismatch
+    from pfc_rs.pipeline import Hand
+
+    if isinstance(grasps, (pl.DataFrame, Mapping)) or not isinstance(grasps, Iterable):
+        return
+    records = [g for g in grasps if isinstance(g, Grasp)] if isinstance(grasps, (list, tuple)) else []
+    if not records:
+        return
+    core = _core_hand(hand)
+    h = Hand(core) if isinstance(core, _core.Hand) else Hand.barrett()
+    for g in records:
+        why = hand_mismatch(g, h)
+        if why is not None:
+            raise ValueError(why)
+
+
+def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_options, detail=False) -> _Job:
     if not isinstance(model, ErrorModel):
         raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
-    opts = _options(mode, _up_of(obj, up), center, sim_options)
-    job = _Job(_hand_name(hand), obj, mode, model, opts, _grasp_list(grasps), None, per_pose, {})
+    if detail and not per_pose:
+        raise ValueError("detail=True needs per_pose=True (the detail columns are per pose)")
+    opts = _options(mode, _up_of(obj, up), center, sim_options, obj)
+    key, _ = _hand_identity(hand)  # refuses an unknown hand before any work
+    _check_records_hand(hand, grasps)
+    job = _Job(_core_hand(hand), obj, mode, model, opts, _grasp_list(grasps), None, per_pose, {}, bool(detail))
     if out_dir is not None:
         out = job.out = Path(out_dir)
         (out / _PARTS).mkdir(parents=True, exist_ok=True)
-        _check_config(out, {"error_model": job.model_dict, "options": opts, "hand": job.hand,
-                            "object_sha256": job.fingerprint()})
+        config = {"error_model": job.model_dict, "options": opts, "hand": key, "object_sha256": job.fingerprint()}
+        if detail:
+            config["detail"] = True
+        _check_config(out, config)
         job.done = _load_manifest(out)
         job.summaries = {k: e["summary"] for k, e in job.done.items()}
     return job
@@ -660,7 +753,7 @@ def _run_local(jobs: list[_Job], advance: Callable[[int], None], threads: int | 
                 advance(n_done - _last[0])
                 _last[0] = n_done
 
-            cols, s = _core.grid_evaluate(sc, g, model_d, job.opts, threads, int(chunk), tick)
+            cols, s = _core.grid_evaluate(sc, g, model_d, job.opts, threads, int(chunk), tick, None, job.detail)
             job.record(gid, cols, s)
             del cols
 
@@ -757,13 +850,15 @@ def evaluate(
     address: str | None = None,
     cpus_per_task: int = 1,
     poses_per_task: int | None = None,
+    detail: bool = False,
 ):
     """P(fc) and epsilon statistics of planned grasps under an error model.
 
     Parameters
     ----------
     hand : str or pipeline.Hand
-        ``"barrett"`` or ``Hand.barrett()`` (the built-in BH8-280).
+        ``"barrett"`` (the built-in BH8-280) or any :class:`pfc_rs.pipeline.Hand` (a hand
+        description, a saved hand file, a GraspIt! robot).
     obj : pipeline.GraspObject, trimesh.Trimesh, BuiltinObject, (vertices, faces) or scene
         The object mesh (metres, object frame). A ``GraspObject`` shares its BVH and its
         centre of gravity / torque radius (given or computed) with ``simulate``.
@@ -807,6 +902,11 @@ def evaluate(
     poses_per_task : int, optional
         Split grids larger than this into tasks of this many poses (default:
         ``pfc_rs.ray_executor.POSES_PER_TASK``; the paper's grid is one task).
+    detail : bool
+        With ``per_pose=True``: also the per-pose detail columns :data:`DETAIL_COLUMNS`
+        (contact points, normals and links, the links touched, phase 1b/2b travel, final
+        joints, breakaway per finger, how each finger stopped), so a failing pose can be
+        read without re-simulating it. Costs memory (one simulation result per pose).
 
     Returns
     -------
@@ -815,7 +915,8 @@ def evaluate(
     """
     _check_executor(threads, executor)
     with run_lock(out_dir) if out_dir is not None else contextlib.nullcontext():
-        job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options)
+        job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options,
+                   detail)
         _note_resume([job])
         _execute([job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
         return job.finish()
@@ -847,7 +948,7 @@ def robustness_radius(
     max_norm_evaluated, n_evaluated, fail_dx_mm, fail_dy_mm, fail_dtheta_deg, fail_n_contacts, fail_status.
     """
     model = error_model or ErrorModel()
-    opts = _options("fc", _up_of(obj, up), center, sim_options)
+    opts = _options("fc", _up_of(obj, up), center, sim_options, obj)
     sc = scene(hand, obj)
     rows = []
     for gid, g in _grasp_list(grasps):
@@ -868,6 +969,18 @@ def robustness_radius(
             }
         )
     return pl.DataFrame(rows, infer_schema_length=None)
+
+
+def rotation_center(hand: Any, obj: Any, grasp: Any, *, up=None, center=None, sim_options: Mapping | None = None) -> dict:
+    """The error model's rotation centre of one grasp (object frame, metres), as
+    :func:`evaluate` uses it: ``{"center_m": (3,), "source": ..., "up": (3,)}`` with source
+    ``"option"`` (``center`` given), ``"planned_contacts"`` (their centroid, the paper's),
+    ``"simulated_contacts"`` (the unperturbed simulation's contacts) or
+    ``"center_of_gravity"`` (no contacts at all)."""
+    opts = _options("fc", _up_of(obj, up), center, sim_options, obj)
+    (_, g), = _grasp_list([grasp])
+    r = _core.grid_center(scene(hand, obj), g, opts)
+    return {"center_m": np.asarray(r["center_m"]), "source": r["source"], "up": np.asarray(r["up"])}
 
 
 def read_run(out_dir: str | os.PathLike) -> tuple[pl.DataFrame, pl.LazyFrame]:

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pfc_rs import _core
-from pfc_rs.graspdb import BARRETT, Grasp
+from pfc_rs.graspdb import HAND_SHA256_KEY, Grasp
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
 from pfc_rs.progress import Progress
 
@@ -73,7 +73,21 @@ class PlannerOptions:
     standoff_m: float = 0.02
 
 
-def _candidate(obj: GraspObject, rng: np.random.Generator, opts: PlannerOptions):
+def _held_dofs(hand: Hand) -> list[int]:
+    """DOFs the sampling planner samples (those the hand holds while closing: the Barrett
+    spread); the closing DOFs start at their minimum."""
+    return [i for i, c in enumerate(hand._core.dof_closes) if not c]
+
+
+def _dofs_of(hand: Hand, held: list[float]) -> list[float]:
+    lim = np.asarray(hand.dof_limits)
+    d = [float(lo) for lo in lim[:, 0]]
+    for i, v in zip(_held_dofs(hand), held):
+        d[i] = float(v)
+    return d
+
+
+def _candidate(obj: GraspObject, rng: np.random.Generator, opts: PlannerOptions, hand: Hand):
     up = obj.up
     while True:
         d = rng.normal(size=3)
@@ -83,12 +97,15 @@ def _candidate(obj: GraspObject, rng: np.random.Generator, opts: PlannerOptions)
     ext = obj.mesh.extents
     target = obj.mesh.bounds.mean(axis=0) + rng.uniform(-0.3, 0.3, 3) * ext
     reach = 0.5 * float(np.linalg.norm(ext)) + opts.standoff_m
-    return dict(target=target, direction=d, roll=float(rng.uniform(0, 2 * np.pi)), spread=float(rng.uniform(0, np.pi / 2)),
-                reach=reach)
+    roll = float(rng.uniform(0, 2 * np.pi))
+    lim = np.asarray(hand.dof_limits)
+    # held DOFs (the Barrett spread) over the lower half of their range
+    held = [float(rng.uniform(lim[i, 0], lim[i, 0] + 0.5 * (lim[i, 1] - lim[i, 0]))) for i in _held_dofs(hand)]
+    return dict(target=target, direction=d, roll=roll, spread=held, reach=reach, dofs=_dofs_of(hand, held))
 
 
 def _grasp_of(c: dict):
-    return look_at_grasp(c["target"], c["direction"], c["roll"], c["reach"], [c["spread"], 0.0, 0.0, 0.0])
+    return look_at_grasp(c["target"], c["direction"], c["roll"], c["reach"], c["dofs"])
 
 
 def _record_dict(c: dict) -> tuple[dict, list[float], list[float]]:
@@ -96,26 +113,29 @@ def _record_dict(c: dict) -> tuple[dict, list[float], list[float]]:
     pose = _grasp_of(c).pose
     pos = [float(x) for x in pose[:3, 3]]
     q = quaternion_wxyz(pose[:3, :3])
-    return {"position": pos, "quaternion": q, "dofs": [c["spread"], 0.0, 0.0, 0.0]}, pos, q
+    return {"position": pos, "quaternion": q, "dofs": list(c["dofs"])}, pos, q
 
 
 def _score(results) -> np.ndarray:
     return np.array([r["epsilon"] if r["status"] == "ok" and r["force_closure"] else -np.inf for r in results])
 
 
-def _neighbour(c: dict, rng: np.random.Generator, opts: PlannerOptions) -> dict:
+def _neighbour(c: dict, rng: np.random.Generator, opts: PlannerOptions, hand: Hand) -> dict:
     d = c["direction"] + rng.normal(scale=opts.step_rad, size=3)
     d /= np.linalg.norm(d)
-    spread = float(np.clip(c["spread"] + rng.normal(scale=opts.step_rad), 0.0, np.pi))
+    lim = np.asarray(hand.dof_limits)
+    held = [float(np.clip(v + rng.normal(scale=opts.step_rad), lim[i, 0], lim[i, 1]))
+            for i, v in zip(_held_dofs(hand), c["spread"])]
     return dict(target=c["target"] + rng.normal(scale=opts.step_m, size=3), direction=d,
-                roll=c["roll"] + float(rng.normal(scale=opts.step_rad)), spread=spread, reach=c["reach"])
+                roll=c["roll"] + float(rng.normal(scale=opts.step_rad)), spread=held, reach=c["reach"],
+                dofs=_dofs_of(hand, held))
 
 
 def _distinct(a: dict, b: dict, opts: PlannerOptions) -> bool:
     pa, pb = _grasp_of(a).pose, _grasp_of(b).pose
     ang = np.arccos(np.clip((np.trace(pa[:3, :3].T @ pb[:3, :3]) - 1) / 2, -1, 1))
     return (np.linalg.norm(pa[:3, 3] - pb[:3, 3]) > opts.min_separation_m or ang > opts.min_separation_rad
-            or abs(a["spread"] - b["spread"]) > opts.min_separation_rad)
+            or any(abs(x - y) > opts.min_separation_rad for x, y in zip(a["spread"], b["spread"])))
 
 
 def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, method: str = METHODS[0],
@@ -198,7 +218,7 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
         records.append(Grasp(
             grasp_id=f"{oid}_{len(records):03d}",
             object_id=oid,
-            hand=BARRETT,
+            hand=hand.record_name,
             pregrasp_position_m=pos,
             pregrasp_quaternion_wxyz=q,
             pregrasp_dofs=[float(x) for x in s["dofs"]],
@@ -214,7 +234,8 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
                       "max_steps": int(opts.max_steps), "runs": int(opts.runs), "seed": int(seed),
                       "annealing_step": int(s["step"]), "run": int(s["run"]),
                       "amplitudes": [float(a) for a in s["amplitudes"]],
-                      "fingertip": is_fingertip_grasp(hand, links)},
+                      "fingertip": is_fingertip_grasp(hand, links), HAND_SHA256_KEY: hand.sha256,
+                      "final_joints": [float(x) for x in f["joints"]]},
         ))
     return records
 
@@ -224,14 +245,14 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
     rng = np.random.default_rng(seed)
     core_hand, core_obj = hand._core, obj._core
     with Progress(1 + opts.refine_rounds + 1, "planner rounds", quiet=quiet) as bar:
-        cands = [_candidate(obj, rng, opts) for _ in range(opts.samples)]
+        cands = [_candidate(obj, rng, opts, hand) for _ in range(opts.samples)]
         scores = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in cands]))
         bar.update()
         # Hill climb: the best few each try one neighbour per round and keep it if better.
         order = np.argsort(-scores, kind="stable")[: opts.refine_keep]
         elite = [(float(scores[i]), cands[i]) for i in order if np.isfinite(scores[i])]
         for _ in range(opts.refine_rounds):
-            props = [_neighbour(c, rng, opts) for _, c in elite]
+            props = [_neighbour(c, rng, opts, hand) for _, c in elite]
             ps = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in props]))
             elite = [(float(s), p) if s > e else (e, c) for (e, c), p, s in zip(elite, props, ps)]
             bar.update()
@@ -259,16 +280,19 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
         out.append(Grasp(
             grasp_id=f"{object_id or obj.name}_{len(out):03d}",
             object_id=object_id or obj.name,
-            hand=BARRETT,
+            hand=hand.record_name,
             pregrasp_position_m=pos,
             pregrasp_quaternion_wxyz=q,
             pregrasp_dofs=[float(x) for x in d["dofs"]],
             final_dofs=[float(x) for x in r["dofs"]],
+            final_position_m=[float(x) for x in np.asarray(r["palm_pose"])[:3, 3]],
+            final_quaternion_wxyz=quaternion_wxyz(np.asarray(r["palm_pose"])[:3, :3]),
             planned_contacts_m=[[float(v) for v in p] for p in d["contacts"]],
             planned_contact_links=list(d["contact_links"]),
             planned_epsilon=float(r["epsilon"]),
             source=f"pfc_rs.plan(method=sampling, seed={seed})",
-            metadata={"planner": "sampling", "fingertip": is_fingertip_grasp(hand, d["contact_links"])},
+            metadata={"planner": "sampling", "fingertip": is_fingertip_grasp(hand, d["contact_links"]),
+                      HAND_SHA256_KEY: hand.sha256, "final_joints": [float(x) for x in r["joints"]]},
         ))
     return out
 

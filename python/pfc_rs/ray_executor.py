@@ -47,7 +47,7 @@ IN_FLIGHT_PER_CPU = 2
 #: Scenes (object BVHs) a worker process keeps.
 SCENE_CACHE_SIZE = 4
 
-# Worker-process cache: (mesh SHA-256, hand) -> GridScene, least recently used first.
+# Worker-process cache: (mesh SHA-256, hand key) -> GridScene, least recently used first.
 _SCENES: collections.OrderedDict[tuple[str, str], Any] = collections.OrderedDict()
 
 #: What the last :func:`run` in this process did: ``tasks`` (results received),
@@ -56,18 +56,22 @@ _SCENES: collections.OrderedDict[tuple[str, str], Any] = collections.OrderedDict
 last_run: dict[str, Any] = {}
 
 
-def _scene(mesh_key: str, hand: str, mesh_box: list) -> tuple[Any, bool]:
-    """The worker's scene for a mesh: built on the first task that needs it, then reused.
-    ``mesh_box`` holds the mesh's ObjectRef inside a list so Ray does not fetch it for
-    tasks that find the scene cached."""
+def _scene(mesh_key: str, hand: tuple[str, dict | None], mesh_box: list) -> tuple[Any, bool]:
+    """The worker's scene for a mesh and hand: built on the first task that needs it, then
+    reused. ``mesh_box`` holds the mesh's ObjectRef inside a list so Ray does not fetch it
+    for tasks that find the scene cached. ``hand`` is ``(key, description)``: the built-in
+    Barrett travels by name, any other hand as its description (rebuilt here, the same
+    model bit for bit)."""
     import ray
 
-    key = (mesh_key, hand)
+    hand_key, description = hand
+    key = (mesh_key, hand_key)
     sc = _SCENES.get(key)
     built = sc is None
     if built:
         v, f, overrides = ray.get(mesh_box[0])
-        sc = _core.GridScene(v, f, hand, **overrides)
+        core_hand = "barrett" if description is None else _core.Hand.from_dict(description)
+        sc = _core.GridScene(v, f, core_hand, **overrides)
         _SCENES[key] = sc
         while len(_SCENES) > SCENE_CACHE_SIZE:
             _SCENES.popitem(last=False)
@@ -75,8 +79,8 @@ def _scene(mesh_key: str, hand: str, mesh_box: list) -> tuple[Any, bool]:
     return sc, built
 
 
-def _grid_task(mesh_key: str, hand: str, mesh_box: list, grasp: dict, model: dict, options: dict,
-               pose_range: tuple[int, int]) -> tuple[dict, dict, dict]:
+def _grid_task(mesh_key: str, hand: tuple[str, dict | None], mesh_box: list, grasp: dict, model: dict, options: dict,
+               pose_range: tuple[int, int], detail: bool = False) -> tuple[dict, dict, dict]:
     """One Ray task: the poses ``pose_range`` of one grasp, on the task's CPUs. Returns the
     columns, the summary and facts about the worker (pfc_rs version, pid, BVH built)."""
     import ray
@@ -84,7 +88,7 @@ def _grid_task(mesh_key: str, hand: str, mesh_box: list, grasp: dict, model: dic
     cpus = ray.get_runtime_context().get_assigned_resources().get("CPU", 1.0)
     threads = max(1, int(math.floor(cpus)))
     sc, built = _scene(mesh_key, hand, mesh_box)
-    cols, s = _core.grid_evaluate(sc, grasp, model, options, threads, 2048, None, pose_range)
+    cols, s = _core.grid_evaluate(sc, grasp, model, options, threads, 2048, None, pose_range, detail)
     return cols, s, {"version": _core.__version__, "pid": os.getpid(), "built": built}
 
 
@@ -97,8 +101,10 @@ def _merge(parts: list[tuple[dict, dict]]) -> tuple[dict, dict]:
     pose statistics recomputed by the core, so the values are those of a single task."""
     if len(parts) == 1:
         return parts[0]
-    cols = {k: np.concatenate([c[k] for c, _ in parts]) for k in parts[0][0]}
-    return cols, dict(parts[0][1], **_core.grid_summarize(cols))
+    cols = {k: ([x for c, _ in parts for x in c[k]] if k == "detail" else np.concatenate([c[k] for c, _ in parts]))
+            for k in parts[0][0]}
+    stats = _core.grid_summarize({k: v for k, v in cols.items() if k != "detail"})
+    return cols, dict(parts[0][1], **stats)
 
 
 def _cluster_cpus(ray) -> int:
@@ -151,9 +157,11 @@ def run(
 def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None:
     task = ray.remote(_grid_task).options(num_cpus=cpus_per_task, max_retries=MAX_RETRIES, retry_exceptions=False)
     meshes: dict[int, tuple[str, list]] = {}
+    hands: dict[int, tuple[str, dict | None]] = {}
     for j in jobs:
         if j.todo:
             meshes[id(j)] = (j.fingerprint(), [ray.put(j.mesh())])
+            hands[id(j)] = (j.hand_key, j.hand_description)
 
     # Work items in submission order: (job, grasp id, grasp, chunk index, pose range).
     queue = collections.deque()
@@ -172,7 +180,7 @@ def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None
             while queue and len(pending) < window:
                 j, gid, g, k, r = item = queue.popleft()
                 key, box = meshes[id(j)]
-                pending[task.remote(key, j.hand, box, g, j.model_dict, j.opts, r)] = item
+                pending[task.remote(key, hands[id(j)], box, g, j.model_dict, j.opts, r, j.detail)] = item
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 j, gid, g, k, r = pending.pop(ref)
