@@ -203,7 +203,11 @@ def load_object(path, *, units: str = "m", scale: float | None = None, up=None, 
     Parameters
     ----------
     path : str or Path
-        Any format trimesh reads (.obj, .stl, .ply, .off, .glb, ...).
+        Any format trimesh reads (.obj, .stl, .ply, .off, .glb, ...), Open Inventor ASCII
+        (.iv) or VRML (.wrl) (:mod:`pfc_rs.graspit_models`), or a GraspIt! object XML (.xml:
+        its geometry in mm times its scaling, its ``<cog>`` as the centre of gravity with the
+        torque radius measured from it, its ``<material>`` in ``repairs["material"]``;
+        ``units`` and ``scale`` do not apply).
     units : {"m", "cm", "mm", "in"}
         Units of the file; the result is in metres.
     scale : float, optional
@@ -228,11 +232,39 @@ def load_object(path, *, units: str = "m", scale: float | None = None, up=None, 
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"no such mesh file: {p}")
+    if p.suffix.lower() == ".xml":
+        return _load_graspit_object(p, up=up, **overrides)
+    if p.suffix.lower() in (".iv", ".wrl", ".vrml"):
+        from pfc_rs import graspit_models
+
+        v, f = graspit_models.read_geometry(p)
+        return prepare(trimesh.Trimesh(v, f, process=False), p.stem, units=units, scale=scale, up=up, source=str(p),
+                       **overrides)
     try:
         mesh = trimesh.load(str(p), process=False)
     except Exception as e:  # trimesh raises many types for unreadable files
         raise ValueError(f"{p}: not a readable mesh ({type(e).__name__}: {e})") from None
     return prepare(mesh, p.stem, units=units, scale=scale, up=up, source=str(p), **overrides)
+
+
+def _load_graspit_object(p: Path, *, up=None, **overrides) -> LoadedObject:
+    """A GraspIt! object XML: its geometry in mm times its scaling, its ``<cog>`` as the
+    centre of gravity (the torque radius measured from it, as GraspIt! does; the surface
+    centroid without one) and its ``<material>`` (``repairs["material"]``)."""
+    import trimesh
+
+    from pfc_rs import graspit_models
+
+    b = graspit_models.load_object_xml(p)
+    if b.cog_m is not None and "center_of_gravity" not in overrides:
+        overrides["center_of_gravity"] = b.cog_m
+    obj = prepare(trimesh.Trimesh(b.vertices, b.faces, process=False), p.stem, units="m", up=up, source=str(p),
+                  **overrides)
+    obj.repairs["units"] = "mm"  # GraspIt!'s unit (the scaling is in the file)
+    obj.repairs["scale_to_m"] = 1e-3
+    obj.repairs["material"] = b.material
+    obj.repairs["graspit_object_xml"] = str(p)
+    return obj
 
 
 def _open_edges(m) -> int:
