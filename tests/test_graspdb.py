@@ -338,7 +338,7 @@ def test_world_round_trip(tmp_path, name):
         Tg = _pose_matrix(g.pregrasp_quaternion_wxyz, g.pregrasp_position_m)
         Th = _pose_matrix(h.pregrasp_quaternion_wxyz, h.pregrasp_position_m)
         np.testing.assert_allclose(Th[:3, :3], Tg[:3, :3], atol=1e-12)
-        if pose is None:  # identity object: the numbers pass through untouched
+        if pose is None:  # the default placement (1 m away, not rotated): the rotation passes through untouched
             assert h.pregrasp_quaternion_wxyz == g.pregrasp_quaternion_wxyz
             np.testing.assert_allclose(h.pregrasp_position_m, g.pregrasp_position_m,
                                        rtol=0, atol=1e-15)

@@ -119,6 +119,19 @@ __all__ = [
 
 #: GraspIt!'s Barrett model, relative to $GRASPIT (as in worlds/plannerMug.xml).
 BARRETT_ROBOT_FILE = "models/robots/Barrett/Barrett.xml"
+#: Where :func:`write_world` puts the object by default (mm, identity rotation): 1 m from
+#: the origin. GraspIt! (qt5) disables collisions between the object and every hand link it
+#: finds in contact while loading a world, before it applies the hand's transform; with the
+#: object at the origin that silently disabled 5 of the Barrett's 9 links (the hand then
+#: passes through the object). 1 m away, nothing is in contact at that moment.
+DEFAULT_OBJECT_POSITION_MM = (1000.0, 0.0, 0.0)
+# Barrett joints in global order (f1 spread, prox, distal, f2 ..., f3 prox, distal):
+# (dof, ratio); the model's coupling, used when no hand is given.
+_BARRETT_JOINTS = ((0, 1.0), (1, 1.0), (1, 1.0 / 3.0), (0, 1.0), (2, 1.0), (2, 1.0 / 3.0), (3, 1.0), (3, 1.0 / 3.0))
+_BARRETT_BREAKAWAY_DOFS = (False, True, True, True)
+# A joint is in break-away when its DOF-equivalent value lags the DOF by more than this
+# (rad; GraspIt!'s own test in BreakAwayDOF::updateVal).
+_BREAKAWAY_SLACK = 1.0e-5
 # Barrett DOF layout: DOF 0 rigid (spread); DOFs 1-3 break-away with 2 joints each.
 _BARRETT_BREAKAWAY_JOINTS = (0, 2, 2, 2)
 # Externally written quaternions (6 significant digits in GraspIt!, float in the CGDB).
@@ -317,6 +330,8 @@ def read_world(path: str | os.PathLike, *, allow_other_hands: bool = False,
         dofs, bway = _parse_barrett_dofs(dof_text, f"{rwhat}/dofValues")
         if any(v is not None for js in bway for v in js):
             meta["graspit_breakaway_values"] = bway
+            # the joints as GraspIt! rebuilds them (break-away intact), our joint order
+            meta["graspit_joints"] = graspit_joint_values(dofs, bway)
         hand = BARRETT
     else:
         try:
@@ -351,10 +366,62 @@ def _dof_values_text(dofs: Sequence[float], barrett: bool) -> str:
     return " ".join(parts) + " "
 
 
+def graspit_dof_state(joints: Sequence[float], dofs: Sequence[float], hand_joints=None,
+                      breakaway_dofs=None) -> list[tuple[float, list[float | None]]]:
+    """GraspIt!'s saved state of every DOF from final joint values (our core's, radians,
+    global joint order): ``(value, [break-away value or None per joint of the DOF])``.
+
+    A break-away DOF's value follows its most advanced joint (GraspIt!'s ``BreakAwayDOF``
+    keeps closing the joint that is still free: the Barrett thumb's DOF is 3 x its distal
+    joint, 1.349 = 3 x 0.450 rad), and each joint that lags it (a proximal joint stopped by
+    a contact) is in break-away at its own DOF-equivalent value ``joint / ratio``. Rigid
+    DOFs keep ``dofs[d]``. ``hand_joints``: ``(dof, ratio)`` per joint (default: the Barrett);
+    ``breakaway_dofs``: which DOFs are GraspIt! break-away DOFs (default: the Barrett's)."""
+    hj = list(_BARRETT_JOINTS if hand_joints is None else hand_joints)
+    bd = list(_BARRETT_BREAKAWAY_DOFS if breakaway_dofs is None else breakaway_dofs)
+    if len(joints) != len(hj):
+        raise ValueError(f"final joints: {len(joints)} values for a hand with {len(hj)} joints")
+    out = []
+    for d, v in enumerate(dofs):
+        js = [(g, r) for g, (dd, r) in enumerate(hj) if dd == d and r != 0]
+        if not bd[d] or not js:
+            out.append((float(v), [None] * (len(js) if bd[d] else 0)))
+            continue
+        eq = [float(joints[g]) / r for g, r in js]
+        q = max(eq)
+        out.append((q, [e if e < q - _BREAKAWAY_SLACK else None for e in eq]))
+    return out
+
+
+def _dof_state_text(state: list[tuple[float, list[float | None]]], breakaway_dofs) -> str:
+    parts = []
+    for (q, bw), b in zip(state, breakaway_dofs):
+        parts.append(_fmt(q))
+        if b:
+            for v in bw:
+                parts.extend(["+0"] if v is None else ["+1", _fmt(v)])
+    return " ".join(parts) + " "
+
+
+def graspit_joint_values(dofs: Sequence[float], breakaway: Sequence[Sequence[float | None]], hand_joints=None) -> list[float]:
+    """Joint values (radians, global order) of GraspIt!'s saved DOF state: a joint in
+    break-away sits at ``ratio * its break-away value``, the others at ``ratio * DOF``
+    (GraspIt!'s ``BreakAwayDOF::getJointValues``). The inverse of :func:`graspit_dof_state`."""
+    hj = list(_BARRETT_JOINTS if hand_joints is None else hand_joints)
+    k = [0] * len(dofs)
+    out = []
+    for d, r in hj:
+        bw = breakaway[d] if d < len(breakaway) else []
+        v = bw[k[d]] if k[d] < len(bw) else None
+        k[d] += 1
+        out.append(r * (dofs[d] if v is None or dofs[d] <= v else v))
+    return out
+
+
 def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FILE, *,
               state: str = "pregrasp",
               object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
-              allow_other_hands: bool = False, camera: bool = True) -> str:
+              allow_other_hands: bool = False, camera: bool = True, hand: Any = None) -> str:
     """The GraspIt! world file text for one grasp (see :func:`write_world`)."""
     if state not in ("pregrasp", "final"):
         raise ValueError(f"state must be 'pregrasp' or 'final', got {state!r}")
@@ -365,16 +432,24 @@ def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FI
     if barrett and not is_barrett_robot_file(robot_file):
         raise ValueError(f"robot_file {robot_file!r} is not a Barrett model, but grasp "
                          f"{grasp.grasp_id!r} is for {BARRETT!r}")
+    dof_text = None
     if state == "final":
         if grasp.final_position_m is None or grasp.final_dofs is None:
             raise ValueError(f"grasp {grasp.grasp_id!r}: state='final' needs final_dofs, "
                              "final_position_m and final_quaternion_wxyz")
         pos, quat, dofs = grasp.final_position_m, grasp.final_quaternion_wxyz, grasp.final_dofs
+        fj = grasp.metadata.get("final_joints")
+        if fj is not None and (barrett or hand is not None):
+            hj = None if hand is None else [(d, r) for d, r, *_ in hand._core.joints]
+            bd = None if hand is None else [any(b for dd, _, b, *_ in hand._core.joints if dd == d)
+                                            for d in range(len(dofs))]
+            st = graspit_dof_state(fj, dofs, hj, bd)
+            dof_text = _dof_state_text(st, _BARRETT_BREAKAWAY_DOFS if bd is None else bd)
     else:
         pos, quat, dofs = (grasp.pregrasp_position_m, grasp.pregrasp_quaternion_wxyz,
                            grasp.pregrasp_dofs)
     if object_pose_mm is None:
-        qo, to = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
+        qo, to = np.array([1.0, 0.0, 0.0, 0.0]), np.asarray(DEFAULT_OBJECT_POSITION_MM, dtype=float)
     else:
         qo = _unit(object_pose_mm[0], "object_pose_mm", tol=1e-6)
         to = np.asarray(object_pose_mm[1], dtype=float)
@@ -383,7 +458,7 @@ def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FI
     qh = np.asarray(quat, dtype=float)
     th = np.asarray(pos, dtype=float) * _MM_PER_M
     qr, tr = _compose(qo, to, qh, th)
-    if object_pose_mm is None:  # identity object: write the stored numbers untouched
+    if not np.any(to) and np.array_equal(qo, [1.0, 0.0, 0.0, 0.0]):  # identity: the stored numbers untouched
         qr, tr = qh, th
     i1, i2, i3 = "\t", "\t\t", "\t\t\t"
     lines = ['<?xml version="1.0" ?>', "<world>",
@@ -395,7 +470,7 @@ def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FI
              f"{i1}</graspableBody>",
              f"{i1}<robot>",
              f"{i2}<filename>{_xml_escape(robot_file)}</filename>",
-             f"{i2}<dofValues>{_dof_values_text(dofs, barrett)}</dofValues>",
+             f"{i2}<dofValues>{dof_text or _dof_values_text(dofs, barrett)}</dofValues>",
              f"{i2}<transform>",
              f"{i3}<fullTransform>{format_full_transform(qr, tr)}</fullTransform>",
              f"{i2}</transform>",
@@ -419,24 +494,31 @@ def _xml_escape(s: str) -> str:
 def write_world(path: str | os.PathLike, grasp: Grasp, object_file: str,
                 robot_file: str = BARRETT_ROBOT_FILE, *, state: str = "pregrasp",
                 object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
-                allow_other_hands: bool = False, camera: bool = True) -> None:
+                allow_other_hands: bool = False, camera: bool = True, hand: Any = None) -> None:
     """Write one grasp as a GraspIt! world file that GraspIt! can open.
 
     ``object_file`` and ``robot_file`` are paths relative to ``$GRASPIT`` as GraspIt!
     expects (e.g. ``models/objects/mug.xml``; default robot
     ``models/robots/Barrett/Barrett.xml``). The object is placed at ``object_pose_mm``
-    ``((qw, qx, qy, qz), (x, y, z) mm)`` (identity by default) and the hand at
+    ``((qw, qx, qy, qz), (x, y, z) mm)``, by default 1 m from the origin
+    (:data:`DEFAULT_OBJECT_POSITION_MM`: GraspIt! disables collisions for links it finds in
+    contact at load time, before the hand is moved to its pose; see there), and the hand at
     ``object pose * grasp pose`` (``state`` ``"pregrasp"`` or ``"final"``). Numbers are
     written with Python's round-trip repr so :func:`read_world` recovers the pose to ~1e-12 m
-    and the DOFs exactly. Barrett DOFs are written in GraspIt!'s per-DOF format (finger
-    joints not in break-away). A ``<camera>`` looking down at the object is included
-    unless ``camera=False``. Raises ``ValueError`` for a non-Barrett grasp unless
-    ``allow_other_hands`` (DOFs then written as plain values, which GraspIt! reads
-    correctly only for hands whose DOFs are all rigid).
+    and the DOFs exactly. Barrett DOFs are written in GraspIt!'s per-DOF format. The final
+    state (``state="final"``: final palm pose and DOFs) carries each joint's break-away
+    state when the record has its final joints (``metadata["final_joints"]``, stored by
+    :func:`pfc_rs.planner.plan`): a finger whose proximal link stopped is written as GraspIt!
+    saves it (DOF value following the distal joint, the proximal joint in break-away at its
+    own value, :func:`graspit_dof_state`), so GraspIt! rebuilds the distal joint where it
+    closed instead of at DOF / 3. ``hand``: the ``pipeline.Hand`` of a non-Barrett grasp (its
+    joint coupling). A ``<camera>`` looking down at the object is included unless
+    ``camera=False``. Raises ``ValueError`` for a non-Barrett grasp unless
+    ``allow_other_hands`` (DOFs then written as plain values unless ``hand`` is given).
     """
     text = world_xml(grasp, object_file, robot_file, state=state,
                      object_pose_mm=object_pose_mm, allow_other_hands=allow_other_hands,
-                     camera=camera)
+                     camera=camera, hand=hand)
     with open(os.fspath(path), "w", encoding="utf-8") as fh:
         fh.write(text)
 
