@@ -1,0 +1,297 @@
+"""URDF hands with revolute fingers, as hand descriptions (:mod:`pfc_rs.hands`).
+
+A URDF tree whose root is the palm and whose fingers are serial chains of revolute (or
+continuous) joints from it. Each chain's joint axes are re-expressed with DH parameters
+(GraspIt!'s convention, the core's): consecutive axes define the DH frames (x along their
+common normal), and each URDF link's geometry is moved into its DH frame, so the forward
+kinematics is the URDF's for every joint value. ``<mimic>`` joints couple to the joint they
+mimic (``ratio = multiplier``, the offset into the DH angle); every other moving joint is a
+DOF, closing toward its upper limit unless named in ``held`` (held DOFs keep their pre-grasp
+value while the hand closes, like the Barrett spread). Fixed joints merge their child into
+the parent. Collision geometry (``<collision>``, else ``<visual>``): ``box``, ``cylinder``
+(along z, as URDF), ``sphere``, and ``mesh`` files trimesh reads (STL, OBJ; ``package://``
+paths are looked up beside the URDF), a mesh's collider being its convex hull.
+
+Not supported (a ValueError names the joint): prismatic joints (parallel-jaw fingers: the
+pipeline casts every joint motion as a rotation), floating/planar joints, trees that branch
+below the palm.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from pfc_rs import _core, hands
+
+
+def _floats(text: str | None, n: int, where: str, default=None) -> np.ndarray:
+    if text is None:
+        if default is None:
+            raise ValueError(f"{where}: missing")
+        return np.asarray(default, dtype=np.float64)
+    try:
+        v = np.asarray([float(x) for x in text.split()], dtype=np.float64)
+    except ValueError:
+        raise ValueError(f"{where}: expected {n} numbers, got {text!r}") from None
+    if v.size != n or not np.isfinite(v).all():
+        raise ValueError(f"{where}: expected {n} finite numbers, got {text!r}")
+    return v
+
+
+def _rpy(r: float, p: float, y: float) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _origin(el: ET.Element | None, where: str) -> np.ndarray:
+    m = np.eye(4)
+    o = None if el is None else el.find("origin")
+    if o is not None:
+        m[:3, :3] = _rpy(*_floats(o.get("rpy"), 3, f"{where} origin rpy", (0, 0, 0)))
+        m[:3, 3] = _floats(o.get("xyz"), 3, f"{where} origin xyz", (0, 0, 0))
+    return m
+
+
+def _pose(m: np.ndarray) -> dict:
+    from pfc_rs.pipeline import quaternion_wxyz
+
+    return hands.pose([float(x) for x in m[:3, 3]], quaternion_wxyz(m[:3, :3]))
+
+
+def _mesh_file(name: str, base: Path, where: str) -> Path:
+    if name.startswith("package://"):
+        rest = name[len("package://"):]
+        parts = Path(rest).parts
+        for cand in (base / Path(*parts[1:]), base / rest, base.parent / rest):
+            if cand.is_file():
+                return cand
+        raise FileNotFoundError(f"{where}: mesh {name}: not found beside {base} (package paths are looked up there)")
+    if name.startswith("file://"):
+        name = name[len("file://"):]
+    p = Path(name) if Path(name).is_absolute() else base / name
+    if not p.is_file():
+        raise FileNotFoundError(f"{where}: mesh {p}: no such file")
+    return p
+
+
+def _parts(link: ET.Element, base: Path, pre: np.ndarray) -> list[dict]:
+    """The link's collision parts, posed by ``pre`` @ their origin (link frame -> target)."""
+    name = link.get("name")
+    els = link.findall("collision") or link.findall("visual")
+    out = []
+    for k, el in enumerate(els):
+        where = f"link {name!r} {el.tag} {k}"
+        m = pre @ _origin(el, where)
+        g = el.find("geometry")
+        shape = None if g is None or len(g) == 0 else g[0]
+        if shape is None:
+            raise ValueError(f"{where}: no geometry")
+        if shape.tag == "box":
+            s = _floats(shape.get("size"), 3, f"{where} box size")
+            out.append(hands.box(s / 2, _pose(m)))
+        elif shape.tag == "cylinder":
+            out.append(hands.cylinder(float(_floats(shape.get("length"), 1, f"{where} length")[0]) / 2,
+                                      float(_floats(shape.get("radius"), 1, f"{where} radius")[0]), _pose(m)))
+        elif shape.tag == "sphere":
+            r = float(_floats(shape.get("radius"), 1, f"{where} radius")[0])
+            out.append(hands.capsule([0, 0, 0], [0, 0, 0], r, _pose(m)))
+        elif shape.tag == "mesh":
+            import trimesh
+
+            path = _mesh_file(shape.get("filename") or "", base, where)
+            try:
+                mesh = trimesh.load(str(path), force="mesh", process=False)
+            except Exception as e:  # noqa: BLE001 - trimesh raises many types
+                raise ValueError(f"{where}: mesh {path}: not readable ({type(e).__name__}: {e})") from None
+            s = _floats(shape.get("scale"), 3, f"{where} mesh scale", (1, 1, 1))
+            v = np.asarray(mesh.vertices, dtype=np.float64) * s
+            v = (np.c_[v, np.ones(len(v))] @ m.T)[:, :3]
+            out.append(hands.mesh_part(v))
+        else:
+            raise ValueError(f"{where}: geometry <{shape.tag}> is not supported (box, cylinder, sphere, mesh)")
+    return out
+
+
+def _dh_step(F: np.ndarray, p: np.ndarray, u: np.ndarray) -> tuple[dict, np.ndarray]:
+    """DH parameters (at joint value 0) taking frame ``F`` (its z = the current joint axis)
+    to a frame whose z is the line (p, u); returns them and that frame."""
+    o, x0, z0 = F[:3, 3], F[:3, 0], F[:3, 2]
+    c = np.cross(z0, u)
+    if np.linalg.norm(c) > 1e-9:
+        x = c / np.linalg.norm(c)
+        # closest points o + t z0 and p + s u of the two lines
+        w = o - p
+        b, d_, e = z0 @ u, z0 @ w, u @ w
+        den = 1 - b * b
+        t = (b * e - d_) / den
+        s = (e - b * d_) / den
+        c1, c2 = o + t * z0, p + s * u
+        a = float((c2 - c1) @ x)
+        d = float(t)
+    else:  # parallel axes
+        r = (p - o) - ((p - o) @ z0) * z0
+        x = r / np.linalg.norm(r) if np.linalg.norm(r) > 1e-12 else x0
+        c2 = o + r
+        a, d = float(np.linalg.norm(r)) if np.linalg.norm(r) > 1e-12 else 0.0, 0.0
+    theta = math.atan2(float(np.cross(x0, x) @ z0), float(x0 @ x))
+    alpha = math.atan2(float(np.cross(z0, u) @ x), float(z0 @ u))
+    G = np.eye(4)
+    G[:3, 0], G[:3, 2] = x, u / np.linalg.norm(u)
+    G[:3, 1] = np.cross(G[:3, 2], x)
+    G[:3, 3] = c2
+    return {"d_m": d, "a_m": a, "alpha_rad": alpha, "theta_offset_rad": theta}, G
+
+
+def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0), mu: float = _core.MU,
+              material: str | None = None) -> dict:
+    """A URDF hand (see the module doc) as a hand description. ``held``: names of joints
+    whose DOF does not close; ``approach``: in the root (palm) link's frame; ``material``:
+    every link's (URDF has none)."""
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise ValueError(f"{path}: not a readable URDF ({e})") from None
+    if root.tag != "robot":
+        raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
+    base = path.parent
+    links = {lk.get("name"): lk for lk in root.findall("link")}
+    joints = root.findall("joint")
+    children = {j.find("child").get("link") for j in joints}
+    roots = [n for n in links if n not in children]
+    if len(roots) != 1:
+        raise ValueError(f"{path}: expected one root link (the palm), found {roots}")
+    by_parent: dict[str, list[ET.Element]] = {}
+    for j in joints:
+        by_parent.setdefault(j.find("parent").get("link"), []).append(j)
+
+    # fixed joints merge their child into the parent: collect each movable body's links
+    def body(link: str, pre: np.ndarray, where: list) -> list[ET.Element]:
+        """Parts of ``link`` and its fixed descendants into ``where``; returns the movable
+        joints leaving this body, with the transform from the body frame to their parent."""
+        where.extend(_parts(links[link], base, pre))
+        out = []
+        for j in by_parent.get(link, []):
+            t = j.get("type")
+            T = pre @ _origin(j, f"{path}: joint {j.get('name')!r}")
+            if t == "fixed":
+                out += body(j.find("child").get("link"), T, where)
+            elif t in ("revolute", "continuous"):
+                out.append((j, T))
+            else:
+                raise ValueError(f"{path}: joint {j.get('name')!r}: type {t!r} is not supported (revolute, continuous, "
+                                 "fixed; prismatic fingers are not supported yet)")
+        return out
+
+    palm_parts: list[dict] = []
+    starts = body(roots[0], np.eye(4), palm_parts)
+    dof_of: dict[str, int] = {}
+    dofs: list[dict] = []
+    lims: list[list[float]] = []
+    chains = []
+    for c, (j0, T0) in enumerate(starts):
+        seq = []  # (joint element, joint frame in palm at q = 0, link parts in the URDF link frame)
+        j, T = j0, T0
+        while True:
+            name = j.get("name")
+            where = f"{path}: joint {name!r}"
+            child = j.find("child").get("link")
+            parts: list[dict] = []
+            nxt = body(child, np.eye(4), parts)
+            seq.append((j, T, parts))
+            if len(nxt) > 1:
+                raise ValueError(f"{where}: the tree branches at link {child!r} (fingers must be serial chains)")
+            if not nxt:
+                break
+            j, Tn = nxt[0]
+            T = T @ Tn  # child frame (q = 0) is the joint frame
+        F = None
+        djoints, dlinks = [], []
+        for k, (j, T, parts) in enumerate(seq):
+            name = j.get("name")
+            where = f"{path}: joint {name!r}"
+            ax = _floats((j.find("axis").get("xyz") if j.find("axis") is not None else None), 3, f"{where} axis",
+                         (1, 0, 0))
+            if np.linalg.norm(ax) < 1e-12:
+                raise ValueError(f"{where}: zero axis")
+            u = T[:3, :3] @ (ax / np.linalg.norm(ax))
+            if F is None:  # the chain base: z along the first axis
+                x0 = np.cross(u, [0, 0, 1] if abs(u[2]) < 0.9 else [1, 0, 0])
+                F = np.eye(4)
+                F[:3, 2], F[:3, 0] = u, x0 / np.linalg.norm(x0)
+                F[:3, 1] = np.cross(u, F[:3, 0])
+                F[:3, 3] = T[:3, 3]
+                base_frame = F.copy()
+            else:
+                dh, F = _dh_step(F, T[:3, 3], u)
+                djoints[-1]["dh"] = dh
+            lim = j.find("limit")
+            if j.get("type") == "continuous":
+                lo, hi = -math.pi, math.pi
+            else:
+                if lim is None:
+                    raise ValueError(f"{where}: a revolute joint needs <limit lower upper>")
+                lo, hi = float(lim.get("lower", 0)), float(lim.get("upper", 0))
+            mim = j.find("mimic")
+            if mim is not None:
+                m = mim.get("joint")
+                if m not in dof_of:
+                    raise ValueError(f"{where}: mimics {m!r}, which is not an earlier moving joint")
+                d, ratio, off = dof_of[m], float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0))
+            else:
+                d, ratio, off = len(dofs), 1.0, 0.0
+                dofs.append(hands.dof(name, lo, hi, closes=name not in held))
+                lims.append([lo, hi])
+            dof_of[name] = d
+            djoints.append({"type": "revolute", "dh": {"d_m": 0.0, "a_m": 0.0, "alpha_rad": 0.0, "theta_offset_rad": 0.0},
+                            "dof": d, "ratio": ratio, "limits_rad": [lo - off, hi - off], "breakaway": False,
+                            "_offset": off})
+            # the link's frame: the next joint decides the DH frame; provisional until then
+            dlinks.append((j.find("child").get("link"), T, parts))
+        # the last joint: its DH frame keeps the axis (a = d = alpha = 0)
+        frames = []
+        G = base_frame
+        for k, jd in enumerate(djoints):
+            dh = jd["dh"]
+            ct, st = math.cos(dh["theta_offset_rad"]), math.sin(dh["theta_offset_rad"])
+            ca, sa = math.cos(dh["alpha_rad"]), math.sin(dh["alpha_rad"])
+            G = G @ np.array([[ct, -st * ca, st * sa, dh["a_m"] * ct], [st, ct * ca, -ct * sa, dh["a_m"] * st],
+                              [0, sa, ca, dh["d_m"]], [0, 0, 0, 1]])
+            frames.append(G)
+            off = jd.pop("_offset")
+            dh["theta_offset_rad"] += off
+        out_links = []
+        for (lname, T, parts), G in zip(dlinks, frames):
+            C = np.linalg.inv(G) @ T  # URDF link frame in the DH frame (q = 0)
+            moved = []
+            for p in parts:
+                q = dict(p)
+                from pfc_rs.pipeline import pose_matrix
+
+                P = C @ pose_matrix(p["pose"]["position_m"], p["pose"]["quaternion_wxyz"])
+                if p["shape"] == "convex_hull":
+                    pts = np.asarray(p["points_m"])
+                    q["points_m"] = ((np.c_[pts, np.ones(len(pts))] @ P.T)[:, :3]).tolist()
+                    q["pose"] = hands.pose()
+                else:
+                    q["pose"] = _pose(P)
+                moved.append(q)
+            out_links.append(hands.link(lname, moved, material))
+        chains.append(hands.chain(seq[0][0].get("name"), djoints, out_links, _pose(base_frame)))
+    # DOF ranges: the intersection of their joints' limits over the coupling
+    for ch in chains:
+        for jd in ch["joints"]:
+            if jd["ratio"] != 0:
+                a, b = sorted(np.asarray(jd["limits_rad"]) / jd["ratio"])
+                lims[jd["dof"]] = [max(lims[jd["dof"]][0], a), min(lims[jd["dof"]][1], b)]
+    for d, (lo, hi) in zip(dofs, lims):
+        d["min_rad"], d["max_rad"] = float(lo), float(hi)
+    palm = hands.link(roots[0], palm_parts, material)
+    return hands.description(root.get("name") or path.stem, palm, chains, dofs, approach=approach, mu=mu,
+                             source=f"URDF {path}")
