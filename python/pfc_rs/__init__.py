@@ -9,6 +9,9 @@ computes the pieces of that analysis with a Rust core:
 - :mod:`pfc_rs.datasets` - a built-in, generated set of tool-like and household objects;
 - :mod:`pfc_rs.graspdb` - the grasp database record (JSON / Parquet, schema version 1);
 - :mod:`pfc_rs.graspit_io` - GraspIt! world files and CGDB records to and from it;
+- :mod:`pfc_rs.hands` - hands as data: the ``pfc_rs.hand`` file format, building, saving, loading;
+- :mod:`pfc_rs.graspit_models` - GraspIt!'s robot and object XML, Open Inventor / VRML geometry;
+- :mod:`pfc_rs.urdf` - URDF hands with revolute fingers;
 - :mod:`pfc_rs.grid` - pose-error grids, P(fc) per grasp, robustness radius, Parquet runs;
 - :mod:`pfc_rs.ray_executor` - the same grids as tasks on a Ray cluster (``executor="ray"``).
 

@@ -38,7 +38,7 @@ from pfc_rs import _core
 DEMO_GRID = (_core.GRID_XY_HALF_RANGE_MM, 5.0, _core.GRID_THETA_HALF_RANGE_DEG, 5.0)
 RESULTS_FILE = "results.parquet"
 RUN_FILE = "run.json"
-MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".xml", ".iv", ".wrl")
 
 
 class PfcError(click.ClickException):
@@ -89,10 +89,57 @@ def _mesh_options(units, scale, up, allow_open=False, allow_any_size=False, allo
 # shared steps (the demo is plan + evaluate + rank + report)
 
 
+# This invocation's hand (--hand FILE) and simulation options (--graspit-contacts), set
+# by the options' callbacks before the command runs; default: the built-in Barrett.
+_HAND: list = []
+_SIM: dict = {}
+
+
 def _hand():
     from pfc_rs.pipeline import Hand
 
-    return Hand.barrett()
+    return _HAND[0] if _HAND else Hand.barrett()
+
+
+def _set_hand(ctx, param, value):
+    from pfc_rs.pipeline import Hand
+
+    _HAND.clear()
+    if value is not None:
+        try:
+            _HAND.append(Hand.load(value))
+        except (ValueError, FileNotFoundError) as e:
+            raise PfcError(f"--hand {value}: {e}") from None
+    return value
+
+
+def _set_graspit_contacts(ctx, param, value):
+    from pfc_rs import hands
+
+    _SIM.clear()
+    if value:
+        _SIM.update(threshold_m=hands.GRASPIT_CONTACT_THRESHOLD_M, friction="materials")
+    return value
+
+
+_hand_opt = click.option("--hand", "hand_file", type=click.Path(path_type=Path, dir_okay=False), default=None,
+                         expose_value=False, callback=_set_hand,
+                         help="Hand file: a pfc_rs.hand JSON, a GraspIt! robot XML or a URDF (default: the built-in Barrett).")
+_graspit_contacts_opt = click.option(
+    "--graspit-contacts", is_flag=True, expose_value=False, callback=_set_graspit_contacts,
+    help="GraspIt! qt5's contact settings, for like-for-like runs: 0.2 mm contact threshold (ours: 0.1 mm) and each "
+         "contact's friction from GraspIt!'s table for the link's and the object's materials (GraspIt! model files).")
+
+
+def _check_hand(grasps: list) -> None:
+    """Every grasp was planned with this invocation's hand (name and model hash)."""
+    from pfc_rs import graspdb
+
+    hand = _hand()
+    for g in grasps:
+        why = graspdb.hand_mismatch(g, hand)
+        if why is not None:
+            raise PfcError(why)
 
 
 def _builtin(name: str):
@@ -176,12 +223,17 @@ def _resolve_objects(object_ids: list[str], objects_dir: Path | None, units_of: 
         for p in sorted(objects_dir.iterdir()):
             if p.suffix.lower() in MESH_SUFFIXES:
                 files.setdefault(p.stem, []).append(p)
+        for k, fs in files.items():  # a GraspIt! object XML describes the geometry file beside it
+            xml = [p for p in fs if p.suffix.lower() == ".xml"]
+            if xml:
+                files[k] = xml
     out = {}
     for oid in object_ids:
         fp = None if stored is None else stored.get(oid)
         if objects_dir is not None:
             if oid not in files:
-                raise PfcError(f"object {oid!r}: no mesh file {oid}.stl/.obj/.ply/.off/.glb in {objects_dir}")
+                raise PfcError(f"object {oid!r}: no mesh file {oid}.stl/.obj/.ply/.off/.glb (or GraspIt! {oid}.xml/.iv) "
+                               f"in {objects_dir}")
             if len(files[oid]) > 1:
                 raise PfcError(f"object {oid!r}: {len(files[oid])} mesh files in {objects_dir}: "
                                f"{' and '.join(map(str, files[oid]))}; keep only the one its grasps were planned on")
@@ -325,8 +377,11 @@ def _evaluate_locked(grasps, objs, run: Path, model, mode, quiet, meta, ray_addr
     from pfc_rs import analysis, graspdb, grid
 
     hand = _hand()
+    _check_hand(grasps)
     info = dict(meta, database_sha256=_db_digest(grasps), n_grasps=len(grasps), error_model=model.to_dict(), mode=mode,
                 n_poses=len(model))
+    if hand.record_name != "barrett_bh8_280" or _SIM:  # recorded only when not the defaults (older runs stay valid)
+        info.update(hand=hand.record_name, hand_sha256=hand.sha256, sim_options=dict(_SIM))
     if (run / RUN_FILE).exists():
         old = _read_json(run / RUN_FILE)
         if (old.get("error_model"), old.get("mode")) != (json.loads(json.dumps(info["error_model"])), mode):
@@ -348,7 +403,8 @@ def _evaluate_locked(grasps, objs, run: Path, model, mode, quiet, meta, ray_addr
         by_obj.setdefault(g.object_id, []).append(g)
     ray_opts = {} if ray_address is None else {"executor": "ray", "address": ray_address or None, "cpus_per_task": cpus_per_task}
     results = grid.evaluate_many(hand, [(objs[oid], gs, run / "grid" / oid) for oid, gs in by_obj.items()], model, mode=mode,
-                                 per_pose=True, progress=False if quiet else None, **ray_opts)
+                                 per_pose=True, progress=False if quiet else None, sim_options=dict(_SIM) or None,
+                                 **ray_opts)
     reused = grid.last_run.get("reused", 0)
     frames = []
     for (oid, gs), (summary, poses) in zip(by_obj.items(), results):
@@ -552,6 +608,7 @@ def _mesh_opts(recorded: bool):
 
 
 @cli.command()
+@_hand_opt
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("out/demo"), show_default=True,
               help="Output directory (created).")
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 50), default=5, show_default=True,
@@ -594,6 +651,7 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
 
 
 @cli.command()
+@_hand_opt
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("out/study"), show_default=True,
               help="Output directory (created; rerun to resume).")
 @click.option("--n-objects", "n_objects", type=click.IntRange(1, 10_000), default=96, show_default=True,
@@ -663,6 +721,7 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
 
 
 @cli.command()
+@_hand_opt
 @click.argument("meshes", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Grasp database to write (.parquet).")
 @_mesh_opts(recorded=False)
@@ -703,6 +762,8 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | 
 
 
 @cli.command()
+@_hand_opt
+@_graspit_contacts_opt
 @click.argument("db", type=click.Path(path_type=Path))
 @click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
               help="Directory of the object meshes (<object_id>.stl/.obj/...); default: built-in objects.")
@@ -825,6 +886,7 @@ def report(results: Path, out: Path, db: Path | None, objects_dir: Path | None, 
 
 
 @cli.command()
+@_hand_opt
 @click.argument("grasp_id")
 @click.option("--db", "db", type=click.Path(path_type=Path), required=True, help="Grasp database.")
 @click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
@@ -850,6 +912,7 @@ def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: st
     g = next((x for x in grasps if x.grasp_id == grasp_id), None)
     if g is None:
         raise PfcError(f"grasp {grasp_id!r} is not in {db} (it has {', '.join(x.grasp_id for x in grasps[:5])}...)")
+    _check_hand([g])
     mates = [x for x in grasps if x.object_id == g.object_id]
     obj = _resolve_objects([g.object_id], objects_dir, {g.object_id: g.metadata.get("units", "m")}, opts,
                            graspdb.object_fingerprints(mates), refuse_open=False)[g.object_id]
