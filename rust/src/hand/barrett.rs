@@ -650,9 +650,10 @@ mod tests {
             assert!(n.dot(&(target - at.coords)) > 0.0, "link {} contact faces away", c.link);
         }
         assert_eq!(h.eigengrasp_dofs(&[0.0, 0.0]).unwrap(), vec![1.13, 0.79, 0.79, 0.79]);
-        let d = h.eigengrasp_dofs(&[-4.0, 4.0]).unwrap();
+        // The fingers' direction is normalised (GraspIt! does): amplitude 1 adds 1/sqrt(3).
+        let d = h.eigengrasp_dofs(&[-4.0, 1.0]).unwrap();
         assert_eq!(d[0], 0.0);
-        assert!((d[1] - (0.79 + 4.0 / 3f64.sqrt())).abs() < 1e-12);
+        assert!((d[1] - (0.79 + 1.0 / 3f64.sqrt())).abs() < 1e-12);
         let d = h.eigengrasp_dofs(&[4.0, 4.0]).unwrap();
         assert_eq!(d[0], PI);
         assert_eq!(d[3], deg(144.0));
