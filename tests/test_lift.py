@@ -38,7 +38,7 @@ def cube(hand, tmp_path_factory):
 
 
 def record(gid, pose, dofs, contacts=None, links=None, obj="cube"):
-    return graspdb.Grasp(grasp_id=gid, object_id=obj, hand="barrett", pregrasp_position_m=tuple(pose[:3, 3]),
+    return graspdb.Grasp(grasp_id=gid, object_id=obj, hand=graspdb.BARRETT, pregrasp_position_m=tuple(pose[:3, 3]),
                          pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(pose[:3, :3])), pregrasp_dofs=tuple(dofs),
                          planned_contacts_m=None if contacts is None else tuple(map(tuple, contacts)),
                          planned_contact_links=None if links is None else tuple(links))
