@@ -50,16 +50,11 @@ SIZES = {"1k": (32, 17), "10k": (100, 51), "100k": (316, 159)}
 DOWN = [0.0, 1.0, 0.0, 0.0]
 
 
-def grasp(k: int = 0, n: int = 1) -> dict:
+def grasp(k: int = 0, n: int = 1):
+    from pfc_rs.graspdb import Grasp
+
     x = 0.01 if n == 1 else -0.08 + 0.16 * k / (n - 1)
-    return {
-        "grasp_id": k,
-        "position_m": [x, 0.0, 0.065],
-        "quaternion_wxyz": DOWN,
-        "pregrasp_dofs": [0.0, 0.3, 0.3, 0.3],
-        "contact_points_m": [[x, 0.0, 0.025], [x + 0.025, -0.018, 0.0], [x - 0.025, -0.018, 0.0], [x, 0.018, 0.0]],
-        "contact_links": [0, 3, 6, 8],
-    }
+    return Grasp.from_pose(grasp_id=str(k), position_m=[x, 0.0, 0.065], quaternion_wxyz=DOWN, dofs=[0.0, 0.3, 0.3, 0.3], contacts_m=[[x, 0.0, 0.025], [x + 0.025, -0.018, 0.0], [x - 0.025, -0.018, 0.0], [x, 0.018, 0.0]], contact_links=[0, 3, 6, 8])
 
 
 def throughput(model_args) -> None:

@@ -26,9 +26,9 @@ import numpy as np
 
 from pfc_rs import datasets, lift
 from pfc_rs.lift.scene import decompose
-from pfc_rs import graspdb
+
 from pfc_rs.lift.trial import table_reachable
-from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
+from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp
 from pfc_rs.planner import plan
 
 
@@ -38,11 +38,8 @@ def top_grasps(obj, name: str, n: int) -> list:
     c = 0.5 * (lo + hi)
     out = []
     for k, roll in enumerate((0.0, math.pi / 2, math.pi / 4)[:n]):
-        g = look_at_grasp([c[0], c[1], hi[2]], [0, 0, 1], roll_rad=roll, standoff_m=0.03)
-        out.append(graspdb.Grasp(grasp_id=f"{name}_top{k}", object_id=name, hand="barrett",
-                                 pregrasp_position_m=tuple(g.pose[:3, 3]),
-                                 pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(g.pose[:3, :3])),
-                                 pregrasp_dofs=(0.0, 0.0, 0.0, 0.0)))
+        out.append(look_at_grasp([c[0], c[1], hi[2]], [0, 0, 1], roll_rad=roll, standoff_m=0.03,
+                                 grasp_id=f"{name}_top{k}", object_id=name))
     return out
 
 

@@ -36,22 +36,12 @@ def hard_cases() -> dict[str, trimesh.Trimesh]:
     return {"torus_9k": torus, f"mallet_{len(mallet.faces) // 1000}k": mallet, "thin_plate": plate}
 
 
-def grasp_dict(g) -> dict:
-    d = {"position": list(g.pregrasp_position_m), "quaternion": list(g.pregrasp_quaternion_wxyz), "dofs": list(g.pregrasp_dofs)}
-    if g.planned_contacts_m:
-        d["contacts"] = np.asarray(g.planned_contacts_m, dtype=np.float64).reshape(-1, 3)
-        d["contact_links"] = [int(k) for k in g.planned_contact_links]
-    return d
-
-
-def oblique(g, obj: GraspObject) -> dict:
-    from pfc_rs.pipeline import pose_matrix, quaternion_wxyz
-
-    p = pose_matrix(g.pregrasp_position_m, g.pregrasp_quaternion_wxyz)
+def oblique(g, obj: GraspObject):
+    """The grasp turned 35 deg about the palm's x axis through the object's box centre."""
+    p = g.pregrasp_pose
     c = obj.mesh.bounds.mean(axis=0)
     r = trimesh.transformations.rotation_matrix(np.radians(35.0), p[:3, 0], point=c)
-    q = r @ p
-    return {"position": list(q[:3, 3]), "quaternion": quaternion_wxyz(q[:3, :3]), "dofs": list(g.pregrasp_dofs)}
+    return type(g).from_pose(r @ p, g.pregrasp_dofs, hand=g.hand, grasp_id=g.grasp_id + "_oblique", object_id=g.object_id)
 
 
 def main() -> None:
@@ -77,15 +67,15 @@ def main() -> None:
         grasps = {}
         eg = plan(hand, obj, 1, seed=0, options=EigengraspOptions(), quiet=True)
         if eg:
-            grasps["eigengrasp"] = grasp_dict(eg[0])
+            grasps["eigengrasp"] = eg[0]
         sp = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)
         if sp:
-            grasps["power"] = grasp_dict(sp[0])
+            grasps["power"] = sp[0]
             grasps["oblique"] = oblique(sp[0], obj)
         for kind, g in grasps.items():
             t = {k: [] for k in ("closing", "contacts", "quality", "total")}
             for p in perts:
-                r = _core.simulate(hand._core, obj._core, g, tuple(p), up=[float(u) for u in obj.up],
+                r = _core.simulate(hand._core, obj._core, g.to_core(), tuple(p), up=[float(u) for u in obj.up],
                                    options={"timing": True, "compute_quality": True})
                 ts = r["times"]
                 closing = sum(ts[k] for k in ("phase1a_ns", "phase1b_ns", "phase2a_ns", "phase2b_ns", "phase3_ns"))
@@ -96,9 +86,8 @@ def main() -> None:
             row = {"object": name, "grasp": kind, "triangles": int(len(obj.mesh.faces))}
             row.update({f"{k}_us": float(np.median(v)) for k, v in t.items()})
             if args.grid:
-                g2 = dict(g, grasp_id=0)
                 t0 = time.perf_counter()
-                grid.evaluate(hand, obj, [g2], grid.ErrorModel(), progress=False)
+                grid.evaluate(hand, obj, [g], grid.ErrorModel(), progress=False)
                 row["grid_fc_s"] = time.perf_counter() - t0
             rows.append(row)
             print(json.dumps(row), flush=True)

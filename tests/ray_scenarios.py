@@ -24,6 +24,7 @@ from pathlib import Path
 
 import trimesh
 
+from pfc_rs.graspdb import Grasp
 from pfc_rs import graspdb, ray_executor
 from pfc_rs.grid import ErrorModel, evaluate, read_run
 
@@ -50,8 +51,7 @@ def box():
 
 
 def box_grasps(n: int = N_BOX_GRASPS) -> list[dict]:
-    return [{"grasp_id": f"g{k}", "position_m": [0.003 * k, -0.002 * k, 0.05], "quaternion_wxyz": DOWN,
-             "pregrasp_dofs": [0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]} for k in range(n)]
+    return [Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.003 * k, -0.002 * k, 0.05], quaternion_wxyz=DOWN, dofs=[0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]) for k in range(n)]
 
 
 SIGINT_DRIVER = f"""

@@ -10,11 +10,12 @@ import pytest
 import trimesh
 
 import pfc_rs
+from pfc_rs.graspdb import Grasp
 from pfc_rs import _core, grid
 from pfc_rs.cli import main
 from pfc_rs.grid import ErrorModel, evaluate, read_run
 from pfc_rs.objects import prepare
-from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, simulate, simulate_many
+from pfc_rs.pipeline import GraspObject, Hand, simulate, simulate_many
 
 DOWN = [0.0, 1.0, 0.0, 0.0]
 TINY = ErrorModel.grid(10, 10, 20, 20)  # 27 poses
@@ -35,7 +36,7 @@ def box_obj(box):
 def top_grasp(**kw):
     pose = np.diag([1.0, -1.0, -1.0, 1.0])  # palm looking down
     pose[:3, 3] = [0.0, 0.0, 0.05]
-    return PlannedGrasp(dofs=np.zeros(4), pose=pose, **kw)
+    return Grasp.from_pose(pose, np.zeros(4), **kw)
 
 
 def box_contacts():
@@ -83,7 +84,7 @@ def test_sample_counts_are_capped_like_grids(box):
         with pytest.raises(ValueError, match="poses"):
             len(model)
         with pytest.raises(ValueError, match="poses"):
-            evaluate("barrett", box, [{"position_m": [0, 0, 0.05], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0] * 4}], model)
+            evaluate("barrett", box, [Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)], model)
     assert len(ErrorModel.uniform(1000)) == 1000 and len(ErrorModel()) == 18081
 
 
@@ -111,32 +112,32 @@ def test_grid_refuses_pose_matrices_that_are_not_rotations(box, block):
     pose = np.eye(4)
     pose[:3, :3] = block
     pose[:3, 3] = [0, 0, 0.05]
-    with pytest.raises(ValueError, match=r"grasps\[0\]: pose.*not a rotation"):
-        evaluate("barrett", box, [{"pose": pose, "pregrasp_dofs": [0] * 4}], TINY)
+    with pytest.raises(ValueError, match=r"pose.*not a rotation"):
+        Grasp.from_pose(pose=pose, dofs=[0] * 4)
 
 
 def test_homogeneous_last_row_is_checked(box, box_obj):
-    bad = top_grasp().pose.copy()
+    bad = top_grasp().pregrasp_pose.copy()
     bad[3] = [1, 1, 1, 1]
     with pytest.raises(ValueError, match="last row"):
-        simulate(Hand.barrett(), box_obj, PlannedGrasp(dofs=np.zeros(4), pose=bad))
-    with pytest.raises(ValueError, match="last row"):
-        evaluate("barrett", box, [{"pose": bad, "pregrasp_dofs": [0] * 4}], TINY)
+        Grasp.from_pose(bad, np.zeros(4))
 
 
 def test_wrong_shapes_raise_instead_of_being_reshaped(box, box_obj):
     hand = Hand.barrett()
-    with pytest.raises(ValueError, match="contacts must have shape"):
-        top_grasp(contacts=np.zeros((3, 2))).to_core()
+    with pytest.raises(ValueError, match="planned_contacts_m"):
+        top_grasp(contacts_m=np.zeros((3, 2)))
     for ps in (np.zeros((3, 2)), np.zeros((3, 4)), np.zeros((2, 2, 3))):
         with pytest.raises(ValueError, match="perturbations must have shape"):
             simulate_many(hand, box_obj, top_grasp(), ps)
     with pytest.raises(ValueError, match="center must have shape"):
         simulate(hand, box_obj, top_grasp(), center=[0.0, 0.0])
-    base = {"position_m": [0, 0, 0.05], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0] * 4}
-    for k, v in (("contact_points_m", np.zeros((3, 2))), ("quaternion_wxyz", np.zeros((2, 2))), ("position_m", [0, 0])):
-        with pytest.raises(ValueError, match=rf"grasps\[0\]: {k} must have shape"):
-            evaluate("barrett", box, [{**base, k: v}], TINY)
+    base = dict(position_m=[0, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)
+    for k, field, v in (("contacts_m", "planned_contacts_m", np.zeros((3, 2))),
+                        ("quaternion_wxyz", "pregrasp_quaternion_wxyz", np.zeros((2, 2))),
+                        ("position_m", "pregrasp_position_m", [0, 0])):
+        with pytest.raises(ValueError, match=field):
+            Grasp.from_pose(**{**base, k: v})
     # One perturbation may still be given as a plain (3,) row.
     assert simulate_many(hand, box_obj, top_grasp(), [0.0, 0.0, 0.0])["status"] == ["ok"]
 
@@ -162,7 +163,7 @@ def test_read_run_refuses_what_is_not_a_run(tmp_path):
 
 def test_manifest_lines_that_are_not_entries_are_ignored(box, tmp_path):
     out = tmp_path / "run"
-    gs = [{"grasp_id": f"g{k}", "position_m": [0.004 * k, 0, 0.05], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0] * 4}
+    gs = [Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.004 * k, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)
           for k in range(2)]
     full = evaluate("barrett", box, gs, TINY, out_dir=out)
     with open(out / "manifest.jsonl", "ab") as fh:

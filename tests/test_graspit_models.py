@@ -10,6 +10,7 @@ import trimesh
 
 from graspit_files import write_barrett_like, write_box_object, box_iv
 from pfc_rs import graspdb, graspit_io, graspit_models, hands, objects
+from pfc_rs.graspdb import Grasp
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate
 
 
@@ -73,7 +74,7 @@ def test_robot_simulates_and_plans(robot):
     h = Hand.load(robot)
     obj = GraspObject.from_mesh(trimesh.creation.box((0.05, 0.05, 0.1)).apply_translation((0, 0, -0.05)), "box",
                                 up=[0, 0, 1])
-    r = simulate(h, obj, look_at_grasp([0, 0, 0], [0, 0, 1], standoff_m=0.06, dofs=[0, 0, 0, 0]))
+    r = simulate(h, obj, look_at_grasp([0, 0, 0], [0, 0, 1], standoff_m=0.06, dofs=[0, 0, 0, 0], hand=h))
     assert r.status == "ok" and r.n_contacts > 0
     db = planner.plan(h, obj, n_grasps=1, seed=0, options=planner.EigengraspOptions(max_steps=31_000), quiet=True)
     for g in db:

@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from polars.testing import assert_frame_equal
 
+from pfc_rs.graspdb import Grasp
 from pfc_rs import _core
 from pfc_rs import grid
 from pfc_rs.grid import ErrorModel, STATUS_NAMES, evaluate, read_run, robustness_radius
@@ -29,7 +30,7 @@ def box():
 
 def box_grasps(n=3):
     return [
-        {"grasp_id": f"g{k}", "position_m": [0.004 * k, 0.0, 0.05], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0.0, 0.1 * k, 0.1 * k, 0.0]}
+        Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.004 * k, 0.0, 0.05], quaternion_wxyz=DOWN, dofs=[0.0, 0.1 * k, 0.1 * k, 0.0])
         for k in range(n)
     ]
 
@@ -89,7 +90,7 @@ def test_grid_sphere_outcome_independent_of_theta():
     is <= 0.10 (epsilon up to 1.5 here); we allow 0.15, and allow fc to differ only where
     epsilon is within that band of delta."""
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.04)
-    grasp = {"position_m": [0.0, 0.0, 0.1], "quaternion_wxyz": DOWN, "pregrasp_dofs": [0.0] * 4}
+    grasp = Grasp.from_pose(position_m=[0.0, 0.0, 0.1], quaternion_wxyz=DOWN, dofs=[0.0] * 4)
     model = ErrorModel(x_mm=(0.0, 50.0, 10.0), y_mm=(0.0, 50.0, 10.0), theta_deg=(-40.0, 40.0, 20.0))
     _, poses = evaluate("barrett", sphere, [grasp], model, mode="epsilon", per_pose=True, center=(0, 0, 0), progress=False)
     band = 0.15
@@ -175,7 +176,7 @@ def test_grid_bad_arguments_name_the_argument(box):
     with pytest.raises(ValueError, match="mode"):
         evaluate("barrett", box, box_grasps(1), COARSE, mode="fast")
     with pytest.raises(ValueError, match="quaternion_wxyz"):
-        evaluate("barrett", box, [{"position_m": [0, 0, 0.1], "pregrasp_dofs": [0.0] * 4}], COARSE)
+        evaluate("barrett", box, [Grasp.from_pose(position_m=[0, 0, 0.1], dofs=[0.0] * 4)], COARSE)
     with pytest.raises(ValueError, match="hand"):
         evaluate("shadow", box, box_grasps(1), COARSE)
     with pytest.raises(ValueError, match="unique"):
@@ -196,14 +197,18 @@ def test_grid_torn_manifest_line_is_ignored(box, tmp_path):
     assert len(read_run(tmp_path)[0]) == 2
 
 
-def test_grid_accepts_the_pipeline_binding_grasp_keys(box):
+def test_grid_takes_one_grasp_type_and_refuses_plain_dicts(box):
     a = evaluate("barrett", box, box_grasps(1), COARSE, per_pose=True, progress=False)[1]
     pose = np.eye(4)
     pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # rotation of pi about x
     pose[:3, 3] = [0.0, 0.0, 0.05]
-    g = {"grasp_id": "g0", "pose": pose, "dofs": [0.0] * 4}
+    g = Grasp.from_pose(pose, [0.0] * 4, grasp_id="g0")
     b = evaluate("barrett", box, [g], COARSE, per_pose=True, progress=False)[1]
     assert_frame_equal(a, b)
+    with pytest.raises(TypeError, match=r"grasps\[0\] must be a pfc_rs.graspdb.Grasp"):
+        evaluate("barrett", box, [{"grasp_id": "g0", "pose": pose, "dofs": [0.0] * 4}], COARSE, progress=False)
+    with pytest.raises(TypeError, match="Grasp records"):
+        evaluate("barrett", box, {"grasp_id": "g0"}, COARSE, progress=False)
 
 
 def test_grid_monte_carlo_interval_covers_the_grid_value(box):
@@ -219,10 +224,11 @@ def test_grid_monte_carlo_interval_covers_the_grid_value(box):
 
 _RUNNER = """
 import sys, trimesh
+from pfc_rs.graspdb import Grasp
 from pfc_rs.grid import ErrorModel, evaluate
 box = trimesh.creation.box((0.06, 0.06, 0.12)); box.apply_translation((0.0, 0.0, -0.06))
-grasps = [{"grasp_id": f"g{k}", "position_m": [0.0005 * k, 0.0, 0.05], "quaternion_wxyz": [0.0, 1.0, 0.0, 0.0],
-           "pregrasp_dofs": [0.0, 0.0, 0.0, 0.0]} for k in range(int(sys.argv[2]))]
+grasps = [Grasp.from_pose(position_m=[0.0005 * k, 0.0, 0.05], quaternion_wxyz=[0.0, 1.0, 0.0, 0.0], dofs=[0.0] * 4,
+                          grasp_id=f"g{k}") for k in range(int(sys.argv[2]))]
 evaluate("barrett", box, grasps, ErrorModel.grid(20, 10, 40, 20), out_dir=sys.argv[1], progress=False, chunk=16)
 """
 
@@ -259,8 +265,9 @@ def test_grid_killed_run_keeps_finished_grasps_and_resumes(tmp_path, sig):
     assert_frame_equal(pa.collect().sort("grasp_id", maintain_order=True), pb.collect().sort("grasp_id", maintain_order=True))
 
 
-def test_grasps_from_pipeline_and_database_types_agree():
-    """A PlannedGrasp, a grasp-database record and a plain dict of one grasp give one table."""
+def test_grasps_from_a_pose_a_record_and_a_database_frame_agree(tmp_path):
+    """One grasp type: a grasp built from a pose, the same record built field by field, and
+    the row of a grasp-database file holding it give one table."""
     from pfc_rs import datasets, graspdb
     from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp
 
@@ -269,12 +276,14 @@ def test_grasps_from_pipeline_and_database_types_agree():
     g = look_at_grasp([0, 0, 0], [0, 0, 1], 0.0, 0.12, [0.3, 0, 0, 0], grasp_id="top")
     from pfc_rs.pipeline import quaternion_wxyz
 
-    q = quaternion_wxyz(g.pose[:3, :3])
-    rec = graspdb.Grasp(grasp_id="top", object_id="mug", hand=graspdb.BARRETT, pregrasp_position_m=list(g.pose[:3, 3]),
+    pose = g.pregrasp_pose
+    q = quaternion_wxyz(pose[:3, :3])
+    rec = graspdb.Grasp(grasp_id="top", object_id="mug", hand=graspdb.BARRETT, pregrasp_position_m=list(pose[:3, 3]),
                         pregrasp_quaternion_wxyz=q, pregrasp_dofs=[0.3, 0.0, 0.0, 0.0], source="test")
-    plain = {"grasp_id": "top", "position_m": list(g.pose[:3, 3]), "quaternion_wxyz": q, "pregrasp_dofs": [0.3, 0, 0, 0]}
+    graspdb.write_database(tmp_path / "db.parquet", [rec])
+    frame = graspdb.read_database_frame(tmp_path / "db.parquet")
     em = grid.ErrorModel.grid(10, 5, 20, 10)
-    tables = [grid.evaluate(Hand.barrett(), obj, [x], em) for x in (g, rec, plain)]
+    tables = [grid.evaluate(Hand.barrett(), obj, x, em) for x in ([g], [rec], frame)]
     assert tables[0].equals(tables[1]) and tables[1].equals(tables[2])
 
 

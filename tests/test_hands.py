@@ -10,7 +10,8 @@ from scipy.spatial import ConvexHull
 from conftest import reference_wrenches
 from pfc_rs import grid, hands, planner
 from pfc_rs.graspdb import HAND_SHA256_KEY, hand_mismatch
-from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, look_at_grasp, simulate
+from pfc_rs.graspdb import Grasp
+from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate
 
 
 def two_finger(name="pincer", material=None, mu=2.0):
@@ -85,7 +86,7 @@ def test_custom_hand_kinematics_follow_its_dh_description():
 def test_custom_hand_simulates_and_its_epsilon_is_qhulls():
     h = Hand.from_description(two_finger())
     obj = box_object()
-    g = PlannedGrasp(dofs=np.zeros(2), pose=np.eye(4))
+    g = Grasp.from_pose(np.eye(4), np.zeros(2), hand=h)
     r = simulate(h, obj, g, options={"phase2b": "never"})
     assert r.status == "ok"
     links = set(int(k) for k in r.contacts["links"])
@@ -104,7 +105,7 @@ def test_friction_from_materials_uses_graspits_table():
     assert h.link_materials == ["wood", "wood", "wood"]
     obj = box_object()
     obj.material = "glass"
-    g = PlannedGrasp(dofs=np.zeros(2), pose=np.eye(4))
+    g = Grasp.from_pose(np.eye(4), np.zeros(2), hand=h)
     r_mat = simulate(h, obj, g, options={"phase2b": "never", "friction": "materials"})
     r_mu = simulate(h, obj, g, options={"phase2b": "never", "mu": hands.friction("wood", "glass")})
     assert hands.friction("wood", "glass") == 0.3 and hands.FRICTION_TABLE["rubber"]["rubber"] == 2.0
@@ -119,7 +120,7 @@ def test_friction_from_materials_uses_graspits_table():
 def test_contact_threshold_option_widens_contacts():
     h = Hand.from_description(two_finger())
     obj = box_object()
-    g = PlannedGrasp(dofs=np.zeros(2), pose=np.eye(4))
+    g = Grasp.from_pose(np.eye(4), np.zeros(2), hand=h)
     r = simulate(h, obj, g, options={"phase2b": "never", "threshold_m": hands.GRASPIT_CONTACT_THRESHOLD_M})
     gaps = r.raw["contacts"]["gaps_m"]
     assert hands.GRASPIT_CONTACT_THRESHOLD_M == 2e-4
@@ -167,14 +168,14 @@ def test_grid_with_a_custom_hand_matches_simulate_and_its_description_rebuilds_i
 
     h = Hand.from_description(two_finger())
     obj = box_object()
-    g = {"grasp_id": "g", "position_m": [0, 0, 0], "quaternion_wxyz": [1, 0, 0, 0], "pregrasp_dofs": [0.0, 0.0]}
+    g = Grasp.from_pose(np.eye(4), [0.0, 0.0], hand=h, grasp_id="g")
     model = grid.ErrorModel.grid(4, 2, 10, 10)
     s, poses = grid.evaluate(h, obj, [g], model, mode="epsilon", per_pose=True, sim_options={"phase2b": "never"},
                              progress=False)
     # each pose equals a direct simulation at that perturbation
     c = grid.rotation_center(h, obj, g, sim_options={"phase2b": "never"})
     assert c["source"] == "simulated_contacts"
-    pg = PlannedGrasp(dofs=np.zeros(2), pose=np.eye(4))
+    pg = Grasp.from_pose(np.eye(4), np.zeros(2), hand=h)
     for row in poses.head(5).iter_rows(named=True):
         r = simulate(h, obj, pg, (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])),
                      center=c["center_m"], options={"phase2b": "never"})
@@ -194,12 +195,12 @@ def test_grid_with_a_custom_hand_matches_simulate_and_its_description_rebuilds_i
 def test_grid_detail_columns_explain_each_pose():
     b = Hand.barrett()
     obj = box_object((0.06, 0.06, 0.12), -0.06)
-    g = {"grasp_id": 0, "position_m": [0, 0, 0.05], "quaternion_wxyz": [0, 1, 0, 0], "pregrasp_dofs": [0, 0, 0, 0]}
+    g = Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=[0, 1, 0, 0], dofs=[0, 0, 0, 0], grasp_id="0")
     model = grid.ErrorModel.grid(10, 10, 20, 20)
     s, poses = grid.evaluate(b, obj, [g], model, per_pose=True, detail=True, progress=False)
     assert set(grid.DETAIL_COLUMNS) <= set(poses.columns)
     c = grid.rotation_center(b, obj, g)
-    pg = PlannedGrasp(dofs=np.zeros(4), position=[0, 0, 0.05], quaternion=[0, 1, 0, 0])
+    pg = g
     for row in poses.iter_rows(named=True):
         r = simulate(b, obj, pg, (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])),
                      center=c["center_m"])
@@ -216,8 +217,8 @@ def test_rotation_center_is_the_planned_contacts_centroid():
     b = Hand.barrett()
     obj = box_object((0.06, 0.06, 0.12), -0.06)
     pts = [[0.03, 0, -0.02], [-0.03, 0, -0.02], [0, 0.03, -0.05]]
-    g = {"position_m": [0, 0, 0.05], "quaternion_wxyz": [0, 1, 0, 0], "pregrasp_dofs": [0, 0, 0, 0],
-         "contact_points_m": pts, "contact_links": [3, 6, 8]}
+    g = Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=[0, 1, 0, 0], dofs=[0, 0, 0, 0],
+                        contacts_m=pts, contact_links=[3, 6, 8])
     c = grid.rotation_center(b, obj, g)
     assert c["source"] == "planned_contacts" and np.allclose(c["center_m"], np.mean(pts, axis=0), atol=1e-15)
     assert grid.rotation_center(b, obj, g, center=[0.01, 0, 0])["source"] == "option"

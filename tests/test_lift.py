@@ -49,13 +49,13 @@ def power_grasp(sign: float = 1.0, h: float = CUBE_M / 2):
     close around its sides (planned contacts on the fingertips: no phase 2b). ``sign``: the
     object's up is +z (1) or -z (-1)."""
     g = look_at_grasp([0, 0, sign * h], [0, 0, sign], standoff_m=0.04, dofs=[0, 0, 0, 0])
-    return record("power", g.pose, [0, 0, 0, 0], [[0.025, h, 0], [-0.025, h, 0], [0, -h, 0]], [3, 6, 8])
+    return record("power", g.pregrasp_pose, [0, 0, 0, 0], [[0.025, h, 0], [-0.025, h, 0], [0, -h, 0]], [3, 6, 8])
 
 
 def air_grasp(sign: float = 1.0, h: float = CUBE_M / 2):
     """A fingertip grasp planned 25 cm above the cube: it closes on air."""
     g = look_at_grasp([0, 0, sign * h], [0, 0, sign], standoff_m=0.25, dofs=[0, 0.5, 0.5, 0.5])
-    return record("air", g.pose, [0, 0.5, 0.5, 0.5], [[0, 0.03, sign * 0.04], [0, -0.03, sign * 0.04]], [3, 8])
+    return record("air", g.pregrasp_pose, [0, 0.5, 0.5, 0.5], [[0, 0.03, sign * 0.04], [0, -0.03, sign * 0.04]], [3, 8])
 
 
 def test_hand_in_mujoco_is_the_core_hand(hand, cube):
@@ -258,7 +258,7 @@ def test_grasps_through_the_table_are_unreachable_and_fail(hand, cube):
     obj, scene, _ = cube
     h = CUBE_M / 2
     g = look_at_grasp([0, 0, -h], [0, 0, -1], standoff_m=0.01)
-    below = record("below", g.pose, [0, 0, 0, 0], [[0, 0, -h]], [0])
+    below = record("below", g.pregrasp_pose, [0, 0, 0, 0], [[0, 0, -h]], [0])
     assert table_reachable(scene, hand, obj, power_grasp()) and not table_reachable(scene, hand, obj, below)
     r = lift.run_trial(scene, hand, obj, below)
     assert r["status"] == "initial_collision" and not r["success"]

@@ -70,11 +70,17 @@ def _open_edges(faces):
 def test_repair_keeps_a_closed_mesh_closed():
     from pfc_rs import datasets
 
-    mug = datasets.get("mug").mesh  # a boolean union: its seam is stitched by sub-nm slivers
-    assert _open_edges(np.asarray(mug.faces)) == 0
-    obj = prepare(mug, up=[0, 0, 1])
+    # A tetrahedron whose edge AB is split at its midpoint M on one side only: the T-junction
+    # is stitched by the zero-area sliver (A, M, B), as on a boolean union's seam; vertex D
+    # is given twice. Dropping the sliver would open the mesh.
+    A, B, C, D, M = [0, 0, 0], [0.08, 0, 0], [0.04, 0.07, 0], [0.04, 0.025, 0.06], [0.04, 0, 0]
+    v = np.array([A, B, C, D, M, D], dtype=np.float64)
+    f = np.array([[0, 2, 4], [4, 2, 1], [0, 1, 5], [1, 2, 3], [2, 0, 3], [0, 4, 1]])
+    assert _open_edges(np.where(f == 5, 3, f)) == 0  # closed once D is one vertex
+    obj = prepare(trimesh.Trimesh(v, f, process=False), up=[0, 0, 1])
     assert _open_edges(obj.faces) == 0 and obj.repairs["watertight"] and obj.repairs["open_edges"] == 0
-    assert obj.repairs["merged_vertices"] > 0 and obj.repairs["slivers_kept"] > 0
+    assert obj.repairs["merged_vertices"] == 1 and obj.repairs["slivers_kept"] == 1
+    assert obj.mesh.volume == pytest.approx(trimesh.Trimesh([A, B, C, D], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]]).volume)
     for kind in datasets.KINDS:  # every built-in stays closed through the repair
         assert _open_edges(prepare(datasets.get(kind).mesh, up=[0, 0, 1]).faces) == 0, kind
 

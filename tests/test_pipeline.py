@@ -8,7 +8,8 @@ import trimesh
 from scipy.spatial import ConvexHull
 
 from pfc_rs import datasets
-from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, look_at_grasp, simulate, simulate_many
+from pfc_rs.graspdb import Grasp
+from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate, simulate_many
 
 THRESHOLD_M = 1e-4
 TOL_M = 5e-4
@@ -133,15 +134,21 @@ def test_bad_input_gives_errors_or_statuses(hand):
     built = datasets.get("box")
     obj = GraspObject.from_mesh(built.mesh, "box", up=built.up)
     with pytest.raises(ValueError):
-        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], pose=np.full((4, 4), np.nan)))
+        simulate(hand, obj, Grasp.from_pose(np.full((4, 4), np.nan), [0, 0, 0, 0]))
     with pytest.raises(ValueError):
-        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[2.0, 0, 0, 0]))
-    r = simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0], position=[0, 0, 0.2], quaternion=[1.0, 0, 0, 0]))
-    assert r.status == "invalid_input" and "DOF" in r.raw["message"]
+        simulate(hand, obj, Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[2.0, 0, 0, 0], dofs=[0, 0, 0, 0]))
+    with pytest.raises(ValueError, match="pregrasp_dofs"):  # the record knows the Barrett has 4 DOFs
+        Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[1.0, 0, 0, 0], dofs=[0, 0, 0])
+    # a record of another hand with 3 DOFs reaches the core, which refuses it as a status
+    three = Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[1.0, 0, 0, 0], dofs=[0, 0, 0], hand="other")
+    with pytest.raises(ValueError, match="planned with hand 'other'"):
+        simulate(hand, obj, three)
+    with pytest.raises(TypeError, match="graspdb.Grasp"):
+        simulate(hand, obj, {"position_m": [0, 0, 0.2], "quaternion_wxyz": [1, 0, 0, 0], "pregrasp_dofs": [0] * 4})
     with pytest.raises(ValueError):
-        simulate(hand, obj, PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0.2], quaternion=[1, 0, 0, 0]), (np.nan, 0, 0))
+        simulate(hand, obj, Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0]), (np.nan, 0, 0))
     # a pre-grasp with the palm inside the object: phase 1b stops at first contact, as in
     # the paper, so the hand ends outside (ok) - never a crash
-    inside = PlannedGrasp(dofs=[0, 0, 0, 0], position=[0, 0, 0], quaternion=[1, 0, 0, 0])
+    inside = Grasp.from_pose(position_m=[0, 0, 0], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0])
     r = simulate(hand, obj, inside)
     assert r.status == "ok" and r.raw["pregrasp_shortfall_m"] > 0

@@ -15,12 +15,10 @@ def cube(side=0.06):
     return v, f
 
 
-def from_above(z):
-    """Palm looking down (-z) from height z: rotation by 180 deg about x."""
-    m = np.eye(4)
-    m[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    m[2, 3] = z
-    return m
+def from_above(z, dofs=(0.0, 0.0, 0.0, 0.0)):
+    """The core's grasp dict (every binding's one format, ``graspdb.Grasp.to_core``): palm
+    looking down (-z) from height z, a rotation by 180 deg about x."""
+    return {"position_m": [0.0, 0.0, z], "quaternion_wxyz": [0.0, 1.0, 0.0, 0.0], "pregrasp_dofs": list(dofs)}
 
 
 def test_hand_model():
@@ -41,13 +39,13 @@ def test_object_and_simulate_cube():
     o = core.Object(*cube())
     assert o.repair_report["is_clean"] and o.is_watertight
     assert np.allclose(o.cog, 0.0) and o.max_radius_m == pytest.approx(np.sqrt(3) * 0.03)
-    r = core.simulate(h, o, {"pose": from_above(0.1), "dofs": [0, 0, 0, 0]}, options={"check_penetration": True})
+    r = core.simulate(h, o, from_above(0.1), options={"check_penetration": True})
     assert r["status"] == "ok" and r["force_closure"] and r["epsilon"] > 0
     assert r["max_penetration_m"] <= 5e-4
     pts = r["contacts"]["points"]
     assert pts.shape[1] == 3 and len(pts) == len(r["contacts"]["links"]) >= 3
     assert np.allclose(np.abs(pts).max(axis=1), 0.03, atol=1e-6)
-    again = core.simulate(h, o, {"pose": from_above(0.1), "dofs": [0, 0, 0, 0]}, options={"check_penetration": True})
+    again = core.simulate(h, o, from_above(0.1), options={"check_penetration": True})
     assert np.array_equal(again["contacts"]["points"], pts) and again["epsilon"] == r["epsilon"]
 
 
@@ -55,8 +53,8 @@ def test_bad_input():
     h = core.Hand.barrett()
     o = core.Object(*cube())
     with pytest.raises(ValueError):
-        core.simulate(h, o, {"position": [0, 0, 0.1], "quaternion": [0, 1.1, 0, 0], "dofs": [0] * 4})
-    r = core.simulate(h, o, {"pose": from_above(0.1), "dofs": [0, 0, 0]})
+        core.simulate(h, o, {"position_m": [0, 0, 0.1], "quaternion_wxyz": [0, 1.1, 0, 0], "pregrasp_dofs": [0] * 4})
+    r = core.simulate(h, o, from_above(0.1, [0, 0, 0]))
     assert r["status"] == "invalid_input" and "DOF" in r["message"]
     with pytest.raises(ValueError):
         core.Object(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
@@ -66,7 +64,7 @@ def test_simulate_many():
     h = core.Hand.barrett()
     o = core.Object(*cube())
     p = np.array([[dx, 0.0, th] for dx in (-0.01, 0.0, 0.01) for th in (-0.3, 0.0, 0.3)])
-    m = core.simulate_many(h, o, {"pose": from_above(0.1), "dofs": [0] * 4}, p)
+    m = core.simulate_many(h, o, from_above(0.1), p)
     assert m["epsilon"].shape == (9,) and m["force_closure"].dtype == bool and len(m["status"]) == 9
 
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from pfc_rs.graspdb import Grasp
 from pfc_rs import grid, hands
-from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, pose_matrix, simulate
+from pfc_rs.pipeline import GraspObject, Hand, pose_matrix, simulate
 
 ANGLES = (0.0, 2 * math.pi / 3, 4 * math.pi / 3)
 
@@ -93,13 +94,13 @@ def test_urdf_kinematics_are_the_urdfs(hand):
 def test_urdf_hand_evaluates_pfc_end_to_end(hand):
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.025).apply_translation((0, 0, 0.045))
     obj = GraspObject.from_mesh(ball, "ball", up=[0, 0, 1])
-    r = simulate(hand, obj, PlannedGrasp(dofs=np.zeros(3), pose=np.eye(4)))
+    r = simulate(hand, obj, Grasp.from_pose(np.eye(4), np.zeros(3), hand=hand))
     assert r.status == "ok" and r.n_contacts >= 3
     d = np.linalg.norm(r.contacts["points"] - [0, 0, 0.045], axis=1)
     assert np.all(np.abs(d - 0.025) < 1e-3)  # on the (faceted) ball
     inward = np.einsum("ij,ij->i", r.contacts["normals"], [0, 0, 0.045] - r.contacts["points"])
     assert np.all(inward > 0)
-    g = {"grasp_id": "top", "position_m": [0, 0, 0], "quaternion_wxyz": [1, 0, 0, 0], "pregrasp_dofs": [0, 0, 0]}
+    g = Grasp.from_pose(grasp_id="top", position_m=[0, 0, 0], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0], hand=hand)
     s = grid.evaluate(hand, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), mode="epsilon", progress=False)
     assert s["n_poses"][0] == 75 and 0 <= s["p_fc"][0] <= 1 and s["planned_status"][0] == "ok"
     assert s["planned_epsilon"][0] == r.epsilon

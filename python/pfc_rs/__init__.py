@@ -41,6 +41,7 @@ from pfc_rs.quality import (
 )
 
 from pfc_rs.grid import ErrorModel, evaluate, evaluate_many, robustness_radius
+from pfc_rs import ray_executor as _ray_executor  # registers executor="ray" (Ray itself loads on first use)
 
 __all__ = [
     "ErrorModel",

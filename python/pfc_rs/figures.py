@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 import polars as pl  # noqa: E402
 
 from pfc_rs import _core, analysis  # noqa: E402
+from pfc_rs.pipeline import simulate  # noqa: E402
 
 
 def _save(fig, path) -> Path:
@@ -124,26 +125,6 @@ def _step(v: np.ndarray) -> float:
     return float(np.min(np.diff(v))) if len(v) > 1 else 1.0
 
 
-def _grasp_core(grasp):
-    """A pipeline grasp from a grasp-database record."""
-    from pfc_rs.pipeline import PlannedGrasp
-
-    return PlannedGrasp(
-        dofs=np.asarray(grasp.pregrasp_dofs, dtype=np.float64),
-        position=np.asarray(grasp.pregrasp_position_m), quaternion=np.asarray(grasp.pregrasp_quaternion_wxyz),
-        final_dofs=None if grasp.final_dofs is None else np.asarray(grasp.final_dofs),
-        contacts=None if not grasp.planned_contacts_m else np.asarray(grasp.planned_contacts_m, dtype=np.float64),
-        contact_links=None if not grasp.planned_contact_links else np.asarray(grasp.planned_contact_links),
-        grasp_id=grasp.grasp_id)
-
-
-def simulate_record(hand, obj, grasp, perturbation=(0.0, 0.0, 0.0)):
-    """Simulate a grasp-database record at ``perturbation`` = (dx_m, dy_m, dtheta_rad)."""
-    from pfc_rs.pipeline import simulate
-
-    return simulate(hand, obj, _grasp_core(grasp), perturbation)
-
-
 def _shaded(mesh, rgba) -> np.ndarray:
     """Per-face colours, Lambert-shaded from a fixed light (two-sided)."""
     tri = mesh.vertices[mesh.faces]
@@ -185,7 +166,7 @@ def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.
     contacts in red, epsilon and force closure in the titles."""
     fig = plt.figure(figsize=(9, 4.5))
     for k, p in enumerate(((0.0, 0.0, 0.0), tuple(perturbation)), start=1):
-        r = simulate_record(hand, obj, grasp, p)
+        r = simulate(hand, obj, grasp, p)
         hm = hand.hand_mesh(joints=r.joints, palm_pose=r.palm_pose) if r.palm_pose is not None else None
         ax = fig.add_subplot(1, 2, k, projection="3d")
         head = "planned" if k == 1 else f"dx {p[0] * 1e3:+.0f} mm, dy {p[1] * 1e3:+.0f} mm, theta {np.degrees(p[2]):+.0f} deg"
@@ -253,7 +234,7 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
     (red dots), friction cones (orange; default mu the simulation's, 2.0) and contact normals (red).
     Drag to rotate, wheel to zoom. Geometry is embedded as JSON with an inline canvas
     renderer: no network access needed to open it."""
-    r = simulate_record(hand, obj, grasp, perturbation)
+    r = simulate(hand, obj, grasp, perturbation)
     om = obj.mesh
     meshes = [{"v": np.round(om.vertices, 5).ravel().tolist(), "f": om.faces.ravel().tolist(), "color": [120, 160, 210, 0.9]}]
     allv = [om.vertices]

@@ -307,6 +307,67 @@ class Grasp:
             raise _err("metadata", f"not JSON-serialisable: {e}", w) from None
         return self
 
+    # -- the one grasp every call takes ------------------------------------------------
+    @classmethod
+    def from_pose(cls, pose: Any = None, dofs: Any = (0.0, 0.0, 0.0, 0.0), *, position_m: Any = None,
+                  quaternion_wxyz: Any = None, hand: Any = BARRETT, grasp_id: str = "grasp",
+                  object_id: str = "object", final_dofs: Any = None, contacts_m: Any = None,
+                  contact_links: Any = None, **fields: Any) -> "Grasp":
+        """A grasp from a pre-grasp palm pose: ``pose`` (4x4, object frame, metres) or
+        ``position_m`` (3,) + ``quaternion_wxyz`` (4,); ``dofs`` the pre-grasp DOFs (radians);
+        ``hand`` a hand's record name or a :class:`pfc_rs.pipeline.Hand` (its
+        ``record_name``); ``contacts_m`` (k, 3) / ``contact_links`` (k,) the planned contacts
+        when known; any other record field by name (``planned_epsilon=...``)."""
+        if pose is not None:
+            if position_m is not None or quaternion_wxyz is not None:
+                raise ValueError("give pose (4x4) or position_m + quaternion_wxyz, not both")
+            m = np.asarray(pose, dtype=np.float64)
+            if m.shape != (4, 4) or not np.isfinite(m).all() or not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
+                raise ValueError(f"pose must be a finite 4x4 homogeneous matrix (last row 0 0 0 1), got shape {m.shape}")
+            from pfc_rs.pipeline import quaternion_wxyz as rotation_quaternion
+
+            try:
+                quaternion_wxyz = rotation_quaternion(m[:3, :3])
+            except ValueError as e:
+                raise ValueError(f"pose: {e}") from None
+            position_m = m[:3, 3]
+        elif position_m is None or quaternion_wxyz is None:
+            raise ValueError("a grasp needs pose (4x4) or position_m (3,) + quaternion_wxyz (w, x, y, z)")
+        def listed(v: Any) -> Any:  # arrays as nested lists, shapes kept: validation names a wrong one
+            return None if v is None else (v.tolist() if isinstance(v, np.ndarray) else v)
+
+        if contacts_m is not None and np.size(contacts_m) == 0 and contact_links is None:
+            contacts_m = None
+        return cls(grasp_id=grasp_id, object_id=object_id,
+                   hand=hand if isinstance(hand, str) else hand.record_name,
+                   pregrasp_position_m=listed(position_m), pregrasp_quaternion_wxyz=listed(quaternion_wxyz),
+                   pregrasp_dofs=listed(dofs), final_dofs=listed(final_dofs),
+                   planned_contacts_m=listed(contacts_m), planned_contact_links=listed(contact_links), **fields)
+
+    @property
+    def pregrasp_pose(self) -> np.ndarray:
+        """The pre-grasp palm pose, 4x4 (object frame, metres)."""
+        from pfc_rs.pipeline import pose_matrix
+
+        return pose_matrix(self.pregrasp_position_m, self.pregrasp_quaternion_wxyz)
+
+    def to_core(self) -> dict[str, Any]:
+        """The grasp as the Rust core reads it (every binding takes this one dict)."""
+        d: dict[str, Any] = {"position_m": list(self.pregrasp_position_m),
+                             "quaternion_wxyz": list(self.pregrasp_quaternion_wxyz),
+                             "pregrasp_dofs": list(self.pregrasp_dofs)}
+        if self.final_dofs is not None:
+            d["final_dofs"] = list(self.final_dofs)
+        if self.planned_contacts_m:
+            d["contact_points_m"] = [list(p) for p in self.planned_contacts_m]
+            if self.planned_contact_links is not None:
+                d["contact_links"] = list(self.planned_contact_links)
+        return d
+
+    def replace(self, **fields: Any) -> "Grasp":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **fields)
+
     # -- conversions -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict of every field (lists for sequences, ``None`` for missing)."""
@@ -523,15 +584,22 @@ def read_database(path: str | os.PathLike) -> list[Grasp]:
     Raises ``ValueError`` as :func:`read_database_frame`, and for a bad row with the
     field, row number and grasp_id in the message, or a duplicate grasp_id.
     """
-    df = read_database_frame(path)
+    return frame_to_grasps(read_database_frame(path), f"grasp database {os.fspath(path)}")
+
+
+def frame_to_grasps(df: pl.DataFrame, what: str = "grasp database") -> list[Grasp]:
+    """The records of a grasp-database frame (:func:`read_database_frame`, or one built from
+    :func:`database_schema`), validated row by row; a duplicate grasp_id is an error."""
     out: list[Grasp] = []
     seen: dict[str, int] = {}
     for i, r in enumerate(df.iter_rows(named=True)):
         r = dict(r)
-        r.pop("schema_version")
-        meta = r.pop(_META_COL)
+        r.pop("schema_version", None)
+        meta = r.pop(_META_COL, None)
         if meta is None:
             r["metadata"] = {}
+        elif isinstance(meta, Mapping):
+            r["metadata"] = meta
         else:
             try:
                 r["metadata"] = json.loads(meta)
@@ -540,7 +608,7 @@ def read_database(path: str | os.PathLike) -> list[Grasp]:
                            _where(r.get("grasp_id"), i)) from None
         g = Grasp.from_dict(r, row=i)
         if g.grasp_id in seen:
-            raise ValueError(f"grasp database {os.fspath(path)}: duplicate grasp_id "
+            raise ValueError(f"{what}: duplicate grasp_id "
                              f"{g.grasp_id!r} (rows {seen[g.grasp_id]} and {i})")
         seen[g.grasp_id] = i
         out.append(g)

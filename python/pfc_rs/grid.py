@@ -241,80 +241,25 @@ def _up_of(obj: Any, up) -> list[float]:
     return [float(x) for x in u]
 
 
-_GRASP_KEYS = ("position_m", "quaternion_wxyz", "pregrasp_dofs", "final_dofs", "contact_points_m", "contact_links")
-#: Other names of the same fields: the pipeline's (``pfc_rs.pipeline.PlannedGrasp``,
-#: ``pfc_rs._core.simulate``) and the grasp database record's (``pfc_rs.graspdb.Grasp``).
-_ALIASES = {
-    "position_m": ("position", "pregrasp_position_m"),
-    "quaternion_wxyz": ("quaternion", "pregrasp_quaternion_wxyz"),
-    "pregrasp_dofs": ("dofs",),
-    "contact_points_m": ("contacts", "planned_contacts_m"),
-    "contact_links": ("planned_contact_links",),
-}
+def _grasp_list(grasps: Any) -> list[tuple[str, dict]]:
+    """``(grasp_id, core dict)`` of each grasp: one :class:`pfc_rs.graspdb.Grasp`, an
+    iterable of them, or a grasp-database frame (:func:`pfc_rs.graspdb.read_database_frame`)."""
+    from pfc_rs.graspdb import Grasp, frame_to_grasps
 
-
-_VECTOR_LEN = {"position_m": 3, "quaternion_wxyz": 4}
-
-
-def _grasp_dict(g: Any, i: int) -> tuple[Any, dict]:
-    """``(grasp_id, core dict)`` from a mapping or an object with the same attributes. Keys:
-    ``position_m, quaternion_wxyz, pregrasp_dofs, contact_points_m`` or the pipeline binding's
-    ``position, quaternion, dofs, contacts`` (or ``pose``, a 4x4 matrix), plus
-    ``final_dofs, contact_links, grasp_id``."""
-    raw = (lambda k: g.get(k)) if isinstance(g, Mapping) else (lambda k: getattr(g, k, None))
-
-    def get(k):
-        v = raw(k)
-        for alt in _ALIASES.get(k, ()):
-            if v is not None:
-                break
-            v = raw(alt)
-        return v
-
-    out: dict = {}
-    pose = raw("pose")
-    if pose is not None and get("position_m") is None:
-        m = np.asarray(pose, dtype=np.float64)
-        if m.shape != (4, 4) or not np.isfinite(m).all() or not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
-            raise ValueError(f"grasps[{i}]: pose must be a finite 4x4 homogeneous matrix (last row 0 0 0 1), "
-                             f"got shape {m.shape}")
-        try:
-            out["quaternion_wxyz"] = _quaternion_wxyz(m[:3, :3])
-        except ValueError as e:
-            raise ValueError(f"grasps[{i}]: pose: {e}") from None
-        out["position_m"] = [float(x) for x in m[:3, 3]]
-    for k in _GRASP_KEYS:
-        if k in out:
-            continue
-        v = get(k)
-        if v is None:
-            continue
-        a = np.asarray(v)
-        if k == "contact_links":
-            out[k] = [int(x) for x in a.reshape(-1)]
-        elif k == "contact_points_m":
-            out[k] = [tuple(float(c) for c in row) for row in _rows3(a, f"grasps[{i}]: {k}")]
-        elif k in _VECTOR_LEN:
-            out[k] = _vector(a, f"grasps[{i}]: {k}", _VECTOR_LEN[k])
-        else:
-            out[k] = [float(x) for x in a.reshape(-1)]
-    for k in ("position_m", "quaternion_wxyz", "pregrasp_dofs"):
-        if k not in out:
-            raise ValueError(f"grasps[{i}]: missing {k!r} (a grasp needs position_m, quaternion_wxyz, pregrasp_dofs)")
-    gid = get("grasp_id")
-    if isinstance(gid, np.generic):
-        gid = gid.item()  # numpy scalars as plain Python values (JSON manifest, repr keys)
-    return (i if gid is None else gid), out
-
-
-def _grasp_list(grasps: Any) -> list[tuple[Any, dict]]:
     if isinstance(grasps, pl.DataFrame):
-        grasps = grasps.iter_rows(named=True)
-    elif isinstance(grasps, Mapping) or hasattr(grasps, "position_m") or hasattr(grasps, "pregrasp_dofs") or hasattr(grasps, "dofs"):
+        grasps = frame_to_grasps(grasps, "grasps")
+    elif isinstance(grasps, Grasp):
         grasps = [grasps]
-    out = [_grasp_dict(g, i) for i, g in enumerate(grasps)]
+    elif isinstance(grasps, (Mapping, str, bytes)) or not isinstance(grasps, Iterable):
+        raise TypeError(f"grasps must be pfc_rs.graspdb.Grasp records, got {type(grasps).__name__}")
+    out = []
+    for i, g in enumerate(grasps):
+        if not isinstance(g, Grasp):
+            raise TypeError(f"grasps[{i}] must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), "
+                            f"Grasp.from_dict(...), a planner's or a database's record), got {type(g).__name__}")
+        out.append((g.grasp_id, g.to_core()))
     ids = [gid for gid, _ in out]
-    if len(set(map(repr, ids))) != len(ids):
+    if len(set(ids)) != len(ids):
         raise ValueError("grasps: grasp_id values must be unique")
     return out
 
@@ -605,9 +550,19 @@ def _write_part(out: Path, key: str, gid: Any, df: pl.DataFrame, summary: dict) 
 # public API
 
 
-#: Where a run executes: ``"local"`` (this process, rayon threads) or ``"ray"`` (tasks on a
-#: Ray cluster, :mod:`pfc_rs.ray_executor`).
-EXECUTORS = ("local", "ray")
+#: Where a run executes, by name: ``"local"`` (this process, rayon threads) and every
+#: executor registered with :func:`register_executor` (``"ray"``: tasks on a Ray cluster,
+#: :mod:`pfc_rs.ray_executor`, registered when the package is imported). An executor is
+#: ``run(jobs, advance, *, threads, chunk, address, cpus_per_task, poses_per_task)``: it
+#: evaluates every unfinished grasp of each job, records each with ``job.record``, and calls
+#: ``advance(n)`` per ``n`` simulations done. The grid depends on no executor; executors
+#: depend on the grid.
+EXECUTORS: dict[str, Callable[..., None]] = {}
+
+
+def register_executor(name: str, run: Callable[..., None]) -> None:
+    """Makes ``executor=name`` run jobs with ``run`` (see :data:`EXECUTORS`)."""
+    EXECUTORS[str(name)] = run
 
 
 @dataclasses.dataclass
@@ -703,14 +658,12 @@ class _Job:
 
 
 def _check_records_hand(hand: Any, grasps: Any) -> None:
-    """Grasp-database records (``graspdb.Grasp``) must have been planned with ``hand``: the
-    same name and, when recorded, the same model hash (``graspdb.hand_mismatch``)."""
+    """Every grasp must have been planned with ``hand``: the same name and, when recorded,
+    the same model hash (``graspdb.hand_mismatch``)."""
     from pfc_rs.graspdb import Grasp, hand_mismatch
     from pfc_rs.pipeline import Hand
 
-    if isinstance(grasps, (pl.DataFrame, Mapping)) or not isinstance(grasps, Iterable):
-        return
-    records = [g for g in grasps if isinstance(g, Grasp)] if isinstance(grasps, (list, tuple)) else []
+    records = [grasps] if isinstance(grasps, Grasp) else [g for g in grasps if isinstance(g, Grasp)]
     if not records:
         return
     core = _core_hand(hand)
@@ -728,8 +681,15 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
         raise ValueError("detail=True needs per_pose=True (the detail columns are per pose)")
     opts = _options(mode, _up_of(obj, up), center, sim_options, obj)
     key, _ = _hand_identity(hand)  # refuses an unknown hand before any work
+    if isinstance(grasps, pl.DataFrame):
+        from pfc_rs.graspdb import frame_to_grasps
+
+        grasps = frame_to_grasps(grasps, "grasps")
+    elif not isinstance(grasps, (Mapping, str, bytes)) and isinstance(grasps, Iterable):
+        grasps = list(grasps)  # an iterator is read once
+    grasp_list = _grasp_list(grasps)
     _check_records_hand(hand, grasps)
-    job = _Job(_core_hand(hand), obj, mode, model, opts, _grasp_list(grasps), None, per_pose, {}, bool(detail))
+    job = _Job(_core_hand(hand), obj, mode, model, opts, grasp_list, None, per_pose, {}, bool(detail))
     if out_dir is not None:
         out = job.out = Path(out_dir)
         (out / _PARTS).mkdir(parents=True, exist_ok=True)
@@ -742,7 +702,7 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
     return job
 
 
-def _run_local(jobs: list[_Job], advance: Callable[[int], None], threads: int | None, chunk: int) -> None:
+def _run_local(jobs: list[_Job], advance: Callable[[int], None], *, threads: int | None, chunk: int, **_cluster) -> None:
     """Every job in this process, grasp after grasp, each grid on rayon threads."""
     for job in jobs:
         sc, model_d = job.scene(), job.model_dict
@@ -756,6 +716,9 @@ def _run_local(jobs: list[_Job], advance: Callable[[int], None], threads: int | 
             cols, s = _core.grid_evaluate(sc, g, model_d, job.opts, threads, int(chunk), tick, None, job.detail)
             job.record(gid, cols, s)
             del cols
+
+
+register_executor("local", _run_local)
 
 
 def evaluate_many(
@@ -806,7 +769,7 @@ def _check_executor(threads, executor) -> None:
     if threads is not None and (int(threads) < 1):
         raise ValueError(f"threads must be >= 1 or None, got {threads}")
     if executor not in EXECUTORS:
-        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+        raise ValueError(f"executor must be one of {tuple(EXECUTORS)}, got {executor!r}")
 
 
 def _execute(jobs: list[_Job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk) -> None:
@@ -823,12 +786,8 @@ def _execute(jobs: list[_Job], progress, threads, executor, address, cpus_per_ta
             if callback is not None:
                 callback(done[0], total)
 
-        if executor == "ray":
-            from pfc_rs import ray_executor
-
-            ray_executor.run(jobs, advance, address=address, cpus_per_task=cpus_per_task, poses_per_task=poses_per_task)
-        else:
-            _run_local(jobs, advance, threads, chunk)
+        EXECUTORS[executor](jobs, advance, threads=threads, chunk=chunk, address=address,
+                            cpus_per_task=cpus_per_task, poses_per_task=poses_per_task)
 
 
 def evaluate(

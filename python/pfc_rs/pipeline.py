@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pfc_rs import _core
+from pfc_rs.graspdb import BARRETT, Grasp, hand_mismatch
 from pfc_rs.objects import LoadedObject, prepare
 
 
@@ -249,42 +250,6 @@ class GraspObject:
 
 
 @dataclass
-class PlannedGrasp:
-    """A preplanned grasp: pre-grasp palm pose in the object frame and pre-grasp DOFs.
-
-    ``pose`` is a 4x4 homogeneous matrix (metres); alternatively give ``position`` (3,) and
-    ``quaternion`` (w, x, y, z). ``contacts`` (k, 3, object frame, metres) and
-    ``contact_links`` (k,) are the planned contacts, when known.
-    """
-
-    dofs: np.ndarray
-    pose: np.ndarray | None = None
-    position: np.ndarray | None = None
-    quaternion: np.ndarray | None = None
-    final_dofs: np.ndarray | None = None
-    contacts: np.ndarray | None = None
-    contact_links: np.ndarray | None = None
-    grasp_id: str = "grasp"
-
-    def to_core(self) -> dict:
-        d: dict = {"dofs": [float(x) for x in np.asarray(self.dofs, dtype=np.float64).reshape(-1)]}
-        if self.pose is not None:
-            d["pose"] = np.ascontiguousarray(self.pose, dtype=np.float64)
-        else:
-            if self.position is None or self.quaternion is None:
-                raise ValueError("a grasp needs pose (4x4) or position + quaternion (w, x, y, z)")
-            d["position"] = vector(self.position, "position", 3)
-            d["quaternion"] = vector(self.quaternion, "quaternion", 4)
-        if self.final_dofs is not None:
-            d["final_dofs"] = [float(x) for x in np.asarray(self.final_dofs).reshape(-1)]
-        if self.contacts is not None and len(self.contacts):
-            d["contacts"] = rows3(self.contacts, "contacts")
-            if self.contact_links is not None:
-                d["contact_links"] = [int(x) for x in self.contact_links]
-        return d
-
-
-@dataclass
 class SimResult:
     """One simulation's outcome (see the Rust `SimResult`). ``status`` is ``ok`` or the
     failure (``initial_pose_in_collision``, ``no_contact``, ``invalid_input``, ...);
@@ -318,7 +283,18 @@ def core_options(options: dict | None, obj) -> dict | None:
     return dict(options, friction=f"materials:{mat}")
 
 
-def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.0, 0.0, 0.0), *,
+def _grasp_core(hand: Hand, grasp: Grasp) -> dict:
+    """The core's dict of ``grasp``, a :class:`pfc_rs.graspdb.Grasp` planned with ``hand``."""
+    if not isinstance(grasp, Grasp):
+        raise TypeError(f"grasp must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), a planner's "
+                        f"or a database's record), got {type(grasp).__name__}")
+    why = hand_mismatch(grasp, hand)
+    if why is not None:
+        raise ValueError(why)
+    return grasp.to_core()
+
+
+def simulate(hand: Hand, obj: GraspObject, grasp: Grasp, perturbation=(0.0, 0.0, 0.0), *,
              center=None, options: dict | None = None) -> SimResult:
     """Run the grasping pipeline once.
 
@@ -338,29 +314,27 @@ def simulate(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbation=(0.
     if len(p) != 3 or not np.isfinite(p).all():
         raise ValueError(f"perturbation must be 3 finite numbers (dx_m, dy_m, dtheta_rad), got {perturbation!r}")
     c = None if center is None else vector(center, "center", 3)
-    r = _core.simulate(hand._core, obj._core, grasp.to_core(), p, up=[float(u) for u in obj.up], center=c,
+    r = _core.simulate(hand._core, obj._core, _grasp_core(hand, grasp), p, up=[float(u) for u in obj.up], center=c,
                        options=core_options(options, obj))
     return SimResult(r["status"], r["epsilon"], r["force_closure"], r["palm_pose"], r["dofs"], r["joints"],
                      r["fingers"], r["contacts"], r)
 
 
-def simulate_many(hand: Hand, obj: GraspObject, grasp: PlannedGrasp, perturbations, *, center=None,
+def simulate_many(hand: Hand, obj: GraspObject, grasp: Grasp, perturbations, *, center=None,
                   options: dict | None = None) -> dict:
     """Many perturbations ((n, 3): dx_m, dy_m, dtheta_rad) in parallel (rayon, GIL released).
     Returns arrays ``epsilon``, ``force_closure``, ``n_contacts`` and a list ``status``."""
     ps = rows3(perturbations, "perturbations")
     c = None if center is None else vector(center, "center", 3)
-    return _core.simulate_many(hand._core, obj._core, grasp.to_core(), ps, up=[float(u) for u in obj.up],
+    return _core.simulate_many(hand._core, obj._core, _grasp_core(hand, grasp), ps, up=[float(u) for u in obj.up],
                                center=c, options=core_options(options, obj))
 
 
-def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0, dofs=(0.0, 0.0, 0.0, 0.0),
-                  grasp_id: str = "grasp") -> PlannedGrasp:
-    """A pre-grasp looking at ``target`` (object frame, metres).
-
-    ``direction`` points from the target toward the palm; the palm normal (+z, the approach)
-    points back along ``-direction``. The palm sits ``standoff_m`` from the target, rolled by
-    ``roll_rad`` about the approach."""
+def look_at_pose(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0) -> np.ndarray:
+    """The 4x4 palm pose looking at ``target`` (object frame, metres): ``direction`` points
+    from the target toward the palm; the palm normal (+z, the approach) points back along
+    ``-direction``. The palm sits ``standoff_m`` from the target, rolled by ``roll_rad``
+    about the approach."""
     d = np.asarray(direction, dtype=np.float64).reshape(3)
     d = d / np.linalg.norm(d)
     z = -d  # palm normal points from the palm toward the object
@@ -373,4 +347,12 @@ def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 
     pose = np.eye(4)
     pose[:3, 0], pose[:3, 1], pose[:3, 2] = x, y, z
     pose[:3, 3] = np.asarray(target, dtype=np.float64).reshape(3) + standoff_m * d
-    return PlannedGrasp(dofs=np.asarray(dofs, dtype=np.float64), pose=pose, grasp_id=grasp_id)
+    return pose
+
+
+def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0, dofs=(0.0, 0.0, 0.0, 0.0),
+                  grasp_id: str = "grasp", hand=BARRETT, **fields) -> Grasp:
+    """A pre-grasp at :func:`look_at_pose`, as a grasp record of ``hand`` (a record name or a
+    :class:`Hand`; other record fields by name)."""
+    return Grasp.from_pose(look_at_pose(target, direction, roll_rad, standoff_m), dofs, grasp_id=grasp_id,
+                           hand=hand, **fields)

@@ -34,7 +34,7 @@ import numpy as np
 
 from pfc_rs import _core
 from pfc_rs.graspdb import HAND_SHA256_KEY, Grasp
-from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
+from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, look_at_pose, quaternion_wxyz
 from pfc_rs.progress import Progress
 
 
@@ -104,16 +104,14 @@ def _candidate(obj: GraspObject, rng: np.random.Generator, opts: PlannerOptions,
     return dict(target=target, direction=d, roll=roll, spread=held, reach=reach, dofs=_dofs_of(hand, held))
 
 
-def _grasp_of(c: dict):
-    return look_at_grasp(c["target"], c["direction"], c["roll"], c["reach"], c["dofs"])
+def _pose_of(c: dict) -> np.ndarray:
+    return look_at_pose(c["target"], c["direction"], c["roll"], c["reach"])
 
 
-def _record_dict(c: dict) -> tuple[dict, list[float], list[float]]:
+def _record_dict(c: dict, hand: Hand) -> tuple[dict, list[float], list[float]]:
     """The core grasp dict from the stored representation (position + unit quaternion)."""
-    pose = _grasp_of(c).pose
-    pos = [float(x) for x in pose[:3, 3]]
-    q = quaternion_wxyz(pose[:3, :3])
-    return {"position": pos, "quaternion": q, "dofs": list(c["dofs"])}, pos, q
+    g = look_at_grasp(c["target"], c["direction"], c["roll"], c["reach"], c["dofs"], hand=hand)
+    return g.to_core(), list(g.pregrasp_position_m), list(g.pregrasp_quaternion_wxyz)
 
 
 def _score(results) -> np.ndarray:
@@ -132,7 +130,7 @@ def _neighbour(c: dict, rng: np.random.Generator, opts: PlannerOptions, hand: Ha
 
 
 def _distinct(a: dict, b: dict, opts: PlannerOptions) -> bool:
-    pa, pb = _grasp_of(a).pose, _grasp_of(b).pose
+    pa, pb = _pose_of(a), _pose_of(b)
     ang = np.arccos(np.clip((np.trace(pa[:3, :3].T @ pb[:3, :3]) - 1) / 2, -1, 1))
     return (np.linalg.norm(pa[:3, 3] - pb[:3, 3]) > opts.min_separation_m or ang > opts.min_separation_rad
             or any(abs(x - y) > opts.min_separation_rad for x, y in zip(a["spread"], b["spread"])))
@@ -195,7 +193,7 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
     for s in out["solutions"]:
         pre = np.asarray(s["palm_pose"])
         pos, q = [float(x) for x in pre[:3, 3]], quaternion_wxyz(pre[:3, :3])
-        recs.append((s, pos, q, {"position": pos, "quaternion": q, "dofs": [float(x) for x in s["dofs"]]}))
+        recs.append((s, pos, q, {"position_m": pos, "quaternion_wxyz": q, "pregrasp_dofs": [float(x) for x in s["dofs"]]}))
     finals = _core.simulate_grasps(hand._core, obj._core, [r[3] for r in recs], {"from_pregrasp": True}) if recs else []
     cands = []
     for i, (rec, f) in enumerate(zip(recs, finals)):
@@ -246,14 +244,14 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
     core_hand, core_obj = hand._core, obj._core
     with Progress(1 + opts.refine_rounds + 1, "planner rounds", quiet=quiet) as bar:
         cands = [_candidate(obj, rng, opts, hand) for _ in range(opts.samples)]
-        scores = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in cands]))
+        scores = _score(_core.simulate_grasps(core_hand, core_obj, [_record_dict(c, hand)[0] for c in cands]))
         bar.update()
         # Hill climb: the best few each try one neighbour per round and keep it if better.
         order = np.argsort(-scores, kind="stable")[: opts.refine_keep]
         elite = [(float(scores[i]), cands[i]) for i in order if np.isfinite(scores[i])]
         for _ in range(opts.refine_rounds):
             props = [_neighbour(c, rng, opts, hand) for _, c in elite]
-            ps = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in props]))
+            ps = _score(_core.simulate_grasps(core_hand, core_obj, [_record_dict(c, hand)[0] for c in props]))
             elite = [(float(s), p) if s > e else (e, c) for (e, c), p, s in zip(elite, props, ps)]
             bar.update()
         pool = sorted(elite + [(float(scores[i]), cands[i]) for i in range(len(cands)) if np.isfinite(scores[i])],
@@ -265,10 +263,10 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
             if len(kept) >= 2 * n_grasps:
                 break
         # Re-simulate from the stored representation: what the database holds is what runs.
-        recs = [_record_dict(c) for c in kept]
+        recs = [_record_dict(c, hand) for c in kept]
         first = _core.simulate_grasps(core_hand, core_obj, [r[0] for r in recs])
         for (d, _, _), r in zip(recs, first):
-            d["contacts"] = np.ascontiguousarray(r["contacts"]["points"], dtype=np.float64).reshape(-1, 3)
+            d["contact_points_m"] = [[float(v) for v in p] for p in r["contacts"]["points"]]
             d["contact_links"] = [int(k) for k in r["contacts"]["links"]]
         results = _core.simulate_grasps(core_hand, core_obj, [r[0] for r in recs])
         bar.update()
@@ -283,11 +281,11 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
             hand=hand.record_name,
             pregrasp_position_m=pos,
             pregrasp_quaternion_wxyz=q,
-            pregrasp_dofs=[float(x) for x in d["dofs"]],
+            pregrasp_dofs=[float(x) for x in d["pregrasp_dofs"]],
             final_dofs=[float(x) for x in r["dofs"]],
             final_position_m=[float(x) for x in np.asarray(r["palm_pose"])[:3, 3]],
             final_quaternion_wxyz=quaternion_wxyz(np.asarray(r["palm_pose"])[:3, :3]),
-            planned_contacts_m=[[float(v) for v in p] for p in d["contacts"]],
+            planned_contacts_m=d["contact_points_m"],
             planned_contact_links=list(d["contact_links"]),
             planned_epsilon=float(r["epsilon"]),
             source=f"pfc_rs.plan(method=sampling, seed={seed})",
@@ -301,10 +299,6 @@ def replay(hand: Hand, obj: GraspObject, grasp: Grasp) -> dict:
     """Simulate a stored record unperturbed, as its planner made its final grasp, and return
     the raw result: an Eigengrasp record closes from its pre-grasp (``metadata["final"]``),
     any other runs the whole pipeline."""
-    d = {"position": list(grasp.pregrasp_position_m), "quaternion": list(grasp.pregrasp_quaternion_wxyz),
-         "dofs": list(grasp.pregrasp_dofs)}
-    if grasp.planned_contacts_m:
-        d["contacts"] = np.asarray(grasp.planned_contacts_m, dtype=np.float64).reshape(-1, 3)
-        d["contact_links"] = [int(k) for k in (grasp.planned_contact_links or [-1] * len(grasp.planned_contacts_m))]
+    d = grasp.to_core()
     opts = {"from_pregrasp": True} if grasp.metadata.get("final") == FINAL_FROM_PREGRASP else None
     return _core.simulate_grasps(hand._core, obj._core, [d], opts)[0]

@@ -27,14 +27,11 @@ import logging
 import math
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from pfc_rs import _core
-
-if TYPE_CHECKING:
-    from pfc_rs.grid import _Job
+from pfc_rs import _core, grid
 
 #: Poses per task: grids up to this size are one task per grasp (the paper's 18,081-pose
 #: grid is ~5 s of work for one core, well above Ray's per-task overhead); larger grids
@@ -112,12 +109,13 @@ def _cluster_cpus(ray) -> int:
 
 
 def run(
-    jobs: list["_Job"],
+    jobs: list[grid._Job],
     advance: Callable[[int], None],
     *,
     address: str | None = None,
     cpus_per_task: int = 1,
     poses_per_task: int | None = None,
+    **_local,
 ) -> None:
     """Evaluates every unfinished grasp of ``jobs`` on a Ray cluster, recording each in its
     job as it completes. Connects to ``address`` (None: Ray's default) unless Ray is already
@@ -205,3 +203,6 @@ def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None
     finally:
         for ref in pending:
             ray.cancel(ref, force=True)
+
+
+grid.register_executor("ray", run)

@@ -24,28 +24,12 @@ STATUSES = ("held", "slipped", "not_held", "initial_collision", "unstable")
 
 def grasp_parts(grasp) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list | None]:
     """(pre-grasp palm pose 4x4 in the object frame, pre-grasp DOFs, planned contacts (k, 3)
-    or None, their links or None) of a grasp-database record or a pipeline ``PlannedGrasp``."""
-    from pfc_rs.pipeline import pose_matrix
+    or None, their links or None) of a grasp record (``pfc_rs.graspdb.Grasp``)."""
+    c = grasp.planned_contacts_m
+    links = grasp.planned_contact_links
+    return grasp.pregrasp_pose, np.asarray(grasp.pregrasp_dofs, dtype=np.float64), \
+        (np.asarray(c, dtype=np.float64).reshape(-1, 3) if c else None), (list(links) if links else None)
 
-    if hasattr(grasp, "pregrasp_position_m"):
-        pose = pose_matrix(grasp.pregrasp_position_m, grasp.pregrasp_quaternion_wxyz)
-        c = grasp.planned_contacts_m
-        links = grasp.planned_contact_links
-        return pose, np.asarray(grasp.pregrasp_dofs, dtype=np.float64), \
-            (np.asarray(c, dtype=np.float64).reshape(-1, 3) if c else None), (list(links) if links else None)
-    pose = grasp.pose if grasp.pose is not None else pose_matrix(grasp.position, grasp.quaternion)
-    c = grasp.contacts
-    return np.asarray(pose, dtype=np.float64), np.asarray(grasp.dofs, dtype=np.float64), \
-        (np.asarray(c, dtype=np.float64).reshape(-1, 3) if c is not None and len(c) else None), \
-        (list(grasp.contact_links) if grasp.contact_links is not None else None)
-
-
-def _planned(grasp):
-    """The grasp as the kinematic pipeline's ``PlannedGrasp``."""
-    from pfc_rs.pipeline import PlannedGrasp
-
-    pose, dofs, c, links = grasp_parts(grasp)
-    return PlannedGrasp(dofs=dofs, pose=pose, contacts=c, contact_links=None if links is None else np.asarray(links))
 
 
 def object_motion(obj, grasp, perturbation) -> np.ndarray:
@@ -160,7 +144,7 @@ def _record(**kw) -> dict:
 
 def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, frame_callback=None,
               frame_every: int = 0) -> dict:
-    """One lift trial of ``grasp`` (a grasp-database record or ``PlannedGrasp``, object frame)
+    """One lift trial of ``grasp`` (a grasp record, ``pfc_rs.graspdb.Grasp``, object frame)
     on ``obj`` (the :class:`pfc_rs.pipeline.GraspObject` the scene was built from) with the
     object moved by ``perturbation`` = (dx_m, dy_m, dtheta_rad) (the error model's sample).
 
@@ -183,7 +167,7 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
     mujoco.mj_resetData(m, d)
     sim = _Sim(scene, frame_callback, frame_every)
     pose_obj, pre_dofs, _, links = grasp_parts(grasp)
-    planned = _planned(grasp)
+    planned = grasp
     kin0 = simulate(hand, obj, planned)  # phase 1a of the kinematic pipeline: backoff, posture
     kin = simulate(hand, obj, planned, perturbation)
     kin_fields = {"kinematic_fc": bool(kin.force_closure), "kinematic_epsilon": float(kin.epsilon),
@@ -371,7 +355,7 @@ def table_reachable(scene: Scene, hand, obj, grasp) -> bool:
 
     m, d = scene.model, scene.data
     pose_obj, pre_dofs, _, _ = grasp_parts(grasp)
-    kin0 = simulate(hand, obj, _planned(grasp))
+    kin0 = simulate(hand, obj, grasp)
     backoff = float(kin0.raw["backoff_m"]) if np.isfinite(kin0.raw["backoff_m"]) else 0.0
     w = scene.world_from_object
     plan = w @ pose_obj

@@ -133,9 +133,10 @@ fn need<'py, T: FromPyObject<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str
     get(d, key, what)?.ok_or_else(|| PyValueError::new_err(format!("{what}: missing {key:?}")))
 }
 
-/// A grasp from a dict: position_m (3), quaternion_wxyz (4), pregrasp_dofs (n), optional
-/// final_dofs (n), contact_points_m (k x 3), contact_links (k, -1 = unknown).
-fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
+/// A grasp from a dict, the one grasp format of every binding (``pfc_rs.graspdb.Grasp.to_core``):
+/// position_m (3), quaternion_wxyz (4), pregrasp_dofs (n), optional final_dofs (n),
+/// contact_points_m (k x 3), contact_links (k, -1 = unknown).
+pub(crate) fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
     let pos: [f64; 3] = need(d, "position_m", "grasp")?;
     let q: [f64; 4] = need(d, "quaternion_wxyz", "grasp")?;
     let dofs: Vec<f64> = need(d, "pregrasp_dofs", "grasp")?;

@@ -22,6 +22,7 @@ use pfc_rs::pipeline::{
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+use crate::grid::grasp_of;
 use crate::{rows, value_error};
 
 fn vec_f64(a: &PyReadonlyArray1<f64>) -> Vec<f64> {
@@ -437,49 +438,6 @@ impl Object {
     fn __repr__(&self) -> String {
         format!("Object({} triangles, watertight={})", self.inner.triangles().len(), self.inner.is_watertight())
     }
-}
-
-/// A grasp from a dict: `pose` (4x4) or `position` (3,) + `quaternion` (w, x, y, z); `dofs`
-/// (pre-grasp); optional `final_dofs`, `contacts` (k, 3) and `contact_links` (k,) with -1 for
-/// unknown links.
-fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
-    let get = |k: &str| d.get_item(k);
-    let pose = if let Some(p) = get("pose")? {
-        pose_of_matrix(&p.extract::<PyReadonlyArray2<f64>>()?, "grasp['pose']")?
-    } else {
-        let pos: Vec<f64> = get("position")?.ok_or_else(|| PyValueError::new_err("grasp needs 'pose' or 'position' + 'quaternion'"))?.extract()?;
-        let q: Vec<f64> = get("quaternion")?.ok_or_else(|| PyValueError::new_err("grasp needs 'quaternion' (w, x, y, z)"))?.extract()?;
-        if pos.len() != 3 || q.len() != 4 {
-            return Err(PyValueError::new_err("grasp['position'] needs 3 values and grasp['quaternion'] 4 (w, x, y, z)"));
-        }
-        pose_from_position_quaternion([pos[0], pos[1], pos[2]], [q[0], q[1], q[2], q[3]]).map_err(value_error)?
-    };
-    let dofs: Vec<f64> = get("dofs")?.ok_or_else(|| PyValueError::new_err("grasp needs 'dofs' (pre-grasp DOFs, radians)"))?.extract()?;
-    let final_dofs: Option<Vec<f64>> = match get("final_dofs")? {
-        Some(v) if !v.is_none() => Some(v.extract()?),
-        _ => None,
-    };
-    let mut planned = Vec::new();
-    if let Some(c) = get("contacts")? {
-        if !c.is_none() {
-            let pts = rows::<3>(&c.extract::<PyReadonlyArray2<f64>>()?, "grasp['contacts']")?;
-            let links: Vec<i64> = match get("contact_links")? {
-                Some(l) if !l.is_none() => l.extract()?,
-                _ => vec![-1; pts.len()],
-            };
-            if links.len() != pts.len() {
-                return Err(PyValueError::new_err(format!(
-                    "grasp['contact_links'] has {} entries for {} contacts",
-                    links.len(),
-                    pts.len()
-                )));
-            }
-            for (p, l) in pts.into_iter().zip(links) {
-                planned.push(PlannedContact { point: Point3::new(p[0], p[1], p[2]), link: usize::try_from(l).ok() });
-            }
-        }
-    }
-    Ok(Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs, final_dofs, planned_contacts: planned })
 }
 
 /// With friction from materials, a hand link without a material is the caller's error
