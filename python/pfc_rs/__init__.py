@@ -40,11 +40,13 @@ from pfc_rs.quality import (
     torque_scale,
 )
 
+from pfc_rs.graspdb import Grasp
 from pfc_rs.grid import ErrorModel, evaluate, evaluate_many, robustness_radius
 from pfc_rs import ray_executor as _ray_executor  # registers executor="ray" (Ray itself loads on first use)
 
 __all__ = [
     "ErrorModel",
+    "Grasp",
     "evaluate",
     "evaluate_many",
     "robustness_radius",
