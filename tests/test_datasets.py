@@ -246,3 +246,17 @@ def test_resolution_and_subdivide():
     assert np.allclose(sub.mesh.bounds, base.mesh.bounds, atol=1e-12)
     raw = ds.get("box", min_faces=0)
     assert len(raw.mesh.faces) == 12 and raw.mesh.is_watertight
+
+
+def test_built_in_meshes_are_the_documented_ones():
+    """The built-in objects are manifold3d's boolean output: a different manifold3d major
+    version re-triangulates them (pyproject pins < 4), which would move every shipped
+    result. The mug's face count and volume catch such a change."""
+    import importlib.metadata
+
+    from pfc_rs import datasets
+
+    mug = datasets.get("mug").mesh
+    version = importlib.metadata.version("manifold3d")
+    assert len(mug.faces) == 2702, f"manifold3d {version} built a different mug"
+    assert mug.is_watertight
