@@ -54,6 +54,14 @@ def box_grasps(n: int = N_BOX_GRASPS) -> list[dict]:
     return [Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.003 * k, -0.002 * k, 0.05], quaternion_wxyz=DOWN, dofs=[0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]) for k in range(n)]
 
 
+def bad_grasps() -> list:
+    """Two grasps, the second with a zero quaternion set after validation (as a record
+    corrupted in memory): only the core refuses it, on whichever process runs it."""
+    bad = box_grasps(2)
+    bad[1].pregrasp_quaternion_wxyz = (0.0, 0.0, 0.0, 0.0)
+    return bad
+
+
 SIGINT_DRIVER = f"""
 import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
@@ -213,8 +221,7 @@ def main() -> None:
 
         # 4. A bad grasp (zero quaternion): the worker's error reaches the driver as the
         # same exception a local run raises, and the run stops.
-        bad = box_grasps(2)
-        bad[1]["quaternion_wxyz"] = [0.0, 0.0, 0.0, 0.0]
+        bad = bad_grasps()
         try:
             evaluate("barrett", box(), bad, BOX_MODEL, out_dir=out / "bad", executor="ray", progress=False)
             report["bad_grasp_error"] = None

@@ -117,8 +117,7 @@ def test_ray_run_equals_in_process_run(cluster_runs, local_box):
 
 
 def test_bad_grasp_on_the_cluster_raises_the_local_error(cluster_runs, tmp_path):
-    bad = sc.box_grasps(2)
-    bad[1]["quaternion_wxyz"] = [0.0, 0.0, 0.0, 0.0]
+    bad = sc.bad_grasps()
     with pytest.raises(Exception) as local:
         evaluate("barrett", sc.box(), bad, sc.BOX_MODEL, out_dir=tmp_path / "bad", progress=False)
     rep = json.loads((cluster_runs / "report.json").read_text())
