@@ -10,7 +10,7 @@
 
 use super::gen::Gen;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use pfc_rs::hand::{Chain, Dh, Dof, HandModel, Joint, Link, LinkShape};
+use pfc_rs::hand::{Chain, Dh, Dof, HandModel, Joint, JointKind, Link, LinkShape};
 use pfc_rs::object::GraspObject;
 
 fn pose(g: &mut Gen, specials: bool) -> Isometry3<f64> {
@@ -73,6 +73,7 @@ pub fn random_hand(g: &mut Gen) -> Option<HandModel> {
             let (jl, jh) = if ratio >= 0.0 { (ratio * lo, ratio * hi) } else { (ratio * hi, ratio * lo) };
             let slack = if g.byte() % 8 == 0 { -0.1 } else { 0.0 };
             joints.push(Joint {
+                kind: JointKind::Revolute,
                 dh: Dh { d: g.real(0.05, specials), a: g.real(0.05, specials), alpha: g.real(1.6, specials), theta_offset: g.real(1.6, specials) },
                 dof,
                 ratio,

@@ -9,7 +9,9 @@ millimetres and degrees; everything returned here is in metres and radians.
   folder, as GraspIt! looks for them), chain ``<transform>`` (``translation``, ``rotation``
   "angle axis", ``rotationMatrix``, ``fullTransform``, composed in file order), revolute
   DH joints (``theta`` as ``dN[*ratio][+offset]``, e.g. ``d0+90`` or ``d1*0.333333333+40``,
-  ``d``/``a`` in mm, ``alpha`` and ``minValue``/``maxValue`` in degrees), ``<dof type="b">``
+  ``d``/``a`` in mm, ``alpha`` and ``minValue``/``maxValue`` in degrees), prismatic DH joints
+  (``type="Prismatic"``: ``d`` as ``dN[*ratio][+offset_mm]``, ``theta`` and ``alpha`` in
+  degrees, ``minValue``/``maxValue`` in mm), ``<dof type="b">``
   (breakaway: in each chain every joint of the DOF after its first may keep closing alone),
   ``<dof>`` ``defaultVelocity`` (0 = held while closing, as GraspIt!'s autoGrasp holds the
   Barrett spread; > 0 closes toward the DOF maximum), link files with ``<material>`` and
@@ -627,17 +629,17 @@ _NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _THETA = re.compile(rf"^\s*d(\d+)\s*(?:\*\s*([-+]?{_NUMBER}))?\s*(?:([+-])\s*({_NUMBER}))?\s*$")
 
 
-def _theta(text: str | None, where: str) -> tuple[int, float, float]:
-    """``dN[*ratio][+offset]`` -> (dof, ratio, offset_deg)."""
+def _theta(text: str | None, where: str, tag: str = "theta") -> tuple[int, float, float]:
+    """``dN[*ratio][+offset]`` -> (dof, ratio, offset): degrees in ``<theta>``, mm in ``<d>``."""
     m = _THETA.match(text or "")
     if not m:
-        raise ValueError(f"{where}: <theta> must be dN[*ratio][+offset_deg] (e.g. d0+90, d1*0.333333333+40), got {text!r}")
+        raise ValueError(f"{where}: <{tag}> must be dN[*ratio][+offset] (e.g. d0+90, d1*0.333333333+40), got {text!r}")
     dof, ratio, sign, off = m.groups()
     try:
         r = 1.0 if ratio is None else float(ratio)
         o = 0.0 if off is None else float(off) * (-1.0 if sign == "-" else 1.0)
     except ValueError:
-        raise ValueError(f"{where}: <theta> {text!r}: bad number") from None
+        raise ValueError(f"{where}: <{tag}> {text!r}: bad number") from None
     return int(dof), r, o
 
 
@@ -717,6 +719,7 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
             raise ValueError(f"{path}: <dof> {i}: closing toward the DOF minimum (defaultVelocity < 0) is not supported")
         closes.append(vel > 0)
     lo, hi = [-math.inf] * n_dofs, [math.inf] * n_dofs
+    kinds: list[set] = [set() for _ in range(n_dofs)]
     chains, link_counts = [], []
     for c, ch in enumerate(root.findall("chain")):
         w = f"{path}: chain {c}"
@@ -724,20 +727,33 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
         joints, seen = [], set()
         for k, j in enumerate(ch.findall("joint")):
             jw = f"{w} joint {k}"
-            if (j.get("type") or "").strip() != "Revolute":
-                raise ValueError(f"{jw}: type {j.get('type')!r}: only Revolute (DH) joints are supported")
-            dof, ratio, off = _theta(_text(j.find("theta")), jw)
+            jtype = (j.get("type") or "").strip()
+            if jtype not in ("Revolute", "Prismatic"):
+                raise ValueError(f"{jw}: type {j.get('type')!r}: only Revolute and Prismatic (DH) joints are supported")
+            # A prismatic joint's DOF expression is in <d> (mm), its theta a number (degrees).
+            var = "d" if jtype == "Prismatic" else "theta"
+            dof, ratio, off = _theta(_text(j.find(var)), jw, var)
             if dof >= n_dofs:
                 raise ValueError(f"{jw}: <theta> names DOF d{dof}; the robot has {n_dofs}")
             if ratio == 0:
                 raise ValueError(f"{jw}: coupling ratio 0")
             get = lambda tag: _numbers(_text(j.find(tag)), f"{jw} <{tag}>", 1)[0]  # noqa: E731
-            jmin, jmax = math.radians(get("minValue")), math.radians(get("maxValue"))
+            if jtype == "Prismatic":
+                jmin, jmax = get("minValue") * MM, get("maxValue") * MM
+            else:
+                jmin, jmax = math.radians(get("minValue")), math.radians(get("maxValue"))
             a, b = sorted((jmin / ratio, jmax / ratio))
             lo[dof], hi[dof] = max(lo[dof], a), min(hi[dof], b)
-            joints.append(hands.revolute(dof, a_m=get("a") * MM, d_m=get("d") * MM, alpha_rad=math.radians(get("alpha")),
-                                         theta_offset_rad=math.radians(off), ratio=ratio, limits_rad=(jmin, jmax),
-                                         breakaway=dof_type[dof] == "b" and dof in seen))
+            kinds[dof].add(jtype)
+            if jtype == "Prismatic":
+                joints.append(hands.prismatic(dof, a_m=get("a") * MM, d_m=off * MM, alpha_rad=math.radians(get("alpha")),
+                                              theta_offset_rad=math.radians(get("theta")), ratio=ratio,
+                                              limits_m=(jmin, jmax), breakaway=dof_type[dof] == "b" and dof in seen))
+            else:
+                joints.append(hands.revolute(dof, a_m=get("a") * MM, d_m=get("d") * MM,
+                                             alpha_rad=math.radians(get("alpha")), theta_offset_rad=math.radians(off),
+                                             ratio=ratio, limits_rad=(jmin, jmax),
+                                             breakaway=dof_type[dof] == "b" and dof in seen))
             seen.add(dof)
         link_els = ch.findall("link")
         if len(link_els) != len(joints):
@@ -746,8 +762,8 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
         links = []
         for k, le in enumerate(link_els):
             jt = (le.get("dynamicJointType") or "").strip()
-            if jt != "Revolute":
-                raise ValueError(f"{w} link {k}: dynamicJointType {jt!r}: only Revolute is supported")
+            if jt not in ("Revolute", "Prismatic"):
+                raise ValueError(f"{w} link {k}: dynamicJointType {jt!r}: only Revolute and Prismatic are supported")
             links.append(_link(ivdir / (_text(le) or ""), f"chain{c}_link{k}"))
         link_counts.append(len(links))
         chains.append(hands.chain(f"chain{c}", joints, links, _pose_of(base)))
@@ -756,7 +772,11 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
             raise ValueError(f"{path}: <dof> {i} drives no joint")
         if lo[i] > hi[i]:
             raise ValueError(f"{path}: <dof> {i}: its joints' limits do not overlap")
-    dofs = [hands.dof(f"d{i}", lo[i], hi[i], closes[i]) for i in range(n_dofs)]
+    for i in range(n_dofs):
+        if len(kinds[i]) > 1:
+            raise ValueError(f"{path}: <dof> {i} drives both revolute and prismatic joints (its unit is one of radians "
+                             "or metres)")
+    dofs = [hands.dof(f"d{i}", lo[i], hi[i], closes[i], metres=kinds[i] == {"Prismatic"}) for i in range(n_dofs)]
     approach = [0.0, 0.0, 1.0]
     ad = root.find("approachDirection")
     if ad is not None:

@@ -1,7 +1,7 @@
 """Hands as data: build a hand in Python, save and load it (JSON), use it everywhere.
 
-A hand is a palm link and serial chains of revolute DH joints, each joint followed by a
-link; DOFs drive the joints through a linear coupling (``joint = ratio * dof``); links carry
+A hand is a palm link and serial chains of revolute or prismatic DH joints, each joint
+followed by a link; DOFs drive the joints through a linear coupling (``joint = ratio * dof``); links carry
 convex collision parts and optionally a material. The built-in Barrett BH8-280 is one such
 description (:func:`barrett_description`); GraspIt! robot files load into one
 (:func:`pfc_rs.graspit_models.load_robot`). Every call that takes a hand
@@ -20,7 +20,8 @@ mu                     float >= 0: friction coefficient of every contact (``fric
 approach               [x, y, z]: approach direction in the palm frame (normalised)
 palm                   LINK: global link 0; its frame is the palm frame
 chains                 [CHAIN]: fingers; global links / joints run over chains in order
-dofs                   [{name, min_rad, max_rad, closes}]: ``closes`` = driven toward max in phase 3
+dofs                   [{name, min_rad, max_rad, closes}]: ``closes`` = driven toward max in phase 3;
+                       a DOF driving prismatic joints gives ``min_m``, ``max_m`` instead (metres)
 virtual_contacts       [{link, point_m, normal, mu}] (optional): the Eigengrasp planner's contacts,
                        link frame, outward normal
 eigengrasps            {origin, directions, amplitude_limits} (optional): posture subspace
@@ -32,7 +33,13 @@ JOINT: ``{type: "revolute", dh: {d_m, a_m, alpha_rad, theta_offset_rad}, dof, ra
 limits_rad: [min, max], breakaway}``; GraspIt!'s DH order ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``
 with ``theta = ratio * dofs[dof] + theta_offset``; limits on ``ratio * dof`` (offset
 excluded); ``breakaway``: the joint may keep closing alone after a link before it in the
-chain stopped (the Barrett's distal joints). LINK: ``{name, material, parts: [PART]}``;
+chain stopped (the Barrett's distal joints). A prismatic joint (parallel-jaw fingers; GraspIt!'s
+prismatic DH joint): ``{type: "prismatic", dh: {...}, dof, ratio, limits_m: [min, max],
+breakaway}``, the link sliding along the DH z axis, ``Rz(theta_offset) Tz(d + ratio * dofs[dof])
+Tx(a) Rx(alpha)``, joint value and limits in metres. The pipeline is the same for both: a
+prismatic joint's motion is cast as a continuous translation along its axis (phases 2a and 3,
+stopping at the contact gap, nothing tunnelled); in phase 1a a chain of prismatic joints only
+(a jaw) opens fully, having no knuckle to clear. LINK: ``{name, material, parts: [PART]}``;
 ``material`` one of :data:`MATERIALS` or null. PART: ``{shape, pose: POSE, ...}`` with
 ``shape`` ``"box"`` (``half_extents_m``), ``"capsule"`` (``a_m``, ``b_m``, ``radius_m``),
 ``"cylinder"`` (``half_height_m``, ``radius_m``; axis = part z) or ``"convex_hull"``
@@ -134,14 +141,25 @@ def revolute(dof: int, *, a_m: float = 0.0, d_m: float = 0.0, alpha_rad: float =
             "breakaway": bool(breakaway)}
 
 
+def prismatic(dof: int, *, a_m: float = 0.0, d_m: float = 0.0, alpha_rad: float = 0.0, theta_offset_rad: float = 0.0,
+              ratio: float = 1.0, limits_m=(0.0, 0.04), breakaway: bool = False) -> dict:
+    """A JOINT: prismatic, sliding ``d_m + ratio * dofs[dof]`` metres along its DH z axis."""
+    return {"type": "prismatic", "dh": {"d_m": float(d_m), "a_m": float(a_m), "alpha_rad": float(alpha_rad),
+                                        "theta_offset_rad": float(theta_offset_rad)},
+            "dof": int(dof), "ratio": float(ratio), "limits_m": [float(limits_m[0]), float(limits_m[1])],
+            "breakaway": bool(breakaway)}
+
+
 def chain(name: str, joints: list[dict], links: list[dict], base: dict | None = None) -> dict:
     """A CHAIN: base pose in the palm frame, joints each followed by its link."""
     return {"name": str(name), "base": base or pose(), "joints": list(joints), "links": list(links)}
 
 
-def dof(name: str, min_rad: float, max_rad: float, closes: bool = True) -> dict:
-    """A DOF with its range; ``closes`` = driven toward ``max_rad`` when the hand closes."""
-    return {"name": str(name), "min_rad": float(min_rad), "max_rad": float(max_rad), "closes": bool(closes)}
+def dof(name: str, min_rad: float, max_rad: float, closes: bool = True, *, metres: bool = False) -> dict:
+    """A DOF with its range; ``closes`` = driven toward ``max_rad`` when the hand closes.
+    ``metres``: the DOF drives prismatic joints (its range is written ``min_m``, ``max_m``)."""
+    lo, hi = ("min_m", "max_m") if metres else ("min_rad", "max_rad")
+    return {"name": str(name), lo: float(min_rad), hi: float(max_rad), "closes": bool(closes)}
 
 
 def description(name: str, palm: dict, chains: list[dict], dofs: list[dict], *, approach=(0.0, 0.0, 1.0),
@@ -229,22 +247,26 @@ def save_hand(hand, path: str | os.PathLike) -> Path:
 
 def load_description(path: str | os.PathLike) -> dict:
     """The description in a hand file: ``pfc_rs.hand`` JSON (``.json``), a GraspIt! robot
-    XML (``.xml``) or a URDF with revolute fingers (``.urdf``, :mod:`pfc_rs.urdf`); MJCF is
-    not supported yet. Raises ValueError naming the file."""
+    XML (``.xml``; an MJCF file with a ``<mujoco>`` root is recognised and read as MJCF), a
+    URDF (``.urdf``, :mod:`pfc_rs.urdf`) or an MJCF (``.mjcf``, :mod:`pfc_rs.mjcf`). Raises
+    ValueError naming the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"hand file {path}: no such file")
     if path.suffix.lower() == ".xml":
-        from pfc_rs import graspit_models
+        from pfc_rs import graspit_models, mjcf
 
+        if mjcf.is_mjcf(path):
+            return mjcf.load_mjcf(path)
         return graspit_models.load_robot(path)
     if path.suffix.lower() == ".urdf":
         from pfc_rs import urdf
 
         return urdf.load_urdf(path)
     if path.suffix.lower() == ".mjcf":
-        raise ValueError(f"hand file {path}: MJCF hands are not supported yet (pfc_rs.hand JSON, a GraspIt! robot XML "
-                         "or a URDF)")
+        from pfc_rs import mjcf
+
+        return mjcf.load_mjcf(path)
     try:
         d = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as e:

@@ -1,20 +1,25 @@
-"""URDF hands with revolute fingers, as hand descriptions (:mod:`pfc_rs.hands`).
+"""URDF hands, as hand descriptions (:mod:`pfc_rs.hands`): multi-finger hands with revolute
+fingers and parallel-jaw grippers with prismatic fingers.
 
-A URDF tree whose root is the palm and whose fingers are serial chains of revolute (or
-continuous) joints from it. Each chain's joint axes are re-expressed with DH parameters
+A URDF tree whose root is the palm and whose fingers are serial chains of revolute,
+continuous or prismatic joints from it. Each chain's joint axes are re-expressed with DH parameters
 (GraspIt!'s convention, the core's): consecutive axes define the DH frames (x along their
 common normal), and each URDF link's geometry is moved into its DH frame, so the forward
 kinematics is the URDF's for every joint value. ``<mimic>`` joints couple to the joint they
 mimic (``ratio = multiplier``, the offset into the DH angle); every other moving joint is a
 DOF, closing toward its upper limit unless named in ``held`` (held DOFs keep their pre-grasp
-value while the hand closes, like the Barrett spread). Fixed joints merge their child into
+value while the hand closes, like the Barrett spread). A prismatic DOF (metres) closes in the
+direction that moves its fingers' geometry toward the approach axis (the line through the
+palm origin along ``approach``): a Franka-hand-like finger whose joint opens with a growing
+value closes toward its lower limit, and its DOF is then the *negated* joint value (range
+``[-upper, -lower]``, closing toward its max as every DOF does); ``close_toward`` overrides
+this per joint name (``"upper"`` or ``"lower"``). Fixed joints merge their child into
 the parent. Collision geometry (``<collision>``, else ``<visual>``): ``box``, ``cylinder``
 (along z, as URDF), ``sphere``, and ``mesh`` files trimesh reads (STL, OBJ; ``package://``
 paths are looked up beside the URDF), a mesh's collider being its convex hull.
 
-Not supported (a ValueError names the joint): prismatic joints (parallel-jaw fingers: the
-pipeline casts every joint motion as a rotation), floating/planar joints, trees that branch
-below the palm.
+Not supported (a ValueError names the joint): floating/planar joints, trees that branch
+below the palm, a ``<mimic>`` of a joint of the other kind (revolute vs prismatic).
 """
 
 from __future__ import annotations
@@ -49,9 +54,19 @@ def _rpy(r: float, p: float, y: float) -> np.ndarray:
                      [-sp, cp * sr, cp * cr]])
 
 
+#: Internal ``<origin>`` attribute holding an exact 4x4 (row-major), written by the MJCF
+#: reader (:mod:`pfc_rs.mjcf`) so its frames need no round trip through roll-pitch-yaw.
+MATRIX_ATTR = "_pfc_matrix"
+#: Capsule geometry (an extension some URDFs use; the MJCF reader's capsules): ``radius``,
+#: ``length`` of the segment along z.
+CAPSULE_TAG = "capsule"
+
+
 def _origin(el: ET.Element | None, where: str) -> np.ndarray:
     m = np.eye(4)
     o = None if el is None else el.find("origin")
+    if o is not None and o.get(MATRIX_ATTR) is not None:
+        return _floats(o.get(MATRIX_ATTR), 16, f"{where} origin").reshape(4, 4)
     if o is not None:
         m[:3, :3] = _rpy(*_floats(o.get("rpy"), 3, f"{where} origin rpy", (0, 0, 0)))
         m[:3, 3] = _floats(o.get("xyz"), 3, f"{where} origin xyz", (0, 0, 0))
@@ -101,6 +116,10 @@ def _parts(link: ET.Element, base: Path, pre: np.ndarray) -> list[dict]:
         elif shape.tag == "sphere":
             r = float(_floats(shape.get("radius"), 1, f"{where} radius")[0])
             out.append(hands.capsule([0, 0, 0], [0, 0, 0], r, _pose(m)))
+        elif shape.tag == CAPSULE_TAG:
+            r = float(_floats(shape.get("radius"), 1, f"{where} radius")[0])
+            h = float(_floats(shape.get("length"), 1, f"{where} length")[0]) / 2
+            out.append(hands.capsule([0, 0, -h], [0, 0, h], r, _pose(m)))
         elif shape.tag == "mesh":
             import trimesh
 
@@ -114,7 +133,7 @@ def _parts(link: ET.Element, base: Path, pre: np.ndarray) -> list[dict]:
             v = (np.c_[v, np.ones(len(v))] @ m.T)[:, :3]
             out.append(hands.mesh_part(v))
         else:
-            raise ValueError(f"{where}: geometry <{shape.tag}> is not supported (box, cylinder, sphere, mesh)")
+            raise ValueError(f"{where}: geometry <{shape.tag}> is not supported (box, cylinder, sphere, capsule, mesh)")
     return out
 
 
@@ -149,15 +168,24 @@ def _dh_step(F: np.ndarray, p: np.ndarray, u: np.ndarray) -> tuple[dict, np.ndar
 
 
 def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0), mu: float = _core.MU,
-              material: str | None = None) -> dict:
+              material: str | None = None, close_toward: dict[str, str] | None = None) -> dict:
     """A URDF hand (see the module doc) as a hand description. ``held``: names of joints
     whose DOF does not close; ``approach``: in the root (palm) link's frame; ``material``:
-    every link's (URDF has none)."""
+    every link's (URDF has none); ``close_toward``: joint name -> ``"upper"``/``"lower"``,
+    the limit a prismatic DOF closes toward (default: toward the approach axis)."""
     path = Path(path)
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as e:
         raise ValueError(f"{path}: not a readable URDF ({e})") from None
+    return load_urdf_tree(root, path, held=held, approach=approach, mu=mu, material=material, close_toward=close_toward)
+
+
+def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0),
+                   mu: float = _core.MU, material: str | None = None, close_toward: dict[str, str] | None = None) -> dict:
+    """:func:`load_urdf` of an already parsed ``<robot>`` element (``path``: for messages and
+    relative mesh files)."""
+    path = Path(path)
     if root.tag != "robot":
         raise ValueError(f"{path}: the root element is <{root.tag}>, not <robot>")
     base = path.parent
@@ -182,15 +210,23 @@ def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.
             T = pre @ _origin(j, f"{path}: joint {j.get('name')!r}")
             if t == "fixed":
                 out += body(j.find("child").get("link"), T, where)
-            elif t in ("revolute", "continuous"):
+            elif t in ("revolute", "continuous", "prismatic"):
                 out.append((j, T))
             else:
                 raise ValueError(f"{path}: joint {j.get('name')!r}: type {t!r} is not supported (revolute, continuous, "
-                                 "fixed; prismatic fingers are not supported yet)")
+                                 "prismatic, fixed)")
         return out
 
+    close_toward = dict(close_toward or {})
+    for jn, side in close_toward.items():
+        if side not in ("upper", "lower"):
+            raise ValueError(f"close_toward[{jn!r}] = {side!r}: expected 'upper' or 'lower'")
     palm_parts: list[dict] = []
     starts = body(roots[0], np.eye(4), palm_parts)
+    kind_of: dict[int, str] = {}  # DOF -> "revolute" / "prismatic"
+    slide_dirs: dict[int, list[float]] = {}  # prismatic DOF -> d(distance to the approach axis)/d(dof) of its fingers
+    a_axis = np.asarray(approach, dtype=np.float64)
+    a_axis = a_axis / np.linalg.norm(a_axis) if np.linalg.norm(a_axis) > 0 else np.array([0.0, 0.0, 1.0])
     dof_of: dict[str, int] = {}
     dofs: list[dict] = []
     lims: list[list[float]] = []
@@ -232,26 +268,45 @@ def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.
                 dh, F = _dh_step(F, T[:3, 3], u)
                 djoints[-1]["dh"] = dh
             lim = j.find("limit")
+            kind = "prismatic" if j.get("type") == "prismatic" else "revolute"
             if j.get("type") == "continuous":
                 lo, hi = -math.pi, math.pi
             else:
                 if lim is None:
-                    raise ValueError(f"{where}: a revolute joint needs <limit lower upper>")
-                lo, hi = float(lim.get("lower", 0)), float(lim.get("upper", 0))
+                    raise ValueError(f"{where}: a {j.get('type')} joint needs <limit lower upper>")
+                try:
+                    lo, hi = float(lim.get("lower", 0)), float(lim.get("upper", 0))
+                except ValueError:
+                    raise ValueError(f"{where}: <limit> lower/upper must be numbers") from None
+                if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                    raise ValueError(f"{where}: <limit lower={lo} upper={hi}> must be finite and ordered")
             mim = j.find("mimic")
             if mim is not None:
                 m = mim.get("joint")
                 if m not in dof_of:
                     raise ValueError(f"{where}: mimics {m!r}, which is not an earlier moving joint")
-                d, ratio, off = dof_of[m], float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0))
+                try:
+                    d, ratio, off = dof_of[m], float(mim.get("multiplier", 1.0)), float(mim.get("offset", 0.0))
+                except ValueError:
+                    raise ValueError(f"{where}: <mimic> multiplier/offset must be numbers") from None
+                if kind_of[d] != kind:
+                    raise ValueError(f"{where}: a {kind} joint mimics {m!r}, a {kind_of[d]} one (not supported)")
             else:
                 d, ratio, off = len(dofs), 1.0, 0.0
-                dofs.append(hands.dof(name, lo, hi, closes=name not in held))
+                dofs.append(hands.dof(name, lo, hi, closes=name not in held, metres=kind == "prismatic"))
                 lims.append([lo, hi])
+                kind_of[d] = kind
             dof_of[name] = d
-            djoints.append({"type": "revolute", "dh": {"d_m": 0.0, "a_m": 0.0, "alpha_rad": 0.0, "theta_offset_rad": 0.0},
-                            "dof": d, "ratio": ratio, "limits_rad": [lo - off, hi - off], "breakaway": False,
-                            "_offset": off})
+            if kind == "prismatic":
+                # closing sense: how the finger's geometry moves relative to the approach axis
+                cs = [np.asarray(p["pose"]["position_m"]) if p["shape"] != "convex_hull"
+                      else np.mean(np.asarray(p["points_m"]), axis=0) for p in parts]
+                c = (T @ np.r_[np.mean(cs, axis=0) if cs else np.zeros(3), 1.0])[:3]
+                r = c - (c @ a_axis) * a_axis
+                slide_dirs.setdefault(d, []).append(float(ratio * (r @ u)))
+            djoints.append({"type": kind, "dh": {"d_m": 0.0, "a_m": 0.0, "alpha_rad": 0.0, "theta_offset_rad": 0.0},
+                            "dof": d, "ratio": ratio, "limits_m" if kind == "prismatic" else "limits_rad":
+                            [lo - off, hi - off], "breakaway": False, "_offset": off})
             # the link's frame: the next joint decides the DH frame; provisional until then
             dlinks.append((j.find("child").get("link"), T, parts))
         # the last joint: its DH frame keeps the axis (a = d = alpha = 0)
@@ -265,7 +320,8 @@ def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.
                               [0, sa, ca, dh["d_m"]], [0, 0, 0, 1]])
             frames.append(G)
             off = jd.pop("_offset")
-            dh["theta_offset_rad"] += off
+            # the mimic offset: an angle (revolute) or a slide along the axis (prismatic)
+            dh["d_m" if jd["type"] == "prismatic" else "theta_offset_rad"] += off
         out_links = []
         for (lname, T, parts), G in zip(dlinks, frames):
             C = np.linalg.inv(G) @ T  # URDF link frame in the DH frame (q = 0)
@@ -288,10 +344,31 @@ def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.
     for ch in chains:
         for jd in ch["joints"]:
             if jd["ratio"] != 0:
-                a, b = sorted(np.asarray(jd["limits_rad"]) / jd["ratio"])
+                a, b = sorted(np.asarray(jd.get("limits_rad", jd.get("limits_m"))) / jd["ratio"])
                 lims[jd["dof"]] = [max(lims[jd["dof"]][0], a), min(lims[jd["dof"]][1], b)]
+    # prismatic DOFs closing toward their lower limit: the DOF becomes the negated value
+    for name, d in dof_of.items():
+        if kind_of.get(d) != "prismatic" or dofs[d]["name"] != name:
+            continue
+        side = close_toward.get(name)
+        if side is None:
+            side = "lower" if sum(slide_dirs.get(d, [0.0])) > 0 else "upper"
+        if side == "lower":
+            for ch in chains:
+                for jd in ch["joints"]:
+                    if jd["dof"] == d:
+                        jd["ratio"] = -jd["ratio"]
+            lims[d] = [-lims[d][1] + 0.0, -lims[d][0] + 0.0]  # (+ 0.0: no negative zero)
+    for jn in close_toward:
+        if jn not in dof_of or kind_of[dof_of[jn]] != "prismatic" or dofs[dof_of[jn]]["name"] != jn:
+            raise ValueError(f"{path}: close_toward names {jn!r}, which is not a prismatic joint driving its own DOF")
     for d, (lo, hi) in zip(dofs, lims):
-        d["min_rad"], d["max_rad"] = float(lo), float(hi)
+        if lo > hi:
+            raise ValueError(f"{path}: DOF {d['name']!r}: its joints' limits do not overlap over the coupling")
+        if "min_m" in d:
+            d["min_m"], d["max_m"] = float(lo), float(hi)
+        else:
+            d["min_rad"], d["max_rad"] = float(lo), float(hi)
     palm = hands.link(roots[0], palm_parts, material)
     return hands.description(root.get("name") or path.stem, palm, chains, dofs, approach=approach, mu=mu,
                              source=f"URDF {path}")

@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use pfc_rs::hand::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkShape, Material, VirtualContact};
+use pfc_rs::hand::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, Material, VirtualContact};
 
 /// A field of the description, for messages: `hand.chains[1].joints[0].dh.a_m`.
 fn at(path: &str, key: &str) -> String {
@@ -188,12 +188,22 @@ fn link(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Link> {
 
 fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
     let d = dict(v, path)?;
-    check_keys(&d, path, &["type", "dh", "dof", "ratio", "limits_rad", "breakaway"])?;
-    if let Some(t) = field(&d, "type", path)? {
-        let t = string(&t, &at(path, "type"))?;
-        if t != "revolute" {
-            return Err(bad(&at(path, "type"), format!("only \"revolute\" (DH) joints are supported, got {t:?}")));
-        }
+    check_keys(&d, path, &["type", "dh", "dof", "ratio", "limits_rad", "limits_m", "breakaway"])?;
+    let kind = match field(&d, "type", path)? {
+        None => JointKind::Revolute,
+        Some(t) => match string(&t, &at(path, "type"))?.as_str() {
+            "revolute" => JointKind::Revolute,
+            "prismatic" => JointKind::Prismatic,
+            t => return Err(bad(&at(path, "type"), format!("\"revolute\" or \"prismatic\" (DH) joints, got {t:?}"))),
+        },
+    };
+    // Limits in the joint's unit: radians (revolute) or metres (prismatic).
+    let (lim_key, other) = match kind {
+        JointKind::Revolute => ("limits_rad", "limits_m"),
+        JointKind::Prismatic => ("limits_m", "limits_rad"),
+    };
+    if field(&d, other, path)?.is_some() {
+        return Err(bad(&at(path, other), format!("a {} joint gives its limits as {lim_key}", if kind == JointKind::Prismatic { "prismatic" } else { "revolute" })));
     }
     let dp = at(path, "dh");
     let dh = dict(&need(&d, "dh", path)?, &dp)?;
@@ -204,8 +214,9 @@ fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
             None => Ok(0.0),
         }
     };
-    let limits = nums(&need(&d, "limits_rad", path)?, &at(path, "limits_rad"), Some(2))?;
+    let limits = nums(&need(&d, lim_key, path)?, &at(path, lim_key), Some(2))?;
     Ok(Joint {
+        kind,
         dh: Dh { d: get("d_m")?, a: get("a_m")?, alpha: get("alpha_rad")?, theta_offset: get("theta_offset_rad")? },
         dof: integer(&need(&d, "dof", path)?, &at(path, "dof"))?,
         ratio: match field(&d, "ratio", path)? {
@@ -264,11 +275,17 @@ pub(crate) fn hand_from_dict(v: &Bound<'_, PyAny>) -> PyResult<HandModel> {
     for (i, dv) in list(&need(&d, "dofs", p)?, "hand.dofs")?.iter().enumerate() {
         let dp = format!("hand.dofs[{i}]");
         let dd = dict(dv, &dp)?;
-        check_keys(&dd, &dp, &["name", "min_rad", "max_rad", "closes"])?;
+        check_keys(&dd, &dp, &["name", "min_rad", "max_rad", "min_m", "max_m", "closes"])?;
+        // A DOF driving prismatic joints gives its range in metres (min_m, max_m).
+        let metres = field(&dd, "min_m", &dp)?.is_some() || field(&dd, "max_m", &dp)?.is_some();
+        let (lo, hi, other) = if metres { ("min_m", "max_m", "min_rad") } else { ("min_rad", "max_rad", "min_m") };
+        if field(&dd, other, &dp)?.is_some() || field(&dd, if metres { "max_rad" } else { "max_m" }, &dp)?.is_some() {
+            return Err(bad(&dp, "give the range as min_rad/max_rad or as min_m/max_m (prismatic), not both"));
+        }
         dofs.push(Dof {
             name: string(&need(&dd, "name", &dp)?, &at(&dp, "name"))?,
-            min: num(&need(&dd, "min_rad", &dp)?, &at(&dp, "min_rad"))?,
-            max: num(&need(&dd, "max_rad", &dp)?, &at(&dp, "max_rad"))?,
+            min: num(&need(&dd, lo, &dp)?, &at(&dp, lo))?,
+            max: num(&need(&dd, hi, &dp)?, &at(&dp, hi))?,
             closes: boolean(&need(&dd, "closes", &dp)?, &at(&dp, "closes"))?,
         });
     }
@@ -376,7 +393,8 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
         let joints = PyList::empty(py);
         for j in &ch.joints {
             let jd = PyDict::new(py);
-            jd.set_item("type", "revolute")?;
+            let prismatic = j.kind == JointKind::Prismatic;
+            jd.set_item("type", if prismatic { "prismatic" } else { "revolute" })?;
             let dh = PyDict::new(py);
             dh.set_item("d_m", j.dh.d)?;
             dh.set_item("a_m", j.dh.a)?;
@@ -385,7 +403,7 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
             jd.set_item("dh", dh)?;
             jd.set_item("dof", j.dof)?;
             jd.set_item("ratio", j.ratio)?;
-            jd.set_item("limits_rad", vec![j.limits.0, j.limits.1])?;
+            jd.set_item(if prismatic { "limits_m" } else { "limits_rad" }, vec![j.limits.0, j.limits.1])?;
             jd.set_item("breakaway", j.breakaway)?;
             joints.append(jd)?;
         }
@@ -399,11 +417,13 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
     }
     d.set_item("chains", chains)?;
     let dofs = PyList::empty(py);
-    for dof in h.dofs() {
+    for (i, dof) in h.dofs().iter().enumerate() {
         let dd = PyDict::new(py);
         dd.set_item("name", &dof.name)?;
-        dd.set_item("min_rad", dof.min)?;
-        dd.set_item("max_rad", dof.max)?;
+        let js = h.dof_joints(i);
+        let metres = !js.is_empty() && js.iter().all(|&g| h.joint(g).is_some_and(|j| j.kind == JointKind::Prismatic));
+        dd.set_item(if metres { "min_m" } else { "min_rad" }, dof.min)?;
+        dd.set_item(if metres { "max_m" } else { "max_rad" }, dof.max)?;
         dd.set_item("closes", dof.closes)?;
         dofs.append(dd)?;
     }

@@ -305,6 +305,7 @@ impl Hand {
             for (k, (j, l)) in ch.joints.iter().zip(&ch.links).enumerate() {
                 let jd = PyDict::new(py);
                 jd.set_item("index", h.joint_index(c, k))?;
+                jd.set_item("type", if j.kind == pfc_rs::hand::JointKind::Prismatic { "prismatic" } else { "revolute" })?;
                 jd.set_item("d", j.dh.d)?;
                 jd.set_item("a", j.dh.a)?;
                 jd.set_item("alpha", j.dh.alpha)?;

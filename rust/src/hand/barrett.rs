@@ -8,7 +8,7 @@
 //! axis and the grasping (inner) face is on +y: closing turns x toward +y.
 
 use super::material::Material;
-use super::model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkShape, VirtualContact};
+use super::model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, VirtualContact};
 use super::HandError;
 use crate::defaults::MU;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -166,6 +166,7 @@ fn finger3_base() -> Isometry3<f64> {
 fn closing_joints(dof: usize) -> [Joint; 2] {
     [
         Joint {
+            kind: JointKind::Revolute,
             dh: Dh {
                 d: 0.0,
                 a: 70.0 * MM,
@@ -178,6 +179,7 @@ fn closing_joints(dof: usize) -> [Joint; 2] {
             breakaway: false,
         },
         Joint {
+            kind: JointKind::Revolute,
             dh: Dh {
                 d: 0.0,
                 a: 55.0 * MM,
@@ -194,6 +196,7 @@ fn closing_joints(dof: usize) -> [Joint; 2] {
 
 fn spread_joint(alpha: f64) -> Joint {
     Joint {
+        kind: JointKind::Revolute,
         dh: Dh {
             d: 0.0,
             a: 50.0 * MM,

@@ -1,7 +1,7 @@
 //! Forward kinematics: DOF -> joint coupling, link poses from joint values, and the hand's
 //! collision geometry as triangles at a configuration.
 
-use super::model::{Dh, HandModel};
+use super::model::{Dh, HandModel, Joint, JointKind};
 use super::HandError;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
@@ -20,6 +20,48 @@ pub fn dh_transform(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
     let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
         * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), dh.alpha);
     Isometry3::from_parts(Translation3::new(dh.a * c, dh.a * s, dh.d), rot)
+}
+
+/// The DH transform of a prismatic joint at `joint_value` (metres): `Rz(theta_offset) *
+/// Tz(d + joint_value) * Tx(a) * Rx(alpha)` (GraspIt!'s prismatic DH joint).
+pub fn dh_transform_prismatic(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
+    let theta = dh.theta_offset;
+    let (s, c) = theta.sin_cos();
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), dh.alpha);
+    Isometry3::from_parts(Translation3::new(dh.a * c, dh.a * s, dh.d + joint_value), rot)
+}
+
+impl Joint {
+    /// The joint's transform (frame before it -> its link frame) at `joint_value` (radians
+    /// or, prismatic, metres; the DH offset excluded).
+    #[inline]
+    pub fn transform(&self, joint_value: f64) -> Isometry3<f64> {
+        match self.kind {
+            JointKind::Revolute => dh_transform(&self.dh, joint_value),
+            JointKind::Prismatic => dh_transform_prismatic(&self.dh, joint_value),
+        }
+    }
+
+    /// The transform with the joint at its DH zero (revolute: `theta = 0`; prismatic: the
+    /// slide at 0): where the joint's origin sits relative to its link, whatever the value
+    /// of a revolute joint (it turns about that origin).
+    pub fn zero_transform(&self) -> Isometry3<f64> {
+        match self.kind {
+            JointKind::Revolute => dh_transform(&self.dh, -self.dh.theta_offset),
+            JointKind::Prismatic => dh_transform_prismatic(&self.dh, 0.0),
+        }
+    }
+
+    /// Largest distance (metres) the joint can move its link frame's origin from where
+    /// [`Joint::zero_transform`] puts it: 0 for a revolute joint (it turns about its own
+    /// axis), the largest `|limit|` for a prismatic one.
+    pub fn max_slide_m(&self) -> f64 {
+        match self.kind {
+            JointKind::Revolute => 0.0,
+            JointKind::Prismatic => self.limits.0.abs().max(self.limits.1.abs()),
+        }
+    }
 }
 
 impl HandModel {
@@ -150,7 +192,7 @@ impl HandModel {
         for ch in self.chains() {
             let mut t = ch.base;
             for j in &ch.joints {
-                t *= dh_transform(&j.dh, joints[g]);
+                t *= j.transform(joints[g]);
                 out.push(t);
                 g += 1;
             }

@@ -1,8 +1,8 @@
 //! The hand model and its kinematics (paper Sec. II-A: the kinematic grasping simulation
 //! moves a hand described here).
 //!
-//! A hand is data ([`HandModel`]): a palm [`Link`], serial [`Chain`]s of revolute DH
-//! [`Joint`]s each followed by a [`Link`], and the [`Dof`]s that drive the joints through a
+//! A hand is data ([`HandModel`]): a palm [`Link`], serial [`Chain`]s of revolute or
+//! prismatic DH [`Joint`]s each followed by a [`Link`], and the [`Dof`]s that drive the joints through a
 //! linear coupling `joint = ratio * dof`. Every link carries convex collision shapes
 //! ([`LinkShape`]), built once as parry shapes for the simulator's shape casts.
 //!
@@ -11,7 +11,8 @@
 //! - [`material`]: link and object materials, GraspIt!'s friction table;
 //! - [`barrett`]: the built-in Barrett BH8-280, the paper's hand.
 //!
-//! Units: metres and radians. Poses are palm-frame unless a function takes a palm pose.
+//! Units: metres and radians (a prismatic joint's value and its DOF: metres). Poses are
+//! palm-frame unless a function takes a palm pose.
 
 pub mod barrett;
 pub mod kinematics;
@@ -19,9 +20,9 @@ pub mod material;
 pub mod model;
 
 pub use barrett::barrett_bh8_280;
-pub use kinematics::{dh_transform, Mesh};
+pub use kinematics::{dh_transform, dh_transform_prismatic, Mesh};
 pub use material::{static_friction, Material, STATIC_FRICTION};
-pub use model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, Link, LinkInfo, LinkPart, LinkShape, VirtualContact};
+pub use model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkInfo, LinkPart, LinkShape, VirtualContact};
 
 /// Errors of the hand model: a malformed hand description, or DOF / joint values that do
 /// not fit the hand (wrong count, not finite, outside the limits). Never a panic.
@@ -40,7 +41,8 @@ pub enum HandError {
         name: String,
         value: f64,
     },
-    /// Entry `index` (named `name`) of `what` lies outside `[min, max]` (radians).
+    /// Entry `index` (named `name`) of `what` lies outside `[min, max]` (radians; metres for a
+    /// prismatic joint or the DOF driving one).
     OutOfLimits {
         what: &'static str,
         index: usize,
@@ -86,7 +88,7 @@ impl std::fmt::Display for HandError {
                 max,
             } => write!(
                 f,
-                "{what}[{index}] ({name}) = {value} rad is outside its limits [{min}, {max}] rad"
+                "{what}[{index}] ({name}) = {value} is outside its limits [{min}, {max}] (radians; metres if prismatic)"
             ),
             HandError::BadShape { link, part, reason } => {
                 write!(f, "link '{link}', shape {part}: {reason}")

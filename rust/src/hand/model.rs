@@ -335,8 +335,9 @@ impl Link {
     }
 }
 
-/// Denavit-Hartenberg parameters of a revolute joint, GraspIt!'s order:
-/// `T = Rz(theta) * Tz(d) * Tx(a) * Rx(alpha)` with `theta = joint value + theta_offset`.
+/// Denavit-Hartenberg parameters of a joint, GraspIt!'s order:
+/// `T = Rz(theta) * Tz(d) * Tx(a) * Rx(alpha)`. A revolute joint turns `theta = joint value +
+/// theta_offset`; a prismatic one slides `d + joint value` (metres) with `theta = theta_offset`.
 /// Metres and radians.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Dh {
@@ -346,12 +347,26 @@ pub struct Dh {
     pub theta_offset: f64,
 }
 
-/// A revolute joint driven by one DOF: joint value = `ratio * dofs[dof]` (radians, the DH
-/// offset excluded), kept within `limits = (min, max)`. `breakaway` marks a joint that may
-/// keep closing alone after a link before it in the chain has been stopped by a contact
-/// (the Barrett's distal joints), so its value may leave the coupling.
+/// How a joint moves its link: turning about, or sliding along, the z axis of the frame
+/// before it (the DH joint axis).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum JointKind {
+    /// Joint value in radians, added to the DH `theta`.
+    #[default]
+    Revolute,
+    /// Joint value in metres, added to the DH `d` (parallel-jaw fingers; GraspIt!'s prismatic
+    /// DH joints).
+    Prismatic,
+}
+
+/// A joint driven by one DOF: joint value = `ratio * dofs[dof]` (radians for a revolute
+/// joint, metres for a prismatic one; the DH offset excluded), kept within `limits = (min,
+/// max)` in the same unit. `breakaway` marks a joint that may keep closing alone after a link
+/// before it in the chain has been stopped by a contact (the Barrett's distal joints), so its
+/// value may leave the coupling.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Joint {
+    pub kind: JointKind,
     pub dh: Dh,
     pub dof: usize,
     pub ratio: f64,
@@ -532,6 +547,9 @@ impl HandModel {
                         "{where_}: limits [{}, {}] rad must be finite and ordered",
                         j.limits.0, j.limits.1
                     ));
+                }
+                if j.kind == JointKind::Prismatic && !within_extent(&[j.limits.0, j.limits.1]) {
+                    return bad(format!("{where_}: prismatic limits must be within {MAX_HAND_EXTENT_M} m"));
                 }
                 let g = next_joint + k;
                 moving.push(g);
@@ -748,6 +766,7 @@ mod tests {
             name: "c".into(),
             base: Isometry3::identity(),
             joints: vec![Joint {
+                kind: JointKind::Revolute,
                 dh: Dh {
                     d: 0.0,
                     a: 0.1,

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
 
 use super::collision::CollisionError;
 use super::scene::{cast_hand_translation, HandState, Scene, MAX_CAST_RESUMES};
-use crate::hand::{HandError, HandModel};
+use crate::hand::{HandError, HandModel, JointKind};
 
 /// Step (radians) of the phase 1a opening search before it is refined by bisection.
 const OPEN_STEP_RAD: f64 = 0.05;
@@ -26,7 +26,8 @@ pub const INITIAL_CLEARANCE_M: f64 = 0.01;
 /// and farther from the palm axis than that projection's centroid (so a tip curled inside
 /// the knuckles is not "outside"); then it opens a further [`EXTRA_OPENING_FRACTION`] of the
 /// range left to its min. The fingertip point is the tip link's collision vertex farthest
-/// from its joint. Non-closing DOFs (the Barrett spread) keep their pre-grasp values.
+/// from its joint. Non-closing DOFs (the Barrett spread) keep their pre-grasp values. A
+/// chain of prismatic joints only (a parallel jaw) has no knuckle: its DOFs open fully.
 /// Errors: DOFs that do not fit the hand.
 pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f64>, HandError> {
     let pre_joints = hand.joint_values(pregrasp_dofs)?;
@@ -60,6 +61,15 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
     let mut dofs = pregrasp_dofs.to_vec();
     for (c, ch) in hand.chains().iter().enumerate() {
         let n = ch.joints.len();
+        // Jaws (every joint prismatic) have no knuckle to clear: they open fully.
+        if n > 0 && ch.joints.iter().all(|j| j.kind == JointKind::Prismatic) {
+            for j in &ch.joints {
+                if hand.dofs()[j.dof].closes {
+                    opening[j.dof] = opening[j.dof].max(pregrasp_dofs[j.dof] - open_min[j.dof]);
+                }
+            }
+            continue;
+        }
         if n < 2 {
             continue;
         }
@@ -147,8 +157,7 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
 pub fn fingertip_point(hand: &HandModel, c: usize) -> Point3<f64> {
     let ch = &hand.chains()[c];
     let k = ch.joints.len() - 1;
-    let dh = &ch.joints[k].dh;
-    let joint = crate::hand::dh_transform(dh, -dh.theta_offset).inverse_transform_point(&Point3::origin());
+    let joint = ch.joints[k].zero_transform().inverse_transform_point(&Point3::origin());
     let (v, _) = hand.link(hand.link_index(c, k).expect("chain link")).expect("link").mesh();
     v.iter().copied().max_by(|a, b| (a - joint).norm().total_cmp(&(b - joint).norm())).unwrap_or(joint)
 }

@@ -12,7 +12,7 @@ use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Shape, SharedShape};
 
 use super::collision::{CastHit, CollisionError, CollisionOptions, StartState};
-use crate::hand::{dh_transform, HandError, HandModel};
+use crate::hand::{HandError, HandModel, JointKind};
 use crate::object::{ConvexHull, GraspObject, HULL_SLACK_M};
 
 /// Half extent (metres) of the support-plane box in the plane, and its thickness.
@@ -136,16 +136,19 @@ fn reach_bounds(hand: &HandModel) -> Vec<Vec<f64>> {
         for k in 0..ch.joints.len() {
             let l = hand.link_index(c, k).expect("chain link");
             // Origin of joint k in link k's frame: the DH transform at theta = 0 moves it the
-            // same distance as at any theta (Rz is about that origin).
-            let dh = dh_transform(&ch.joints[k].dh, -ch.joints[k].dh.theta_offset);
-            let own = part_radius_about(hand, l, &dh.inverse_transform_point(&Point3::origin()));
+            // same distance as at any theta (Rz is about that origin); a prismatic joint moves
+            // it at most its largest |limit| from where its zero puts it.
+            let jk = &ch.joints[k];
+            let dh = jk.zero_transform();
+            let own = part_radius_about(hand, l, &dh.inverse_transform_point(&Point3::origin())) + jk.max_slide_m();
             let mut r = vec![0.0; k + 1];
             let mut acc = own;
             for i in (0..=k).rev() {
                 r[i] = acc;
                 if i > 0 {
-                    let p = &ch.joints[i - 1].dh;
-                    acc += (p.a * p.a + p.d * p.d).sqrt();
+                    let j = &ch.joints[i - 1];
+                    let p = &j.dh;
+                    acc += (p.a * p.a + p.d * p.d).sqrt() + j.max_slide_m();
                 }
             }
             out[l] = r;
@@ -528,6 +531,8 @@ fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool
 enum Motion<'m> {
     /// `pose0` translated by `t` along the unit `dir` (metres).
     Translate { dir: Vector3<f64> },
+    /// `pose0` translated by `rate * t` metres along the unit `dir` (a prismatic joint).
+    Slide { dir: Vector3<f64>, rate: f64 },
     /// `pose0` turned by `rate * t` radians about the axis through `pivot` along unit `axis`;
     /// `lever` bounds the distance of the part's points from the axis.
     Rotate { pivot: Point3<f64>, axis: Vector3<f64>, rate: f64, lever: f64 },
@@ -539,6 +544,7 @@ impl Motion<'_> {
     fn pose(&self, pose0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
         match *self {
             Motion::Translate { dir } => nalgebra::Translation3::from(dir * t) * pose0,
+            Motion::Slide { dir, rate } => nalgebra::Translation3::from(dir * (rate * t)) * pose0,
             Motion::Rotate { pivot, axis, rate, .. } => {
                 let q = nalgebra::UnitQuaternion::from_scaled_axis(axis * (rate * t));
                 Isometry3::rotation_wrt_point(q, pivot) * pose0
@@ -551,6 +557,7 @@ impl Motion<'_> {
     fn step(&self, excess: f64) -> f64 {
         match *self {
             Motion::Translate { .. } => excess,
+            Motion::Slide { rate, .. } => excess / rate.abs(),
             // Chord bound: a turn by a moves points at most 2 R sin(a / 2).
             Motion::Rotate { rate, lever, .. } if excess < 2.0 * lever => 2.0 * (excess / (2.0 * lever)).asin() / rate.abs(),
             Motion::Rotate { rate, lever, .. } => excess / (rate.abs() * lever),
@@ -562,6 +569,7 @@ impl Motion<'_> {
     fn speed(&self) -> f64 {
         match *self {
             Motion::Translate { .. } => 1.0,
+            Motion::Slide { rate, .. } => rate.abs(),
             Motion::Rotate { rate, lever, .. } => rate.abs() * lever,
             Motion::Path { speed, .. } => speed,
         }
@@ -570,6 +578,7 @@ impl Motion<'_> {
     fn moves(&self) -> bool {
         match *self {
             Motion::Translate { .. } => true,
+            Motion::Slide { rate, .. } => rate != 0.0,
             Motion::Rotate { rate, lever, .. } => rate != 0.0 && lever > 0.0,
             Motion::Path { speed, .. } => speed > 0.0,
         }
@@ -753,16 +762,17 @@ fn chain_link_pose_at(
     let ch = &hand.chains()[c];
     let mut f = ch.base;
     for i in 0..=k {
-        f *= dh_transform(&ch.joints[i].dh, start[i] + rates[i] * t);
+        f *= ch.joints[i].transform(start[i] + rates[i] * t);
     }
     f
 }
 
-/// Chain `c`'s joints turning at constant `rates` (radians per unit of `t`, chain-local
-/// order; 0 for joints held still) from `state.joints`, for `t` in `[0, t_max]`: the first
-/// stop over the chain's moving links and all obstacles, or `None` when free. A link turned
-/// by one joint only is cast as a rotation; one turned by several, by conservative
-/// advancement bounded by `sum |rate_i| * reach_i`.
+/// Chain `c`'s joints moving at constant `rates` (radians, or metres for prismatic joints,
+/// per unit of `t`, chain-local order; 0 for joints held still) from `state.joints`, for `t`
+/// in `[0, t_max]`: the first stop over the chain's moving links and all obstacles, or `None`
+/// when free. A link moved by one joint only is cast as a rotation about its axis, or a
+/// translation along it (prismatic); one moved by several, by conservative advancement
+/// bounded by `sum |rate_i| * reach_i` (`|rate_i|` for a prismatic joint).
 pub(crate) fn cast_chain_motion(
     scene: &Scene,
     state: &HandState,
@@ -780,6 +790,8 @@ pub(crate) fn cast_chain_motion(
     let f_first = state.joint_frame(hand, c, first);
     let pivot = Point3::from(f_first.translation.vector);
     let axis = f_first.rotation * Vector3::z();
+    let slides = |i: usize| ch.joints[i].kind == JointKind::Prismatic;
+    let any_slide = (0..n).any(slides);
     let mut best: Option<MotionHit> = None;
     // Distal links first: fingertips usually touch first, and later casts stop at the best hit so far.
     for k in (first..n).rev() {
@@ -798,8 +810,14 @@ pub(crate) fn cast_chain_motion(
             let cp = *part.collider_pose();
             let pose0 = lp * cp;
             let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
-            let motion = if nonzero == 1 {
+            let motion = if nonzero == 1 && slides(first) {
+                Motion::Slide { dir: axis, rate: rates[first] }
+            } else if nonzero == 1 {
                 Motion::Rotate { pivot, axis, rate: rates[first], lever: ball_r }
+            } else if any_slide {
+                // A slide moves every point of the links after it at its rate, whatever the lever.
+                let speed = (0..=k).map(|i| rates[i].abs() * if slides(i) { 1.0 } else { reach[i] }).sum();
+                Motion::Path { pose_at: &pose_at, speed }
             } else {
                 Motion::Path { pose_at: &pose_at, speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum() }
             };

@@ -565,3 +565,67 @@ fn pipeline_non_convex_object_settles() {
         }
     }
 }
+
+/// A parallel-jaw gripper: palm box, two box fingers on prismatic joints 58.4 mm above the
+/// palm sliding along the palm's +-y (the second coupled to the first), opening 0-40 mm;
+/// the DOF is the negated opening (closing = toward its max, 0).
+fn gripper() -> crate::hand::HandModel {
+    use crate::hand::{Chain, Dh, Dof, HandModel, Joint, JointKind, Link, LinkShape};
+    let bx = |c: [f64; 3], h: [f64; 3]| {
+        (Isometry3::translation(c[0], c[1], c[2]), LinkShape::Box { half_extents: Vector3::new(h[0], h[1], h[2]) })
+    };
+    let palm = Link::new("palm", vec![bx([0.0, 0.0, 0.0292], [0.025, 0.1, 0.0292])]).unwrap();
+    // DH frame z along the slide: the chain base turns palm +y (or -y) onto z.
+    let finger = |name: &str, side: f64| Chain {
+        name: name.into(),
+        base: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.0584),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), if side < 0.0 { PI } else { 0.0 })
+                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -PI / 2.0),
+        ),
+        joints: vec![Joint {
+            kind: JointKind::Prismatic,
+            dh: Dh { d: 0.0, a: 0.0, alpha: 0.0, theta_offset: 0.0 },
+            dof: 0,
+            ratio: -1.0,
+            limits: (0.0, 0.04),
+            breakaway: false,
+        }],
+        // link frame: z = the slide (palm +-y), -y = palm z
+        links: vec![Link::new(name, vec![bx([0.0, -0.027, 0.006], [0.01, 0.027, 0.006])]).unwrap()],
+    };
+    let dof = Dof { name: "opening".into(), min: -0.04, max: 0.0, closes: true };
+    HandModel::new("jaw", palm, vec![finger("f1", 1.0), finger("f2", -1.0)], vec![dof], Vector3::z(), 0.5).unwrap()
+}
+
+#[test]
+fn pipeline_gripper_closes_on_box_with_exact_stops() {
+    let h = gripper();
+    // The DH chain puts finger 1 on palm +y: at opening q its inner face is at y = q.
+    let q = 0.013;
+    let poses = h.link_poses(&[-q]).unwrap();
+    let inner = poses[1] * Point3::new(0.0, -0.027, 0.0);
+    assert!((inner - Point3::new(0.0, q, 0.0584 + 0.027)).norm() < 1e-12, "{inner:?}");
+    let o = obj(cuboid([0.0; 3], [0.015, 0.02, 0.03]));
+    let g = Grasp { pregrasp_pose: from_above(0.1004), pregrasp_dofs: vec![-0.04], final_dofs: None, planned_contacts: vec![] };
+    let r = simulate(&h, &o, &g, &Perturbation::none(), &never_2b());
+    assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
+    assert!(r.fingers.iter().all(|f| f.stop == close::FingerStop::ContactDistal), "{}", show(&r));
+    // Each jaw stops in the gap window off its face (y = +-20 mm), on both sides.
+    let t = crate::defaults::CONTACT_THRESHOLD_M;
+    for &j in &r.joints {
+        assert!(j >= 0.02 + t / 4.0 - 1e-9 && j <= 0.02 + t / 2.0 + 1e-9, "{}", show(&r));
+    }
+    assert_eq!(r.initial_dofs, vec![-0.04]); // phase 1a: the jaws open fully
+    for c in &r.contacts {
+        assert!((c.point.y.abs() - 0.02).abs() < 1e-9 && (c.gap_m - (r.joints[c.link - 1] - 0.02)).abs() < 1e-9);
+        assert!((c.normal.y + c.point.y.signum()).abs() < 1e-9, "{}", show(&r));
+    }
+    assert!(r.force_closure && r.max_penetration_m.unwrap() == 0.0, "{}", show(&r));
+    // Nothing between the jaws: they close exactly onto their limit.
+    let g = Grasp { pregrasp_pose: Translation3::new(0.5, 0.0, 0.0) * from_above(0.1004), ..g };
+    let r = simulate(&h, &o, &g, &Perturbation::none(), &never_2b());
+    assert_eq!(r.status, SimStatus::NoContact, "{}", show(&r));
+    assert_eq!((r.joints.clone(), r.dofs.clone()), (vec![0.0, 0.0], vec![0.0]));
+    assert!(r.fingers.iter().all(|f| f.stop == close::FingerStop::JointLimit));
+}
