@@ -87,8 +87,12 @@ def test_robot_errors_name_file_and_element(tmp_path, robot):
     robot.write_text(text.replace("<theta>d1+5</theta>", "<theta>q1+5</theta>", 1))
     with pytest.raises(ValueError, match=r"TestBarrett.xml: chain 0 joint 1: <theta>"):
         Hand.load(robot)
+    # a prismatic joint's DOF expression is in <d> (test_grippers.py loads one)
     robot.write_text(text.replace('type="Revolute"><theta>d0+90', 'type="Prismatic"><theta>d0+90', 1))
-    with pytest.raises(ValueError, match="Prismatic"):
+    with pytest.raises(ValueError, match=r"chain 0 joint 0: <d> must be dN"):
+        Hand.load(robot)
+    robot.write_text(text.replace('type="Revolute"><theta>d0+90', 'type="Universal"><theta>d0+90', 1))
+    with pytest.raises(ValueError, match="'Universal': only Revolute and Prismatic"):
         Hand.load(robot)
     robot.write_text(text)
     (robot.parent / "iv" / "distal.iv").write_text("#Inventor V2.0 ascii\nSeparator { NurbsSurface { numUControlPoints 4 } }\n")

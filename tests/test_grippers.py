@@ -150,7 +150,7 @@ def test_jaws_stop_at_their_limit_on_nothing(gripper, box):
 def test_thin_plate_is_not_tunnelled(gripper):
     # a 1 mm plate between the open jaws: each jaw stops on it, none passes through
     plate = trimesh.creation.box(extents=(0.01, 0.001, 0.05))
-    obj = GraspObject.from_mesh(plate, "plate", up=[0, 0, 1], allow_any_size=True)
+    obj = GraspObject.from_mesh(plate, "plate", up=[0, 0, 1])
     r = simulate(gripper, obj, top_grasp(z=0.1), options={"phase2b": "never"})
     assert r.status == "ok" and set(r.contacts["links"]) == {1, 2}
     assert 0.0005 < -r.dofs[0] < 0.0006
@@ -341,3 +341,24 @@ def test_graspit_prismatic_dh_joint(tmp_path):
     fk = h.fk([-0.01])  # d = 40 mm + 10 mm along the chain's z
     assert np.allclose(fk[1][:3, 3], [0, 0, 0.0584 + 0.05], atol=1e-12)
     assert math.isclose(h.to_dict()["dofs"][0]["max_m"], 0.0, abs_tol=0)
+
+
+def test_cli_plans_and_evaluates_with_a_urdf_gripper(tmp_path, box):
+    import polars as pl
+
+    from pfc_rs import graspdb
+    from pfc_rs.cli import main
+
+    (tmp_path / "jaw.urdf").write_text(gripper_urdf())
+    objs = tmp_path / "objects"
+    objs.mkdir()
+    box.export(objs / "box.stl")
+    db, run = tmp_path / "db.parquet", tmp_path / "run"
+    assert main(["plan", str(objs / "box.stl"), "--hand", str(tmp_path / "jaw.urdf"), "--planner", "sampling", "-k", "2",
+                 "--up", "0", "0", "1", "--out", str(db), "-q"]) == 0
+    grasps = graspdb.read_database(db)
+    assert grasps and all(g.hand == "jaw" for g in grasps)
+    assert main(["evaluate", str(db), "--objects", str(objs), "--hand", str(tmp_path / "jaw.urdf"), "--out", str(run),
+                 "--grid", "4", "2", "10", "10", "-q"]) == 0
+    res = pl.read_parquet(run / "results.parquet")
+    assert res.height == len(grasps) and res["p_fc"].is_between(0, 1).all()

@@ -1,5 +1,5 @@
-"""URDF hands with revolute fingers: the DH re-expression keeps the URDF's kinematics, and
-the hand evaluates P(fc) end to end. The URDF here is written by the test."""
+"""URDF hands with revolute fingers (prismatic grippers: test_grippers.py): the DH
+re-expression keeps the URDF's kinematics, and the hand evaluates P(fc) end to end. The URDF here is written by the test."""
 
 import math
 
@@ -109,7 +109,7 @@ def test_urdf_hand_evaluates_pfc_end_to_end(hand):
 def test_urdf_unsupported_joint_is_named(tmp_path):
     p = tmp_path / "jaw.urdf"
     p.write_text('<robot name="jaw"><link name="palm"/><link name="a"/>'
-                 '<joint name="slide" type="prismatic"><parent link="palm"/><child link="a"/><axis xyz="1 0 0"/>'
+                 '<joint name="slide" type="planar"><parent link="palm"/><child link="a"/><axis xyz="1 0 0"/>'
                  '<limit lower="0" upper="0.04"/></joint></robot>')
-    with pytest.raises(ValueError, match="slide.*prismatic"):
+    with pytest.raises(ValueError, match="slide.*planar"):
         hands.load_hand(p)

@@ -124,7 +124,8 @@ def _set_graspit_contacts(ctx, param, value):
 
 _hand_opt = click.option("--hand", "hand_file", type=click.Path(path_type=Path, dir_okay=False), default=None,
                          expose_value=False, callback=_set_hand,
-                         help="Hand file: a pfc_rs.hand JSON, a GraspIt! robot XML or a URDF (default: the built-in Barrett).")
+                         help="Hand file: a pfc_rs.hand JSON, a GraspIt! robot XML, a URDF or an MJCF (.mjcf, or "
+                              ".xml with a <mujoco> root) (default: the built-in Barrett).")
 _graspit_contacts_opt = click.option(
     "--graspit-contacts", is_flag=True, expose_value=False, callback=_set_graspit_contacts,
     help="GraspIt! qt5's contact settings, for like-for-like runs: 0.2 mm contact threshold (ours: 0.1 mm) and each "

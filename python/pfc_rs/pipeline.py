@@ -104,7 +104,8 @@ class Hand:
 
     @classmethod
     def load(cls, path) -> "Hand":
-        """A hand from a file: ``pfc_rs.hand`` JSON or a GraspIt! robot XML."""
+        """A hand from a file: ``pfc_rs.hand`` JSON, a GraspIt! robot XML, a URDF or an MJCF
+        (see :func:`pfc_rs.hands.load_description`)."""
         from pfc_rs import hands
 
         return hands.load_hand(path)
