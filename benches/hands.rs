@@ -2,7 +2,8 @@
 //! the built-in Barrett (convex boxes, capsules and a cylinder), the same Barrett with
 //! mesh links (each part replaced by a 136-vertex, 268-triangle convex mesh hugging it within
 //! 1 mm: the size of GraspIt!'s Barrett palm mesh), and a parallel-jaw gripper (prismatic
-//! fingers). The same 64 pose-error samples for each; medians per phase.
+//! fingers) closing across the handle's height. The same 64 pose-error samples (x, y in
+//! [-10, 10] mm, theta in [-20, 20] deg) for each; medians per phase.
 //!
 //! `cargo bench -p pfc_rs --bench hands` (no criterion: the per-phase table is the result).
 
@@ -107,15 +108,19 @@ fn barrett_grasp() -> Grasp {
     }
 }
 
-/// The gripper from above, jaws across the handle's 36 mm (fingertip grasp: no phase 2b).
+/// The gripper from the side (approach -y), jaws closing across the handle's 50 mm height
+/// onto its flattened top and bottom (fingertip grasp: no phase 2b).
 fn gripper_grasp() -> Grasp {
     Grasp {
-        pregrasp_pose: down(0.01, 0.09),
+        pregrasp_pose: Isometry3::from_parts(
+            Translation3::new(0.01, 0.09, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI / 2.0),
+        ),
         pregrasp_dofs: vec![-0.04],
         final_dofs: None,
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, -0.018, 0.0), link: Some(1) },
-            PlannedContact { point: Point3::new(0.01, 0.018, 0.0), link: Some(2) },
+            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(1) },
+            PlannedContact { point: Point3::new(0.01, 0.0, -0.025), link: Some(2) },
         ],
     }
 }
@@ -140,7 +145,7 @@ fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, r
     let opts = SimOptions { timing: true, ..Default::default() };
     let ps = samples(frame);
     let mut cols: Vec<Vec<u64>> = vec![Vec::new(); 8];
-    let (mut fc, mut nc, mut ok) = (0, 0, 0);
+    let (mut fc, mut nc, mut ok, mut links, mut eps) = (0, 0, 0, 0, Vec::new());
     for _ in 0..reps {
         for p in &ps {
             let r = simulate(hand, obj, grasp, p, &opts);
@@ -153,16 +158,27 @@ fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, r
             ok += (r.status.as_str() == "ok") as usize;
             fc += r.force_closure as usize;
             nc += r.contacts.len();
+            let mut touched: Vec<usize> = r.contacts.iter().map(|c| c.link).collect();
+            touched.sort_unstable();
+            touched.dedup();
+            links += touched.len();
+            eps.push(r.epsilon);
         }
     }
     let n = (reps * ps.len()) as f64;
     let tris: usize = (0..hand.num_links()).map(|l| hand.link(l).unwrap().mesh().1.len()).sum();
     println!(
-        "{name}: {} links, {tris} hull triangles; ok {:.0}%, force closure {:.0}%, mean contacts {:.1}",
+        "{name}: {} links, {tris} hull triangles; ok {:.0}%, force closure {:.0}%, mean contacts {:.1} on {:.1} links, \
+         median epsilon {:.4}",
         hand.num_links(),
         100.0 * ok as f64 / n,
         100.0 * fc as f64 / n,
-        nc as f64 / n
+        nc as f64 / n,
+        links as f64 / n,
+        {
+            eps.sort_by(f64::total_cmp);
+            eps[eps.len() / 2]
+        }
     );
     cols.iter_mut().map(|c| median(c)).collect()
 }

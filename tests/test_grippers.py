@@ -15,7 +15,8 @@ from scipy.spatial import ConvexHull
 
 import pfc_rs
 from pfc_rs import grid, hands, mjcf
-from pfc_rs.pipeline import GraspObject, Hand, PlannedGrasp, pose_matrix, simulate
+from pfc_rs.graspdb import Grasp
+from pfc_rs.pipeline import GraspObject, Hand, pose_matrix, simulate
 
 FINGER_Z_M = 0.0584  # finger joints above the hand frame
 FINGER = (0.02, 0.012, 0.054)  # x, y (thickness), z (length) of a finger box
@@ -79,11 +80,15 @@ def box():
     return trimesh.creation.box(extents=BOX)
 
 
-def top_grasp(dofs=(-0.04,), z=0.1004) -> PlannedGrasp:
+def top_pose(z=0.1004, x=0.0) -> np.ndarray:
     """Palm above the box, approaching down (-z), the fingers straddling it along y."""
     pose = np.diag([1.0, -1.0, -1.0, 1.0])
-    pose[2, 3] = z
-    return PlannedGrasp(dofs=np.asarray(dofs), pose=pose)
+    pose[:3, 3] = [x, 0.0, z]
+    return pose
+
+
+def top_grasp(hand, z=0.1004, x=0.0, **kw) -> Grasp:
+    return Grasp.from_pose(top_pose(z, x), [-0.04], hand=hand, **kw)
 
 
 def test_prismatic_urdf_loads_with_coupled_jaws(gripper):
@@ -108,7 +113,7 @@ def test_prismatic_urdf_loads_with_coupled_jaws(gripper):
 
 def test_jaws_close_on_a_box_with_two_opposing_contacts(gripper, box):
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
-    r = simulate(gripper, obj, top_grasp(), options={"phase2b": "never", "mu": 0.5})
+    r = simulate(gripper, obj, top_grasp(gripper), options={"phase2b": "never", "mu": 0.5})
     assert r.status == "ok" and [f["stop"] for f in r.fingers] == ["contact_distal"] * 2
     links, pts, nrm = r.contacts["links"], r.contacts["points"], r.contacts["normals"]
     assert set(links) == {1, 2}
@@ -140,8 +145,7 @@ def test_jaws_close_on_a_box_with_two_opposing_contacts(gripper, box):
 
 def test_jaws_stop_at_their_limit_on_nothing(gripper, box):
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
-    far = top_grasp()
-    far.pose[:3, 3] = [0.5, 0.0, 0.1004]  # beside the box: nothing between the jaws
+    far = top_grasp(gripper, x=0.5)  # beside the box: nothing between the jaws
     r = simulate(gripper, obj, far, options={"phase2b": "never"})
     assert r.status == "no_contact" and [f["stop"] for f in r.fingers] == ["joint_limit"] * 2
     assert r.dofs[0] == 0.0 and list(r.joints) == [0.0, 0.0]  # closed exactly onto the limit
@@ -151,16 +155,14 @@ def test_thin_plate_is_not_tunnelled(gripper):
     # a 1 mm plate between the open jaws: each jaw stops on it, none passes through
     plate = trimesh.creation.box(extents=(0.01, 0.001, 0.05))
     obj = GraspObject.from_mesh(plate, "plate", up=[0, 0, 1])
-    r = simulate(gripper, obj, top_grasp(z=0.1), options={"phase2b": "never"})
+    r = simulate(gripper, obj, top_grasp(gripper, z=0.1), options={"phase2b": "never"})
     assert r.status == "ok" and set(r.contacts["links"]) == {1, 2}
     assert 0.0005 < -r.dofs[0] < 0.0006
 
 
 def test_gripper_evaluates_pfc_end_to_end(gripper, box):
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
-    pose = top_grasp().pose
-    g = PlannedGrasp(dofs=np.array([-0.04]), pose=pose, contacts=np.array([[0, -0.02, 0.0], [0, 0.02, 0.0]]),
-                     contact_links=np.array([1, 2]))  # fingertip grasp: no phase 2b
+    g = top_grasp(gripper, contacts_m=[[0, -0.02, 0.0], [0, 0.02, 0.0]], contact_links=[1, 2])  # fingertips: no 2b
     s = grid.evaluate(gripper, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), mode="epsilon", progress=False,
                       sim_options={"mu": 0.5})
     assert s["n_poses"][0] == 75 and s["planned_status"][0] == "ok" and 0 < s["p_fc"][0] <= 1
@@ -187,8 +189,8 @@ def test_urdf_and_mjcf_of_one_gripper_simulate_identically(tmp_path, gripper, bo
     assert m.sha256 == gripper.sha256  # the same model (the file it came from aside)
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
     for pert in ((0, 0, 0), (0.003, -0.002, 0.1)):
-        a = simulate(gripper, obj, top_grasp(), pert, options={"mu": 0.5})
-        b = simulate(m, obj, top_grasp(), pert, options={"mu": 0.5})
+        a = simulate(gripper, obj, top_grasp(gripper), pert, options={"mu": 0.5})
+        b = simulate(m, obj, top_grasp(m), pert, options={"mu": 0.5})
         assert a.epsilon == b.epsilon and np.array_equal(a.contacts["points"], b.contacts["points"])
         assert np.array_equal(a.joints, b.joints) and np.array_equal(a.palm_pose, b.palm_pose)
 
@@ -203,7 +205,7 @@ def test_mesh_fingers_from_stl(tmp_path, box):
     (tmp_path / "mesh.urdf").write_text(text)
     h = Hand.load(tmp_path / "mesh.urdf")
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
-    r = simulate(h, obj, top_grasp(), options={"phase2b": "never", "mu": 0.5})
+    r = simulate(h, obj, top_grasp(h), options={"phase2b": "never", "mu": 0.5})
     assert r.status == "ok" and set(r.contacts["links"]) == {1, 2} and r.force_closure
 
 
