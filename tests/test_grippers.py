@@ -364,3 +364,35 @@ def test_cli_plans_and_evaluates_with_a_urdf_gripper(tmp_path, box):
                  "--grid", "4", "2", "10", "10", "-q"]) == 0
     res = pl.read_parquet(run / "results.parquet")
     assert res.height == len(grasps) and res["p_fc"].is_between(0, 1).all()
+
+
+def test_revolute_then_prismatic_chain_does_not_penetrate():
+    """Fingers that swing (revolute) and extend (prismatic) at once: the mixed motion is cast
+    by conservative advancement with the slide's speed in the bound; each stops on the box in
+    the contact window, never inside it."""
+    # one DOF drives both: the swing at 1 rad and the extension at 20 mm per unit
+    fingers, dofs = [], [hands.dof("close", 0, 1.2)]
+    r2 = math.sqrt(0.5)
+    for i, s in enumerate((1, -1)):
+        # base z = the swing axis (palm +-x); at swing 0 the slide (z of the joint-1 frame)
+        # points up, and the swing turns it toward the palm axis
+        fingers.append(hands.chain(
+            f"f{i}", [hands.revolute(0, alpha_rad=-math.pi / 2, theta_offset_rad=s * math.pi / 2, limits_rad=(0, 1.2)),
+                      hands.prismatic(0, d_m=0.02, ratio=0.02, limits_m=(0, 0.03))],
+            [hands.link(f"k{i}", []), hands.link(f"t{i}", [hands.box([0.006, 0.006, 0.02], hands.pose([0, 0, 0.02]))])],
+            base=hands.pose([0, s * 0.05, 0], [r2, 0, s * r2, 0])))
+    d = hands.description("swing", hands.link("palm", [hands.box([0.06, 0.06, 0.005], hands.pose([0, 0, -0.005]))]),
+                          fingers, dofs)
+    h = Hand.from_description(d)
+    tip = h.fk([0.0])
+    assert np.allclose(tip[2][:3, 2], [0, 0, 1], atol=1e-12) and np.allclose(tip[4][:3, 2], [0, 0, 1], atol=1e-12)
+    obj = GraspObject.from_mesh(trimesh.creation.box(extents=(0.04, 0.04, 0.04)).apply_translation((0, 0, 0.03)), "box",
+                                up=[0, 0, 1])
+    r = simulate(h, obj, Grasp.from_pose(np.eye(4), [0.0], hand=h),
+                 options={"phase2b": "never", "check_penetration": True})
+    assert r.status == "ok" and r.raw["max_penetration_m"] == 0.0
+    assert [f["stop"] for f in r.fingers] == ["contact_distal"] * 2
+    assert 0.1 < r.joints[0] < 1.2 and r.joints[1] == pytest.approx(0.02 * r.joints[0])  # mid-way, both moving
+    for link in (2, 4):
+        m = r.contacts["links"] == link
+        assert m.any() and np.all(r.contacts["gaps_m"][m] <= 5e-5 + 1e-12)
