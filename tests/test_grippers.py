@@ -178,7 +178,7 @@ def test_sampling_planner_plans_gripper_grasps(gripper, box):
     s = grid.evaluate(gripper, obj, gs, grid.ErrorModel.grid(2, 2, 5, 5), progress=False)
     assert (s["planned_status"] == "ok").all()
     # the Eigengrasp planner needs eigengrasps and virtual contacts, which the URDF lacks
-    with pytest.raises(ValueError, match="eigengrasps|virtual contacts"):
+    with pytest.raises(ValueError, match="no eigengrasps and no virtual contacts.*method=.sampling."):
         planner.plan(gripper, obj, 1, method="eigengrasp", quiet=True)
 
 

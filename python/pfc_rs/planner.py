@@ -183,6 +183,14 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
                      object_id: str | None, quiet: bool | None) -> list[Grasp]:
     if not (isinstance(opts.runs, int) and opts.runs >= 1):
         raise ValueError(f"EigengraspOptions.runs must be an integer >= 1, got {opts.runs!r}")
+    d = hand.to_dict()
+    missing = [what for what, key in (("eigengrasps", "eigengrasps"), ("virtual contacts", "virtual_contacts"))
+               if not d.get(key)]
+    if missing:
+        # URDF and MJCF hands (grippers among them) carry neither; GraspIt! robots and the Barrett do.
+        raise ValueError(f"hand {hand.name!r} has no {' and no '.join(missing)}: the Eigengrasp planner searches "
+                         "eigengrasp amplitudes scored at virtual contacts; give them in the hand description "
+                         "(pfc_rs.hands) or plan with method='sampling' (pfc plan --planner sampling)")
     with Progress(1, "eigengrasp planner", quiet=quiet) as bar:
         out = _core.plan_eigengrasp(hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy)
         bar.update()
