@@ -73,7 +73,8 @@ pub fn random_hand(g: &mut Gen) -> Option<HandModel> {
             let (jl, jh) = if ratio >= 0.0 { (ratio * lo, ratio * hi) } else { (ratio * hi, ratio * lo) };
             let slack = if g.byte() % 8 == 0 { -0.1 } else { 0.0 };
             joints.push(Joint {
-                kind: JointKind::Revolute,
+                // (no byte of its own, so the kept corpus stays valid: half-ratio joints slide)
+                kind: if ratio == 0.5 { JointKind::Prismatic } else { JointKind::Revolute },
                 dh: Dh { d: g.real(0.05, specials), a: g.real(0.05, specials), alpha: g.real(1.6, specials), theta_offset: g.real(1.6, specials) },
                 dof,
                 ratio,
