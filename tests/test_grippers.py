@@ -396,3 +396,60 @@ def test_revolute_then_prismatic_chain_does_not_penetrate():
     for link in (2, 4):
         m = r.contacts["links"] == link
         assert m.any() and np.all(r.contacts["gaps_m"][m] <= 5e-5 + 1e-12)
+
+
+def robotiq_like_urdf() -> str:
+    """A Robotiq-2F-85-like linkage, our own dimensions: each side an outer knuckle (the
+    driven joint, or its mirror mimic) carrying an inner finger that counter-rotates
+    (mimic -1) so its pad stays parallel, plus an inner knuckle (mimic); the right side is
+    listed first, mimicking a joint that comes later in the file."""
+    out = ['<robot name="two_finger_85">', '<link name="base"><collision><origin xyz="0 0 0.025"/><geometry>'
+           '<box size="0.06 0.09 0.05"/></geometry></collision></link>']
+    for side, s in (("right", -1), ("left", 1)):
+        drive = '' if side == "left" else '<mimic joint="finger_joint" multiplier="1"/>'
+        name = "finger_joint" if side == "left" else "right_outer_knuckle_joint"
+        ax = f"{s} 0 0"  # + x turns the left (+y) link toward -y
+        out += [f'<joint name="{name}" type="revolute"><parent link="base"/><child link="{side}_outer"/>'
+                f'<origin xyz="0 {s * 0.03} 0.055"/><axis xyz="{ax}"/><limit lower="0" upper="0.8"/>{drive}</joint>',
+                f'<link name="{side}_outer"><collision><origin xyz="0 0 0.025"/><geometry><box size="0.02 0.008 0.05"/>'
+                '</geometry></collision></link>',
+                f'<joint name="{side}_inner_finger_joint" type="revolute"><parent link="{side}_outer"/>'
+                f'<child link="{side}_inner_finger"/><origin xyz="0 0 0.05"/><axis xyz="{ax}"/>'
+                '<limit lower="-0.8" upper="0"/><mimic joint="finger_joint" multiplier="-1"/></joint>',
+                f'<link name="{side}_inner_finger"><collision><origin xyz="0 {-s * 0.006} 0.02"/><geometry>'
+                '<box size="0.02 0.006 0.04"/></geometry></collision></link>',
+                f'<joint name="{side}_inner_knuckle_joint" type="revolute"><parent link="base"/>'
+                f'<child link="{side}_inner_knuckle"/><origin xyz="0 {s * 0.0127} 0.061"/><axis xyz="{ax}"/>'
+                '<limit lower="0" upper="0.8"/><mimic joint="finger_joint" multiplier="1"/></joint>',
+                f'<link name="{side}_inner_knuckle"><collision><origin xyz="0 0 0.015"/><geometry>'
+                '<box size="0.02 0.006 0.03"/></geometry></collision></link>']
+    return "\n".join(out + ["</robot>"])
+
+
+def test_robotiq_like_linkage_keeps_its_pads_parallel_and_grasps(tmp_path):
+    p = tmp_path / "r85.urdf"
+    p.write_text(robotiq_like_urdf())
+    h = Hand.load(p)
+    assert h.dof_names == ["finger_joint"]  # one DOF; every other joint mimics it
+    d = h.to_dict()
+    assert [c["name"] for c in d["chains"]][0] == "finger_joint"  # the master's chain first
+    names = h.link_names
+    pads = [names.index("left_inner_finger"), names.index("right_inner_finger")]
+    for q in (0.0, 0.3, 0.8):  # the pads stay parallel: their frames only translate
+        fk = h.fk([q])
+        for k in pads:
+            assert np.allclose(fk[k][:3, :3], h.fk([0.0])[k][:3, :3], atol=1e-12)
+        # left pad inner face at y = 0.021 - 0.05 sin q (the outer link's arc)
+        part = d["chains"][[c["name"] for c in d["chains"]].index("finger_joint")]["links"][1]["parts"][0]
+        c = fk[pads[0]] @ pose_matrix(part["pose"]["position_m"], part["pose"]["quaternion_wxyz"])
+        assert c[1, 3] - 0.003 == pytest.approx(0.021 - 0.05 * math.sin(q), abs=1e-12)
+    box = trimesh.creation.box(extents=(0.02, 0.02, 0.04)).apply_translation((0, 0, 0.12))
+    obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
+    g = Grasp.from_pose(np.eye(4), [0.0], hand=h, contacts_m=[[0, 0.01, 0.12], [0, -0.01, 0.12]],
+                        contact_links=pads)
+    r = simulate(h, obj, g, options={"mu": 0.5})
+    assert r.status == "ok" and set(r.contacts["links"]) == set(pads) and r.force_closure
+    assert np.allclose(np.abs(r.contacts["normals"][:, 1]), 1.0, atol=1e-9)  # flat pads on flat faces
+    assert math.sin(r.dofs[0]) == pytest.approx(0.011 / 0.05, abs=1e-3)  # stopped where the pads meet the box
+    s = grid.evaluate(h, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), progress=False, sim_options={"mu": 0.5})
+    assert s["planned_status"][0] == "ok" and 0 < s["p_fc"][0] <= 1

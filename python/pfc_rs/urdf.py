@@ -8,7 +8,8 @@ common normal), and each URDF link's geometry is moved into its DH frame, so the
 kinematics is the URDF's for every joint value. ``<mimic>`` joints couple to the joint they
 mimic (``ratio = multiplier``, the offset into the DH angle); every other moving joint is a
 DOF, closing toward its upper limit unless named in ``held`` (held DOFs keep their pre-grasp
-value while the hand closes, like the Barrett spread). A prismatic DOF (metres) closes in the
+value while the hand closes, like the Barrett spread); a chain whose joints mimic another
+chain's comes after it, whatever the file's order. A prismatic DOF (metres) closes in the
 direction that moves its fingers' geometry toward the approach axis (the line through the
 palm origin along ``approach``): a Franka-hand-like finger whose joint opens with a growing
 value closes toward its lower limit, and its DOF is then the *negated* joint value (range
@@ -167,6 +168,40 @@ def _dh_step(F: np.ndarray, p: np.ndarray, u: np.ndarray) -> tuple[dict, np.ndar
     return {"d_m": d, "a_m": a, "alpha_rad": alpha, "theta_offset_rad": theta}, G
 
 
+def _mimic_order(starts: list, by_parent: dict) -> list:
+    """The chains (by their first joint) reordered so that a chain mimicking a joint of
+    another chain comes after it (a Robotiq-style linkage lists mimics before their master);
+    otherwise the file's order. A cycle keeps the file's order (the mimic is then refused)."""
+
+    def walk(j):
+        names, masters = [], []
+        while j is not None:
+            names.append(j.get("name"))
+            m = j.find("mimic")
+            if m is not None:
+                masters.append(m.get("joint"))
+            nxt, stack = None, [j.find("child").get("link")]
+            while stack:  # through fixed joints to the next moving one
+                for c in by_parent.get(stack.pop(), []):
+                    if c.get("type") == "fixed":
+                        stack.append(c.find("child").get("link"))
+                    elif nxt is None:
+                        nxt = c
+            j = nxt
+        return set(names), [m for m in masters if m not in names]
+
+    info = [walk(j) for j, _ in starts]
+    order, seen = [], set()
+    pending = list(range(len(starts)))
+    while pending:
+        ready = [i for i in pending if all(m in seen for m in info[i][1])]
+        i = ready[0] if ready else pending[0]
+        order.append(i)
+        seen |= info[i][0]
+        pending.remove(i)
+    return [starts[i] for i in order]
+
+
 def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0), mu: float = _core.MU,
               material: str | None = None, close_toward: dict[str, str] | None = None) -> dict:
     """A URDF hand (see the module doc) as a hand description. ``held``: names of joints
@@ -222,7 +257,7 @@ def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] 
         if side not in ("upper", "lower"):
             raise ValueError(f"close_toward[{jn!r}] = {side!r}: expected 'upper' or 'lower'")
     palm_parts: list[dict] = []
-    starts = body(roots[0], np.eye(4), palm_parts)
+    starts = _mimic_order(body(roots[0], np.eye(4), palm_parts), by_parent)
     kind_of: dict[int, str] = {}  # DOF -> "revolute" / "prismatic"
     slide_dirs: dict[int, list[float]] = {}  # prismatic DOF -> d(distance to the approach axis)/d(dof) of its fingers
     a_axis = np.asarray(approach, dtype=np.float64)
