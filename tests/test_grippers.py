@@ -453,3 +453,24 @@ def test_robotiq_like_linkage_keeps_its_pads_parallel_and_grasps(tmp_path):
     assert math.sin(r.dofs[0]) == pytest.approx(0.011 / 0.05, abs=1e-3)  # stopped where the pads meet the box
     s = grid.evaluate(h, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), progress=False, sim_options={"mu": 0.5})
     assert s["planned_status"][0] == "ok" and 0 < s["p_fc"][0] <= 1
+
+
+def test_mjcf_mesh_fingers_match_the_urdf(tmp_path, box):
+    """MJCF mesh assets (meshdir, scale) give the URDF's mesh gripper, model for model."""
+    fx, fy, fz = FINGER
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=FINGER).apply_translation((0, fy / 2, fz / 2)).export(tmp_path / "meshes" / "f.stl")
+    urdf_text = gripper_urdf(mesh_file="meshes/f.stl").replace(
+        'finger2"><collision><geometry><mesh filename="meshes/f.stl"/>',
+        'finger2"><collision><geometry><mesh filename="meshes/f.stl" scale="1 -1 1"/>')
+    (tmp_path / "m.urdf").write_text(urdf_text)
+    mj = gripper_mjcf().replace('<compiler angle="radian"/>', '<compiler angle="radian" meshdir="meshes"/>'
+                                '<asset><mesh name="f1" file="f.stl"/><mesh name="f2" file="f.stl" scale="1 -1 1"/></asset>')
+    mj = mj.replace(f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f1"/>')
+    mj = mj.replace(f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {-fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f2"/>')
+    (tmp_path / "m.xml").write_text(mj)
+    a, b = Hand.load(tmp_path / "m.urdf"), Hand.load(tmp_path / "m.xml")
+    assert a.sha256 == b.sha256
+    obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
+    r = simulate(b, obj, top_grasp(b), options={"phase2b": "never", "mu": 0.5})
+    assert r.status == "ok" and set(r.contacts["links"]) == {1, 2} and r.force_closure
