@@ -198,12 +198,12 @@ fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
         },
     };
     // Limits in the joint's unit: radians (revolute) or metres (prismatic).
-    let (lim_key, other) = match kind {
-        JointKind::Revolute => ("limits_rad", "limits_m"),
-        JointKind::Prismatic => ("limits_m", "limits_rad"),
+    let (lim_key, other, kind_name) = match kind {
+        JointKind::Revolute => ("limits_rad", "limits_m", "revolute"),
+        JointKind::Prismatic => ("limits_m", "limits_rad", "prismatic"),
     };
     if field(&d, other, path)?.is_some() {
-        return Err(bad(&at(path, other), format!("a {} joint gives its limits as {lim_key}", if kind == JointKind::Prismatic { "prismatic" } else { "revolute" })));
+        return Err(bad(&at(path, other), format!("a {kind_name} joint gives its limits as {lim_key}")));
     }
     let dp = at(path, "dh");
     let dh = dict(&need(&d, "dh", path)?, &dp)?;
