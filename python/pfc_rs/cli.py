@@ -284,10 +284,11 @@ def _atomic_db(path: Path, grasps: list) -> None:
 
 
 def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool, method: str = "eigengrasp",
-          cache: Path | None = None) -> list:
+          cache: Path | None = None, table: bool = False) -> list:
     """Plan every object, objects in parallel (one per core; the planner releases the GIL),
     in the objects' order whatever finishes first. ``cache``: a directory of per-object
-    databases; an object already planned there (same method and seed) is read, not planned."""
+    databases; an object already planned there (same method, seed and table) is read, not
+    planned. ``table``: plan on each object's support plane (``plan(support_plane=True)``)."""
     import concurrent.futures as cf
 
     from pfc_rs import graspdb
@@ -297,11 +298,11 @@ def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool, method: str = "e
     hand = _hand()
 
     def one(oid: str, obj) -> tuple[list, float, bool]:
-        f = None if cache is None else cache / f"{oid}.{method}.seed{seed}.k{k}.parquet"
+        f = None if cache is None else cache / f"{oid}.{method}.seed{seed}.k{k}{'.table' if table else ''}.parquet"
         if f is not None and f.exists():
             return graspdb.read_database(f), 0.0, True
         t = time.perf_counter()
-        gs = plan(hand, obj, n_grasps=k, seed=seed, method=method, object_id=oid, quiet=True)
+        gs = plan(hand, obj, n_grasps=k, seed=seed, method=method, object_id=oid, quiet=True, support_plane=table or None)
         if f is not None:
             _atomic_db(f, gs) if gs else None
         return gs, time.perf_counter() - t, False
@@ -559,7 +560,7 @@ def _report(results, out: Path, run: Path | None, scenes_objs: dict | None, gras
     if scenes_objs and grasps:
         hand = _hand()
         scenes = {oid: (hand, obj, {g.grasp_id: g for g in grasps if g.object_id == oid}) for oid, obj in scenes_objs.items()}
-    return report.write_report(results, out, poses=poses, scenes=scenes, parameters=params)
+    return report.write_report(results, out, poses=poses, scenes=scenes, parameters=params, lift=report.lift_dir_of(run))
 
 
 # ---------------------------------------------------------------------------
@@ -576,6 +577,10 @@ def cli() -> None:
 _quiet = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 _planner_opt = click.option("--planner", "planner", type=click.Choice(["eigengrasp", "sampling"]), default="eigengrasp",
                             show_default=True, help="Grasp planner: GraspIt!'s Eigengrasp planner (the CGDB's) or the sampling planner.")
+_table_opt = click.option("--table", "table", is_flag=True,
+                          help="Plan on a table: the object rests on its support plane (normal --up, else its most "
+                               "probable stable pose), the hand may not reach below it, and every later step (grid, "
+                               "replay, lift) uses the same table (recorded in each grasp).")
 _grid_opt = click.option("--grid", nargs=4, type=float, default=None, metavar="XY_HALF_MM XY_STEP_MM TH_HALF_DEG TH_STEP_DEG",
                          help="A symmetric grid instead of the default (e.g. 10 2 20 4); each step must divide its half-range.")
 
@@ -619,8 +624,9 @@ def _mesh_opts(recorded: bool):
 @_grid_opt
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed.")
 @_planner_opt
+@_table_opt
 @_quiet
-def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner: str, quiet: bool) -> None:
+def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner: str, table: bool, quiet: bool) -> None:
     """The paper's study in miniature on the built-in objects: plan, evaluate, rank, report."""
     from pfc_rs import analysis, datasets
     from pfc_rs.pipeline import GraspObject
@@ -628,7 +634,7 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
     t0 = time.perf_counter()
     model = _error_model(full, grid)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on the built-in objects")
     out.mkdir(parents=True, exist_ok=True)
@@ -636,7 +642,7 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
                     {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner": planner,
-                     "planner_seed": seed, "k": k},
+                     "planner_seed": seed, "k": k, **({"table": True} if table else {})},
                     fresh_on_other_db=True)
     ranked = analysis.rank(res, "pfc")
     ranked.write_csv(out / "grasps.csv")
@@ -664,9 +670,10 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
 @click.option("--ray", "ray_address", default=None, is_flag=False, flag_value="", metavar="[ADDRESS]",
               help="Evaluate on a Ray cluster (ADDRESS host:port, 'auto', or nothing for Ray's default).")
 @click.option("--cpus-per-task", type=click.IntRange(1, 1024), default=1, show_default=True, help="CPUs per Ray task.")
+@_table_opt
 @_quiet
 def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_address: str | None, cpus_per_task: int,
-          quiet: bool) -> None:
+          table: bool, quiet: bool) -> None:
     """The paper's experiment at full scale: the top K grasps of each of N tools by the
     Eigengrasp planner, every grasp over the paper's 18,081-pose grid (--grid for another),
     ranked by epsilon and by P(fc); statistics beside the paper's, with the distributions
@@ -679,7 +686,7 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     tools = datasets.tools(n_objects, seed=seed)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in tools}
     out.mkdir(parents=True, exist_ok=True)
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner, cache=out / "plan"), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, cache=out / "plan", table=table), objs)
     t_plan = time.perf_counter() - t0
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on any object")
@@ -687,7 +694,7 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     missing = [oid for oid in objs if not any(g.object_id == oid for g in grasps)]
     res = _evaluate(grasps, objs, out / "run", model, "fc", quiet,
                     {"database": str((out / "grasps.parquet").resolve()), "objects": f"datasets.tools({n_objects}, seed={seed})",
-                     "planner": planner, "planner_seed": seed, "k": k},
+                     "planner": planner, "planner_seed": seed, "k": k, **({"table": True} if table else {})},
                     ray_address=ray_address, cpus_per_task=cpus_per_task)
     t_eval = time.perf_counter() - t0 - t_plan
     analysis.rank(res, "pfc").write_csv(out / "grasps.csv")
@@ -711,7 +718,8 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     params["timing"] = history
     from pfc_rs import report
 
-    report.write_report(res, out / "report", poses=poses, parameters=params, title="P(fc) study at the paper's scale", study=True)
+    report.write_report(res, out / "report", poses=poses, parameters=params, title=STUDY_TITLE, study=True,
+                        lift=report.lift_dir_of(out / "run"))
     tmp = out / "timing.json.tmp"
     tmp.write_text(json.dumps({"invocations": history}, indent=2))
     os.replace(tmp, out / "timing.json")
@@ -728,9 +736,10 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed (results are reproducible).")
 @_planner_opt
+@_table_opt
 @_quiet
 def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | None, up, allow_open: bool,
-         allow_any_size: bool, k: int, seed: int, planner: str, quiet: bool) -> None:
+         allow_any_size: bool, k: int, seed: int, planner: str, table: bool, quiet: bool) -> None:
     """Plan the top K force-closure grasps of each MESH into a grasp database.
 
     The object id of each grasp is the mesh file's stem (mug.stl -> mug); `pfc evaluate
@@ -754,7 +763,7 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | 
             objs[str(m)] = _builtin(str(m))
         else:
             raise PfcError(f"mesh {m}: no such file (nor a built-in object name)")
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp; nothing written")
     _atomic_db(out, grasps)
@@ -929,6 +938,28 @@ def show(grasp_id: str, db: Path, objects_dir: Path | None, out: Path, units: st
     click.echo(msg)
 
 
+STUDY_TITLE = "P(fc) study at the paper's scale"
+
+
+def _rewrite_run_report(run: Path, results, objs: dict, grasps: list, quiet: bool) -> Path | None:
+    """Rewrite the report a demo or study wrote beside ``run`` (``run/../report``), now with
+    the lift section; None when there is none (a run from ``pfc evaluate``: use ``pfc report``)."""
+    from pfc_rs import report
+
+    rep = run.parent / "report"
+    if not (rep / "report.html").exists():
+        return None
+    if (run.parent / "timing.json").exists():  # pfc study's layout
+        poses = _run_poses(run)
+        params = _read_json(run / RUN_FILE)
+        params["timing"] = _read_json(run.parent / "timing.json").get("invocations", [])
+        report.write_report(results, rep, poses=poses, parameters=params, title=STUDY_TITLE, study=True,
+                            lift=report.lift_dir_of(run))
+    else:
+        _report(results, rep, run, objs, grasps, quiet)
+    return rep / "report.html"
+
+
 @cli.command("lift")
 @click.argument("source", type=click.Path(path_type=Path))
 @click.option("--objects", "objects_dir", type=click.Path(path_type=Path), default=None,
@@ -995,6 +1026,10 @@ def lift_cmd(source: Path, objects_dir: Path | None, out: Path | None, n_trials:
     sec = lifting.write_report(out, renders=renders)
     for line in sec["lines"]:
         click.echo(line)
+    if results is not None and out.resolve() == (source / "lift").resolve():
+        rewritten = _rewrite_run_report(source, results, objs, grasps, quiet)
+        if rewritten is not None:
+            _say(f"pfc: added the lift test to {rewritten}")
     click.echo(f"{trials.height} trials of {trials['grasp_id'].n_unique()} grasps in {wall:.0f} s "
                f"({trials['wall_s'].sum() / max(trials.height, 1):.2f} core-s per trial); outputs in {out}/: trials.parquet, "
                f"grasps.parquet, report.md, report.html")

@@ -57,6 +57,16 @@ scale as given, bounding box, CoG, torque radius, up axis), and ``units``. Comma
 load the mesh again compare it (:func:`object_fingerprints`); records without one (older
 databases, imports) still work, with a warning. A replayed grasp reproduces its stored
 epsilon when :func:`replay_matches`.
+
+Support plane
+-------------
+A grasp planned on a table (``plan(..., support_plane=...)``, ``pfc plan --table``)
+records it in its metadata under ``support_plane`` (:data:`SUPPORT_PLANE_KEY`):
+``{"up": [x, y, z], "offset_m": h}``, the table being the plane ``up . x = h`` of the object
+frame (``up`` unit, through the object's lowest vertex), the object resting on it. The
+pose-error grid (:func:`pfc_rs.grid.evaluate`), the replay (:func:`pfc_rs.planner.replay`)
+and the lift test (:mod:`pfc_rs.lift`) put the same table under the object
+(:func:`support_plane`).
 """
 
 from __future__ import annotations
@@ -106,6 +116,8 @@ _KV_KEY = "pfc_rs.graspdb.schema_version"
 #: Metadata key of the SHA-256 of the hand model a grasp was planned with
 #: (:func:`pfc_rs.hands.hand_sha256`); with the ``hand`` name it ties a record to its hand.
 HAND_SHA256_KEY = "hand_sha256"
+#: Metadata key of the support plane (table) a grasp was planned on (see the module doc).
+SUPPORT_PLANE_KEY = "support_plane"
 #: Metadata key of the fingerprint of the object a grasp was planned on.
 OBJECT_FINGERPRINT_KEY = "object_fingerprint"
 #: A replay reproduces a stored epsilon when ``|replay - stored| <= REPLAY_EPSILON_TOL *
@@ -135,6 +147,52 @@ FIELDS = (
 )
 _REQUIRED = ("grasp_id", "object_id", "hand", "pregrasp_position_m",
              "pregrasp_quaternion_wxyz", "pregrasp_dofs")
+
+
+def support_plane(grasp: "Grasp") -> tuple[np.ndarray, float] | None:
+    """The table a grasp was planned on: ``(up (3,) unit, offset_m)`` from its metadata
+    (:data:`SUPPORT_PLANE_KEY`), or None when it was planned without one. Raises ValueError
+    for a malformed entry."""
+    d = grasp.metadata.get(SUPPORT_PLANE_KEY) if hasattr(grasp, "metadata") else None
+    if d is None:
+        return None
+    try:
+        up = np.asarray(d["up"], dtype=np.float64).reshape(3)
+        off = float(d["offset_m"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] must be "
+                         f'{{"up": [x, y, z], "offset_m": h}}, got {d!r}') from None
+    n = float(np.linalg.norm(up))
+    if not (np.isfinite(up).all() and math.isfinite(off) and abs(n - 1.0) < 1e-9):
+        raise ValueError(f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] needs a unit up and a finite "
+                         f"offset_m, got {d!r}")
+    return up, off
+
+
+def common_support_plane(grasps: Iterable["Grasp"], up=None) -> np.ndarray | None:
+    """The table normal shared by ``grasps`` (None when none of them records one); a
+    ValueError when some record one and others not, when they differ, or when it is not
+    ``up`` (the object's resting normal, when given): one object rests one way on one table."""
+    planes = [(g.grasp_id, support_plane(g)) for g in grasps]
+    have = [(gid, p) for gid, p in planes if p is not None]
+    if not have:
+        return None
+    if len(have) != len(planes):
+        without = next(gid for gid, p in planes if p is None)
+        raise ValueError(f"grasps {have[0][0]!r} and {without!r} of one object were planned with and without a table: "
+                         "evaluate them separately")
+    u0 = have[0][1][0]
+    for gid, (u, _) in have[1:]:
+        if not np.allclose(u, u0, rtol=0, atol=1e-9):
+            raise ValueError(f"grasps {have[0][0]!r} and {gid!r} of one object were planned on different tables "
+                             f"(up {u0.tolist()} and {u.tolist()})")
+    if up is not None:
+        w = np.asarray(up, dtype=np.float64).reshape(3)
+        w = w / np.linalg.norm(w)
+        if not np.allclose(w, u0, rtol=0, atol=1e-9):
+            raise ValueError(f"grasp {have[0][0]!r} was planned on a table with up {u0.tolist()}, but the object rests "
+                             f"with up {w.tolist()} here (give the same --up as when planning)")
+    return u0
 
 
 def hand_mismatch(grasp: "Grasp", hand) -> str | None:

@@ -721,11 +721,27 @@ def _check_records_hand(hand: Any, grasps: Any) -> None:
             raise ValueError(why)
 
 
+def _record_table(grasps, obj, up, sim_options: Mapping | None) -> Mapping | None:
+    """``sim_options`` with the support plane on when the grasp-database records were planned
+    on a table (:func:`pfc_rs.graspdb.support_plane`; every record of a job must agree, and
+    with the object's ``up``). An explicit ``support_plane`` in ``sim_options`` wins."""
+    from pfc_rs import graspdb
+
+    items = [grasps] if isinstance(grasps, graspdb.Grasp) else (grasps if isinstance(grasps, (list, tuple)) else [])
+    recs = [g for g in items if isinstance(g, graspdb.Grasp)]
+    if not recs or (sim_options is not None and "support_plane" in sim_options):
+        return sim_options
+    if graspdb.common_support_plane(recs, _up_of(obj, up)) is None:
+        return sim_options
+    return dict(sim_options or {}, support_plane=True)
+
+
 def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_options, detail=False) -> _Job:
     if not isinstance(model, ErrorModel):
         raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
     if detail and not per_pose:
         raise ValueError("detail=True needs per_pose=True (the detail columns are per pose)")
+    sim_options = _record_table(grasps, obj, up, sim_options)
     opts = _options(mode, _up_of(obj, up), center, sim_options, obj)
     key, _ = _hand_identity(hand)  # refuses an unknown hand before any work
     _check_records_hand(hand, grasps)
@@ -888,7 +904,9 @@ def evaluate(
     center : (3,), optional
         Override of the rotation centre (metres, object frame).
     sim_options : mapping, optional
-        ``mu, fc_delta, cone_edges, threshold_m, support_plane, phase2b``.
+        ``mu, fc_delta, cone_edges, threshold_m, support_plane, phase2b``. Grasp-database
+        records planned on a table (:func:`pfc_rs.graspdb.support_plane`) turn
+        ``support_plane`` on unless it is given here.
     executor : "local" or "ray"
         ``"local"`` (default): this process, ``threads`` rayon threads. ``"ray"``: one task
         per grasp on a Ray cluster (:mod:`pfc_rs.ray_executor`); same results, bit for bit,

@@ -24,6 +24,20 @@ approaches to contact) and is kept for comparison. Its records replay through th
 pipeline.
 
 Both are deterministic for a seed and any thread count.
+
+On a table (``plan(..., support_plane=True)``, ``pfc plan --table``): the object rests on a
+support plane in its stable pose (normal ``obj.up``, the plane through its lowest vertex)
+and the table is an obstacle, as a table body in a GraspIt! world is (GraspIt!'s
+``SearchEnergy::legal`` is ``World::noCollision(hand)``: a hand touching any body is
+illegal; its energies are measured to the target object only). The Eigengrasp search
+rejects every state with a link below the plane; the final grasps close with the pipeline's
+support plane (fingers stop on it; its contacts are not grasp contacts); and a grasp is
+kept only when the whole pipeline can start it: the hand at phase 1a's initial pose clears
+the table too (GraspIt! checks only the states it visits; the pose-error pipeline starts
+backed off along the approach, and the error model's in-plane motions keep every height, so
+one check holds for every pose of the grid). The sampling planner runs every simulation on
+the table. Each record stores the table (:data:`pfc_rs.graspdb.SUPPORT_PLANE_KEY`), so the
+grid, :func:`replay` and the lift test use the same one.
 """
 
 from __future__ import annotations
@@ -33,7 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pfc_rs import _core
-from pfc_rs.graspdb import HAND_SHA256_KEY, Grasp
+from pfc_rs.graspdb import HAND_SHA256_KEY, SUPPORT_PLANE_KEY, Grasp
+from pfc_rs.graspdb import support_plane as record_support_plane
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
 from pfc_rs.progress import Progress
 
@@ -138,13 +153,42 @@ def _distinct(a: dict, b: dict, opts: PlannerOptions) -> bool:
             or any(abs(x - y) > opts.min_separation_rad for x, y in zip(a["spread"], b["spread"])))
 
 
+def table_up(obj: GraspObject, support_plane) -> list[float] | None:
+    """The unit table normal of ``plan(..., support_plane=...)``: None for None/False (no
+    table), ``obj.up`` for True, else the given 3-vector (object frame)."""
+    if support_plane is None or support_plane is False:
+        return None
+    try:
+        u = np.asarray(obj.up if support_plane is True else support_plane, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        u = np.zeros(0)
+    if u.shape != (3,) or not np.isfinite(u).all() or not np.linalg.norm(u) > 0:
+        raise ValueError(f"support_plane must be True, False or a non-zero finite 3-vector (the table's normal), "
+                         f"got {support_plane!r}")
+    return [float(x) for x in u / np.linalg.norm(u)]
+
+
+def _table_meta(obj: GraspObject, up: list[float] | None) -> dict:
+    if up is None:
+        return {}
+    u, off = _core.support_plane_under(obj._core, up)
+    return {SUPPORT_PLANE_KEY: {"up": [float(x) for x in u], "offset_m": float(off)}}
+
+
+def _table_options(up: list[float] | None, **kw) -> dict | None:
+    d = dict(kw, support_plane=True) if up is not None else dict(kw)
+    return d or None
+
+
 def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, method: str = METHODS[0],
          options: EigengraspOptions | PlannerOptions | None = None, object_id: str | None = None,
-         quiet: bool | None = None) -> list[Grasp]:
+         quiet: bool | None = None, support_plane=None) -> list[Grasp]:
     """Plan ``n_grasps`` distinct force-closure grasps of ``obj``, best epsilon first.
 
     ``method``: ``"eigengrasp"`` (default; ``options``: :class:`EigengraspOptions`) or
-    ``"sampling"`` (:class:`PlannerOptions`); see the module doc. Returns grasp-database
+    ``"sampling"`` (:class:`PlannerOptions`); see the module doc. ``support_plane``: True
+    plans on a table under the object resting with normal ``obj.up`` (a 3-vector: that
+    normal instead; None/False: no table, as the CGDB); see the module doc. Returns grasp-database
     records (:class:`pfc_rs.graspdb.Grasp`) with pre-grasp pose and DOFs, final DOFs, planned
     contacts and their links, and the planned epsilon. Fewer than ``n_grasps`` come back
     only when the search found no more distinct force-closure grasps. Deterministic for a
@@ -154,15 +198,16 @@ def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, meth
         raise ValueError(f"n_grasps must be >= 1, got {n_grasps}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    up = table_up(obj, support_plane)
     if method == "eigengrasp":
         opts = options or EigengraspOptions()
         if not isinstance(opts, EigengraspOptions):
             raise TypeError(f"method 'eigengrasp' takes EigengraspOptions, got {type(opts).__name__}")
-        return _plan_eigengrasp(hand, obj, n_grasps, seed, opts, object_id, quiet)
+        return _plan_eigengrasp(hand, obj, n_grasps, seed, opts, object_id, quiet, up)
     opts = options or PlannerOptions()
     if not isinstance(opts, PlannerOptions):
         raise TypeError(f"method 'sampling' takes PlannerOptions, got {type(opts).__name__}")
-    return _plan_sampling(hand, obj, n_grasps, seed, opts, object_id, quiet)
+    return _plan_sampling(hand, obj, n_grasps, seed, opts, object_id, quiet, up)
 
 
 def _state_distance(a: np.ndarray, b: np.ndarray, max_radius_m: float) -> float:
@@ -182,11 +227,12 @@ def is_fingertip_grasp(hand: Hand, contact_links) -> bool:
 
 
 def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: EigengraspOptions,
-                     object_id: str | None, quiet: bool | None) -> list[Grasp]:
+                     object_id: str | None, quiet: bool | None, up: list[float] | None = None) -> list[Grasp]:
     if not (isinstance(opts.runs, int) and opts.runs >= 1):
         raise ValueError(f"EigengraspOptions.runs must be an integer >= 1, got {opts.runs!r}")
     with Progress(1, "eigengrasp planner", quiet=quiet) as bar:
-        out = _core.plan_eigengrasp(hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy)
+        out = _core.plan_eigengrasp(hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy,
+                                    None, up)
         bar.update()
     oid = object_id or obj.name
     # Close from the stored representation (position + unit quaternion): what the database
@@ -196,10 +242,16 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
         pre = np.asarray(s["palm_pose"])
         pos, q = [float(x) for x in pre[:3, 3]], quaternion_wxyz(pre[:3, :3])
         recs.append((s, pos, q, {"position": pos, "quaternion": q, "dofs": [float(x) for x in s["dofs"]]}))
-    finals = _core.simulate_grasps(hand._core, obj._core, [r[3] for r in recs], {"from_pregrasp": True}) if recs else []
+    grasps = [r[3] for r in recs]
+    finals = _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up, from_pregrasp=True), up) if recs else []
+    # On a table: the whole pipeline must be able to start the grasp (phase 1a's initial pose
+    # clears the table; see the module doc).
+    starts = ([r["status"] != "initial_pose_in_collision"
+               for r in _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up), up)]
+              if recs and up is not None else [True] * len(recs))
     cands = []
     for i, (rec, f) in enumerate(zip(recs, finals)):
-        if f["status"] != "ok" or not f["force_closure"] or len(f["contacts"]["links"]) == 0:
+        if f["status"] != "ok" or not f["force_closure"] or len(f["contacts"]["links"]) == 0 or not starts[i]:
             continue
         cands.append((-float(f["epsilon"]), float(rec[0]["energy"]), i, rec, f))
     cands.sort(key=lambda t: t[:3])
@@ -212,6 +264,7 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
         if len(kept) == n_grasps:
             break
     records = []
+    table = _table_meta(obj, up)
     for (s, pos, q, _), f in kept:
         fin = np.asarray(f["palm_pose"])
         links = [int(k) for k in f["contacts"]["links"]]
@@ -235,25 +288,30 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
                       "annealing_step": int(s["step"]), "run": int(s["run"]),
                       "amplitudes": [float(a) for a in s["amplitudes"]],
                       "fingertip": is_fingertip_grasp(hand, links), HAND_SHA256_KEY: hand.sha256,
-                      "final_joints": [float(x) for x in f["joints"]]},
+                      "final_joints": [float(x) for x in f["joints"]], **table},
         ))
     return records
 
 
 def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: PlannerOptions,
-                   object_id: str | None, quiet: bool | None) -> list[Grasp]:
+                   object_id: str | None, quiet: bool | None, up: list[float] | None = None) -> list[Grasp]:
     rng = np.random.default_rng(seed)
     core_hand, core_obj = hand._core, obj._core
+    sim_opts, table = _table_options(up), _table_meta(obj, up)
+
+    def simulate_all(grasps):
+        return _core.simulate_grasps(core_hand, core_obj, grasps, sim_opts, up)
+
     with Progress(1 + opts.refine_rounds + 1, "planner rounds", quiet=quiet) as bar:
         cands = [_candidate(obj, rng, opts, hand) for _ in range(opts.samples)]
-        scores = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in cands]))
+        scores = _score(simulate_all([_grasp_of(c).to_core() for c in cands]))
         bar.update()
         # Hill climb: the best few each try one neighbour per round and keep it if better.
         order = np.argsort(-scores, kind="stable")[: opts.refine_keep]
         elite = [(float(scores[i]), cands[i]) for i in order if np.isfinite(scores[i])]
         for _ in range(opts.refine_rounds):
             props = [_neighbour(c, rng, opts, hand) for _, c in elite]
-            ps = _score(_core.simulate_grasps(core_hand, core_obj, [_grasp_of(c).to_core() for c in props]))
+            ps = _score(simulate_all([_grasp_of(c).to_core() for c in props]))
             elite = [(float(s), p) if s > e else (e, c) for (e, c), p, s in zip(elite, props, ps)]
             bar.update()
         pool = sorted(elite + [(float(scores[i]), cands[i]) for i in range(len(cands)) if np.isfinite(scores[i])],
@@ -266,11 +324,11 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
                 break
         # Re-simulate from the stored representation: what the database holds is what runs.
         recs = [_record_dict(c) for c in kept]
-        first = _core.simulate_grasps(core_hand, core_obj, [r[0] for r in recs])
+        first = simulate_all([r[0] for r in recs])
         for (d, _, _), r in zip(recs, first):
             d["contacts"] = np.ascontiguousarray(r["contacts"]["points"], dtype=np.float64).reshape(-1, 3)
             d["contact_links"] = [int(k) for k in r["contacts"]["links"]]
-        results = _core.simulate_grasps(core_hand, core_obj, [r[0] for r in recs])
+        results = simulate_all([r[0] for r in recs])
         bar.update()
     out: list[Grasp] = []
     ranked = sorted(zip(recs, results), key=lambda t: -(t[1]["epsilon"] if t[1]["force_closure"] else -np.inf))
@@ -292,7 +350,7 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
             planned_epsilon=float(r["epsilon"]),
             source=f"pfc_rs.plan(method=sampling, seed={seed})",
             metadata={"planner": "sampling", "fingertip": is_fingertip_grasp(hand, d["contact_links"]),
-                      HAND_SHA256_KEY: hand.sha256, "final_joints": [float(x) for x in r["joints"]]},
+                      HAND_SHA256_KEY: hand.sha256, "final_joints": [float(x) for x in r["joints"]], **table},
         ))
     return out
 
@@ -300,11 +358,13 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
 def replay(hand: Hand, obj: GraspObject, grasp: Grasp) -> dict:
     """Simulate a stored record unperturbed, as its planner made its final grasp, and return
     the raw result: an Eigengrasp record closes from its pre-grasp (``metadata["final"]``),
-    any other runs the whole pipeline."""
+    any other runs the whole pipeline; a record planned on a table replays on it."""
     d = {"position": list(grasp.pregrasp_position_m), "quaternion": list(grasp.pregrasp_quaternion_wxyz),
          "dofs": list(grasp.pregrasp_dofs)}
     if grasp.planned_contacts_m:
         d["contacts"] = np.asarray(grasp.planned_contacts_m, dtype=np.float64).reshape(-1, 3)
         d["contact_links"] = [int(k) for k in (grasp.planned_contact_links or [-1] * len(grasp.planned_contacts_m))]
-    opts = {"from_pregrasp": True} if grasp.metadata.get("final") == FINAL_FROM_PREGRASP else None
-    return _core.simulate_grasps(hand._core, obj._core, [d], opts)[0]
+    table = record_support_plane(grasp)
+    up = None if table is None else [float(x) for x in table[0]]
+    opts = _table_options(up, **({"from_pregrasp": True} if grasp.metadata.get("final") == FINAL_FROM_PREGRASP else {}))
+    return _core.simulate_grasps(hand._core, obj._core, [d], opts, up)[0]

@@ -62,7 +62,7 @@ _TABLE_COLS = ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius"
 
 def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None = None, scenes: dict | None = None,
                  parameters: dict | None = None, max_maps: int = 12, title: str = "P(fc) study",
-                 study: bool = False) -> dict[str, Path]:
+                 study: bool = False, lift=None) -> dict[str, Path]:
     """Write ``report.html`` (self-contained) and ``report.md`` (+ ``figures/``) to ``out_dir``.
 
     ``results``: the results table (see :mod:`pfc_rs.analysis`). ``poses``: the per-pose
@@ -71,7 +71,10 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
     for renderings and 3-D views of each object's two chosen grasps. ``parameters``: shown
     as given. ``study``: add the paper-scale comparison (our statistics beside the paper's,
     their uncertainty, the distributions behind them, statistics by grasp type and the
-    reasons for the differences computed from the data). Built in a temporary directory and
+    reasons for the differences computed from the data). ``lift``: a finished lift directory
+    (``pfc lift RUN`` writes ``RUN/lift``; :func:`lift_dir_of`): adds the lift test in
+    physics, the paper's Table I from MuJoCo trials (:func:`pfc_rs.lift.report_section`), with
+    its rendered trials. Built in a temporary directory and
     moved into place, so a failure leaves no half-written report. Returns the paths written.
     """
     from pfc_rs import figures
@@ -105,6 +108,20 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
                 study_html += ["<h3>By grasp type</h3>", _html_table(types)]
             study_md += ["### Why they differ (computed from the data)", ""] + [f"- {w}" for w in why] + [""]
             study_html += ["<h3>Why they differ (computed from the data)</h3><ul>"] + [f"<li>{html.escape(w)}</li>" for w in why] + ["</ul>"]
+        lift_md: list[str] = []
+        lift_html: list[str] = []
+        if lift is not None:
+            from pfc_rs.lift.analysis import report_section
+
+            figdir.mkdir(parents=True, exist_ok=True)
+            renders = []
+            for name in ("lift_success.png", "lift_failure.png"):
+                src = Path(lift) / "figures" / name
+                if src.exists():
+                    shutil.copyfile(src, figdir / name)
+                    renders.append(figdir / name)
+            sec = report_section(lift, figdir, renders=renders, level=2)
+            lift_md, lift_html = [sec["markdown"], ""], [sec["html"]]
         # The least robust grasp first (the most telling maps), then each object's two choices.
         worst = results.sort(["p_fc", "planned_epsilon"]).row(0, named=True)
         chosen = [(worst["object"], worst["grasp_id"])]
@@ -137,7 +154,7 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         stat_text = analysis.format_statistics(stats)
 
         note = analysis.RADIUS_DEFINITION if "radius" in table.columns else ""
-        md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", ""] + study_md + [
+        md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", ""] + study_md + lift_md + [
               "## Best grasp per object: by planned epsilon vs by P(fc)", "", _md_table(best), "",
               "## Every grasp, ranked by P(fc) within its object", "", _md_table(table), "", note, ""]
         sections: dict[str, list] = {}
@@ -158,7 +175,7 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
              "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
              "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>", "<h2>Statistics (Weisz &amp; Allen 2012, Sec. III)</h2>",
-             f"<pre>{html.escape(stat_text)}</pre>"] + study_html + ["<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
+             f"<pre>{html.escape(stat_text)}</pre>"] + study_html + lift_html + ["<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
              _html_table(best), "<h2>Every grasp, ranked by P(fc) within its object</h2>", _html_table(table),
              f"<p>{html.escape(note)}</p>"]
         for sec, items in sections.items():
@@ -190,6 +207,14 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
     if views:
         paths["views"] = out / "views"
     return paths
+
+
+def lift_dir_of(run) -> Path | None:
+    """``RUN/lift`` when it holds a finished lift run (``pfc lift RUN``), else None."""
+    if run is None:
+        return None
+    d = Path(run) / "lift"
+    return d if all((d / f).exists() for f in ("trials.parquet", "grasps.parquet", "lift.json")) else None
 
 
 def _safe(s: str) -> str:

@@ -227,6 +227,7 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
     (:func:`select_grasps`), runs :func:`lift_grasps` into ``out_dir`` and writes
     ``grasps.parquet`` (per-grasp summary, :func:`pfc_rs.lift.summarize`) and ``lift.json``.
     Returns (trials, grasp summary)."""
+    from pfc_rs import graspdb
     from pfc_rs.lift.analysis import summarize
 
     o = options or LiftOptions()
@@ -241,9 +242,15 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
         if g.object_id not in objects:
             raise ValueError(f"grasp {g.grasp_id}: object {g.object_id!r} not given")
         by_obj.setdefault(g.object_id, []).append(g)
+    planned_on_table = {}
+    for oid, gs in by_obj.items():
+        # MuJoCo's table is the object's support plane (normal obj.up): a grasp planned on
+        # a table must have been planned on that one.
+        planned_on_table[oid] = graspdb.common_support_plane(gs, objects[oid].up) is not None
     config = {"options": o.to_dict(), "n_trials": n_trials, "seed": seed, "which": which,
               "n_grasps": len(chosen), "objects": sorted(by_obj),
               "n_grasps_unreachable": sum(not v for v in reach.values()), "n_grasps_checked": len(reach),
+              "objects_planned_on_table": sorted(k for k, v in planned_on_table.items() if v),
               "objects_without_reachable_grasp": sorted({g.object_id for g in grasps if g.object_id in objects}
                                                         - set(by_obj)), **(meta or {})}
     _write_json(out / CONFIG_FILE, dict(config, status="partial"))

@@ -71,6 +71,12 @@ def object_motion(obj, grasp, perturbation) -> np.ndarray:
     return m
 
 
+def _table_options(grasp) -> dict | None:
+    from pfc_rs.graspdb import support_plane
+
+    return {"support_plane": True} if support_plane(grasp) is not None else None
+
+
 def wants_phase2b(hand, links) -> bool:
     """The paper's rule (as ``Phase2b::Auto``): approach on to contact unless every planned
     contact is on a fingertip; with no planned contacts or unknown links, approach on."""
@@ -185,7 +191,8 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
     pose_obj, pre_dofs, _, links = grasp_parts(grasp)
     planned = _planned(grasp)
     kin0 = simulate(hand, obj, planned)  # phase 1a of the kinematic pipeline: backoff, posture
-    kin = simulate(hand, obj, planned, perturbation)
+    # The kinematic verdict on the grasp's own table, when it was planned on one.
+    kin = simulate(hand, obj, planned, perturbation, options=_table_options(grasp))
     kin_fields = {"kinematic_fc": bool(kin.force_closure), "kinematic_epsilon": float(kin.epsilon),
                   "kinematic_status": kin.status}
     init_dofs = np.asarray(kin0.raw["initial_dofs"], dtype=np.float64)

@@ -677,22 +677,29 @@ fn simulate_many<'py>(
 }
 
 /// Many grasps, each simulated once unperturbed, in parallel (rayon, GIL released): the
-/// planner's batch. Returns one result dict per grasp, in input order.
+/// planner's batch. Returns one result dict per grasp, in input order. `up`: the support
+/// surface's normal (default +z; it places the table of `options["support_plane"]`).
 #[pyfunction]
-#[pyo3(signature = (hand, obj, grasps, options=None))]
+#[pyo3(signature = (hand, obj, grasps, options=None, up=None))]
 fn simulate_grasps<'py>(
     py: Python<'py>,
     hand: &Hand,
     obj: &Object,
     grasps: Vec<Bound<'py, PyDict>>,
     options: Option<&Bound<'py, PyDict>>,
+    up: Option<Vec<f64>>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let gs: Vec<Grasp> = grasps.iter().map(grasp_of).collect::<PyResult<_>>()?;
     let o = options_of(options)?;
     check_friction(&hand.inner, &o)?;
+    let mut unmoved = Perturbation::none();
+    match up.as_deref() {
+        Some(&[x, y, z]) => unmoved.frame = ErrorFrame::new(Vector3::new(x, y, z), Point3::origin()).map_err(value_error)?,
+        Some(_) => return Err(PyValueError::new_err("up must have 3 values")),
+        None => {}
+    }
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
-    let results: Vec<_> =
-        py.allow_threads(|| gs.par_iter().map(|g| core_simulate(&h, &ob, g, &Perturbation::none(), &o)).collect());
+    let results: Vec<_> = py.allow_threads(|| gs.par_iter().map(|g| core_simulate(&h, &ob, g, &unmoved, &o)).collect());
     results.iter().map(|r| result_dict(py, r, &hand.inner)).collect()
 }
 

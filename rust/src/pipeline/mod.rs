@@ -8,6 +8,7 @@
 //! - [`close`]: phase 3 (closing with breakaway);
 //! - [`simulate`]: one full simulation, its options, statuses and result;
 //! - [`collision`]: continuous collision of one link with the object;
+//! - [`support`]: the support plane (table) as a half-space, for legality tests;
 //! - `scene`: the obstacles, the hand state and the hand/finger motion casts the phases share.
 
 pub mod approach;
@@ -17,10 +18,12 @@ pub mod grasp;
 pub mod preshape;
 pub(crate) mod scene;
 pub mod simulate;
+pub mod support;
 
 pub use close::FingerStop;
 pub use grasp::{ErrorFrame, Grasp, GraspError, Perturbation, PlannedContact};
 pub use scene::{SUPPORT_PLANE_HALF_EXTENT_M, SUPPORT_PLANE_THICKNESS_M};
+pub use support::SupportPlane;
 pub use simulate::{link_friction, simulate, FingerResult, Friction, Phase2b, PhaseTimes, SimContact, SimOptions, SimResult, SimStatus};
 
 #[cfg(test)]

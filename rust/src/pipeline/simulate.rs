@@ -31,6 +31,7 @@ use super::close::{phase3_close, CloseOutcome, FingerStop};
 use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
+use super::support::SupportPlane;
 use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA, MAX_CONE_EDGES};
 use crate::hand::{static_friction, HandModel, Material};
@@ -117,7 +118,8 @@ pub enum SimStatus {
     Ok,
     /// The pipeline ran but the final hand touches nothing (epsilon = -inf, no force closure).
     NoContact,
-    /// The initial pose (phase 1a) already collides (only possible with the support plane).
+    /// The initial pose (phase 1a) already touches the support plane or reaches below it (only
+    /// possible with the support plane).
     InitialPoseInCollision,
     /// The grasp, perturbation or options are invalid (non-finite, wrong DOF count, ...).
     InvalidInput,
@@ -352,7 +354,9 @@ fn simulate_inner(
         }
     }
     if scene.table.is_some() {
-        match hand_touches(&scene, &state, 1) {
+        // The half-space too: a hand wholly under the thin table box is no less illegal.
+        let below = table_up.and_then(|u| SupportPlane::under(obj, &u)).is_some_and(|p| p.hand_penetrates(hand, &state.palm, &state.poses));
+        match hand_touches(&scene, &state, 1).map(|t| t || below) {
             Ok(true) => {
                 let mut r = SimResult::failed(
                     SimStatus::InitialPoseInCollision,

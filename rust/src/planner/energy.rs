@@ -13,8 +13,10 @@
 //! - guided potential quality (`GuidedPotentialQualityEnergy`, the planner dialog's default):
 //!   the potential-quality energy where it is not positive, the contact energy where it is.
 //!
-//! A state is legal when no hand link interpenetrates the object (GraspIt!'s
-//! `noCollision`; hand self-collision is not modelled, see the planner's docs).
+//! A state is legal when no hand link interpenetrates the object nor, with a support plane,
+//! reaches below the table (GraspIt!'s `SearchEnergy::legal` is `World::noCollision(hand)`:
+//! any collision of a hand link with any other body, obstacles such as a table included;
+//! hand self-collision is not modelled, see the planner's docs).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::BoundingVolume;
@@ -23,6 +25,7 @@ use parry3d_f64::query::{intersection_test, PointQuery};
 use crate::hand::HandModel;
 use crate::object::GraspObject;
 use crate::pipeline::scene::part_enclosed;
+use crate::pipeline::SupportPlane;
 
 /// GraspIt!'s potential-quality cut-off distance (mm).
 pub const POTENTIAL_MAX_DISTANCE_MM: f64 = 50.0;
@@ -235,10 +238,19 @@ pub fn force_epsilon_3d(points: &[Point3<f64>]) -> f64 {
 }
 
 /// Every energy term of the hand at palm pose `palm` and DOFs `dofs`, or `None` when the
-/// configuration is illegal (interpenetration, or DOFs the hand rejects).
-pub fn analyze(hand: &HandModel, obj: &GraspObject, palm: &Isometry3<f64>, dofs: &[f64]) -> Option<EnergyTerms> {
+/// configuration is illegal (interpenetration of the object, any link reaching below the
+/// support plane `table` when there is one, or DOFs the hand rejects). The table is only an
+/// obstacle: the energies are measured to the object alone (GraspIt!'s energies measure
+/// the virtual contacts to the target object, its legality test is any collision).
+pub fn analyze(
+    hand: &HandModel,
+    obj: &GraspObject,
+    palm: &Isometry3<f64>,
+    dofs: &[f64],
+    table: Option<&SupportPlane>,
+) -> Option<EnergyTerms> {
     let poses = hand.link_poses(dofs).ok()?;
-    if hand_collides(hand, obj, palm, &poses) {
+    if table.is_some_and(|t| t.hand_penetrates(hand, palm, &poses)) || hand_collides(hand, obj, palm, &poses) {
         return None;
     }
     let contacts = contact_terms(hand, obj, palm, &poses);

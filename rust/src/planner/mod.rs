@@ -10,18 +10,25 @@
 //! [`plan`] runs independent annealing chains (rayon, one seed each), keeps each chain's list
 //! of the 20 best distinct states (GraspIt!'s `BEST_LIST_SIZE`, distance 0.2), and [`final_grasps`]
 //! closes the hand from each pre-grasp (phase 3 with breakaway, the CGDB's final grasp).
+//!
+//! Table-aware planning (`PlannerOptions::support_up`): the object rests on a support plane
+//! in the stable pose `support_up` names and the table is an obstacle, as a table body in a
+//! GraspIt! world is: `SearchEnergy::legal` rejects any state in which the hand collides
+//! with anything (`World::noCollision(hand)`), while the energies (and the final grasp's
+//! contacts) are measured to the target object only. The table is the half-space below the
+//! plane through the object's lowest vertex ([`SupportPlane`]).
 //! Deterministic for a seed whatever the thread count.
 
 pub mod energy;
 pub mod search;
 pub mod sim_ann;
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 
 use crate::hand::HandModel;
 use crate::object::GraspObject;
-use crate::pipeline::{simulate, Grasp, Perturbation, SimOptions, SimResult};
+use crate::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SupportPlane};
 pub use energy::EnergyType;
 use search::{approach_frame, SearchState};
 pub use sim_ann::AnnealParams;
@@ -48,6 +55,11 @@ pub struct PlannerOptions {
     /// failed step does not advance the schedule; GraspIt!'s dialog has no such guard, the
     /// headless harness uses 4).
     pub max_loops_per_step: u64,
+    /// The support surface's normal (object frame) when the object rests on a table: the
+    /// table ([`SupportPlane::under`] the object) is an obstacle, every state with a link
+    /// below it is illegal, and the final grasps close on it. `None`: no table (GraspIt!'s
+    /// CGDB worlds held the object alone).
+    pub support_up: Option<Vector3<f64>>,
 }
 
 impl Default for PlannerOptions {
@@ -59,6 +71,7 @@ impl Default for PlannerOptions {
             runs: 1,
             seed: 0,
             max_loops_per_step: 4,
+            support_up: None,
         }
     }
 }
@@ -105,6 +118,13 @@ pub enum PlanError {
     BadOptions(String),
 }
 
+/// The table of a planning call, checked.
+fn table_of(obj: &GraspObject, opts: &PlannerOptions) -> Result<Option<SupportPlane>, PlanError> {
+    opts.support_up
+        .map(|u| SupportPlane::under(obj, &u).ok_or_else(|| PlanError::BadOptions(format!("support_up must be a non-zero finite vector, got {u:?}"))))
+        .transpose()
+}
+
 impl std::fmt::Display for PlanError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -137,6 +157,7 @@ fn add_unique(list: &mut Vec<SearchState>, s: SearchState, max_radius_m: f64) ->
 /// (lowest energy first) and counters.
 pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: u64) -> Result<(Vec<SearchState>, PlanStats), PlanError> {
     let mut current = SearchState::initial(hand).ok_or(PlanError::NoEigengrasps)?;
+    let table = table_of(obj, opts)?;
     if hand.virtual_contacts().is_empty() {
         return Err(PlanError::NoVirtualContacts);
     }
@@ -153,7 +174,7 @@ pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: 
         let r = iterate(&opts.anneal, &mut k, &mut current, &mut rng, |s| {
             stats.evaluations += 1;
             let dofs = hand.eigengrasp_dofs(&s.amplitudes())?;
-            let terms = energy::analyze(hand, obj, &s.palm_pose(&approach), &dofs)?;
+            let terms = energy::analyze(hand, obj, &s.palm_pose(&approach), &dofs, table.as_ref())?;
             stats.legal += 1;
             Some(terms.energy(opts.energy))
         });
@@ -191,6 +212,7 @@ pub fn plan(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions) -> Resul
             opts.anneal.k0, opts.runs, opts.max_steps
         )));
     }
+    table_of(obj, opts)?;
     let approach = approach_frame(hand);
     let runs: Vec<_> = (0..opts.runs).into_par_iter().map(|r| anneal(hand, obj, opts, run_seed(opts.seed, r))).collect();
     let mut out = Vec::new();
@@ -207,14 +229,25 @@ pub fn plan(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions) -> Resul
 }
 
 /// The final grasp of each pre-grasp: the hand closed from it (phase 3 with breakaway,
-/// GraspIt!'s autoGrasp), its contacts and epsilon, in parallel, in input order.
-pub fn final_grasps(hand: &HandModel, obj: &GraspObject, solutions: &[Solution], sim: &SimOptions) -> Vec<SimResult> {
-    let opts = SimOptions { from_pregrasp: true, ..*sim };
+/// GraspIt!'s autoGrasp), its contacts and epsilon, in parallel, in input order. With
+/// `support_up` the fingers close on the table too (it stops links, gives no grasp contacts).
+pub fn final_grasps(
+    hand: &HandModel,
+    obj: &GraspObject,
+    solutions: &[Solution],
+    sim: &SimOptions,
+    support_up: Option<Vector3<f64>>,
+) -> Vec<SimResult> {
+    let opts = SimOptions { from_pregrasp: true, support_plane: sim.support_plane || support_up.is_some(), ..*sim };
+    let mut pert = Perturbation::none();
+    if let Some(f) = support_up.and_then(|u| ErrorFrame::new(u, Point3::origin()).ok()) {
+        pert.frame = f;
+    }
     solutions
         .par_iter()
         .map(|s| {
             let g = Grasp { pregrasp_pose: s.palm_pose, pregrasp_dofs: s.dofs.clone(), final_dofs: None, planned_contacts: vec![] };
-            simulate(hand, obj, &g, &Perturbation::none(), &opts)
+            simulate(hand, obj, &g, &pert, &opts)
         })
         .collect()
 }
