@@ -54,6 +54,27 @@ def box_grasps(n: int = N_BOX_GRASPS) -> list[dict]:
              "pregrasp_dofs": [0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]} for k in range(n)]
 
 
+#: The lift scenario: a 8 cm cube, two top-down grasps, two trials each.
+LIFT_TRIALS = 2
+
+
+def lift_items() -> list:
+    """``[(object_id, GraspObject, [records])]`` for :func:`pfc_rs.lift.lift_grasps`."""
+    import math
+
+    from pfc_rs.pipeline import GraspObject, look_at_grasp, quaternion_wxyz
+
+    cube = GraspObject.from_mesh(trimesh.creation.box((0.08, 0.08, 0.08)), "cube", up=[0.0, 0.0, 1.0])
+    grasps = []
+    for k, roll in enumerate((0.0, math.pi / 2)):
+        g = look_at_grasp([0.0, 0.0, 0.04], [0, 0, 1], roll_rad=roll, standoff_m=0.01)
+        grasps.append(graspdb.Grasp(grasp_id=f"cube_top{k}", object_id="cube", hand="barrett_bh8_280",
+                                    pregrasp_position_m=tuple(g.pose[:3, 3]),
+                                    pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(g.pose[:3, :3])),
+                                    pregrasp_dofs=(0.0, 0.0, 0.0, 0.0)))
+    return [("cube", cube, grasps)]
+
+
 SIGINT_DRIVER = f"""
 import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
@@ -233,6 +254,19 @@ def main() -> None:
                         "--grid", "10", "5", "20", "10", "--ray", "-q"], check=True, env=dict(os.environ, RAY_ADDRESS=HEAD))
         report["cli_rerun_unchanged"] = len(manifests) == 2 and all(p.read_text() == t for p, t in manifests.items())
         report["n_grasps_db"] = len(graspdb.read_database(db))
+
+        # 6. The lift test in MuJoCo, one grasp per task (skipped without MuJoCo).
+        try:
+            from pfc_rs import lift
+
+            ray.init(address=HEAD, logging_level="ERROR")
+            t = time.perf_counter()
+            lift.lift_grasps(lift_items(), n_trials=LIFT_TRIALS, out_dir=out / "lift", executor="ray", progress=False,
+                             cache=out / "lift_cache")
+            report["lift_s"] = time.perf_counter() - t
+            ray.shutdown()
+        except ImportError as e:
+            report["lift_skipped"] = str(e)
     finally:
         (out / "report.json").write_text(json.dumps(report, indent=2))
         stop_cluster()

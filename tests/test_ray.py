@@ -198,3 +198,17 @@ def test_ray_executor_arguments_are_checked(local_box):
         evaluate("barrett", sc.box(), sc.box_grasps(1), sc.BOX_MODEL, executor="dask")
     with pytest.raises(ValueError, match="GridScene"):
         evaluate("barrett", grid.scene("barrett", sc.box()), sc.box_grasps(1), sc.BOX_MODEL, executor="ray", progress=False)
+
+
+def test_lift_on_the_cluster_equals_local_processes(cluster_runs, tmp_path):
+    """The MuJoCo lift trials, one grasp per Ray task over two nodes, are the local run's
+    (every column but the wall time)."""
+    rep = json.loads((cluster_runs / "report.json").read_text())
+    if "lift_skipped" in rep:
+        pytest.skip(rep["lift_skipped"])
+    from pfc_rs import lift
+
+    local = lift.lift_grasps(sc.lift_items(), n_trials=sc.LIFT_TRIALS, workers=1, progress=False, cache=tmp_path)
+    remote = pl.read_parquet(cluster_runs / "lift" / "trials.parquet")
+    assert remote.height == 2 * sc.LIFT_TRIALS
+    assert_frame_equal(remote.drop("wall_s"), local.drop("wall_s"))

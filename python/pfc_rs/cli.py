@@ -284,25 +284,29 @@ def _atomic_db(path: Path, grasps: list) -> None:
 
 
 def _plan(objs: dict[str, Any], k: int, seed: int, quiet: bool, method: str = "eigengrasp",
-          cache: Path | None = None, table: bool = False) -> list:
+          cache: Path | None = None, table: bool = False, runs: int = 1) -> list:
     """Plan every object, objects in parallel (one per core; the planner releases the GIL),
     in the objects' order whatever finishes first. ``cache``: a directory of per-object
     databases; an object already planned there (same method, seed and table) is read, not
-    planned. ``table``: plan on each object's support plane (``plan(support_plane=True)``)."""
+    planned. ``table``: plan on each object's support plane (``plan(support_plane=True)``);
+    ``runs``: the Eigengrasp planner's annealing runs per object."""
     import concurrent.futures as cf
 
     from pfc_rs import graspdb
-    from pfc_rs.planner import plan
+    from pfc_rs.planner import EigengraspOptions, plan
     from pfc_rs.progress import Progress
 
     hand = _hand()
 
     def one(oid: str, obj) -> tuple[list, float, bool]:
-        f = None if cache is None else cache / f"{oid}.{method}.seed{seed}.k{k}{'.table' if table else ''}.parquet"
+        tag = ("" if runs == 1 or method != "eigengrasp" else f".runs{runs}") + (".table" if table else "")
+        f = None if cache is None else cache / f"{oid}.{method}.seed{seed}.k{k}{tag}.parquet"
         if f is not None and f.exists():
             return graspdb.read_database(f), 0.0, True
         t = time.perf_counter()
-        gs = plan(hand, obj, n_grasps=k, seed=seed, method=method, object_id=oid, quiet=True, support_plane=table or None)
+        opts = EigengraspOptions(runs=runs) if method == "eigengrasp" and runs != 1 else None
+        gs = plan(hand, obj, n_grasps=k, seed=seed, method=method, object_id=oid, quiet=True, support_plane=table or None,
+                  options=opts)
         if f is not None:
             _atomic_db(f, gs) if gs else None
         return gs, time.perf_counter() - t, False
@@ -577,6 +581,9 @@ def cli() -> None:
 _quiet = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 _planner_opt = click.option("--planner", "planner", type=click.Choice(["eigengrasp", "sampling"]), default="eigengrasp",
                             show_default=True, help="Grasp planner: GraspIt!'s Eigengrasp planner (the CGDB's) or the sampling planner.")
+_runs_opt = click.option("--planner-runs", "planner_runs", type=click.IntRange(1, 64), default=1, show_default=True,
+                         help="Independent annealing runs per object (Eigengrasp planner; GraspIt!'s: 1). On a table "
+                              "more runs find grasps on more flat objects.")
 _table_opt = click.option("--table", "table", is_flag=True,
                           help="Plan on a table: the object rests on its support plane (normal --up, else its most "
                                "probable stable pose), the hand may not reach below it, and every later step (grid, "
@@ -624,9 +631,11 @@ def _mesh_opts(recorded: bool):
 @_grid_opt
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed.")
 @_planner_opt
+@_runs_opt
 @_table_opt
 @_quiet
-def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner: str, table: bool, quiet: bool) -> None:
+def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner: str, planner_runs: int, table: bool,
+         quiet: bool) -> None:
     """The paper's study in miniature on the built-in objects: plan, evaluate, rank, report."""
     from pfc_rs import analysis, datasets
     from pfc_rs.pipeline import GraspObject
@@ -634,7 +643,7 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
     t0 = time.perf_counter()
     model = _error_model(full, grid)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in datasets.default_objects()[:n_objects]}
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table, runs=planner_runs), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on the built-in objects")
     out.mkdir(parents=True, exist_ok=True)
@@ -642,7 +651,8 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
     run = out / "run"
     res = _evaluate(grasps, objs, run, model, "fc", quiet,
                     {"database": str((out / "grasps.parquet").resolve()), "objects": "built-in", "planner": planner,
-                     "planner_seed": seed, "k": k, **({"table": True} if table else {})},
+                     "planner_seed": seed, "k": k, **({"table": True} if table else {}),
+                     **({"planner_runs": planner_runs} if planner_runs != 1 else {})},
                     fresh_on_other_db=True)
     ranked = analysis.rank(res, "pfc")
     ranked.write_csv(out / "grasps.csv")
@@ -667,13 +677,14 @@ def demo(out: Path, k: int, n_objects: int, full: bool, grid, seed: int, planner
 @_grid_opt
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner and object-set seed.")
 @_planner_opt
+@_runs_opt
 @click.option("--ray", "ray_address", default=None, is_flag=False, flag_value="", metavar="[ADDRESS]",
               help="Evaluate on a Ray cluster (ADDRESS host:port, 'auto', or nothing for Ray's default).")
 @click.option("--cpus-per-task", type=click.IntRange(1, 1024), default=1, show_default=True, help="CPUs per Ray task.")
 @_table_opt
 @_quiet
-def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_address: str | None, cpus_per_task: int,
-          table: bool, quiet: bool) -> None:
+def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, planner_runs: int, ray_address: str | None,
+          cpus_per_task: int, table: bool, quiet: bool) -> None:
     """The paper's experiment at full scale: the top K grasps of each of N tools by the
     Eigengrasp planner, every grasp over the paper's 18,081-pose grid (--grid for another),
     ranked by epsilon and by P(fc); statistics beside the paper's, with the distributions
@@ -686,7 +697,7 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     tools = datasets.tools(n_objects, seed=seed)
     objs = {b.name: GraspObject.from_mesh(b.mesh, b.name, up=b.up) for b in tools}
     out.mkdir(parents=True, exist_ok=True)
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner, cache=out / "plan", table=table), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, cache=out / "plan", table=table, runs=planner_runs), objs)
     t_plan = time.perf_counter() - t0
     if not grasps:
         raise PfcError("the planner found no force-closure grasp on any object")
@@ -694,7 +705,8 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
     missing = [oid for oid in objs if not any(g.object_id == oid for g in grasps)]
     res = _evaluate(grasps, objs, out / "run", model, "fc", quiet,
                     {"database": str((out / "grasps.parquet").resolve()), "objects": f"datasets.tools({n_objects}, seed={seed})",
-                     "planner": planner, "planner_seed": seed, "k": k, **({"table": True} if table else {})},
+                     "planner": planner, "planner_seed": seed, "k": k, **({"table": True} if table else {}),
+                     **({"planner_runs": planner_runs} if planner_runs != 1 else {})},
                     ray_address=ray_address, cpus_per_task=cpus_per_task)
     t_eval = time.perf_counter() - t0 - t_plan
     analysis.rank(res, "pfc").write_csv(out / "grasps.csv")
@@ -736,10 +748,11 @@ def study(out: Path, n_objects: int, k: int, grid, seed: int, planner: str, ray_
 @click.option("-k", "--grasps", "k", type=click.IntRange(1, 100), default=5, show_default=True, help="Grasps per object.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Planner seed (results are reproducible).")
 @_planner_opt
+@_runs_opt
 @_table_opt
 @_quiet
 def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | None, up, allow_open: bool,
-         allow_any_size: bool, k: int, seed: int, planner: str, table: bool, quiet: bool) -> None:
+         allow_any_size: bool, k: int, seed: int, planner: str, planner_runs: int, table: bool, quiet: bool) -> None:
     """Plan the top K force-closure grasps of each MESH into a grasp database.
 
     The object id of each grasp is the mesh file's stem (mug.stl -> mug); `pfc evaluate
@@ -763,7 +776,7 @@ def plan(meshes: tuple[Path, ...], out: Path, units: str | None, scale: float | 
             objs[str(m)] = _builtin(str(m))
         else:
             raise PfcError(f"mesh {m}: no such file (nor a built-in object name)")
-    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table), objs)
+    grasps = _stamp(_plan(objs, k, seed, quiet, planner, table=table, runs=planner_runs), objs)
     if not grasps:
         raise PfcError("the planner found no force-closure grasp; nothing written")
     _atomic_db(out, grasps)
@@ -977,9 +990,12 @@ def _rewrite_run_report(run: Path, results, objs: dict, grasps: list, quiet: boo
               help="Object density in kg/m^3 (default: LiftOptions.density_kg_m3, 500).")
 @click.option("--render/--no-render", "render", default=True, show_default=True,
               help="Render a held and a failed trial (headless; skipped with a message without OpenGL).")
+@click.option("--ray", "ray_address", default=None, is_flag=False, flag_value="", metavar="[ADDRESS]",
+              help="Run the trials on a Ray cluster, one grasp per task (ADDRESS host:port, 'auto', or nothing for "
+                   "Ray's default); the same results as local processes.")
 @_quiet
 def lift_cmd(source: Path, objects_dir: Path | None, out: Path | None, n_trials: int, which: str | None, seed: int,
-             workers: int | None, density: float | None, render: bool, quiet: bool) -> None:
+             workers: int | None, density: float | None, render: bool, ray_address: str | None, quiet: bool) -> None:
     """The paper's lift test (Sec. IV) in MuJoCo, on a P(fc) run (RUN) or a grasp database (DB).
 
     Each grasp is executed in physics on its object resting on a table under pose errors
@@ -1014,7 +1030,8 @@ def lift_cmd(source: Path, objects_dir: Path | None, out: Path | None, n_trials:
         trials, _ = lifting.run_lift(grasps, objs, out, results=results, which=which or ("best" if results is not None else "all"),
                                      options=options, n_trials=n_trials, seed=seed, workers=workers,
                                      progress=False if quiet else None, meta={"source": str(source.resolve()),
-                                                                               "database": str(db.resolve())})
+                                                                               "database": str(db.resolve())},
+                                     **({} if ray_address is None else {"executor": "ray", "address": ray_address or None}))
     except ImportError as e:
         raise PfcError(f"{e} (pip install \"pfc_rs[lift]\")") from None
     wall = time.perf_counter() - t0

@@ -265,7 +265,8 @@ def scene_xml(desc: dict, object_parts: list, mass: float, com, inertia, o: Lift
 </mujoco>"""
 
 
-def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hull_only: bool = False) -> Scene:
+def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hull_only: bool = False,
+                parts: list | None = None) -> Scene:
     """The scene for ``hand`` (a :class:`pfc_rs.pipeline.Hand`) and ``obj`` (a
     :class:`pfc_rs.pipeline.GraspObject`: its repaired, watertight mesh in metres, resting on
     the table with its ``up`` axis), the same pair the kinematic pipeline simulates.
@@ -273,14 +274,21 @@ def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hu
     Mass: ``options.mass_kg``, else ``density_kg_m3`` x the mesh volume; centre of mass and
     inertia from the mesh. ``hull_only``: the object's convex hull as its one collision part
     (no CoACD; the table height is the same): enough for checks of the hand against the
-    table. Raises ValueError for a mesh that is not a closed volume."""
+    table. ``parts``: the object's convex parts as :func:`decompose` gives them (computed
+    elsewhere, e.g. on a Ray driver, so every node simulates the same geometry). Raises
+    ValueError for a mesh that is not a closed volume."""
     import mujoco
 
     o = options or LiftOptions()
     mesh, up = obj.loaded.mesh, obj.up
     if not mesh.is_volume:
         raise ValueError("the lift test needs a watertight mesh with positive volume (its mass and inertia come from it)")
-    parts = [np.asarray(mesh.convex_hull.vertices, dtype=np.float64)] if hull_only else decompose(mesh, o, cache)
+    if parts is not None:
+        parts = [np.asarray(p, dtype=np.float64) for p in parts]
+    elif hull_only:
+        parts = [np.asarray(mesh.convex_hull.vertices, dtype=np.float64)]
+    else:
+        parts = decompose(mesh, o, cache)
     r = up_to_z(up)
     low = min(float((p @ r.T)[:, 2].min()) for p in parts)
     w = np.eye(4)

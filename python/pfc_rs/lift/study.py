@@ -71,7 +71,7 @@ def task_key(options: LiftOptions, loaded, grasp, errors: np.ndarray) -> str:
 _SCENES: dict = {}
 
 
-def _scene_for(loaded, options: LiftOptions, cache):
+def _scene_for(loaded, options: LiftOptions, cache, parts=None):
     from pfc_rs.lift.scene import build_scene, mesh_digest
     from pfc_rs.pipeline import GraspObject, Hand
 
@@ -79,14 +79,14 @@ def _scene_for(loaded, options: LiftOptions, cache):
     if key not in _SCENES:
         _SCENES.clear()  # objects come in order: keep one
         hand, obj = Hand.barrett(), GraspObject(loaded)
-        _SCENES[key] = (hand, obj, build_scene(hand, obj, options, cache=cache))
+        _SCENES[key] = (hand, obj, build_scene(hand, obj, options, cache=cache, parts=parts))
     return _SCENES[key]
 
 
-def _run_task(loaded, object_id: str, grasp, errors: np.ndarray, options: LiftOptions, cache) -> list[dict]:
+def _run_task(loaded, object_id: str, grasp, errors: np.ndarray, options: LiftOptions, cache, parts=None) -> list[dict]:
     from pfc_rs.lift.trial import run_trial
 
-    hand, obj, scene = _scene_for(loaded, options, cache)
+    hand, obj, scene = _scene_for(loaded, options, cache, parts)
     rows = []
     for i, (dx, dy, dt) in enumerate(errors):
         r = run_trial(scene, hand, obj, grasp, (dx * 1e-3, dy * 1e-3, np.radians(dt)))
@@ -107,8 +107,62 @@ def _write(path: Path, df: pl.DataFrame) -> None:
     os.replace(tmp, path)
 
 
+#: Executors of :func:`lift_grasps`: processes on this machine, or tasks on a Ray cluster.
+EXECUTORS = ("local", "ray")
+#: Ray tasks in flight per cluster CPU (keeps every worker busy between results).
+RAY_IN_FLIGHT_PER_CPU = 2
+
+
+def _run_ray(todo: list, o: LiftOptions, cache, parts: dict, address: str | None, finish) -> None:
+    """Every task of ``todo`` on a Ray cluster, one grasp per task (one CPU each): the
+    object's mesh and convex parts are put in the object store once, so every node simulates
+    the driver's decomposition, and results are recorded by the driver as they arrive (the
+    same parts files as a local run). Connects to ``address`` (None: Ray's default) unless
+    Ray is initialised already; disconnects afterwards only if it connected."""
+    import logging
+
+    try:
+        import ray
+    except ImportError:
+        raise ImportError('executor="ray" needs Ray: pip install "pfc_rs[ray]" (or ray>=2.40)') from None
+    connected = not ray.is_initialized()
+    if connected:
+        try:
+            ray.init(address=address, logging_level=logging.WARNING)
+        except ConnectionError:
+            where = f"at {address!r}" if address not in (None, "auto") else "running on this machine"
+            raise ConnectionError(f"no Ray cluster {where}: start one (`ray start --head`), give its address "
+                                  "(--ray HOST:PORT), or give --ray without an address to start a local one") from None
+    try:
+        task = ray.remote(_run_task).options(num_cpus=1, max_retries=5, retry_exceptions=False)
+        refs: dict[int, tuple] = {}
+        for t in todo:
+            k = id(t[2])
+            if k not in refs:
+                refs[k] = (ray.put(t[2].loaded), ray.put(parts[k]))
+        window = RAY_IN_FLIGHT_PER_CPU * max(1, int(ray.cluster_resources().get("CPU", 1)))
+        queue, pending = list(todo), {}
+        try:
+            while queue or pending:
+                while queue and len(pending) < window:
+                    t = queue.pop(0)
+                    lo, pa = refs[id(t[2])]
+                    pending[task.remote(lo, t[1], t[3], t[4], o, cache, pa)] = t
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for r in ready:
+                    finish(pending.pop(r), ray.get(r))
+        except BaseException:
+            for r in pending:
+                ray.cancel(r, force=True)
+            raise
+    finally:
+        if connected:
+            ray.shutdown()
+
+
 def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10, seed: int = 0, out_dir=None,
-                workers: int | None = None, progress: bool | None = None, cache=None) -> pl.DataFrame:
+                workers: int | None = None, progress: bool | None = None, cache=None, executor: str = "local",
+                address: str | None = None) -> pl.DataFrame:
     """Lift trials of many grasps; returns one row per trial (columns: object, grasp_id,
     trial, dx_mm, dy_mm, dtheta_deg, then :func:`pfc_rs.lift.run_trial`'s record).
 
@@ -118,7 +172,9 @@ def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10
     in this process); each grasp's trials run in one process, in order, so results do not
     depend on ``workers``. ``out_dir``: write and reuse ``parts/`` there (resumable; see
     the module doc) and ``trials.parquet``. ``cache``: the CoACD cache directory
-    (:func:`pfc_rs.lift.scene.cache_dir`)."""
+    (:func:`pfc_rs.lift.scene.cache_dir`). ``executor="ray"``: one task per grasp on a Ray
+    cluster at ``address`` (None: Ray's default) instead of local processes; the same
+    trials, bit for bit (every node gets this process's convex decomposition)."""
     from pfc_rs.lift.scene import decompose
     from pfc_rs.progress import Progress
 
@@ -140,12 +196,12 @@ def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10
             except Exception:  # noqa: BLE001 - a damaged part is recomputed
                 pass
         todo.append(t)
-    seen = set()
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    parts: dict[int, list] = {}
     for _, _, obj, _, _ in todo:  # decompose once, here, so workers only read the cache
-        k = id(obj)
-        if k not in seen:
-            seen.add(k)
-            decompose(obj.loaded.mesh, o, cache)
+        if id(obj) not in parts:
+            parts[id(obj)] = decompose(obj.loaded.mesh, o, cache)
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     with Progress(len(tasks) * n_trials, "trials", quiet=(not progress) if progress is not None else None) as bar:
         bar.update(len(done) * n_trials)
@@ -157,7 +213,9 @@ def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10
             done[t[0]] = df
             bar.update(n_trials)
 
-        if n_workers == 1:
+        if executor == "ray" and todo:
+            _run_ray(todo, o, cache, parts, address, finish)
+        elif n_workers == 1:
             for t in todo:
                 finish(t, _run_task(t[2].loaded, t[1], t[3], t[4], o, cache))
         else:
@@ -221,12 +279,13 @@ def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best
 
 def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | None = None, which: str = "best",
              options: LiftOptions | None = None, n_trials: int = 10, seed: int = 0, workers: int | None = None,
-             progress: bool | None = None, cache=None, meta: dict | None = None) -> tuple[pl.DataFrame, pl.DataFrame]:
+             progress: bool | None = None, cache=None, meta: dict | None = None, executor: str = "local",
+             address: str | None = None) -> tuple[pl.DataFrame, pl.DataFrame]:
     """The lift study of a grasp database (``grasps``, records) on ``objects``
     (``{object_id: GraspObject}``), optionally with its P(fc) ``results``: selects the grasps
     (:func:`select_grasps`), runs :func:`lift_grasps` into ``out_dir`` and writes
     ``grasps.parquet`` (per-grasp summary, :func:`pfc_rs.lift.summarize`) and ``lift.json``.
-    Returns (trials, grasp summary)."""
+    ``executor``/``address``: as :func:`lift_grasps`. Returns (trials, grasp summary)."""
     from pfc_rs import graspdb
     from pfc_rs.lift.analysis import summarize
 
@@ -255,7 +314,8 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
                                                         - set(by_obj)), **(meta or {})}
     _write_json(out / CONFIG_FILE, dict(config, status="partial"))
     trials = lift_grasps([(oid, objects[oid], gs) for oid, gs in by_obj.items()], o, n_trials=n_trials, seed=seed,
-                         out_dir=out, workers=workers, progress=progress, cache=cache)
+                         out_dir=out, workers=workers, progress=progress, cache=cache, executor=executor,
+                         address=address)
     # Without a P(fc) run the database's planned epsilon still goes beside each grasp.
     known = results if results is not None else pl.DataFrame(
         {"grasp_id": [g.grasp_id for g in chosen], "planned_epsilon": [g.planned_epsilon for g in chosen]},
