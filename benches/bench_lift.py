@@ -3,9 +3,9 @@ the paper-scale lift study (96 objects x 2 grasps x 10 trials).
 
     python benches/bench_lift.py [--objects drill mug hammer] [--grasps 2] [--trials 5] [--json out.json]
 
-For each object: ``--grasps`` grasps that clear the table (most of the Eigengrasp
-planner's do not: it knows no table; so the planner's reachable ones, then top-down grasps
-over the object's centre at rolls 0, 90, 45 deg, palm 3 cm above its top), then
+For each object: ``--grasps`` grasps planned on the table (the Eigengrasp planner with
+``support_plane=True``, ``--planner-runs`` runs; top-down grasps over the object's centre at
+rolls 0, 90, 45 deg, palm 3 cm above its top, fill in when it finds fewer), then
 ``--trials`` pose errors per grasp, one process (single core). Reported: CoACD time (first
 decomposition, not cached: a temporary cache), convex parts, scene build time, per trial
 wall time, simulated time, steps per second, contacts at the end, successes; and the
@@ -29,7 +29,7 @@ from pfc_rs.lift.scene import decompose
 from pfc_rs import graspdb
 from pfc_rs.lift.trial import table_reachable
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
-from pfc_rs.planner import plan
+from pfc_rs.planner import EigengraspOptions, plan
 
 
 def top_grasps(obj, name: str, n: int) -> list:
@@ -39,7 +39,7 @@ def top_grasps(obj, name: str, n: int) -> list:
     out = []
     for k, roll in enumerate((0.0, math.pi / 2, math.pi / 4)[:n]):
         g = look_at_grasp([c[0], c[1], hi[2]], [0, 0, 1], roll_rad=roll, standoff_m=0.03)
-        out.append(graspdb.Grasp(grasp_id=f"{name}_top{k}", object_id=name, hand="barrett",
+        out.append(graspdb.Grasp(grasp_id=f"{name}_top{k}", object_id=name, hand="barrett_bh8_280",
                                  pregrasp_position_m=tuple(g.pose[:3, 3]),
                                  pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(g.pose[:3, :3])),
                                  pregrasp_dofs=(0.0, 0.0, 0.0, 0.0)))
@@ -51,6 +51,7 @@ def main() -> None:
     ap.add_argument("--objects", nargs="+", default=["drill", "mug", "hammer"])
     ap.add_argument("--grasps", type=int, default=2)
     ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--planner-runs", type=int, default=4)
     ap.add_argument("--json", default=None)
     ap.add_argument("--cache", default=None, help="CoACD cache (default: a temporary one, so CoACD is timed)")
     args = ap.parse_args()
@@ -67,7 +68,8 @@ def main() -> None:
             t = time.perf_counter()
             scene = lift.build_scene(hand, obj, cache=cache)
             t_build = time.perf_counter() - t
-            planned = plan(hand, obj, 5, seed=0, object_id=name, quiet=True)
+            planned = plan(hand, obj, 5, seed=0, object_id=name, quiet=True, support_plane=True,
+                           options=EigengraspOptions(runs=args.planner_runs))
             grasps = [g for g in planned if table_reachable(scene, hand, obj, g)][:args.grasps]
             n_planned_ok = len(grasps)
             grasps += top_grasps(obj, name, args.grasps - len(grasps))
@@ -89,6 +91,7 @@ def main() -> None:
                    "sim_s_per_trial": float(np.mean([r["sim_time_s"] for r in recs])),
                    "steps_per_s": float(sum(r["steps"] for r in recs) / sum(walls)),
                    "mean_contacts_end": float(np.mean([r["n_contacts"] for r in recs])),
+                   "scene_geoms": int(scene.model.ngeom),
                    "successes": int(sum(r["success"] for r in recs))}
             rows.append(row)
             print(f"{name}: {row['triangles']} triangles, {row['convex_parts']} convex parts (CoACD {t_coacd:.1f} s, "
@@ -96,7 +99,7 @@ def main() -> None:
                   f"({1 / row['median_trial_s']:.2f} trials/s/core; CPU {cpu:.2f} s/trial), "
                   f"{row['sim_s_per_trial']:.1f} s simulated, "
                   f"{row['steps_per_s']:.0f} steps/s, {row['mean_contacts_end']:.1f} contacts at the end, "
-                  f"{row['successes']}/{row['trials']} held ({n_planned_ok} of 5 planned grasps clear the table)", flush=True)
+                  f"{row['successes']}/{row['trials']} held ({n_planned_ok} table-aware planned grasps used)", flush=True)
     med = float(np.median(per_trial))
     print(f"CPU per trial (process time, includes the kinematic reference runs): {np.mean(cpus):.2f} s")
     cores = os.cpu_count() or 1
