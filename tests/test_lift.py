@@ -3,6 +3,7 @@ falls to the table and stays; a cube in a centred power grasp lifts in every tri
 that touches nothing lifts nothing; penetration and energy stay sane; a trial is a pure
 function of its inputs; the MuJoCo hand is the core's hand (forward kinematics agree)."""
 
+import json
 import math
 
 import numpy as np
@@ -262,3 +263,24 @@ def test_grasps_through_the_table_are_unreachable_and_fail(hand, cube):
     assert table_reachable(scene, hand, obj, power_grasp()) and not table_reachable(scene, hand, obj, below)
     r = lift.run_trial(scene, hand, obj, below)
     assert r["status"] == "initial_collision" and not r["success"]
+
+
+def test_demo_on_the_table_then_lift_fills_the_report(tmp_path):
+    """`pfc demo --table`: every planned grasp clears MuJoCo's table; `pfc lift RUN` then adds
+    the physics Table I to the demo's report, and `pfc report RUN` includes it too."""
+    from pfc_rs.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--table", "--out", str(out), "--n-objects", "3", "-k", "2", "--grid", "10", "10", "20", "20",
+                 "-q"]) == 0
+    grasps = graspdb.read_database(out / "grasps.parquet")
+    assert grasps and all(graspdb.support_plane(g) is not None for g in grasps)
+    assert main(["lift", str(out / "run"), "--trials", "1", "--workers", "1", "--no-render", "-q"]) == 0
+    cfg = json.loads((out / "run" / "lift" / "lift.json").read_text())
+    assert cfg["n_grasps_unreachable"] == 0 and cfg["objects_planned_on_table"]
+    s = pl.read_parquet(out / "run" / "lift" / "grasps.parquet")
+    assert s["table_reachable"].all()
+    assert "Lift test in physics" in (out / "report" / "report.html").read_text()
+    assert main(["report", str(out / "run"), "--out", str(tmp_path / "rep"), "-q"]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "Lift test in physics" in md and "figures/lift.png" in md and (tmp_path / "rep" / "figures" / "lift.png").exists()
