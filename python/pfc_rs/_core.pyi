@@ -112,7 +112,9 @@ def simulate_many(
     center: list[float] | None = None,
     options: dict | None = None,
 ) -> dict: ...
-def simulate_grasps(hand: Hand, obj: Object, grasps: list[dict], options: dict | None = None) -> list[dict]: ...
+def simulate_grasps(
+    hand: Hand, obj: Object, grasps: list[dict], options: dict | None = None, up: list[float] | None = None
+) -> list[dict]: ...
 
 # Eigengrasp planner (rust/bindings/src/planner.rs)
 PLANNER_MAX_STEPS: int
@@ -128,11 +130,20 @@ def plan_eigengrasp(
     seed: int = 0,
     energy: str = "guided_potential_quality",
     options: dict | None = None,
+    support_up: list[float] | None = None,
 ) -> dict: ...
 def planner_energy(
-    hand: Hand, obj: Object, palm_pose: NDArray[np.float64], dofs: NDArray[np.float64]
+    hand: Hand,
+    obj: Object,
+    palm_pose: NDArray[np.float64],
+    dofs: NDArray[np.float64],
+    support_up: list[float] | None = None,
 ) -> dict | None: ...
 def virtual_contacts(hand: Hand) -> dict: ...
+def support_plane_under(obj: Object, up: list[float]) -> tuple[list[float], float]: ...
+def hand_clearance(
+    hand: Hand, obj: Object, up: list[float], palm_pose: NDArray[np.float64], joints: NDArray[np.float64]
+) -> float: ...
 
 # pose-error grid (rust/bindings/src/grid.rs)
 STATUS_NAMES: list[str]

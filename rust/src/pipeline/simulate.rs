@@ -75,7 +75,9 @@ pub struct SimOptions {
     pub phase2b: Phase2b,
     /// Put a support plane (table) under the object, normal to the perturbation frame's up axis,
     /// touching the object's lowest vertex: a 2 m wide, 2 cm thick box the hand stops on (its
-    /// contacts do not enter the wrenches). Off by default, as in the paper's simulations.
+    /// contacts do not enter the wrenches); an initial pose touching the box or reaching below
+    /// its top plane (the half-space, [`super::SupportPlane`]) is `InitialPoseInCollision`.
+    /// Off by default, as in the paper's simulations.
     pub support_plane: bool,
     /// Compute epsilon (else only the contacts).
     pub compute_quality: bool,
