@@ -25,6 +25,9 @@ turned onto +z). The object rests on its lowest collision vertex, moved by the e
 sample (dx, dy along the object's x, y projected onto the table; dtheta about up through the
 planned contacts' centroid, else the centre of gravity: the same error frame as
 ``rust/src/pipeline/grasp.rs``). The hand follows the plan made for the unperturbed object.
+A grasp planned on a table (``plan(..., support_plane=True)``, ``--table``) was planned
+against this plane (its record's table must have the object's ``up``); its kinematic
+reference runs on the same table.
 
 Hand. A free body (the palm, with the fingers as hinge chains built from the DH chains,
 limits and convex parts of ``Hand.describe()``), welded to a mocap body whose pose the
