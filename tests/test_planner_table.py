@@ -133,8 +133,11 @@ def test_sampling_planner_on_a_table(hand, mug):
     offset = float((np.asarray(mug.mesh.vertices) @ up).min())
     opts = PlannerOptions(samples=80, refine_rounds=3, refine_keep=6)
     gs = plan(hand, mug, 2, seed=1, method="sampling", options=opts, quiet=True, support_plane=True)
+    assert gs
     for g in gs:
         assert graspdb.support_plane(g) is not None
+        pre = pose_matrix(g.pregrasp_position_m, g.pregrasp_quaternion_wxyz)
+        assert _lowest(hand, pre, hand._core.joint_values(np.asarray(g.pregrasp_dofs)), up) >= offset - 1e-9
         fin = pose_matrix(g.final_position_m, g.final_quaternion_wxyz)
         assert _lowest(hand, fin, g.metadata["final_joints"], up) >= offset - 1e-6
         r = replay(hand, mug, g)

@@ -36,7 +36,7 @@ kept only when the whole pipeline can start it: the hand at phase 1a's initial p
 the table too (GraspIt! checks only the states it visits; the pose-error pipeline starts
 backed off along the approach, and the error model's in-plane motions keep every height, so
 one check holds for every pose of the grid). The sampling planner runs every simulation on
-the table. Each record stores the table (:data:`pfc_rs.graspdb.SUPPORT_PLANE_KEY`), so the
+the table and rejects pre-grasps below it. Each record stores the table (:data:`pfc_rs.graspdb.SUPPORT_PLANE_KEY`), so the
 grid, :func:`replay` and the lift test use the same one.
 """
 
@@ -49,7 +49,7 @@ import numpy as np
 from pfc_rs import _core
 from pfc_rs.graspdb import HAND_SHA256_KEY, SUPPORT_PLANE_KEY, Grasp
 from pfc_rs.graspdb import support_plane as record_support_plane
-from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, quaternion_wxyz
+from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, pose_matrix, quaternion_wxyz
 from pfc_rs.progress import Progress
 
 
@@ -300,7 +300,19 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
     sim_opts, table = _table_options(up), _table_meta(obj, up)
 
     def simulate_all(grasps):
-        return _core.simulate_grasps(core_hand, core_obj, grasps, sim_opts, up)
+        results = _core.simulate_grasps(core_hand, core_obj, grasps, sim_opts, up)
+        if up is None:
+            return results
+        # On a table a pre-grasp below it is illegal, as in the Eigengrasp search (the
+        # pipeline would stop on the table short of it; the record would hold a pose no hand
+        # can take).
+        out = []
+        for g, r in zip(grasps, results):
+            pose = np.asarray(g["pose"]) if "pose" in g else pose_matrix(g["position"], g["quaternion"])
+            joints = core_hand.joint_values(np.asarray(g["dofs"], dtype=np.float64))
+            below = not _core.hand_clearance(core_hand, core_obj, up, pose, np.asarray(joints)) >= 0.0
+            out.append(dict(r, status="pregrasp_below_table", force_closure=False) if below else r)
+        return out
 
     with Progress(1 + opts.refine_rounds + 1, "planner rounds", quiet=quiet) as bar:
         cands = [_candidate(obj, rng, opts, hand) for _ in range(opts.samples)]
