@@ -245,8 +245,8 @@ def report_section(lift, figdir, *, renders: list | None = None, level: int = 2)
              f"{_f(opts.get('density_kg_m3'), 'g')} kg/m^3. Physics model: `pfc_rs.lift` (README).")
     if config.get("n_grasps_checked"):
         on_table = config.get("objects_planned_on_table") or []
-        why = (f"grasps of {len(on_table)} of the objects were planned on this table (plan --table)" if on_table
-               else "the planner knew no table (plan without --table)")
+        why = (f"the grasps of {len(on_table)} objects were planned on this table, plan --table" if on_table
+               else "the planner knew no table: plan without --table")
         setup += (f" {config['n_grasps_unreachable']} of {config['n_grasps_checked']} planned grasps would put the hand "
                   f"through the table ({why}); with --grasps best the two choices are made among "
                   f"the others, and {len(config.get('objects_without_reachable_grasp', []))} objects have none.")
