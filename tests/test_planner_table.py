@@ -162,3 +162,25 @@ def test_lift_scene_finds_table_grasps_reachable(hand, mug, mug_table):
 
     reach = reachability(mug_table, {"mug": mug})
     assert all(reach.values()), reach
+
+
+def _plan_on_table_subprocess(threads: int) -> str:
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json; from pfc_rs import datasets; from pfc_rs.pipeline import GraspObject, Hand;"
+            "from pfc_rs.planner import plan, EigengraspOptions;"
+            "b = datasets.get('mug'); o = GraspObject.from_mesh(b.mesh, 'mug', up=b.up);"
+            "gs = plan(Hand.barrett(), o, 3, seed=4, options=EigengraspOptions(max_steps=34000, runs=3), quiet=True,"
+            " support_plane=True);"
+            "print(json.dumps([g.to_dict() for g in gs]))")
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+
+
+def test_table_planning_is_deterministic_for_any_thread_count():
+    import json
+
+    one, two = _plan_on_table_subprocess(1), _plan_on_table_subprocess(2)
+    assert one == two and json.loads(one)
