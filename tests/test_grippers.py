@@ -474,3 +474,16 @@ def test_mjcf_mesh_fingers_match_the_urdf(tmp_path, box):
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
     r = simulate(b, obj, top_grasp(b), options={"phase2b": "never", "mu": 0.5})
     assert r.status == "ok" and set(r.contacts["links"]) == {1, 2} and r.force_closure
+
+
+def test_world_file_writes_prismatic_dofs_in_millimetres(gripper):
+    """GraspIt! keeps prismatic DOFs in mm: a world file of a gripper grasp writes the jaw
+    DOF times 1000, revolute DOFs (the Barrett's) stay radians."""
+    import re
+
+    from pfc_rs import graspit_io
+
+    g = Grasp.from_pose(top_pose(), [-0.03], hand=gripper)
+    text = graspit_io.world_xml(g, "box.xml", "jaw.xml", allow_other_hands=True, hand=gripper)
+    values = [float(v) for v in re.search(r"<dofValues>(.*?)</dofValues>", text).group(1).split()]
+    assert values == [-30.0]

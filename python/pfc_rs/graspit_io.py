@@ -418,6 +418,14 @@ def graspit_joint_values(dofs: Sequence[float], breakaway: Sequence[Sequence[flo
     return out
 
 
+def _prismatic_dofs(hand: Any, n: int) -> list[bool]:
+    """Which of ``n`` DOFs of ``hand`` (a ``pipeline.Hand`` or None: the Barrett's) drive
+    prismatic joints only (their values are lengths)."""
+    if hand is None:
+        return [False] * n
+    return [("min_m" in d) for d in hand.to_dict()["dofs"]][:n] + [False] * max(0, n - len(hand.to_dict()["dofs"]))
+
+
 def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FILE, *,
               state: str = "pregrasp",
               object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
@@ -444,10 +452,16 @@ def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FI
             bd = None if hand is None else [any(b for dd, _, b, *_ in hand._core.joints if dd == d)
                                             for d in range(len(dofs))]
             st = graspit_dof_state(fj, dofs, hj, bd)
+            mm = _prismatic_dofs(hand, len(dofs))
+            st = [(q * _MM_PER_M, [None if v is None else v * _MM_PER_M for v in bw]) if mm[k] else (q, bw)
+                  for k, (q, bw) in enumerate(st)]
             dof_text = _dof_state_text(st, _BARRETT_BREAKAWAY_DOFS if bd is None else bd)
     else:
         pos, quat, dofs = (grasp.pregrasp_position_m, grasp.pregrasp_quaternion_wxyz,
                            grasp.pregrasp_dofs)
+    # GraspIt! keeps a prismatic DOF in millimetres (its unit of length); ours are metres.
+    mm = _prismatic_dofs(hand, len(dofs))
+    dofs = [v * _MM_PER_M if mm[k] else v for k, v in enumerate(dofs)]
     if object_pose_mm is None:
         qo, to = np.array([1.0, 0.0, 0.0, 0.0]), np.asarray(DEFAULT_OBJECT_POSITION_MM, dtype=float)
     else:
