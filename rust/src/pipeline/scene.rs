@@ -474,6 +474,132 @@ const HULL_GJK_REL_TOL: f64 = 1e-2;
 const HULL_GJK_ABS_TOL_M: f64 = 0.5e-6;
 const HULL_GJK_MAX_ITERATIONS: usize = 32;
 
+/// Entry and exit (in `[0, s_max]`) of `s` with `lo <= s * rate <= hi`: the motion range over
+/// which two intervals on one axis overlap (`None` when they never do).
+#[inline]
+fn slab(lo: f64, hi: f64, rate: f64, s_max: f64) -> Option<(f64, f64)> {
+    let (a, b) = if rate == 0.0 {
+        if lo <= 0.0 && hi >= 0.0 {
+            return Some((0.0, s_max));
+        }
+        return None;
+    } else if rate > 0.0 {
+        (lo / rate, hi / rate)
+    } else {
+        (hi / rate, lo / rate)
+    };
+    let (a, b) = (a.max(0.0), b.min(s_max));
+    (a <= b).then_some((a, b))
+}
+
+/// A triangle dilated by the cube of half side `c` (object axes), as a GJK support map: it
+/// holds every point within `c` of the triangle and lies within `sqrt(3) c` of it.
+struct CubeDilated<'t> {
+    tri: &'t parry3d_f64::shape::Triangle,
+    c: f64,
+}
+
+impl parry3d_f64::shape::SupportMap for CubeDilated<'_> {
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        let s = |v: f64| if v >= 0.0 { self.c } else { -self.c };
+        self.tri.local_support_point(dir) + Vector3::new(s(dir.x), s(dir.y), s(dir.z))
+    }
+}
+
+/// Stop of a convex part translating from `pose` along the unit `dir` (object frame) toward
+/// the obstacle: the least `s` in `[0, s_max]` (metres) at which the part touches the mesh
+/// dilated by the cube of half side `c_m`, so that every configuration before it keeps a gap
+/// above `c_m` and the gap there lies in `[c_m, sqrt(3) c_m]` (up to `c_m / 20`, the slack
+/// of the pruning). `Ok(None)`: no contact over the range; `Err(())`: GJK failed on a
+/// triangle (the caller falls back to conservative advancement). One walk of the BVH: a node
+/// or triangle is opened only while the slabs of the swept part (its world box, its own box
+/// axes and, for a triangle, the triangle's normal) meet it before the best time so far;
+/// then GJK's ray cast on the (polyhedral) dilated triangle. It replaces the tens of
+/// advancement steps of a part that slides along the surface (each only as long as the gap).
+pub(crate) fn mesh_toi(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    dir: &Vector3<f64>,
+    s_max: f64,
+    c_m: f64,
+) -> Result<Option<f64>, ()> {
+    use parry3d_f64::query::gjk::{directional_distance, VoronoiSimplex};
+    let Some(sm) = shape.as_support_map() else { return Err(()) };
+    let mesh = obs.mesh();
+    // The dilation reaches c along the object axes and at most sqrt(3) c along any other.
+    let (c_axis, c_any) = (c_m, 3f64.sqrt() * c_m);
+    // A candidate that cannot beat the best by this much is skipped: it could only move the
+    // stop earlier by as much, and the gap there stays above c - eta (metres of travel).
+    let eta = c_m / 20.0;
+    let aabb = shape.compute_aabb(pose).loosened(c_axis);
+    let inv = pose.inverse();
+    let rot = inv.rotation.to_rotation_matrix().into_inner();
+    let tr = inv.translation.vector;
+    let local = shape.compute_local_aabb().loosened(c_any);
+    // The part moves by s * dl in its own (start) frame.
+    let dl = rot * dir;
+    let failed = std::cell::Cell::new(false);
+    // Lower bound on the time at which a box (centre c, half extents h; object frame) comes
+    // within the dilation of the part: the latest slab entry over the six axes, with the
+    // exit time (MAX: never within the range).
+    let box_toi = |c: Vector3<f64>, h: Vector3<f64>, best: f64| -> (f64, f64) {
+        let (mut enter, mut exit) = (0.0f64, best);
+        for a in 0..3 {
+            let Some((i, o)) = slab(c[a] - h[a] - aabb.maxs[a], c[a] + h[a] - aabb.mins[a], dir[a], exit) else { return (f64::MAX, 0.0) };
+            (enter, exit) = (enter.max(i), exit.min(o));
+        }
+        let cl = rot * c + tr;
+        for a in 0..3 {
+            let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
+            let Some((i, o)) = slab(cl[a] - e - local.maxs[a], cl[a] + e - local.mins[a], dl[a], exit) else { return (f64::MAX, 0.0) };
+            (enter, exit) = (enter.max(i), exit.min(o));
+        }
+        if enter > exit { (f64::MAX, 0.0) } else { (enter, exit) }
+    };
+    let node_cost = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> f64 {
+        let (c, h) = ((node.mins().coords + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        let enter = box_toi(c, h, best).0;
+        if enter >= best - eta { f64::MAX } else { enter }
+    };
+    let tri_cost = |tri: u32, best: f64| -> Option<f64> {
+        if failed.get() {
+            return None;
+        }
+        let t = mesh.triangle(tri);
+        let (lo, hi) = (t.a.coords.inf(&t.b.coords).inf(&t.c.coords), t.a.coords.sup(&t.b.coords).sup(&t.c.coords));
+        let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
+        if enter >= best - eta {
+            return None;
+        }
+        // One more separating axis, the triangle's normal: a part sliding along the surface
+        // never reaches the plane of the triangles it passes over (no GJK for them).
+        if let Some(n) = t.normal() {
+            let ext = |u: Vector3<f64>| u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords);
+            let (m_hi, m_lo) = (ext(*n), -ext(-*n));
+            let off = n.dot(&t.a.coords);
+            match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
+                Some((i, _)) if i.max(enter) < best - eta => {}
+                _ => return None,
+            }
+        }
+        let cube = CubeDilated { tri: &t, c: c_axis };
+        match directional_distance(pose, &cube, sm, dir, &mut VoronoiSimplex::new()) {
+            Some((s, ..)) if s > 0.0 => (s < best).then_some(s),
+            Some(_) => {
+                failed.set(true); // touching at the start: the caller's gap says otherwise
+                None
+            }
+            None => None,
+        }
+    };
+    let best = mesh.bvh().find_best(s_max, node_cost, tri_cost);
+    if failed.get() {
+        return Err(());
+    }
+    Ok(best.map(|(_, s)| s))
+}
+
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
 /// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
 pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, dist_m: f64, out: &mut Vec<u32>) {
@@ -610,6 +736,11 @@ fn cast_part(
     let mut trial: Option<(f64, f64, f64)> = None;
     // Last confirmed (t, gap lower bound): the observed closing rate picks the step length.
     let mut last: Option<(f64, f64)> = None;
+    // Translations: one time-of-impact query replaces the advancement steps once the part
+    // needs the mesh walks (`toi_tried`); `toi_from` is where it started, until the exact gap
+    // at its answer confirms it (an answer below the target is discarded, advancement redone).
+    let mut toi_tried = false;
+    let mut toi_from: Option<f64> = None;
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
         hint_slot.set(hint);
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
@@ -641,6 +772,12 @@ fn cast_part(
         } else {
             (lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true))
         };
+        if let Some(t0) = toi_from.take() {
+            if exact.is_some_and(|g_hi| g_hi < o.target_gap_m - slack) {
+                (t, near, trial, last) = (t0, false, None, None);
+                continue;
+            }
+        }
         if let Some((t0, g0, dt0)) = trial.take() {
             let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
             let tgt = o.target_gap_m;
@@ -676,6 +813,22 @@ fn cast_part(
         if !motion.moves() {
             hint_slot.set(hint);
             return Ok(None);
+        }
+        if let (Motion::Translate { dir }, false, false, None) = (motion, toi_tried, clear, from_hull) {
+            toi_tried = true;
+            // Gaps [1.1, 1.9] x the target there: in the stop window [1, 2] x the target (defaults).
+            match mesh_toi(obs, shape, &pose, &dir, t_max - t, o.target_gap_m + 0.1 * o.gap_tolerance_m) {
+                Ok(None) => {
+                    hint_slot.set(hint);
+                    return Ok(None);
+                }
+                Ok(Some(s)) => {
+                    toi_from = Some(t);
+                    (t, near, last) = (t + s, true, None);
+                    continue;
+                }
+                Err(()) => {}
+            }
         }
         let dt = motion.step(g - o.target_gap_m);
         if t + dt >= t_max {
