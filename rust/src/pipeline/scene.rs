@@ -7,7 +7,6 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
-use parry3d_f64::partitioning::TraversalAction;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Shape, SharedShape};
 
@@ -297,30 +296,31 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         (sep, h.norm())
     };
     if !exact {
-        // Lower bound only: depth-first, and a node small next to its own bound stands for its
+        // Lower bound only: nearest child first (parry's ordered walk, so the bound drops
+        // early and prunes the rest), and a node small next to its own bound stands for its
         // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
-        let mut best = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
-        if best <= 0.0 {
+        let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+        if start <= 0.0 {
             return 0.0;
         }
-        mesh.bvh().traverse(|node| {
-            let (b, r) = node_bound(node, best);
-            if b >= best {
-                return TraversalAction::Prune;
-            }
-            if let Some(tri) = node.leaf_data() {
-                best = best.min(tri_cost(tri, best).unwrap_or(b));
-                return TraversalAction::Prune;
-            }
-            if r <= LB_NODE_RATIO * b {
-                best = b;
-                return TraversalAction::Prune;
-            }
-            if best <= 0.0 {
-                return TraversalAction::EarlyExit;
-            }
-            TraversalAction::Continue
-        });
+        let stand = std::cell::Cell::new(f64::MAX);
+        let found = mesh.bvh().find_best(
+            start,
+            |node, best| {
+                let best = best.min(stand.get());
+                let (b, r) = node_bound(node, best);
+                if b >= best {
+                    return f64::MAX;
+                }
+                if !node.is_leaf() && r <= LB_NODE_RATIO * b {
+                    stand.set(b);
+                    return f64::MAX;
+                }
+                b
+            },
+            |tri, best| tri_cost(tri, best.min(stand.get())),
+        );
+        let best = found.map_or(start, |(_, d)| d).min(stand.get());
         return best.max(0.0);
     }
     // Warm start: the previous closest triangle bounds the search from the first node.
