@@ -506,6 +506,28 @@ impl parry3d_f64::shape::SupportMap for CubeDilated<'_> {
     }
 }
 
+/// A convex part at `pose` swept along the segment `[near, far]` (object frame), as a GJK
+/// support map (the Minkowski sum of the part and the segment).
+struct Swept<'s> {
+    sm: &'s dyn parry3d_f64::shape::SupportMap,
+    pose: &'s Isometry3<f64>,
+    near: Vector3<f64>,
+    far: Vector3<f64>,
+}
+
+impl Swept<'_> {
+    fn centre(&self) -> Vector3<f64> {
+        self.pose.translation.vector + (self.near + self.far) * 0.5
+    }
+}
+
+impl parry3d_f64::shape::SupportMap for Swept<'_> {
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        let p = self.pose * self.sm.local_support_point(&self.pose.inverse_transform_vector(dir));
+        p + if self.far.dot(dir) >= self.near.dot(dir) { self.far } else { self.near }
+    }
+}
+
 /// Stop of a convex part translating from `pose` along the unit `dir` (object frame) toward
 /// the obstacle: the least `s` in `[0, s_max]` (metres) at which the part touches the mesh
 /// dilated by the cube of half side `c_m`, so that every configuration before it keeps a gap
@@ -524,7 +546,9 @@ pub(crate) fn mesh_toi(
     s_max: f64,
     c_m: f64,
 ) -> Result<Option<f64>, ()> {
-    use parry3d_f64::query::gjk::{directional_distance, VoronoiSimplex};
+    use nalgebra::Unit;
+    use parry3d_f64::query::gjk::{closest_points, directional_distance, CSOPoint, GJKResult, VoronoiSimplex};
+    let id = Isometry3::identity();
     let Some(sm) = shape.as_support_map() else { return Err(()) };
     let mesh = obs.mesh();
     // The dilation reaches c along the object axes and at most sqrt(3) c along any other.
@@ -584,6 +608,18 @@ pub(crate) fn mesh_toi(
             }
         }
         let cube = CubeDilated { tri: &t, c: c_axis };
+        // A GJK separation test against the part swept over [enter, best] first: the ray cast
+        // costs several times more, and most triangles near the path are not hit.
+        let swept = Swept { sm, pose, near: dir * enter, far: dir * best };
+        let d0 = Unit::try_new(swept.centre() - t.a.coords, 1e-15).unwrap_or(Vector3::x_axis());
+        let mut simplex = VoronoiSimplex::new();
+        simplex.reset(CSOPoint::from_shapes(&id, &cube, &swept, &d0));
+        if let GJKResult::NoIntersection(u) = closest_points(&id, &cube, &swept, 0.0, false, &mut simplex) {
+            // (re-checked: GJK also answers NoIntersection when it runs out of iterations)
+            if -u.dot(&CSOPoint::from_shapes(&id, &cube, &swept, &u).point.coords) > 0.0 {
+                return None;
+            }
+        }
         match directional_distance(pose, &cube, sm, dir, &mut VoronoiSimplex::new()) {
             Some((s, ..)) if s > 0.0 => (s < best).then_some(s),
             Some(_) => {
