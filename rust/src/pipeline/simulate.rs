@@ -651,9 +651,27 @@ fn queryable<'a>(
     }
 }
 
-/// A prism circumscribing parry's cylinder (axis y), 64 sides.
+/// A prism circumscribing parry's cylinder (axis y), 64 sides. Its hull costs ~3 M
+/// instructions, more than the rest of a simulation, so each thread keeps the prisms it built
+/// (the same shape for the same dimensions: results do not depend on the cache).
 fn cylinder_proxy(half_height: f64, radius: f64) -> parry3d_f64::shape::SharedShape {
-    crate::hand::model::cylinder_proxy(half_height, radius).expect("Link::new refuses cylinders without a proxy")
+    type Cache = Vec<((u64, u64), parry3d_f64::shape::SharedShape)>;
+    thread_local! {
+        static PROXIES: std::cell::RefCell<Cache> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    let key = (half_height.to_bits(), radius.to_bits());
+    PROXIES.with(|c| {
+        if let Some((_, s)) = c.borrow().iter().find(|(k, _)| *k == key) {
+            return s.clone();
+        }
+        let s = crate::hand::model::cylinder_proxy(half_height, radius).expect("Link::new refuses cylinders without a proxy");
+        let mut c = c.borrow_mut();
+        if c.len() >= 16 {
+            c.remove(0); // a bounded cache: many hands in one thread rebuild, never grow it
+        }
+        c.push((key, s.clone()));
+        s
+    })
 }
 
 fn obj_aabb(scene: &Scene) -> parry3d_f64::bounding_volume::Aabb {
