@@ -1,10 +1,15 @@
 """pfc_rs.epsilon / pfc_rs.fc against scipy's qhull on the same wrench sets, in one run.
 
-    .venv/bin/python benches/bench_epsilon.py [--sets 200]
+    .venv/bin/python benches/bench_epsilon.py [--sets 200] [--sim OBJECT ...]
 
 Sets: Barrett-like grasps (3, 6, 8, 12 contacts on random ellipsoids, 8 cone edges,
-mu = 2.0), force-closure ones only, so every method solves to the end. Prints a Markdown
-table of median microseconds per set, as called from Python.
+mu = 2.0), force-closure ones only, so every method solves to the end. ``--sim``: also one
+family per named object (``pfc_rs.datasets`` kinds, or ``torus_9k`` / ``mallet_19k`` /
+``thin_plate`` of ``bench_suite.py``) drawn from the simulations themselves: the sampling
+planner's power grasp simulated at poses of the paper's error ranges, and from each
+simulation's contacts a random subset of 3, 6, 8, 12 or 16 contacts (24-128 wrenches) whose
+set is force closure. Prints a Markdown table of median microseconds per set, as called
+from Python, and the smallest and median speed-up at 48 wrenches over the families.
 """
 
 import argparse
@@ -31,6 +36,45 @@ def sets_with(contacts, n, rng):
     return out
 
 
+def sim_sets(name, contacts, n, rng, cache={}):
+    """Force-closure wrench sets of `contacts` contacts drawn from simulations of `name`."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_suite as bs
+    from pfc_rs import _core, datasets
+    from pfc_rs.pipeline import GraspObject, Hand
+    from pfc_rs.planner import PlannerOptions, plan
+
+    if name not in cache:
+        hard = bs.hard_cases()
+        mesh, up = (hard[name], [0, 0, 1]) if name in hard else (datasets.get(name).mesh, datasets.get(name).up)
+        obj = GraspObject.from_mesh(mesh, name, up=up)
+        hand = Hand.barrett()
+        g = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)[0]
+        lim = np.array([0.01, 0.01, np.radians(20.0)])
+        found = []
+        for p in np.random.default_rng(7).uniform(-1, 1, size=(200, 3)) * lim:
+            r = _core.simulate(hand._core, obj._core, bs.grasp_dict(g), tuple(p), up=[float(u) for u in obj.up],
+                               options={"compute_quality": False})
+            c = r["contacts"]
+            if len(c["points"]):
+                found.append((np.asarray(c["points"]), np.asarray(c["normals"])))
+        cache[name] = (found, obj._core.cog, obj._core.max_radius_m)
+    found, cog, radius = cache[name]
+    out, tries = [], 0
+    pool = [f for f in found if len(f[0]) >= contacts]
+    while pool and len(out) < n and tries < 50 * n:
+        tries += 1
+        pts, nrm = pool[rng.integers(len(pool))]
+        k = rng.choice(len(pts), contacts, replace=False)
+        w = pfc_rs.contact_wrenches(pts[k], nrm[k], mu=2.0, center=cog, radius=float(radius))
+        if pfc_rs.epsilon(w) > 1e-6:
+            out.append(w)
+    return out
+
+
 def median_us(fn, sets, repeat=3):
     best = []
     for w in sets:
@@ -46,18 +90,29 @@ def median_us(fn, sets, repeat=3):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sets", type=int, default=200)
+    ap.add_argument("--sim", nargs="*", default=[])
     args = ap.parse_args()
     rng = np.random.default_rng(2012)
     print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, pfc_rs {pfc_rs.__version__}")
-    print("| wrenches | qhull (scipy) us | pfc_rs.epsilon us | speed-up | pfc_rs.fc us | epsilon / fc | max abs diff |")
-    print("|---:|---:|---:|---:|---:|---:|---:|")
-    for contacts in (3, 6, 8, 12):
-        sets = sets_with(contacts, args.sets, rng)
-        q = median_us(lambda w: -ConvexHull(w).equations[:, -1].max(), sets)
-        e = median_us(pfc_rs.epsilon, sets)
-        f = median_us(pfc_rs.fc, sets)
-        diff = max(abs(pfc_rs.epsilon(w) + ConvexHull(w).equations[:, -1].max()) for w in sets)
-        print(f"| {contacts * 8} | {q:.0f} | {e:.1f} | {q / e:.0f}x | {f:.1f} | {e / f:.1f}x | {diff:.1e} |")
+    print("| family | wrenches | sets | qhull (scipy) us | pfc_rs.epsilon us | speed-up | pfc_rs.fc us | epsilon / fc | max abs diff |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    at48 = []
+    families = [("ellipsoids", None, (3, 6, 8, 12))] + [(f"sim: {n}", n, (3, 6, 8, 12, 16)) for n in args.sim]
+    for fam, name, counts in families:
+        for contacts in counts:
+            sets = sets_with(contacts, args.sets, rng) if name is None else sim_sets(name, contacts, args.sets, rng)
+            if not sets:
+                print(f"| {fam} | {contacts * 8} | 0 | - | - | - | - | - | - |")
+                continue
+            q = median_us(lambda w: -ConvexHull(w).equations[:, -1].max(), sets)
+            e = median_us(pfc_rs.epsilon, sets)
+            f = median_us(pfc_rs.fc, sets)
+            diff = max(abs(pfc_rs.epsilon(w) + ConvexHull(w).equations[:, -1].max()) for w in sets)
+            print(f"| {fam} | {contacts * 8} | {len(sets)} | {q:.0f} | {e:.1f} | {q / e:.0f}x | {f:.1f} | {e / f:.1f}x | {diff:.1e} |",
+                  flush=True)
+            if contacts == 6:
+                at48.append(q / e)
+    print(f"48 wrenches: smallest speed-up {min(at48):.0f}x, median {np.median(at48):.0f}x over {len(at48)} families")
 
 
 if __name__ == "__main__":

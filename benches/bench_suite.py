@@ -1,16 +1,18 @@
 """A benchmark suite of what users run: per-phase cost of one simulation and grid throughput
 on every built-in object kind plus generated hard cases, for several grasp types.
 
-    python benches/bench_suite.py [--poses 400] [--grid] [--objects KIND ...] [--json out.json]
+    python benches/bench_suite.py [--poses 400] [--mode fc|epsilon] [--grid] [--objects KIND ...] [--json out.json]
 
 Objects: every kind of ``pfc_rs.datasets`` (21) plus a torus (9.2k triangles), the built-in
 mallet subdivided twice (19k triangles) and a thin plate. Grasp types per object: the
 Eigengrasp planner's best (usually fingertip), the sampling planner's best (power grasp),
 and an oblique grasp (the sampling planner's best turned 35 deg about the palm's x axis and
 re-aimed at the object centre). For each grasp: ``--poses`` simulations at poses drawn from
-the paper's error ranges (seeded), fc mode, single-threaded, with per-phase wall times
-from the simulator (closing casts = phases 1a-3, contacts, quality); median and worst over the
-suite per phase. ``--grid``: also one full 18,081-pose fc grid per grasp on all cores (wall
+the paper's error ranges (seeded), single-threaded, with per-phase wall times from the
+simulator (closing casts = phases 1a-3, contacts, quality); median and worst over the suite
+per phase. Quality: ``--mode epsilon`` (default) the simulator's exact epsilon; ``--mode fc``
+the grid's fc test instead, timed from Python (contact wrenches + ``pfc_rs.fc``, so a few us
+of call overhead are included). ``--grid``: also one full 18,081-pose fc grid per grasp on all cores (wall
 seconds), the issue's <= 5 s goal.
 """
 
@@ -24,6 +26,7 @@ import time
 import numpy as np
 import trimesh
 
+import pfc_rs
 from pfc_rs import _core, datasets, grid
 from pfc_rs.pipeline import GraspObject, Hand
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan
@@ -57,11 +60,13 @@ def oblique(g, obj: GraspObject) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=400)
+    ap.add_argument("--mode", choices=["epsilon", "fc"], default="epsilon")
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--objects", nargs="*", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     hand = Hand.barrett()
+    hand_mu = 2.0  # the Barrett's friction on every link (Friction::Hand), as the grid uses it
     meshes = {n: datasets.get(n) for n in datasets.names()}
     objs = {n: GraspObject.from_mesh(b.mesh, n, up=b.up) for n, b in meshes.items()}
     for n, m in hard_cases().items():
@@ -86,8 +91,15 @@ def main() -> None:
             t = {k: [] for k in ("closing", "contacts", "quality", "total")}
             for p in perts:
                 r = _core.simulate(hand._core, obj._core, g, tuple(p), up=[float(u) for u in obj.up],
-                                   options={"timing": True, "compute_quality": True})
-                ts = r["times"]
+                                   options={"timing": True, "compute_quality": args.mode == "epsilon"})
+                ts = dict(r["times"])
+                if args.mode == "fc" and r["status"] == "ok":
+                    t0 = time.perf_counter()
+                    c = r["contacts"]
+                    w = pfc_rs.contact_wrenches(c["points"], c["normals"], mu=hand_mu, center=obj._core.cog,
+                                                radius=float(obj._core.max_radius_m))
+                    pfc_rs.fc(w)
+                    ts["quality_ns"] = (time.perf_counter() - t0) * 1e9
                 closing = sum(ts[k] for k in ("phase1a_ns", "phase1b_ns", "phase2a_ns", "phase2b_ns", "phase3_ns"))
                 t["closing"].append(closing / 1e3)
                 t["contacts"].append(ts["contacts_ns"] / 1e3)
@@ -103,7 +115,7 @@ def main() -> None:
             rows.append(row)
             print(json.dumps(row), flush=True)
     tot = np.array([r["total_us"] for r in rows])
-    print(f"simulation (median over poses, epsilon incl.): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
+    print(f"simulation (median over poses, {args.mode} mode): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
           f"({rows[int(tot.argmax())]['object']} / {rows[int(tot.argmax())]['grasp']})")
     for k in ("closing_us", "contacts_us", "quality_us"):
         v = np.array([r[k] for r in rows])
@@ -114,7 +126,7 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": platform.platform(),
-                                "poses": args.poses}, "rows": rows}, f, indent=2)
+                                "poses": args.poses, "mode": args.mode}, "rows": rows}, f, indent=2)
 
 
 if __name__ == "__main__":
