@@ -70,9 +70,23 @@ def sim_sets(name, contacts, n, rng, cache={}):
         pts, nrm = pool[rng.integers(len(pool))]
         k = rng.choice(len(pts), contacts, replace=False)
         w = pfc_rs.contact_wrenches(pts[k], nrm[k], mu=2.0, center=cog, radius=float(radius))
-        if pfc_rs.epsilon(w) > 1e-6:
+        if pfc_rs.epsilon(w) > 1e-6 and qhull_ok(w):
             out.append(w)
     return out
+
+
+def qhull_ok(w) -> bool:
+    """scipy's qhull refuses some nearly degenerate simulation sets (e.g. coplanar contacts:
+    "wide merge error"); those are left out of the comparison (and counted)."""
+    try:
+        ConvexHull(w)
+        return True
+    except Exception:
+        qhull_ok.refused += 1
+        return False
+
+
+qhull_ok.refused = 0
 
 
 def median_us(fn, sets, repeat=3):
@@ -112,6 +126,7 @@ def main():
                   flush=True)
             if contacts == 6:
                 at48.append(q / e)
+    print(f"sets refused by qhull (left out): {qhull_ok.refused}")
     print(f"48 wrenches: smallest speed-up {min(at48):.0f}x, median {np.median(at48):.0f}x over {len(at48)} families")
 
 
