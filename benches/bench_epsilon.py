@@ -56,7 +56,7 @@ def sim_sets(name, contacts, n, rng, cache={}):
         lim = np.array([0.01, 0.01, np.radians(20.0)])
         found = []
         for p in np.random.default_rng(7).uniform(-1, 1, size=(200, 3)) * lim:
-            r = _core.simulate(hand._core, obj._core, bs.grasp_dict(g), tuple(p), up=[float(u) for u in obj.up],
+            r = _core.simulate(hand._core, obj._core, g.to_core(), tuple(p), up=[float(u) for u in obj.up],
                                options={"compute_quality": False})
             c = r["contacts"]
             if len(c["points"]):
