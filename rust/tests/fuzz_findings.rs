@@ -126,3 +126,68 @@ fn nearly_flat_objects_get_no_hull_whose_support_could_miss() {
         assert!(h.points()[h.support(&d) as usize].coords.dot(&d) >= best - pfc_rs::object::HULL_SLACK_M);
     }
 }
+
+/// A palm-only hand (4 x 4 x 2 cm box, approach +z) beside a wall 60 um off its -x face
+/// (just above the [25, 50] um stop window), `length_m` long along the approach, ending at a
+/// plate across the path at z = 0; the pre-grasp pose is 5 cm past the plate. An open mesh
+/// (two quads), like the fuzzer's open box.
+fn palm_along_a_wall(length_m: f64) -> (pfc_rs::hand::HandModel, GraspObject, pfc_rs::pipeline::Grasp) {
+    use nalgebra::{Isometry3, Vector3};
+    use pfc_rs::hand::{HandModel, Link, LinkShape};
+    let palm = Link::new("palm", vec![(Isometry3::identity(), LinkShape::Box { half_extents: Vector3::new(0.02, 0.02, 0.01) })]).unwrap();
+    let hand = HandModel::new("palm only", palm, vec![], vec![], Vector3::z(), 1.0).unwrap();
+    let x = -0.02 - 60e-6;
+    let v = vec![
+        [x, -0.1, -length_m], [x, 0.1, -length_m], [x, 0.1, 0.0], [x, -0.1, 0.0], // wall
+        [-0.03, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.03, 0.1, 0.0], // plate
+    ];
+    let t = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+    let obj = GraspObject::new(v, t).unwrap();
+    let grasp = pfc_rs::pipeline::Grasp {
+        pregrasp_pose: Isometry3::translation(0.0, 0.0, 0.05),
+        pregrasp_dofs: vec![],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
+    (hand, obj, grasp)
+}
+
+#[test]
+fn a_long_slide_along_a_wall_reaches_the_contact_ahead() {
+    // Conservative advancement steps by the excess gap (35-63 um here), so 5 m along the wall
+    // took ~10^5 steps: the cast budget (50 casts of 1000 queries) ran out 3 m along, and
+    // phase 1b then put the hand at its pre-grasp pose, through the plate. (The fuzzer's
+    // case: a palm 5 cm inside a 700 km open box, seconds per simulation.)
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus};
+    let (hand, obj, grasp) = palm_along_a_wall(5.0);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions::default());
+    assert_eq!(r.status, SimStatus::Ok, "{}", r.message);
+    assert_eq!(r.approach_contact_link, Some(0));
+    // Stopped with the palm's front face 25-50 um short of the plate (the geometry's own
+    // answer), still 60 um from the wall.
+    let p = r.palm_pose.translation.vector;
+    let front_gap = -(p.z + 0.01);
+    assert!((25e-6 - 1e-9..=50e-6 + 1e-9).contains(&front_gap), "front gap {front_gap} (palm at {p:?})");
+    assert!(p.x.abs() < 1e-12 && p.y.abs() < 1e-12 && r.palm_pose.rotation.angle() < 1e-12, "{p:?}");
+    assert!((r.pregrasp_shortfall_m - (0.06 + front_gap)).abs() < 1e-9, "{}", r.pregrasp_shortfall_m);
+    assert!(r.contacts.iter().any(|c| (c.normal.z - 1.0).abs() < 1e-9 && c.point.z.abs() < 1e-12), "{:?}", r.contacts);
+    assert!(r.contacts.iter().all(|c| c.gap_m >= 25e-6 - 1e-9), "{:?}", r.contacts);
+}
+
+#[test]
+fn a_motion_out_of_cast_budget_is_a_status_not_a_jump() {
+    // Phase 1b out of resumes (here 50 casts of 1 query) ended "without contact", and the
+    // hand was put at its pre-grasp pose: 5 cm through the plate, status ok.
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus};
+    let (hand, obj, grasp) = palm_along_a_wall(0.5);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let opts = SimOptions { max_cast_iterations: 1, ..SimOptions::default() };
+    let r = simulate(&hand, &obj, &grasp, &pert, &opts);
+    assert_eq!(r.status, SimStatus::CollisionFailed, "palm at {:?}", r.palm_pose.translation.vector);
+    assert!(r.message.contains("not resolved") && r.message.contains("phase 1b"), "{}", r.message);
+    // With the default budget the same approach stops at the plate.
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions::default());
+    assert_eq!((r.status, r.approach_contact_link), (SimStatus::Ok, Some(0)), "{}", r.message);
+    assert!(r.palm_pose.translation.vector.z < -0.01);
+}

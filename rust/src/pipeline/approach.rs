@@ -212,8 +212,10 @@ pub struct ApproachOutcome {
 }
 
 /// Translates the hand along its approach direction by up to `max_m`, stopping at the first
-/// contact (gap on target) of any link; resumes casts that ran out of iterations.
-fn approach(scene: &Scene, state: &mut HandState, max_m: f64) -> Result<ApproachOutcome, CollisionError> {
+/// contact (gap on target) of any link; resumes casts that ran out of iterations. Still short
+/// of both after [`MAX_CAST_RESUMES`] casts: `CollisionError::Unresolved` (the hand is then
+/// neither at a contact nor free to go on to the end, so no pose would be the right one).
+fn approach(scene: &Scene, state: &mut HandState, max_m: f64, phase: &str) -> Result<ApproachOutcome, CollisionError> {
     let a = state.palm.rotation * scene.hand.approach();
     let mut travel = 0.0;
     for _ in 0..MAX_CAST_RESUMES {
@@ -231,7 +233,10 @@ fn approach(scene: &Scene, state: &mut HandState, max_m: f64) -> Result<Approach
             }
         }
     }
-    Ok(ApproachOutcome { travel_m: travel, contact: None })
+    Err(CollisionError::Unresolved(format!(
+        "phase {phase}: the approach is {travel} m along its {max_m} m, short of contact, after {MAX_CAST_RESUMES} casts of {} distance queries",
+        scene.copts.max_iterations
+    )))
 }
 
 /// Phase 1b: from the initial pose, move `backoff_m` along the approach to the pre-grasp
@@ -241,7 +246,7 @@ pub(crate) fn phase1b_approach_pregrasp(
     state: &mut HandState,
     backoff_m: f64,
 ) -> Result<ApproachOutcome, CollisionError> {
-    approach(scene, state, backoff_m)
+    approach(scene, state, backoff_m, "1b")
 }
 
 /// Phase 2b (non-fingertip grasps): keep approaching until contact, at most until the palm
@@ -251,5 +256,5 @@ pub(crate) fn phase2b_approach_to_contact(scene: &Scene, state: &mut HandState) 
     let a = state.palm.rotation * scene.hand.approach();
     let aabb = scene.object.mesh().local_aabb();
     let to_far = (aabb.center() - Point3::from(state.palm.translation.vector)).dot(&a) + aabb.half_extents().norm();
-    approach(scene, state, to_far.max(0.0))
+    approach(scene, state, to_far.max(0.0), "2b")
 }

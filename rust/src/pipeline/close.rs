@@ -7,7 +7,9 @@
 //! one of those DOFs unless it is a breakaway joint ([`crate::hand::Joint::breakaway`]); so a
 //! Barrett proximal-link contact leaves the distal joint closing alone, and a distal contact
 //! stops the finger. Non-closing DOFs (the spread) never move. Hand self-collision is not
-//! checked. Each motion is continuous (conservative advancement), so nothing is tunnelled.
+//! checked. Each motion is continuous (conservative advancement), so nothing is tunnelled. A
+//! finger still closing when its rounds run out (each ends at a contact, a limit or an
+//! unconverged cast) is `CollisionError::Unresolved`, not a joint-limit stop.
 
 use super::collision::{CollisionError, StartState};
 use super::scene::{cast_chain_motion, HandState, Scene, MAX_CAST_RESUMES};
@@ -133,6 +135,13 @@ pub(crate) fn phase3_close(scene: &Scene, state: &mut HandState) -> Result<Vec<C
                 }
             }
             state.refresh(hand).map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
+        }
+        if active.iter().any(|&a| a) {
+            return Err(CollisionError::Unresolved(format!(
+                "phase 3: finger {c} still closing, short of contact and of its limits, after {} casts of {} distance queries",
+                4 * n + MAX_CAST_RESUMES,
+                scene.copts.max_iterations
+            )));
         }
         let tip = hand.link_index(c, n - 1).expect("chain link");
         let stop = if contact_links.contains(&tip) {

@@ -84,6 +84,9 @@ pub enum CollisionError {
     InvalidInput(String),
     /// parry failed (or panicked) on this configuration.
     Geometry(String),
+    /// A motion was still short of its end and of any contact when its cast budget
+    /// (`MAX_CAST_RESUMES` casts of `max_iterations` distance queries) ran out.
+    Unresolved(String),
 }
 
 impl std::fmt::Display for CollisionError {
@@ -92,6 +95,7 @@ impl std::fmt::Display for CollisionError {
             CollisionError::UnsupportedShape(m) => write!(f, "unsupported link shape: {m}"),
             CollisionError::InvalidInput(m) => write!(f, "invalid input: {m}"),
             CollisionError::Geometry(m) => write!(f, "geometry query failed: {m}"),
+            CollisionError::Unresolved(m) => write!(f, "motion not resolved within the cast budget: {m}"),
         }
     }
 }

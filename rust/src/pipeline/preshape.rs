@@ -1,6 +1,7 @@
 //! Phase 2a of the grasping pipeline (paper Sec. II-A): the fingers move from the initial
 //! posture to the pre-grasp posture by linear interpolation of their joint values, each
-//! finger (chain) stopping on its own at its first contact.
+//! finger (chain) stopping on its own at its first contact. A finger still short of both
+//! after `MAX_CAST_RESUMES` casts is `CollisionError::Unresolved`.
 
 use super::collision::{CollisionError, StartState};
 use super::scene::{cast_chain_motion, HandState, Scene, MAX_CAST_RESUMES};
@@ -34,6 +35,7 @@ pub(crate) fn phase2a_preshape(
         rates.extend((0..n).map(|i| target_joints[g0 + i] - state.joints[g0 + i]));
         let mut done = 0.0;
         let mut contact = None;
+        let mut resolved = false;
         for _ in 0..MAX_CAST_RESUMES {
             let hit = cast_chain_motion(scene, state, c, &rates, 1.0 - done)?;
             let t = hit.map_or(1.0 - done, |h| h.t);
@@ -48,13 +50,24 @@ pub(crate) fn phase2a_preshape(
             }
             state.refresh(hand).map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
             match hit {
-                None => break,
+                None => {
+                    resolved = true;
+                    break;
+                }
                 Some(h) if h.converged || h.start != StartState::Clear => {
                     contact = Some((h.link, h.obstacle));
+                    resolved = true;
                     break;
                 }
                 Some(_) => {}
             }
+        }
+        if !resolved {
+            return Err(CollisionError::Unresolved(format!(
+                "phase 2a: finger {c} is {done} of the way to the pre-grasp posture, short of contact, after \
+                 {MAX_CAST_RESUMES} casts of {} distance queries",
+                scene.copts.max_iterations
+            )));
         }
         out.push(PreshapeOutcome { fraction: done, contact });
     }

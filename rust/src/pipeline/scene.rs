@@ -576,6 +576,95 @@ impl Motion<'_> {
     }
 }
 
+/// Plain conservative-advancement steps of one translation cast before its steps also try
+/// [`tangent_step`]. A plain step is the excess gap over the target, so a part moving along a
+/// surface takes about travel / gap steps: 10^5 for 3 m along a wall 60 um away, 10^7 for a
+/// palm 5 cm inside a 700 km open box (found by fuzzing: seconds, then the cast budget ran
+/// out). The translation casts of ordinary grasps stop within 10 steps (the pipeline bench,
+/// the fuzz corpus but for objects > 10 km), so they are unchanged, bit for bit.
+pub(crate) const TANGENT_AFTER_STEPS: usize = 64;
+/// Most triangles one tangent-bound step examines; with more, its look-ahead is quartered.
+const TANGENT_MAX_TRIANGLES: usize = 512;
+
+/// A safe translation step (metres, at most `look`) for a convex part at `pose` moving along
+/// the unit `dir`, after which every triangle of the obstacle is still at least `floor` away;
+/// `None` when no step longer than `min_step` is found this way (or the part has no support
+/// map). For any unit `n`, the part's separation from a triangle along `n` bounds their
+/// distance from below and changes linearly with the travel, by `n . dir` per metre; with
+/// `n` along their closest pair (GJK) the bound is the distance's tangent (the distance of
+/// two convex sets is convex in a translation), so a part sliding along a surface steps as
+/// far as its path stays clear. GJK's accuracy only affects how tight the bound is, never its
+/// validity. Triangles farther than `floor + look` ([`triangles_near`]: a superset) cannot
+/// come within `floor` during a step of at most `look`.
+#[allow(clippy::too_many_arguments)]
+fn tangent_step(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    dir: &Vector3<f64>,
+    floor: f64,
+    look: f64,
+    min_step: f64,
+    tris: &mut Vec<u32>,
+) -> Option<f64> {
+    let sm = shape.as_support_map()?;
+    let mut look = look;
+    loop {
+        if !(look > min_step) {
+            return None;
+        }
+        tris.clear();
+        triangles_near(obs, shape, pose, floor + look, tris);
+        if tris.len() <= TANGENT_MAX_TRIANGLES {
+            break;
+        }
+        look *= 0.25;
+    }
+    let mesh = obs.mesh();
+    let id = Isometry3::identity();
+    let mut step = look;
+    for &ti in tris.iter() {
+        let tri = mesh.triangle(ti);
+        let n = match parry3d_f64::query::closest_points(&id, &tri, pose, shape, floor + look) {
+            Ok(parry3d_f64::query::ClosestPoints::WithinMargin(p1, p2)) => {
+                nalgebra::Unit::try_new(p2 - p1, 1e-300)?.into_inner()
+            }
+            Ok(parry3d_f64::query::ClosestPoints::Disjoint) => continue,
+            _ => return None,
+        };
+        // The step `n` allows (the separation's own root; unbounded when it does not close).
+        // (Differences first: far from the origin the dot products of coordinates would lose
+        // the gap to rounding.)
+        let allows = |n: &Vector3<f64>| {
+            let p = pose * sm.local_support_point(&pose.inverse_transform_vector(&-n));
+            let sep = n.dot(&(p - tri.a)).min(n.dot(&(p - tri.b))).min(n.dot(&(p - tri.c)));
+            let closing = -n.dot(dir);
+            if closing > 0.0 { (sep - floor) / closing } else { f64::INFINITY }
+        };
+        // GJK's direction is only as good as its tolerance, which tilts the plane of a long
+        // triangle far off: so also the face normal (toward the part), exact where the closest
+        // point is inside, and the direction made exactly normal to each edge, exact where it
+        // is on that edge.
+        let mut s = allows(&n);
+        if let Some(f) = tri.normal() {
+            let f = if f.dot(&n) < 0.0 { -f.into_inner() } else { f.into_inner() };
+            s = s.max(allows(&f));
+        }
+        for (a, b) in [(tri.a, tri.b), (tri.b, tri.c), (tri.c, tri.a)] {
+            if let Some(e) = nalgebra::Unit::try_new(b - a, 0.0) {
+                if let Some(m) = nalgebra::Unit::try_new(n - *e * e.dot(&n), 1e-12) {
+                    s = s.max(allows(&m));
+                }
+            }
+        }
+        step = step.min(s);
+        if !(step > min_step) {
+            return None;
+        }
+    }
+    Some(step)
+}
+
 /// One part against one obstacle over `t` in `[0, t_max]`, by conservative advancement: steps
 /// bounded by the cheap separation bound while it exceeds [`NEAR_M`], by the exact gap below,
 /// until the gap is in `[target, target + tolerance]` (the semantics of `collision`'s casts:
@@ -610,6 +699,8 @@ fn cast_part(
     let mut trial: Option<(f64, f64, f64)> = None;
     // Last confirmed (t, gap lower bound): the observed closing rate picks the step length.
     let mut last: Option<(f64, f64)> = None;
+    // Tangent-bound steps: the look-ahead (metres) and the triangle buffer.
+    let (mut look, mut tris) = (0.0f64, Vec::new());
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
         hint_slot.set(hint);
         Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
@@ -677,10 +768,27 @@ fn cast_part(
             hint_slot.set(hint);
             return Ok(None);
         }
-        let dt = motion.step(g - o.target_gap_m);
+        let mut dt = motion.step(g - o.target_gap_m);
+        // A translation still going after many steps is sliding along a surface: try the
+        // tangent bound, far longer there (casts that stop sooner are unchanged, bit for bit).
+        let mut tangent = false;
+        if let (Motion::Translate { dir }, true) = (motion, it > TANGENT_AFTER_STEPS) {
+            let l = look.max(4.0 * dt).min(t_max - t);
+            if let Some(s) = tangent_step(obs, shape, &pose, &dir, o.target_gap_m + slack, l, dt, &mut tris) {
+                look = if s >= l { 2.0 * l } else { 2.0 * s };
+                if s > dt {
+                    (dt, tangent) = (s, true);
+                }
+            }
+        }
         if t + dt >= t_max {
             hint_slot.set(hint);
             return Ok(None);
+        }
+        if tangent {
+            last = Some((t, g));
+            t += dt;
+            continue;
         }
         // Closing rate seen since the last confirmed point (none yet: assume the worst).
         let rate = last.map_or(speed, |(tp, gp)| if t > tp { ((gp - g) / (t - tp)).clamp(0.0, speed) } else { speed });
