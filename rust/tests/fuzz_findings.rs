@@ -191,3 +191,23 @@ fn a_motion_out_of_cast_budget_is_a_status_not_a_jump() {
     assert_eq!((r.status, r.approach_contact_link), (SimStatus::Ok, Some(0)), "{}", r.message);
     assert!(r.palm_pose.translation.vector.z < -0.01);
 }
+
+#[test]
+fn contact_thresholds_below_the_gap_accuracy_are_refused() {
+    // The stop window [T/4, T/2] narrower than the casts' 2 um gap accuracy (T < 8 um; a
+    // 5e-324 m threshold underflows it to [0, 0]) left gaps just above the window with a
+    // lower bound below the target: negative (backward) steps, and a panic inside parry.
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus, MIN_CONTACT_THRESHOLD_M};
+    let (hand, obj, grasp) = palm_along_a_wall(0.5);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    for t in [5e-324, 1e-9, 7.9e-6] {
+        let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions { threshold_m: t, ..SimOptions::default() });
+        assert_eq!(r.status, SimStatus::InvalidInput, "threshold {t}: {}", r.message);
+        assert!(r.message.contains("threshold_m"), "{}", r.message);
+    }
+    assert_eq!(MIN_CONTACT_THRESHOLD_M, 8e-6);
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions { threshold_m: MIN_CONTACT_THRESHOLD_M, ..SimOptions::default() });
+    assert_eq!((r.status, r.approach_contact_link), (SimStatus::Ok, Some(0)), "{}", r.message);
+    let front_gap = -(r.palm_pose.translation.vector.z + 0.01);
+    assert!((2e-6 - 1e-9..=4e-6 + 1e-9).contains(&front_gap), "front gap {front_gap}");
+}

@@ -610,7 +610,7 @@ fn tangent_step(
     let sm = shape.as_support_map()?;
     let mut look = look;
     loop {
-        if !(look > min_step) {
+        if !(look > min_step.max(0.0)) {
             return None;
         }
         tris.clear();

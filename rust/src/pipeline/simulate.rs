@@ -63,7 +63,8 @@ pub enum Friction {
 /// Options of one simulation (defaults: the paper's setup).
 #[derive(Clone, Copy, Debug)]
 pub struct SimOptions {
-    /// Contact threshold (metres); motions stop with gaps in `(threshold/4, threshold/2]`.
+    /// Contact threshold (metres, >= [`MIN_CONTACT_THRESHOLD_M`]); motions stop with gaps in
+    /// `(threshold/4, threshold/2]`.
     pub threshold_m: f64,
     /// Friction coefficient with [`Friction::Hand`]; `None` = the hand's (2.0 for the Barrett).
     pub mu: Option<f64>,
@@ -90,6 +91,13 @@ pub struct SimOptions {
     /// pre-grasp must be free of collision (a planner's is); phases 1a-2b do not run.
     pub from_pregrasp: bool,
 }
+
+/// Smallest contact threshold (metres): the stop window `[T/4, T/2]` must be at least as wide
+/// as the casts' gap accuracy ([`super::scene::GAP_EPS_M`], 2 um), else a gap just above the
+/// window has a lower bound below its target and the advancement's step comes out negative
+/// (fuzzing: a 5e-324 m threshold, whose window underflows to [0, 0]; the casts stepped
+/// backward until their budget ran out, and a tangent step passed parry a negative margin).
+pub const MIN_CONTACT_THRESHOLD_M: f64 = 4.0 * super::scene::GAP_EPS_M;
 
 impl Default for SimOptions {
     fn default() -> Self {
@@ -298,14 +306,14 @@ fn simulate_inner(
     }
     let mu = opts.mu.unwrap_or(hand.mu());
     let ok = opts.threshold_m.is_finite()
-        && opts.threshold_m > 0.0
+        && opts.threshold_m >= MIN_CONTACT_THRESHOLD_M
         && mu.is_finite()
         && mu >= 0.0
         && (1..=MAX_CONE_EDGES).contains(&opts.cone_edges)
         && opts.fc_delta.is_finite();
     if !ok {
         return invalid(format!(
-            "options: threshold_m must be > 0, mu >= 0, cone_edges in [1, {MAX_CONE_EDGES}] and fc_delta finite \
+            "options: threshold_m must be >= {MIN_CONTACT_THRESHOLD_M} m, mu >= 0, cone_edges in [1, {MAX_CONE_EDGES}] and fc_delta finite \
              (got {}, {mu}, {}, {})",
             opts.threshold_m, opts.cone_edges, opts.fc_delta
         ));
