@@ -153,6 +153,7 @@ pub fn is_valid(hand: &HandModel, c: &Case) -> bool {
         && c.grasp.planned_contacts.iter().all(|p| p.link.map_or(true, |l| l < hand.num_links()))
         && o.threshold_m.is_finite()
         && o.threshold_m >= pfc_rs::pipeline::MIN_CONTACT_THRESHOLD_M
+        && o.threshold_m <= pfc_rs::pipeline::grasp::MAX_COORDINATE_M
         && mu.is_finite()
         && mu >= 0.0
         && (1..=pfc_rs::defaults::MAX_CONE_EDGES).contains(&o.cone_edges)

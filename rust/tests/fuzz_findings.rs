@@ -211,3 +211,37 @@ fn contact_thresholds_below_the_gap_accuracy_are_refused() {
     let front_gap = -(r.palm_pose.translation.vector.z + 0.01);
     assert!((2e-6 - 1e-9..=4e-6 + 1e-9).contains(&front_gap), "front gap {front_gap}");
 }
+
+#[test]
+fn poses_and_thresholds_beyond_1e100_m_are_refused() {
+    // A palm pose at 1e300 m was valid input: the final penetration check's point query
+    // squared 1e300 and parry panicked (the core's last-resort catch: "internal panic").
+    use pfc_rs::hand::barrett_bh8_280;
+    use pfc_rs::pipeline::grasp::MAX_COORDINATE_M;
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimStatus};
+    let s = 0.015;
+    let v: Vec<[f64; 3]> = (0..8).map(|i| [if i & 1 != 0 { s } else { -s }, if i & 2 != 0 { s } else { -s }, if i & 4 != 0 { s } else { -s }]).collect();
+    let t = vec![[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]];
+    let cube = GraspObject::new(v, t).unwrap();
+    assert!(cube.is_watertight());
+    let hand = barrett_bh8_280();
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let opts = SimOptions { check_penetration: true, ..SimOptions::default() };
+    let at = |x: f64| Grasp {
+        pregrasp_pose: nalgebra::Isometry3::translation(x, 0.0, 0.1),
+        pregrasp_dofs: vec![0.0; 4],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
+    for x in [1e300, -2e100] {
+        let r = simulate(&hand, &cube, &at(x), &pert, &opts);
+        assert_eq!(r.status, SimStatus::InvalidInput, "{}", r.message);
+        assert!(r.message.contains("beyond"), "{}", r.message);
+    }
+    let r = simulate(&hand, &cube, &at(MAX_COORDINATE_M), &pert, &opts);
+    assert!(!r.message.contains("panic") && r.status != SimStatus::InvalidInput, "{:?} {}", r.status, r.message);
+    let r = simulate(&hand, &cube, &at(0.0), &pert, &SimOptions { threshold_m: 1e300, ..opts });
+    assert_eq!(r.status, SimStatus::InvalidInput, "{}", r.message);
+    let far = Perturbation::new(pert.frame, 1e300, 0.0, 0.0);
+    assert_eq!(simulate(&hand, &cube, &at(0.0), &far, &opts).status, SimStatus::InvalidInput);
+}

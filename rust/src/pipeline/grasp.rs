@@ -21,7 +21,14 @@ pub enum GraspError {
     NotUnitQuaternion { norm: f64 },
     /// A direction (up axis) is zero or not finite.
     BadAxis(String),
+    /// A position or length is beyond [`MAX_COORDINATE_M`].
+    TooFar(String),
 }
+
+/// Largest position or length (metres) a grasp, perturbation or contact threshold may have:
+/// squared distances stay finite far beyond it (parry's point queries overflowed and panicked
+/// on a palm pose at 1e300 m, found by fuzzing). The quality engine's wrench limit is the same.
+pub const MAX_COORDINATE_M: f64 = 1e100;
 
 impl std::fmt::Display for GraspError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -32,6 +39,7 @@ impl std::fmt::Display for GraspError {
                 "quaternion (w, x, y, z) has norm {norm}, not 1 (renormalised only within {QUATERNION_NORM_TOLERANCE})"
             ),
             GraspError::BadAxis(m) => write!(f, "{m}"),
+            GraspError::TooFar(m) => write!(f, "{m} is beyond {MAX_COORDINATE_M} m"),
         }
     }
 }
@@ -43,6 +51,16 @@ fn finite(what: &str, v: &[f64]) -> Result<(), GraspError> {
         Ok(())
     } else {
         Err(GraspError::NotFinite(format!("{what} {v:?}")))
+    }
+}
+
+/// Finite and within [`MAX_COORDINATE_M`].
+fn near(what: &str, v: &[f64]) -> Result<(), GraspError> {
+    finite(what, v)?;
+    if v.iter().all(|x| x.abs() <= MAX_COORDINATE_M) {
+        Ok(())
+    } else {
+        Err(GraspError::TooFar(format!("{what} {v:?}")))
     }
 }
 
@@ -111,12 +129,13 @@ impl Grasp {
     /// hand's business: see [`crate::hand::HandModel::check_dofs`]).
     pub fn validate(&self) -> Result<(), GraspError> {
         check_pose("pre-grasp pose", &self.pregrasp_pose)?;
+        near("pre-grasp position", self.pregrasp_pose.translation.vector.as_slice())?;
         finite("pre-grasp DOFs", &self.pregrasp_dofs)?;
         if let Some(d) = &self.final_dofs {
             finite("final DOFs", d)?;
         }
         for (i, c) in self.planned_contacts.iter().enumerate() {
-            finite(&format!("planned contact {i}"), c.point.coords.as_slice())?;
+            near(&format!("planned contact {i}"), c.point.coords.as_slice())?;
         }
         Ok(())
     }
@@ -196,8 +215,9 @@ impl Perturbation {
     /// Checks every value is finite.
     pub fn validate(&self) -> Result<(), GraspError> {
         finite("perturbation (dx_m, dy_m, dtheta_rad)", &[self.dx_m, self.dy_m, self.dtheta_rad])?;
+        near("perturbation (dx_m, dy_m)", &[self.dx_m, self.dy_m])?;
         finite("error frame up", self.frame.up.as_slice())?;
-        finite("error frame centre", self.frame.center.coords.as_slice())
+        near("error frame centre", self.frame.center.coords.as_slice())
     }
 
     /// Where the perturbed object sits, as a transform of the planned object frame.

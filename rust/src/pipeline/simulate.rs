@@ -63,8 +63,8 @@ pub enum Friction {
 /// Options of one simulation (defaults: the paper's setup).
 #[derive(Clone, Copy, Debug)]
 pub struct SimOptions {
-    /// Contact threshold (metres, >= [`MIN_CONTACT_THRESHOLD_M`]); motions stop with gaps in
-    /// `(threshold/4, threshold/2]`.
+    /// Contact threshold (metres, from [`MIN_CONTACT_THRESHOLD_M`] to
+    /// [`super::grasp::MAX_COORDINATE_M`]); motions stop with gaps in `(threshold/4, threshold/2]`.
     pub threshold_m: f64,
     /// Friction coefficient with [`Friction::Hand`]; `None` = the hand's (2.0 for the Barrett).
     pub mu: Option<f64>,
@@ -307,15 +307,19 @@ fn simulate_inner(
     let mu = opts.mu.unwrap_or(hand.mu());
     let ok = opts.threshold_m.is_finite()
         && opts.threshold_m >= MIN_CONTACT_THRESHOLD_M
+        && opts.threshold_m <= super::grasp::MAX_COORDINATE_M
         && mu.is_finite()
         && mu >= 0.0
         && (1..=MAX_CONE_EDGES).contains(&opts.cone_edges)
         && opts.fc_delta.is_finite();
     if !ok {
         return invalid(format!(
-            "options: threshold_m must be >= {MIN_CONTACT_THRESHOLD_M} m, mu >= 0, cone_edges in [1, {MAX_CONE_EDGES}] and fc_delta finite \
+            "options: threshold_m must be in [{MIN_CONTACT_THRESHOLD_M}, {}] m, mu >= 0, cone_edges in [1, {MAX_CONE_EDGES}] and fc_delta finite \
              (got {}, {mu}, {}, {})",
-            opts.threshold_m, opts.cone_edges, opts.fc_delta
+            super::grasp::MAX_COORDINATE_M,
+            opts.threshold_m,
+            opts.cone_edges,
+            opts.fc_delta
         ));
     }
     let link_mu = match link_friction(hand, opts) {
