@@ -177,7 +177,7 @@ fn a_long_slide_along_a_wall_reaches_the_contact_ahead() {
 
 #[test]
 fn a_motion_out_of_cast_budget_is_a_status_not_a_jump() {
-    // Phase 1b out of resumes (here 50 casts of 1 query) ended "without contact", and the
+    // Phase 1b out of resumes (here casts of 1 query each) ended "without contact", and the
     // hand was put at its pre-grasp pose: 5 cm through the plate, status ok.
     use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus};
     let (hand, obj, grasp) = palm_along_a_wall(0.5);

@@ -20,8 +20,12 @@ pub const SUPPORT_PLANE_HALF_EXTENT_M: f64 = 2.0;
 pub const SUPPORT_PLANE_THICKNESS_M: f64 = 0.02;
 
 /// Casts that return unconverged (iteration budget spent, safe but short of contact) are
-/// resumed at most this many times before the motion is declared stuck where it is.
-pub(crate) const MAX_CAST_RESUMES: usize = 50;
+/// resumed at most this many times; a motion still short of contact and of its end is then
+/// `CollisionError::Unresolved`. The casts of ordinary grasps converge within one
+/// (<= 70 of the default 1000 queries); 10 bounds a simulation that cannot converge to
+/// ~0.1 s per motion (release). Was 50: 0.5 s, over the fuzzer's 1 s timeout when
+/// instrumented (an open sliver mesh 5e8 m long, whose gaps jump 0.7-26 mm between steps).
+pub(crate) const MAX_CAST_RESUMES: usize = 10;
 
 /// The obstacles of one simulation and per-hand bounds used to skip far-away queries.
 pub(crate) struct Scene<'a> {
