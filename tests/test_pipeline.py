@@ -152,3 +152,14 @@ def test_bad_input_gives_errors_or_statuses(hand):
     inside = Grasp.from_pose(position_m=[0, 0, 0], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0])
     r = simulate(hand, obj, inside)
     assert r.status == "ok" and r.raw["pregrasp_shortfall_m"] > 0
+
+
+def test_a_closing_motion_out_of_cast_budget_is_a_status_not_a_joint_limit():
+    """Phase 3 with one query per cast cannot reach the box: that is ``collision_failed``
+    naming the phase (it was a false ``joint_limit`` stop, fuzz finding 15); two queries do."""
+    box = GraspObject.from_mesh(trimesh.creation.box((0.06, 0.06, 0.12)), "box", up=[0, 0, 1])
+    g = look_at_grasp([0, 0, 0.06], [0, 0, 1], standoff_m=0.05)
+    r = simulate(Hand.barrett(), box, g, options={"max_cast_iterations": 1})
+    assert r.status == "collision_failed" and "phase 3" in r.raw["message"] and "cast budget" in r.raw["message"]
+    ok = simulate(Hand.barrett(), box, g, options={"max_cast_iterations": 2})
+    assert ok.status == "ok" and [f["stop"] for f in ok.fingers] == ["contact_distal"] * 3

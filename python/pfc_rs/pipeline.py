@@ -305,7 +305,8 @@ def simulate(hand: Hand, obj: GraspObject, grasp: Grasp, perturbation=(0.0, 0.0,
         Object pose error in the support plane (normal ``obj.up``), rotation about ``up``
         through ``center`` (default: planned contacts' centroid, else the CoG).
     options : dict, optional
-        ``threshold_m`` (0.1 mm; GraspIt! qt5: ``hands.GRASPIT_CONTACT_THRESHOLD_M`` = 0.2 mm),
+        ``threshold_m`` (0.1 mm, at least 8 um and at most 1e100 m; GraspIt! qt5:
+        ``hands.GRASPIT_CONTACT_THRESHOLD_M`` = 0.2 mm),
         ``mu`` (2.0), ``friction`` (``"hand"``: ``mu`` for every contact; ``"materials"``:
         GraspIt!'s table for each link's material and the object's), ``cone_edges`` (8),
         ``phase2b`` (``auto``/``always``/``never``), ``support_plane`` (False),

@@ -126,3 +126,129 @@ fn nearly_flat_objects_get_no_hull_whose_support_could_miss() {
         assert!(h.points()[h.support(&d) as usize].coords.dot(&d) >= best - pfc_rs::object::HULL_SLACK_M);
     }
 }
+
+/// A palm-only hand (4 x 4 x 2 cm box, approach +z) beside a wall 60 um off its -x face
+/// (just above the [25, 50] um stop window), `length_m` long along the approach, ending at a
+/// plate across the path at z = 0; the pre-grasp pose is 5 cm past the plate. An open mesh
+/// (two quads), like the fuzzer's open box.
+fn palm_along_a_wall(length_m: f64) -> (pfc_rs::hand::HandModel, GraspObject, pfc_rs::pipeline::Grasp) {
+    use nalgebra::{Isometry3, Vector3};
+    use pfc_rs::hand::{HandModel, Link, LinkShape};
+    let palm = Link::new("palm", vec![(Isometry3::identity(), LinkShape::Box { half_extents: Vector3::new(0.02, 0.02, 0.01) })]).unwrap();
+    let hand = HandModel::new("palm only", palm, vec![], vec![], Vector3::z(), 1.0).unwrap();
+    let x = -0.02 - 60e-6;
+    let v = vec![
+        [x, -0.1, -length_m], [x, 0.1, -length_m], [x, 0.1, 0.0], [x, -0.1, 0.0], // wall
+        [-0.03, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.03, 0.1, 0.0], // plate
+    ];
+    let t = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+    let obj = GraspObject::new(v, t).unwrap();
+    let grasp = pfc_rs::pipeline::Grasp {
+        pregrasp_pose: Isometry3::translation(0.0, 0.0, 0.05),
+        pregrasp_dofs: vec![],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
+    (hand, obj, grasp)
+}
+
+#[test]
+fn a_long_slide_along_a_wall_reaches_the_contact_ahead() {
+    // Conservative advancement steps by the excess gap (35-63 um here), so 5 m along the wall
+    // took ~10^5 steps: the cast budget (50 casts of 1000 queries) ran out 3 m along, and
+    // phase 1b then put the hand at its pre-grasp pose, through the plate. (The fuzzer's
+    // case: a palm 5 cm inside a 700 km open box, seconds per simulation.)
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus};
+    let (hand, obj, grasp) = palm_along_a_wall(5.0);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions::default());
+    assert_eq!(r.status, SimStatus::Ok, "{}", r.message);
+    assert_eq!(r.approach_contact_link, Some(0));
+    // Stopped with the palm's front face 25-50 um short of the plate (the geometry's own
+    // answer), still 60 um from the wall.
+    let p = r.palm_pose.translation.vector;
+    let front_gap = -(p.z + 0.01);
+    assert!((25e-6 - 1e-9..=50e-6 + 1e-9).contains(&front_gap), "front gap {front_gap} (palm at {p:?})");
+    assert!(p.x.abs() < 1e-12 && p.y.abs() < 1e-12 && r.palm_pose.rotation.angle() < 1e-12, "{p:?}");
+    assert!((r.pregrasp_shortfall_m - (0.06 + front_gap)).abs() < 1e-9, "{}", r.pregrasp_shortfall_m);
+    assert!(r.contacts.iter().any(|c| (c.normal.z - 1.0).abs() < 1e-9 && c.point.z.abs() < 1e-12), "{:?}", r.contacts);
+    assert!(r.contacts.iter().all(|c| c.gap_m >= 25e-6 - 1e-9), "{:?}", r.contacts);
+}
+
+#[test]
+fn a_motion_out_of_cast_budget_is_a_status_not_a_jump() {
+    // Phase 1b out of resumes (here casts of 1 query each) ended "without contact", and the
+    // hand was put at its pre-grasp pose: 5 cm through the plate, status ok.
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus};
+    let (hand, obj, grasp) = palm_along_a_wall(0.5);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let opts = SimOptions { max_cast_iterations: 1, ..SimOptions::default() };
+    let r = simulate(&hand, &obj, &grasp, &pert, &opts);
+    // Since translations end in one time-of-impact query (issue 14), one query can resolve
+    // this approach; either way the palm never ends through the plate with status ok.
+    match r.status {
+        SimStatus::Ok => assert!(r.palm_pose.translation.vector.z < -0.01 && r.approach_contact_link == Some(0)),
+        SimStatus::CollisionFailed => {
+            assert!(r.message.contains("not resolved") && r.message.contains("phase 1b"), "{}", r.message)
+        }
+        s => panic!("status {s:?}: {}", r.message),
+    }
+    // With the default budget the same approach stops at the plate.
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions::default());
+    assert_eq!((r.status, r.approach_contact_link), (SimStatus::Ok, Some(0)), "{}", r.message);
+    assert!(r.palm_pose.translation.vector.z < -0.01);
+}
+
+#[test]
+fn contact_thresholds_below_the_gap_accuracy_are_refused() {
+    // The stop window [T/4, T/2] narrower than the casts' 2 um gap accuracy (T < 8 um; a
+    // 5e-324 m threshold underflows it to [0, 0]) left gaps just above the window with a
+    // lower bound below the target: negative (backward) steps, and a panic inside parry.
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Perturbation, SimOptions, SimStatus, MIN_CONTACT_THRESHOLD_M};
+    let (hand, obj, grasp) = palm_along_a_wall(0.5);
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    for t in [5e-324, 1e-9, 7.9e-6] {
+        let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions { threshold_m: t, ..SimOptions::default() });
+        assert_eq!(r.status, SimStatus::InvalidInput, "threshold {t}: {}", r.message);
+        assert!(r.message.contains("threshold_m"), "{}", r.message);
+    }
+    assert_eq!(MIN_CONTACT_THRESHOLD_M, 8e-6);
+    let r = simulate(&hand, &obj, &grasp, &pert, &SimOptions { threshold_m: MIN_CONTACT_THRESHOLD_M, ..SimOptions::default() });
+    assert_eq!((r.status, r.approach_contact_link), (SimStatus::Ok, Some(0)), "{}", r.message);
+    let front_gap = -(r.palm_pose.translation.vector.z + 0.01);
+    assert!((2e-6 - 1e-9..=4e-6 + 1e-9).contains(&front_gap), "front gap {front_gap}");
+}
+
+#[test]
+fn poses_and_thresholds_beyond_1e100_m_are_refused() {
+    // A palm pose at 1e300 m was valid input: the final penetration check's point query
+    // squared 1e300 and parry panicked (the core's last-resort catch: "internal panic").
+    use pfc_rs::hand::barrett_bh8_280;
+    use pfc_rs::pipeline::grasp::MAX_COORDINATE_M;
+    use pfc_rs::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimStatus};
+    let s = 0.015;
+    let v: Vec<[f64; 3]> = (0..8).map(|i| [if i & 1 != 0 { s } else { -s }, if i & 2 != 0 { s } else { -s }, if i & 4 != 0 { s } else { -s }]).collect();
+    let t = vec![[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]];
+    let cube = GraspObject::new(v, t).unwrap();
+    assert!(cube.is_watertight());
+    let hand = barrett_bh8_280();
+    let pert = Perturbation::new(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap(), 0.0, 0.0, 0.0);
+    let opts = SimOptions { check_penetration: true, ..SimOptions::default() };
+    let at = |x: f64| Grasp {
+        pregrasp_pose: nalgebra::Isometry3::translation(x, 0.0, 0.1),
+        pregrasp_dofs: vec![0.0; 4],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
+    for x in [1e300, -2e100] {
+        let r = simulate(&hand, &cube, &at(x), &pert, &opts);
+        assert_eq!(r.status, SimStatus::InvalidInput, "{}", r.message);
+        assert!(r.message.contains("beyond"), "{}", r.message);
+    }
+    let r = simulate(&hand, &cube, &at(MAX_COORDINATE_M), &pert, &opts);
+    assert!(!r.message.contains("panic") && r.status != SimStatus::InvalidInput, "{:?} {}", r.status, r.message);
+    let r = simulate(&hand, &cube, &at(0.0), &pert, &SimOptions { threshold_m: 1e300, ..opts });
+    assert_eq!(r.status, SimStatus::InvalidInput, "{}", r.message);
+    let far = Perturbation::new(pert.frame, 1e300, 0.0, 0.0);
+    assert_eq!(simulate(&hand, &cube, &at(0.0), &far, &opts).status, SimStatus::InvalidInput);
+}
