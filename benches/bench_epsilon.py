@@ -17,9 +17,8 @@ import platform
 import time
 
 import numpy as np
-from scipy.spatial import ConvexHull
-
 import pfc_rs
+from scipy.spatial import ConvexHull
 
 
 def sets_with(contacts, n, rng):
@@ -36,7 +35,7 @@ def sets_with(contacts, n, rng):
     return out
 
 
-def sim_sets(name, contacts, n, rng, cache={}):
+def sim_sets(name, contacts, n, rng, cache={}):  # noqa: B006 - a memo shared across calls
     """Force-closure wrench sets of `contacts` contacts drawn from simulations of `name`."""
     import sys
     from pathlib import Path
@@ -56,8 +55,14 @@ def sim_sets(name, contacts, n, rng, cache={}):
         lim = np.array([0.01, 0.01, np.radians(20.0)])
         found = []
         for p in np.random.default_rng(7).uniform(-1, 1, size=(200, 3)) * lim:
-            r = _core.simulate(hand._core, obj._core, g.to_core(), tuple(p), up=[float(u) for u in obj.up],
-                               options={"compute_quality": False})
+            r = _core.simulate(
+                hand._core,
+                obj._core,
+                g.to_core(),
+                tuple(p),
+                up=[float(u) for u in obj.up],
+                options={"compute_quality": False},
+            )
             c = r["contacts"]
             if len(c["points"]):
                 found.append((np.asarray(c["points"]), np.asarray(c["normals"])))
@@ -107,8 +112,12 @@ def main():
     ap.add_argument("--sim", nargs="*", default=[])
     args = ap.parse_args()
     rng = np.random.default_rng(2012)
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, pfc_rs {pfc_rs.__version__}")
-    print("| family | wrenches | sets | qhull (scipy) us | pfc_rs.epsilon us | speed-up | pfc_rs.fc us | epsilon / fc | max abs diff |")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, pfc_rs {pfc_rs.__version__}"
+    )
+    print(
+        "| family | wrenches | sets | qhull (scipy) us | pfc_rs.epsilon us | speed-up | pfc_rs.fc us | epsilon / fc | max abs diff |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     at48 = []
     families = [("ellipsoids", None, (3, 6, 8, 12))] + [(f"sim: {n}", n, (3, 6, 8, 12, 16)) for n in args.sim]
@@ -122,8 +131,10 @@ def main():
             e = median_us(pfc_rs.epsilon, sets)
             f = median_us(pfc_rs.fc, sets)
             diff = max(abs(pfc_rs.epsilon(w) + ConvexHull(w).equations[:, -1].max()) for w in sets)
-            print(f"| {fam} | {contacts * 8} | {len(sets)} | {q:.0f} | {e:.1f} | {q / e:.0f}x | {f:.1f} | {e / f:.1f}x | {diff:.1e} |",
-                  flush=True)
+            print(
+                f"| {fam} | {contacts * 8} | {len(sets)} | {q:.0f} | {e:.1f} | {q / e:.0f}x | {f:.1f} | {e / f:.1f}x | {diff:.1e} |",
+                flush=True,
+            )
             if contacts == 6:
                 at48.append(q / e)
     print(f"sets refused by qhull (left out): {qhull_ok.refused}")

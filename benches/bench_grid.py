@@ -54,7 +54,14 @@ def grasp(k: int = 0, n: int = 1):
     from pfc_rs.graspdb import Grasp
 
     x = 0.01 if n == 1 else -0.08 + 0.16 * k / (n - 1)
-    return Grasp.from_pose(grasp_id=str(k), position_m=[x, 0.0, 0.065], quaternion_wxyz=DOWN, dofs=[0.0, 0.3, 0.3, 0.3], contacts_m=[[x, 0.0, 0.025], [x + 0.025, -0.018, 0.0], [x - 0.025, -0.018, 0.0], [x, 0.018, 0.0]], contact_links=[0, 3, 6, 8])
+    return Grasp.from_pose(
+        grasp_id=str(k),
+        position_m=[x, 0.0, 0.065],
+        quaternion_wxyz=DOWN,
+        dofs=[0.0, 0.3, 0.3, 0.3],
+        contacts_m=[[x, 0.0, 0.025], [x + 0.025, -0.018, 0.0], [x - 0.025, -0.018, 0.0], [x, 0.018, 0.0]],
+        contact_links=[0, 3, 6, 8],
+    )
 
 
 def throughput(model_args) -> None:
@@ -86,15 +93,27 @@ def rss_child(n_grasps: int, model_args, out_dir: str) -> None:
     v, f = handle(*SIZES["100k"])
     model = ErrorModel.grid(*model_args)
     t = time.perf_counter()
-    s = evaluate("barrett", (v, f), [grasp(k, n_grasps) for k in range(n_grasps)], model, out_dir=out_dir, progress=False)
+    s = evaluate(
+        "barrett", (v, f), [grasp(k, n_grasps) for k in range(n_grasps)], model, out_dir=out_dir, progress=False
+    )
     dt = time.perf_counter() - t
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(json.dumps({"grasps": n_grasps, "poses": len(model), "wall_s": dt, "peak_rss_mib": rss, "mean_pfc": s["p_fc"].mean()}))
+    print(
+        json.dumps(
+            {"grasps": n_grasps, "poses": len(model), "wall_s": dt, "peak_rss_mib": rss, "mean_pfc": s["p_fc"].mean()}
+        )
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--poses-grid", nargs=4, type=float, default=[10, 2, 20, 4], metavar=("XY_HALF", "XY_STEP", "TH_HALF", "TH_STEP"))
+    ap.add_argument(
+        "--poses-grid",
+        nargs=4,
+        type=float,
+        default=[10, 2, 20, 4],
+        metavar=("XY_HALF", "XY_STEP", "TH_HALF", "TH_STEP"),
+    )
     ap.add_argument("--rss-grid", nargs=4, type=float, default=[10, 5, 20, 10])
     ap.add_argument("--skip-rss", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
@@ -109,8 +128,18 @@ def main() -> None:
         for n in (10, 100):
             with tempfile.TemporaryDirectory() as d:
                 out = subprocess.run(
-                    [sys.executable, __file__, "--rss-grid", *map(str, a.rss_grid), "--_child", str(n), os.path.join(d, "run")],
-                    capture_output=True, text=True, check=True,
+                    [
+                        sys.executable,
+                        __file__,
+                        "--rss-grid",
+                        *map(str, a.rss_grid),
+                        "--_child",
+                        str(n),
+                        os.path.join(d, "run"),
+                    ],
+                    capture_output=True,
+                    text=True,
+                    check=True,
                 )
                 r = json.loads(out.stdout.strip().splitlines()[-1])
                 print(

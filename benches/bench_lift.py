@@ -23,10 +23,8 @@ import tempfile
 import time
 
 import numpy as np
-
 from pfc_rs import datasets, lift
 from pfc_rs.lift.scene import decompose
-
 from pfc_rs.lift.trial import table_reachable
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp
 from pfc_rs.planner import EigengraspOptions, plan
@@ -38,8 +36,16 @@ def top_grasps(obj, name: str, n: int) -> list:
     c = 0.5 * (lo + hi)
     out = []
     for k, roll in enumerate((0.0, math.pi / 2, math.pi / 4)[:n]):
-        out.append(look_at_grasp([c[0], c[1], hi[2]], [0, 0, 1], roll_rad=roll, standoff_m=0.03,
-                                 grasp_id=f"{name}_top{k}", object_id=name))
+        out.append(
+            look_at_grasp(
+                [c[0], c[1], hi[2]],
+                [0, 0, 1],
+                roll_rad=roll,
+                standoff_m=0.03,
+                grasp_id=f"{name}_top{k}",
+                object_id=name,
+            )
+        )
     return out
 
 
@@ -65,9 +71,17 @@ def main() -> None:
             t = time.perf_counter()
             scene = lift.build_scene(hand, obj, cache=cache)
             t_build = time.perf_counter() - t
-            planned = plan(hand, obj, 5, seed=0, object_id=name, quiet=True, support_plane=True,
-                           options=EigengraspOptions(runs=args.planner_runs))
-            grasps = [g for g in planned if table_reachable(scene, hand, obj, g)][:args.grasps]
+            planned = plan(
+                hand,
+                obj,
+                5,
+                seed=0,
+                object_id=name,
+                quiet=True,
+                support_plane=True,
+                options=EigengraspOptions(runs=args.planner_runs),
+            )
+            grasps = [g for g in planned if table_reachable(scene, hand, obj, g)][: args.grasps]
             n_planned_ok = len(grasps)
             grasps += top_grasps(obj, name, args.grasps - len(grasps))
             errs = lift.perturbations(name, args.trials, seed=0)
@@ -80,30 +94,42 @@ def main() -> None:
             walls = [r["wall_s"] for r in recs]
             per_trial += walls
             cpus.append(cpu)
-            row = {"object": name, "planned_reachable": n_planned_ok, "triangles": int(len(obj.loaded.faces)),
-                   "convex_parts": len(parts),
-                   "coacd_s": t_coacd, "build_s": t_build, "trials": len(recs),
-                   "median_trial_s": float(np.median(walls)), "mean_trial_s": float(np.mean(walls)),
-                   "cpu_s_per_trial": cpu,
-                   "sim_s_per_trial": float(np.mean([r["sim_time_s"] for r in recs])),
-                   "steps_per_s": float(sum(r["steps"] for r in recs) / sum(walls)),
-                   "mean_contacts_end": float(np.mean([r["n_contacts"] for r in recs])),
-                   "scene_geoms": int(scene.model.ngeom),
-                   "successes": int(sum(r["success"] for r in recs))}
+            row = {
+                "object": name,
+                "planned_reachable": n_planned_ok,
+                "triangles": int(len(obj.loaded.faces)),
+                "convex_parts": len(parts),
+                "coacd_s": t_coacd,
+                "build_s": t_build,
+                "trials": len(recs),
+                "median_trial_s": float(np.median(walls)),
+                "mean_trial_s": float(np.mean(walls)),
+                "cpu_s_per_trial": cpu,
+                "sim_s_per_trial": float(np.mean([r["sim_time_s"] for r in recs])),
+                "steps_per_s": float(sum(r["steps"] for r in recs) / sum(walls)),
+                "mean_contacts_end": float(np.mean([r["n_contacts"] for r in recs])),
+                "scene_geoms": int(scene.model.ngeom),
+                "successes": int(sum(r["success"] for r in recs)),
+            }
             rows.append(row)
-            print(f"{name}: {row['triangles']} triangles, {row['convex_parts']} convex parts (CoACD {t_coacd:.1f} s, "
-                  f"build {t_build:.2f} s); {row['trials']} trials, median {row['median_trial_s']:.2f} s "
-                  f"({1 / row['median_trial_s']:.2f} trials/s/core; CPU {cpu:.2f} s/trial), "
-                  f"{row['sim_s_per_trial']:.1f} s simulated, "
-                  f"{row['steps_per_s']:.0f} steps/s, {row['mean_contacts_end']:.1f} contacts at the end, "
-                  f"{row['successes']}/{row['trials']} held ({n_planned_ok} table-aware planned grasps used)", flush=True)
+            print(
+                f"{name}: {row['triangles']} triangles, {row['convex_parts']} convex parts (CoACD {t_coacd:.1f} s, "
+                f"build {t_build:.2f} s); {row['trials']} trials, median {row['median_trial_s']:.2f} s "
+                f"({1 / row['median_trial_s']:.2f} trials/s/core; CPU {cpu:.2f} s/trial), "
+                f"{row['sim_s_per_trial']:.1f} s simulated, "
+                f"{row['steps_per_s']:.0f} steps/s, {row['mean_contacts_end']:.1f} contacts at the end, "
+                f"{row['successes']}/{row['trials']} held ({n_planned_ok} table-aware planned grasps used)",
+                flush=True,
+            )
     med = float(np.median(per_trial))
     print(f"CPU per trial (process time, includes the kinematic reference runs): {np.mean(cpus):.2f} s")
     cores = os.cpu_count() or 1
     study = 96 * 2 * 10 * med
-    print(f"all: median {med:.2f} s per trial = {1 / med:.2f} trials/s/core; the 96-object study (96 x 2 grasps x 10 "
-          f"trials) = {study / 3600:.2f} core-hours, {study / cores / 60:.0f} min on {cores} cores "
-          f"(+ CoACD once per object, cached)")
+    print(
+        f"all: median {med:.2f} s per trial = {1 / med:.2f} trials/s/core; the 96-object study (96 x 2 grasps x 10 "
+        f"trials) = {study / 3600:.2f} core-hours, {study / cores / 60:.0f} min on {cores} cores "
+        f"(+ CoACD once per object, cached)"
+    )
     meta = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "cores": cores, "args": vars(args)}
     if args.json:
         with open(args.json, "w") as f:

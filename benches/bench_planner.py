@@ -18,7 +18,6 @@ import platform
 import time
 
 import numpy as np
-
 from pfc_rs import _core, datasets
 from pfc_rs.pipeline import GraspObject, Hand
 from pfc_rs.planner import EigengraspOptions, plan
@@ -37,7 +36,7 @@ def main() -> None:
     rows = []
     for budget in BUDGETS:
         secs, rates, best, fifth, found = [], [], [], [], []
-        for name, obj in objs.items():
+        for _name, obj in objs.items():
             for seed in args.seeds:
                 t = time.perf_counter()
                 out = _core.plan_eigengrasp(hand._core, obj._core, budget, 1, seed)
@@ -49,15 +48,31 @@ def main() -> None:
                 best.append(eps[0] if eps else float("nan"))
                 fifth.append(eps[4] if len(eps) >= 5 else float("nan"))
                 found.append(len(eps))
-        rows.append({"max_steps": budget, "steps": budget - _core.PLANNER_FIRST_STEP,
-                     "median_s_per_object": float(np.median(secs)), "max_s_per_object": float(np.max(secs)),
-                     "states_per_s": float(np.median(rates)), "median_best_epsilon": float(np.nanmedian(best)),
-                     "median_5th_epsilon": float(np.nanmedian(fifth)), "median_grasps_found": float(np.median(found))})
+        rows.append(
+            {
+                "max_steps": budget,
+                "steps": budget - _core.PLANNER_FIRST_STEP,
+                "median_s_per_object": float(np.median(secs)),
+                "max_s_per_object": float(np.max(secs)),
+                "states_per_s": float(np.median(rates)),
+                "median_best_epsilon": float(np.nanmedian(best)),
+                "median_5th_epsilon": float(np.nanmedian(fifth)),
+                "median_grasps_found": float(np.median(found)),
+            }
+        )
         r = rows[-1]
-        print(f"steps {r['steps']:6d}: {r['median_s_per_object']:.2f} s/object (max {r['max_s_per_object']:.2f}), "
-              f"{r['states_per_s']:.0f} states/s, best epsilon {r['median_best_epsilon']:.3f}, "
-              f"5th {r['median_5th_epsilon']:.3f}, grasps {r['median_grasps_found']:.0f}/5", flush=True)
-    meta = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "objects": args.objects, "seeds": args.seeds}
+        print(
+            f"steps {r['steps']:6d}: {r['median_s_per_object']:.2f} s/object (max {r['max_s_per_object']:.2f}), "
+            f"{r['states_per_s']:.0f} states/s, best epsilon {r['median_best_epsilon']:.3f}, "
+            f"5th {r['median_5th_epsilon']:.3f}, grasps {r['median_grasps_found']:.0f}/5",
+            flush=True,
+        )
+    meta = {
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": platform.platform(),
+        "objects": args.objects,
+        "seeds": args.seeds,
+    }
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "rows": rows}, f, indent=2)

@@ -27,12 +27,18 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--grasps", type=int, default=6)
-    ap.add_argument("--grid", nargs=4, type=float, default=[10, 1, 20, 5], metavar=("XY_HALF", "XY_STEP", "TH_HALF", "TH_STEP"))
+    ap.add_argument(
+        "--grid", nargs=4, type=float, default=[10, 1, 20, 5], metavar=("XY_HALF", "XY_STEP", "TH_HALF", "TH_STEP")
+    )
     ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
     if os.environ.get("PFC_BENCH_NETNS") != "1":
         env = dict(os.environ, PFC_BENCH_NETNS="1")
-        sys.exit(subprocess.run(["bash", str(ROOT / "scripts" / "loopback_netns.sh"), sys.executable, *sys.argv], env=env).returncode)
+        sys.exit(
+            subprocess.run(
+                ["bash", str(ROOT / "scripts" / "loopback_netns.sh"), sys.executable, *sys.argv], env=env
+            ).returncode
+        )
 
     import secrets
 
@@ -43,7 +49,6 @@ def main() -> None:
 
     sys.path.insert(0, str(ROOT / "benches"))
     from bench_grid import SIZES, grasp, handle
-
     from pfc_rs.grid import ErrorModel, evaluate
 
     cpus = os.cpu_count() or 1
@@ -55,7 +60,9 @@ def main() -> None:
     t = time.perf_counter()
     ray.init(num_cpus=cpus, include_dashboard=False, logging_level="ERROR")
     startup_s = time.perf_counter() - t
-    evaluate("barrett", (v, f), grasps[:1], ErrorModel.grid(2, 2, 4, 4), executor="ray", progress=False)  # warm the workers
+    evaluate(
+        "barrett", (v, f), grasps[:1], ErrorModel.grid(2, 2, 4, 4), executor="ray", progress=False
+    )  # warm the workers
 
     local, on_ray, ref = [], [], None
     for _ in range(args.reps):
@@ -71,8 +78,10 @@ def main() -> None:
     lo, ra = statistics.median(local), statistics.median(on_ray)
     load = os.getloadavg()
     print(f"machine: {platform.machine()}, {cpus} cores, load average {load[0]:.2f}; {time.strftime('%Y-%m-%d %H:%M')}")
-    print(f"database: {len(grasps)} grasps x {len(model)} poses = {n_sims} simulations, 10k-triangle handle, fc mode;"
-          f" P(fc) {', '.join(f'{p:.3f}' for p in ref['p_fc'])}")
+    print(
+        f"database: {len(grasps)} grasps x {len(model)} poses = {n_sims} simulations, 10k-triangle handle, fc mode;"
+        f" P(fc) {', '.join(f'{p:.3f}' for p in ref['p_fc'])}"
+    )
     print(f"work per grasp: {lo * cpus / len(grasps):.2f} core-s")
     print(f"in-process (rayon, {cpus} threads): median {lo:.2f} s  runs {', '.join(f'{x:.2f}' for x in local)}")
     print(f"Ray ({cpus} CPUs, 1 per task):       median {ra:.2f} s  runs {', '.join(f'{x:.2f}' for x in on_ray)}")

@@ -24,9 +24,8 @@ import platform
 import time
 
 import numpy as np
-import trimesh
-
 import pfc_rs
+import trimesh
 from pfc_rs import _core, datasets, grid
 from pfc_rs.pipeline import GraspObject, Hand
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan
@@ -44,7 +43,9 @@ def oblique(g, obj: GraspObject):
     p = g.pregrasp_pose
     c = obj.mesh.bounds.mean(axis=0)
     r = trimesh.transformations.rotation_matrix(np.radians(35.0), p[:3, 0], point=c)
-    return type(g).from_pose(r @ p, g.pregrasp_dofs, hand=g.hand, grasp_id=g.grasp_id + "_oblique", object_id=g.object_id)
+    return type(g).from_pose(
+        r @ p, g.pregrasp_dofs, hand=g.hand, grasp_id=g.grasp_id + "_oblique", object_id=g.object_id
+    )
 
 
 def main() -> None:
@@ -64,8 +65,13 @@ def main() -> None:
     if args.objects:
         objs = {n: o for n, o in objs.items() if n in args.objects}
     rng = np.random.default_rng(0)
-    lim = np.array([_core.GRID_XY_HALF_RANGE_MM * 1e-3, _core.GRID_XY_HALF_RANGE_MM * 1e-3,
-                    np.radians(_core.GRID_THETA_HALF_RANGE_DEG)])
+    lim = np.array(
+        [
+            _core.GRID_XY_HALF_RANGE_MM * 1e-3,
+            _core.GRID_XY_HALF_RANGE_MM * 1e-3,
+            np.radians(_core.GRID_THETA_HALF_RANGE_DEG),
+        ]
+    )
     perts = rng.uniform(-1, 1, size=(args.poses, 3)) * lim
     rows = []
     for name, obj in objs.items():
@@ -80,14 +86,25 @@ def main() -> None:
         for kind, g in grasps.items():
             t = {k: [] for k in ("closing", "contacts", "quality", "total")}
             for p in perts:
-                r = _core.simulate(hand._core, obj._core, g.to_core(), tuple(p), up=[float(u) for u in obj.up],
-                                   options={"timing": True, "compute_quality": args.mode == "epsilon"})
+                r = _core.simulate(
+                    hand._core,
+                    obj._core,
+                    g.to_core(),
+                    tuple(p),
+                    up=[float(u) for u in obj.up],
+                    options={"timing": True, "compute_quality": args.mode == "epsilon"},
+                )
                 ts = dict(r["times"])
                 if args.mode == "fc" and r["status"] == "ok":
                     t0 = time.perf_counter()
                     c = r["contacts"]
-                    w = pfc_rs.contact_wrenches(c["points"], c["normals"], mu=hand_mu, center=obj._core.cog,
-                                                radius=float(obj._core.max_radius_m))
+                    w = pfc_rs.contact_wrenches(
+                        c["points"],
+                        c["normals"],
+                        mu=hand_mu,
+                        center=obj._core.cog,
+                        radius=float(obj._core.max_radius_m),
+                    )
                     pfc_rs.fc(w)
                     ts["quality_ns"] = (time.perf_counter() - t0) * 1e9
                 closing = sum(ts[k] for k in ("phase1a_ns", "phase1b_ns", "phase2a_ns", "phase2b_ns", "phase3_ns"))
@@ -104,8 +121,10 @@ def main() -> None:
             rows.append(row)
             print(json.dumps(row), flush=True)
     tot = np.array([r["total_us"] for r in rows])
-    print(f"simulation (median over poses, {args.mode} mode): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
-          f"({rows[int(tot.argmax())]['object']} / {rows[int(tot.argmax())]['grasp']})")
+    print(
+        f"simulation (median over poses, {args.mode} mode): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
+        f"({rows[int(tot.argmax())]['object']} / {rows[int(tot.argmax())]['grasp']})"
+    )
     for k in ("closing_us", "contacts_us", "quality_us"):
         v = np.array([r[k] for r in rows])
         print(f"  {k}: median {np.median(v):.0f}, worst {v.max():.0f}")
@@ -114,8 +133,19 @@ def main() -> None:
         print(f"18,081-pose fc grid: median {np.median(gs):.2f} s, worst {gs.max():.2f} s")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"meta": {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": platform.platform(),
-                                "poses": args.poses, "mode": args.mode}, "rows": rows}, f, indent=2)
+            json.dump(
+                {
+                    "meta": {
+                        "date": time.strftime("%Y-%m-%d %H:%M"),
+                        "machine": platform.platform(),
+                        "poses": args.poses,
+                        "mode": args.mode,
+                    },
+                    "rows": rows,
+                },
+                f,
+                indent=2,
+            )
 
 
 if __name__ == "__main__":

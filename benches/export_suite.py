@@ -32,8 +32,13 @@ def main() -> None:
     for n, m in bs.hard_cases().items():
         objs[n] = GraspObject.from_mesh(m, n, up=[0, 0, 1])
     rng = np.random.default_rng(0)
-    lim = np.array([_core.GRID_XY_HALF_RANGE_MM * 1e-3, _core.GRID_XY_HALF_RANGE_MM * 1e-3,
-                    np.radians(_core.GRID_THETA_HALF_RANGE_DEG)])
+    lim = np.array(
+        [
+            _core.GRID_XY_HALF_RANGE_MM * 1e-3,
+            _core.GRID_XY_HALF_RANGE_MM * 1e-3,
+            np.radians(_core.GRID_THETA_HALF_RANGE_DEG),
+        ]
+    )
     perts = rng.uniform(-1, 1, size=(args.poses, 3)) * lim
     f = lambda xs: " ".join(repr(float(x)) for x in xs)  # noqa: E731
     with open(args.out, "w") as out:
@@ -60,9 +65,11 @@ def main() -> None:
                 cs = np.asarray(g.planned_contacts_m or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
                 links = g.planned_contact_links or []
                 out.write(f"grasp {kind} {len(g.pregrasp_dofs)} {len(cs)}\n")
-                out.write(f(g.pregrasp_position_m) + "\n" + f(g.pregrasp_quaternion_wxyz) + "\n" + f(g.pregrasp_dofs) + "\n")
-                for c, l in zip(cs, links):
-                    out.write(f(c) + f" {int(l)}\n")
+                out.write(
+                    f(g.pregrasp_position_m) + "\n" + f(g.pregrasp_quaternion_wxyz) + "\n" + f(g.pregrasp_dofs) + "\n"
+                )
+                for c, link in zip(cs, links):
+                    out.write(f(c) + f" {int(link)}\n")
             print(name, list(grasps), flush=True)
 
 

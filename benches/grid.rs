@@ -7,7 +7,7 @@
 
 use criterion::{black_box, criterion_group, Criterion};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use pfc_rs::grid::{evaluate_grasp, EvalMode, EvalOptions, ErrorModel, GridAxis, Sampling};
+use pfc_rs::grid::{evaluate_grasp, ErrorModel, EvalMode, EvalOptions, GridAxis, Sampling};
 use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::GraspObject;
 use pfc_rs::pipeline::{Grasp, PlannedContact};
@@ -21,16 +21,31 @@ fn handle(nu: usize, nv: usize) -> GraspObject {
 }
 
 fn setup() -> (HandModel, GraspObject, Grasp) {
-    let pose = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.065), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.01, 0.0, 0.065),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    );
     let grasp = Grasp {
         pregrasp_pose: pose,
         pregrasp_dofs: vec![0.0, 0.3, 0.3, 0.3],
         final_dofs: None,
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) },
-            PlannedContact { point: Point3::new(0.035, -0.018, 0.0), link: Some(3) },
-            PlannedContact { point: Point3::new(-0.015, -0.018, 0.0), link: Some(6) },
-            PlannedContact { point: Point3::new(0.01, 0.018, 0.0), link: Some(8) },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, 0.025),
+                link: Some(0),
+            },
+            PlannedContact {
+                point: Point3::new(0.035, -0.018, 0.0),
+                link: Some(3),
+            },
+            PlannedContact {
+                point: Point3::new(-0.015, -0.018, 0.0),
+                link: Some(6),
+            },
+            PlannedContact {
+                point: Point3::new(0.01, 0.018, 0.0),
+                link: Some(8),
+            },
         ],
     };
     (barrett_bh8_280(), handle(100, 50), grasp)
@@ -41,18 +56,40 @@ fn setup() -> (HandModel, GraspObject, Grasp) {
 fn cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
     let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = rest.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
     // After the command name (state is not numeric): ppid .. cmajflt, then utime, stime.
-    if f.len() > 11 { (f[10] + f[11]) / 100.0 } else { 0.0 }
+    if f.len() > 11 {
+        (f[10] + f[11]) / 100.0
+    } else {
+        0.0
+    }
 }
 
 fn full_grid_once() {
     let (hand, obj, grasp) = setup();
     let model = ErrorModel::default();
-    println!("\nfull grid ({} poses, {} triangles, {} threads):", model.len(), obj.triangles().len(), rayon::current_num_threads());
+    println!(
+        "\nfull grid ({} poses, {} triangles, {} threads):",
+        model.len(),
+        obj.triangles().len(),
+        rayon::current_num_threads()
+    );
     for mode in [EvalMode::Fc, EvalMode::Epsilon] {
         let (t, c0) = (Instant::now(), cpu_seconds());
-        let e = evaluate_grasp(&hand, &obj, &grasp, &model, &EvalOptions { mode, ..Default::default() }).unwrap();
+        let e = evaluate_grasp(
+            &hand,
+            &obj,
+            &grasp,
+            &model,
+            &EvalOptions {
+                mode,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let s = t.elapsed().as_secs_f64();
         let cpu = cpu_seconds() - c0;
         println!(
@@ -69,13 +106,25 @@ fn full_grid_once() {
 
 fn bench(c: &mut Criterion) {
     let (hand, obj, grasp) = setup();
-    let slice = ErrorModel { theta_deg: GridAxis::symmetric(0.0, 1.0), sampling: Sampling::Grid, ..Default::default() };
+    let slice = ErrorModel {
+        theta_deg: GridAxis::symmetric(0.0, 1.0),
+        sampling: Sampling::Grid,
+        ..Default::default()
+    };
     let mut g = c.benchmark_group("grid");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     for mode in [EvalMode::Fc, EvalMode::Epsilon] {
-        let opts = EvalOptions { mode, ..Default::default() };
+        let opts = EvalOptions {
+            mode,
+            ..Default::default()
+        };
         g.bench_function(format!("handle_10k_441_poses_{}", mode.as_str()), |b| {
-            b.iter(|| evaluate_grasp(&hand, &obj, black_box(&grasp), &slice, &opts).unwrap().summary.n_fc)
+            b.iter(|| {
+                evaluate_grasp(&hand, &obj, black_box(&grasp), &slice, &opts)
+                    .unwrap()
+                    .summary
+                    .n_fc
+            })
         });
     }
     g.finish();

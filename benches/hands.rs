@@ -47,7 +47,9 @@ fn mesh_link(l: &Link) -> Link {
             (Isometry3::identity(), LinkShape::ConvexHull { points })
         })
         .collect();
-    Link::new(l.name(), parts).expect("mesh link").with_material(l.material())
+    Link::new(l.name(), parts)
+        .expect("mesh link")
+        .with_material(l.material())
 }
 
 fn mesh_barrett() -> HandModel {
@@ -55,17 +57,32 @@ fn mesh_barrett() -> HandModel {
     let chains = b
         .chains()
         .iter()
-        .map(|c| Chain { links: c.links.iter().map(mesh_link).collect(), ..c.clone() })
+        .map(|c| Chain {
+            links: c.links.iter().map(mesh_link).collect(),
+            ..c.clone()
+        })
         .collect();
-    HandModel::new("barrett_mesh_links", mesh_link(b.palm()), chains, b.dofs().to_vec(), b.approach(), b.mu())
-        .expect("mesh Barrett")
+    HandModel::new(
+        "barrett_mesh_links",
+        mesh_link(b.palm()),
+        chains,
+        b.dofs().to_vec(),
+        b.approach(),
+        b.mu(),
+    )
+    .expect("mesh Barrett")
 }
 
 /// A Franka-hand-like gripper: palm box, two 20 x 12 x 54 mm box fingers 58.4 mm above the
 /// palm sliding 0-40 mm along the palm's +-y, coupled; DOF = -opening (closes toward 0).
 fn gripper() -> HandModel {
     let bx = |c: [f64; 3], h: [f64; 3]| {
-        (Isometry3::translation(c[0], c[1], c[2]), LinkShape::Box { half_extents: Vector3::new(h[0], h[1], h[2]) })
+        (
+            Isometry3::translation(c[0], c[1], c[2]),
+            LinkShape::Box {
+                half_extents: Vector3::new(h[0], h[1], h[2]),
+            },
+        )
     };
     let palm = Link::new("palm", vec![bx([0.0, 0.0, 0.0292], [0.025, 0.1, 0.0292])]).unwrap();
     let finger = |name: &str, flip: bool| Chain {
@@ -77,7 +94,12 @@ fn gripper() -> HandModel {
         ),
         joints: vec![Joint {
             kind: JointKind::Prismatic,
-            dh: Dh { d: 0.0, a: 0.0, alpha: 0.0, theta_offset: 0.0 },
+            dh: Dh {
+                d: 0.0,
+                a: 0.0,
+                alpha: 0.0,
+                theta_offset: 0.0,
+            },
             dof: 0,
             ratio: -1.0,
             limits: (0.0, 0.04),
@@ -85,12 +107,28 @@ fn gripper() -> HandModel {
         }],
         links: vec![Link::new(name, vec![bx([0.0, -0.027, 0.006], [0.01, 0.027, 0.006])]).unwrap()],
     };
-    let dof = Dof { name: "opening".into(), min: -0.04, max: 0.0, closes: true };
-    HandModel::new("jaw", palm, vec![finger("f1", false), finger("f2", true)], vec![dof], Vector3::z(), 0.5).unwrap()
+    let dof = Dof {
+        name: "opening".into(),
+        min: -0.04,
+        max: 0.0,
+        closes: true,
+    };
+    HandModel::new(
+        "jaw",
+        palm,
+        vec![finger("f1", false), finger("f2", true)],
+        vec![dof],
+        Vector3::z(),
+        0.5,
+    )
+    .unwrap()
 }
 
 fn down(x: f64, z: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(x, 0.0, z), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
+    Isometry3::from_parts(
+        Translation3::new(x, 0.0, z),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    )
 }
 
 /// The pipeline bench's Barrett power grasp (palm 40 mm above the handle; phase 2b runs).
@@ -100,10 +138,22 @@ fn barrett_grasp() -> Grasp {
         pregrasp_dofs: vec![0.0, 0.3, 0.3, 0.3],
         final_dofs: None,
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) },
-            PlannedContact { point: Point3::new(0.035, -0.018, 0.0), link: Some(3) },
-            PlannedContact { point: Point3::new(-0.015, -0.018, 0.0), link: Some(6) },
-            PlannedContact { point: Point3::new(0.01, 0.018, 0.0), link: Some(8) },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, 0.025),
+                link: Some(0),
+            },
+            PlannedContact {
+                point: Point3::new(0.035, -0.018, 0.0),
+                link: Some(3),
+            },
+            PlannedContact {
+                point: Point3::new(-0.015, -0.018, 0.0),
+                link: Some(6),
+            },
+            PlannedContact {
+                point: Point3::new(0.01, 0.018, 0.0),
+                link: Some(8),
+            },
         ],
     }
 }
@@ -119,8 +169,14 @@ fn gripper_grasp() -> Grasp {
         pregrasp_dofs: vec![-0.04],
         final_dofs: None,
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(1) },
-            PlannedContact { point: Point3::new(0.01, 0.0, -0.025), link: Some(2) },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, 0.025),
+                link: Some(1),
+            },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, -0.025),
+                link: Some(2),
+            },
         ],
     }
 }
@@ -140,9 +196,18 @@ fn median(v: &mut [u64]) -> f64 {
     v[v.len() / 2] as f64 / 1000.0
 }
 
-fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, reps: usize) -> Vec<f64> {
+fn phase_split(
+    name: &str,
+    hand: &HandModel,
+    obj: &GraspObject,
+    grasp: &Grasp,
+    reps: usize,
+) -> Vec<f64> {
     let frame = ErrorFrame::for_grasp(grasp, Vector3::z(), obj.center_of_gravity()).unwrap();
-    let opts = SimOptions { timing: true, ..Default::default() };
+    let opts = SimOptions {
+        timing: true,
+        ..Default::default()
+    };
     let ps = samples(frame);
     let mut cols: Vec<Vec<u64>> = vec![Vec::new(); 8];
     let (mut fc, mut nc, mut ok, mut links, mut eps) = (0, 0, 0, 0, Vec::new());
@@ -150,7 +215,15 @@ fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, r
         for p in &ps {
             let r = simulate(hand, obj, grasp, p, &opts);
             let t = r.times.expect("timing on");
-            let row = [t.phase1a_ns, t.phase1b_ns, t.phase2a_ns, t.phase2b_ns, t.phase3_ns, t.contacts_ns, t.quality_ns];
+            let row = [
+                t.phase1a_ns,
+                t.phase1b_ns,
+                t.phase2a_ns,
+                t.phase2b_ns,
+                t.phase3_ns,
+                t.contacts_ns,
+                t.quality_ns,
+            ];
             for (i, v) in row.iter().enumerate() {
                 cols[i].push(*v);
             }
@@ -166,7 +239,9 @@ fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, r
         }
     }
     let n = (reps * ps.len()) as f64;
-    let tris: usize = (0..hand.num_links()).map(|l| hand.link(l).unwrap().mesh().1.len()).sum();
+    let tris: usize = (0..hand.num_links())
+        .map(|l| hand.link(l).unwrap().mesh().1.len())
+        .sum();
     println!(
         "{name}: {} links, {tris} hull triangles; ok {:.0}%, force closure {:.0}%, mean contacts {:.1} on {:.1} links, \
          median epsilon {:.4}",
@@ -184,18 +259,35 @@ fn phase_split(name: &str, hand: &HandModel, obj: &GraspObject, grasp: &Grasp, r
 }
 
 fn main() {
-    let reps = if std::env::args().any(|a| a == "--quick") { 3 } else { 15 };
+    let reps = if std::env::args().any(|a| a == "--quick") {
+        3
+    } else {
+        15
+    };
     let (v, t) = pfc_rs::shapes::tool_handle(100, 50);
     let obj = GraspObject::new(v, t).expect("handle");
     let convex = barrett_bh8_280();
     let mesh = mesh_barrett();
     let jaw = gripper();
     let rows = [
-        ("Barrett, built-in convex links", phase_split("convex Barrett", &convex, &obj, &barrett_grasp(), reps)),
-        ("Barrett, 268-triangle mesh links", phase_split("mesh Barrett", &mesh, &obj, &barrett_grasp(), reps)),
-        ("parallel-jaw gripper (prismatic)", phase_split("gripper", &jaw, &obj, &gripper_grasp(), reps)),
+        (
+            "Barrett, built-in convex links",
+            phase_split("convex Barrett", &convex, &obj, &barrett_grasp(), reps),
+        ),
+        (
+            "Barrett, 268-triangle mesh links",
+            phase_split("mesh Barrett", &mesh, &obj, &barrett_grasp(), reps),
+        ),
+        (
+            "parallel-jaw gripper (prismatic)",
+            phase_split("gripper", &jaw, &obj, &gripper_grasp(), reps),
+        ),
     ];
-    println!("\nper-phase medians (us) over {} simulations each ({} triangles):", reps * 64, obj.triangles().len());
+    println!(
+        "\nper-phase medians (us) over {} simulations each ({} triangles):",
+        reps * 64,
+        obj.triangles().len()
+    );
     println!("| hand | 1a | 1b | 2a | 2b | 3 close | contacts | quality | total |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (name, r) in &rows {

@@ -7,7 +7,9 @@ use criterion::{black_box, criterion_group, Criterion};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use pfc_rs::hand::barrett_bh8_280;
 use pfc_rs::object::GraspObject;
-use pfc_rs::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, PlannedContact, SimOptions, SimResult};
+use pfc_rs::pipeline::{
+    simulate, ErrorFrame, Grasp, Perturbation, PlannedContact, SimOptions, SimResult,
+};
 use std::f64::consts::PI;
 use std::time::Duration;
 
@@ -21,17 +23,32 @@ fn setup() -> (pfc_rs::hand::HandModel, GraspObject, Grasp, ErrorFrame) {
     let hand = barrett_bh8_280();
     let obj = handle(100, 50);
     // Palm 40 mm above the handle, looking down (-z), fingers closing across it (along y).
-    let pose = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.065), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.01, 0.0, 0.065),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    );
     let grasp = Grasp {
         pregrasp_pose: pose,
         pregrasp_dofs: vec![0.0, 0.3, 0.3, 0.3],
         final_dofs: None,
         // A power grasp (palm contact): phase 2b runs.
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) },
-            PlannedContact { point: Point3::new(0.035, -0.018, 0.0), link: Some(3) },
-            PlannedContact { point: Point3::new(-0.015, -0.018, 0.0), link: Some(6) },
-            PlannedContact { point: Point3::new(0.01, 0.018, 0.0), link: Some(8) },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, 0.025),
+                link: Some(0),
+            },
+            PlannedContact {
+                point: Point3::new(0.035, -0.018, 0.0),
+                link: Some(3),
+            },
+            PlannedContact {
+                point: Point3::new(-0.015, -0.018, 0.0),
+                link: Some(6),
+            },
+            PlannedContact {
+                point: Point3::new(0.01, 0.018, 0.0),
+                link: Some(8),
+            },
         ],
     };
     let frame = ErrorFrame::for_grasp(&grasp, Vector3::z(), obj.center_of_gravity()).unwrap();
@@ -55,7 +72,15 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     g.measurement_time(Duration::from_secs(8));
     g.bench_function("simulate_handle_10k_unperturbed", |b| {
-        b.iter(|| simulate(&hand, &obj, black_box(&grasp), &Perturbation::new(frame, 0.0, 0.0, 0.0), &opts))
+        b.iter(|| {
+            simulate(
+                &hand,
+                &obj,
+                black_box(&grasp),
+                &Perturbation::new(frame, 0.0, 0.0, 0.0),
+                &opts,
+            )
+        })
     });
     let ps = samples(frame);
     let mut k = 0;
@@ -76,7 +101,10 @@ fn median(v: &mut [u64]) -> f64 {
 /// Per-phase medians (microseconds) over the 64 samples x `reps`, printed as a table.
 fn phase_split() {
     let (hand, obj, grasp, frame) = setup();
-    let opts = SimOptions { timing: true, ..Default::default() };
+    let opts = SimOptions {
+        timing: true,
+        ..Default::default()
+    };
     let ps = samples(frame);
     let reps = 30;
     let mut cols: Vec<Vec<u64>> = vec![Vec::new(); 8];
@@ -86,7 +114,15 @@ fn phase_split() {
         for p in &ps {
             let r: SimResult = simulate(&hand, &obj, &grasp, p, &opts);
             let t = r.times.unwrap();
-            let row = [t.phase1a_ns, t.phase1b_ns, t.phase2a_ns, t.phase2b_ns, t.phase3_ns, t.contacts_ns, t.quality_ns];
+            let row = [
+                t.phase1a_ns,
+                t.phase1b_ns,
+                t.phase2a_ns,
+                t.phase2b_ns,
+                t.phase3_ns,
+                t.contacts_ns,
+                t.quality_ns,
+            ];
             for (i, v) in row.iter().enumerate() {
                 cols[i].push(*v);
             }
@@ -103,7 +139,9 @@ fn phase_split() {
         100.0 * fc as f64 / n as f64,
         ncontacts as f64 / n as f64
     );
-    let names = ["1a", "1b", "2a", "2b", "3 close", "contacts", "quality", "total"];
+    let names = [
+        "1a", "1b", "2a", "2b", "3 close", "contacts", "quality", "total",
+    ];
     for (name, col) in names.iter().zip(cols.iter_mut()) {
         println!("  {name:>9}: {:8.1} us", median(col));
     }

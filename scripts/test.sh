@@ -6,6 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 
+echo "== cargo fmt --check (the core, bindings, benches, fuzz targets)"
+cargo fmt --all --check
+(cd fuzz && cargo fmt --check)
+
 echo "== cargo test (Rust core, no Python needed)"
 cargo test --locked
 
@@ -27,6 +31,10 @@ echo "== pip install .[test] into .venv"
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q ".[test]"
+
+echo "== ruff (lint and format check; configuration in pyproject.toml)"
+.venv/bin/ruff check python tests benches
+.venv/bin/ruff format --check python tests benches
 
 echo "== abi3 wheel into a fresh venv"
 .venv/bin/python -m pip install -q "maturin>=1.5,<2"

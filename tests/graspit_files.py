@@ -59,15 +59,21 @@ EIGEN = """<?xml version="1.0" ?>
 
 
 def _contact(finger: int, link: int, loc, normal, cof: float) -> str:
-    return (f"<virtual_contact><finger_number>{finger}</finger_number><link_number>{link}</link_number>"
-            f"<location>{loc[0]} {loc[1]} {loc[2]}</location><normal>{normal[0]} {normal[1]} {normal[2]}</normal>"
-            f"<sCof>{cof}</sCof></virtual_contact>")
+    return (
+        f"<virtual_contact><finger_number>{finger}</finger_number><link_number>{link}</link_number>"
+        f"<location>{loc[0]} {loc[1]} {loc[2]}</location><normal>{normal[0]} {normal[1]} {normal[2]}</normal>"
+        f"<sCof>{cof}</sCof></virtual_contact>"
+    )
 
 
 # On our box links' inner faces (link frames, mm): proximal y = 14, distal y = 10.7, palm z = 0.
-CONTACTS = ([(c, 1, (-35.0, 14.0, 0.0), (0, 1, 0), 0.2) for c in (0, 1)] + [(2, 0, (-35.0, 14.0, 0.0), (0, 1, 0), 0.2)]
-            + [(c, 2, (-20.0, 10.7, 0.0), (0, 1, 0), 1.0) for c in (0, 1)] + [(2, 1, (-20.0, 10.7, 0.0), (0, 1, 0), 1.0)]
-            + [(-1, 0, (x, y, 0.0), (0, 0, 1), 0.2) for x in (-20.0, 20.0) for y in (-10.0, 10.0)])
+CONTACTS = (
+    [(c, 1, (-35.0, 14.0, 0.0), (0, 1, 0), 0.2) for c in (0, 1)]
+    + [(2, 0, (-35.0, 14.0, 0.0), (0, 1, 0), 0.2)]
+    + [(c, 2, (-20.0, 10.7, 0.0), (0, 1, 0), 1.0) for c in (0, 1)]
+    + [(2, 1, (-20.0, 10.7, 0.0), (0, 1, 0), 1.0)]
+    + [(-1, 0, (x, y, 0.0), (0, 0, 1), 0.2) for x in (-20.0, 20.0) for y in (-10.0, 10.0)]
+)
 
 
 def virtual_contacts_xml() -> str:
@@ -81,25 +87,33 @@ def box_iv(lo, hi, *, style: str = "indexed") -> str:
     (x0, y0, z0), (x1, y1, z1) = lo, hi
     if style == "cube":
         c = [(a + b) / 2 for a, b in zip(lo, hi)]
-        return (f"#Inventor V2.0 ascii\n# a test box\nSeparator {{\n Material {{ diffuseColor 0.1 0.1 0.1 }}\n"
-                f" Transform {{ translation {c[0]} {c[1]} {c[2]} }}\n"
-                f" Cube {{ width {x1 - x0} height {y1 - y0} depth {z1 - z0} }}\n}}\n")
+        return (
+            f"#Inventor V2.0 ascii\n# a test box\nSeparator {{\n Material {{ diffuseColor 0.1 0.1 0.1 }}\n"
+            f" Transform {{ translation {c[0]} {c[1]} {c[2]} }}\n"
+            f" Cube {{ width {x1 - x0} height {y1 - y0} depth {z1 - z0} }}\n}}\n"
+        )
     v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0), (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
     quads = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
     pts = ",\n      ".join(f"{a} {b} {c}" for a, b, c in v)
     if style == "faceset":
         tris = [(q[0], q[1], q[2]) for q in quads] + [(q[0], q[2], q[3]) for q in quads]
         flat = ",\n      ".join(" ".join(str(x) for x in v[k]) for t in tris for k in t)
-        return ("#Inventor V2.0 ascii\nSeparator {\n ShapeHints { vertexOrdering COUNTERCLOCKWISE shapeType SOLID }\n"
-                f" Coordinate3 {{ point [ {flat} ] }}\n FaceSet {{ numVertices [ {', '.join(['3'] * len(tris))} ] }}\n}}\n")
+        return (
+            "#Inventor V2.0 ascii\nSeparator {\n ShapeHints { vertexOrdering COUNTERCLOCKWISE shapeType SOLID }\n"
+            f" Coordinate3 {{ point [ {flat} ] }}\n FaceSet {{ numVertices [ {', '.join(['3'] * len(tris))} ] }}\n}}\n"
+        )
     idx = ", ".join(", ".join(str(k) for k in q) + ", -1" for q in quads)
-    return (f"#Inventor V2.0 ascii\nSeparator {{\n Coordinate3 {{ point [ {pts} ] }}\n"
-            f" IndexedFaceSet {{ coordIndex [ {idx} ] }}\n}}\n")
+    return (
+        f"#Inventor V2.0 ascii\nSeparator {{\n Coordinate3 {{ point [ {pts} ] }}\n"
+        f" IndexedFaceSet {{ coordIndex [ {idx} ] }}\n}}\n"
+    )
 
 
 def _body(material: str, geometry: str, extra: str = "") -> str:
-    return (f'<?xml version="1.0" ?>\n<root><material>{material}</material><mass>100</mass>{extra}'
-            f'<geometryFile type="Inventor">{geometry}</geometryFile></root>\n')
+    return (
+        f'<?xml version="1.0" ?>\n<root><material>{material}</material><mass>100</mass>{extra}'
+        f'<geometryFile type="Inventor">{geometry}</geometryFile></root>\n'
+    )
 
 
 def write_barrett_like(d: Path, *, materials=("plastic", "wood")) -> Path:
@@ -124,8 +138,15 @@ def write_barrett_like(d: Path, *, materials=("plastic", "wood")) -> Path:
     return path
 
 
-def write_box_object(d: Path, *, size_mm=(60.0, 60.0, 120.0), cog_mm=(0.0, 0.0, 10.0), material="glass",
-                     scaling: float | None = None, name: str = "box") -> Path:
+def write_box_object(
+    d: Path,
+    *,
+    size_mm=(60.0, 60.0, 120.0),
+    cog_mm=(0.0, 0.0, 10.0),
+    material="glass",
+    scaling: float | None = None,
+    name: str = "box",
+) -> Path:
     """A GraspIt! object XML with an Inventor box centred on the origin (mm)."""
     d = Path(d)
     d.mkdir(parents=True, exist_ok=True)

@@ -23,20 +23,50 @@ import time
 from pathlib import Path
 
 import trimesh
-
-from pfc_rs.graspdb import Grasp
 from pfc_rs import graspdb, ray_executor
+from pfc_rs.graspdb import Grasp
 from pfc_rs.grid import ErrorModel, evaluate, read_run
 
 HEAD = "127.0.0.1:6390"
 #: Fixed ports (the namespace has only lo, so nothing else can clash with them).
-HEAD_PORTS = ["--port", "6390", "--node-manager-port", "6391", "--object-manager-port", "6392",
-              "--dashboard-agent-listen-port", "6394",
-              "--dashboard-agent-grpc-port", "6395", "--metrics-export-port", "6396", "--runtime-env-agent-port", "6397",
-              "--min-worker-port", "6400", "--max-worker-port", "6499"]
-WORKER_PORTS = ["--node-manager-port", "6381", "--object-manager-port", "6382", "--dashboard-agent-listen-port", "6384",
-                "--dashboard-agent-grpc-port", "6385", "--metrics-export-port", "6386", "--runtime-env-agent-port", "6387",
-                "--min-worker-port", "6500", "--max-worker-port", "6599"]
+HEAD_PORTS = [
+    "--port",
+    "6390",
+    "--node-manager-port",
+    "6391",
+    "--object-manager-port",
+    "6392",
+    "--dashboard-agent-listen-port",
+    "6394",
+    "--dashboard-agent-grpc-port",
+    "6395",
+    "--metrics-export-port",
+    "6396",
+    "--runtime-env-agent-port",
+    "6397",
+    "--min-worker-port",
+    "6400",
+    "--max-worker-port",
+    "6499",
+]
+WORKER_PORTS = [
+    "--node-manager-port",
+    "6381",
+    "--object-manager-port",
+    "6382",
+    "--dashboard-agent-listen-port",
+    "6384",
+    "--dashboard-agent-grpc-port",
+    "6385",
+    "--metrics-export-port",
+    "6386",
+    "--runtime-env-agent-port",
+    "6387",
+    "--min-worker-port",
+    "6500",
+    "--max-worker-port",
+    "6599",
+]
 
 #: The box database (API scenarios): palm down on a 60 x 60 x 120 mm box, 11 x 11 x 11 poses.
 DOWN = [0.0, 1.0, 0.0, 0.0]
@@ -51,7 +81,15 @@ def box():
 
 
 def box_grasps(n: int = N_BOX_GRASPS) -> list[dict]:
-    return [Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.003 * k, -0.002 * k, 0.05], quaternion_wxyz=DOWN, dofs=[0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0]) for k in range(n)]
+    return [
+        Grasp.from_pose(
+            grasp_id=f"g{k}",
+            position_m=[0.003 * k, -0.002 * k, 0.05],
+            quaternion_wxyz=DOWN,
+            dofs=[0.1 * (k % 3), 0.05 * k, 0.05 * k, 0.0],
+        )
+        for k in range(n)
+    ]
 
 
 def bad_grasps() -> list:
@@ -75,8 +113,11 @@ def lift_items() -> list:
     cube = GraspObject.from_mesh(trimesh.creation.box((0.08, 0.08, 0.08)), "cube", up=[0.0, 0.0, 1.0])
     grasps = []
     for k, roll in enumerate((0.0, math.pi / 2)):
-        grasps.append(look_at_grasp([0.0, 0.0, 0.04], [0, 0, 1], roll_rad=roll, standoff_m=0.01,
-                                    grasp_id=f"cube_top{k}", object_id="cube"))
+        grasps.append(
+            look_at_grasp(
+                [0.0, 0.0, 0.04], [0, 0, 1], roll_rad=roll, standoff_m=0.01, grasp_id=f"cube_top{k}", object_id="cube"
+            )
+        )
     return [("cube", cube, grasps)]
 
 
@@ -119,7 +160,11 @@ def busy_workers() -> list[int]:
 def namespace_processes() -> list[int]:
     """Every other process in this network namespace: the cluster's."""
     me = os.getpid()
-    return [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and int(d.name) != me and _in_this_netns(int(d.name))]
+    return [
+        int(d.name)
+        for d in Path("/proc").iterdir()
+        if d.name.isdigit() and int(d.name) != me and _in_this_netns(int(d.name))
+    ]
 
 
 def stop_cluster() -> None:
@@ -141,11 +186,23 @@ def stop_cluster() -> None:
 
 
 def start_cluster(temp_dir: str) -> None:
-    common = ["--num-cpus", "1", "--node-ip-address", "127.0.0.1", "--disable-usage-stats",
-              "--object-store-memory", str(100 * 2**20)]
-    subprocess.run([_ray_cli(), "start", "--head", "--include-dashboard", "false", "--temp-dir", temp_dir, *common, *HEAD_PORTS],
-                   check=True, stdout=subprocess.DEVNULL)
-    subprocess.run([_ray_cli(), "start", "--address", HEAD, *common, *WORKER_PORTS], check=True, stdout=subprocess.DEVNULL)
+    common = [
+        "--num-cpus",
+        "1",
+        "--node-ip-address",
+        "127.0.0.1",
+        "--disable-usage-stats",
+        "--object-store-memory",
+        str(100 * 2**20),
+    ]
+    subprocess.run(
+        [_ray_cli(), "start", "--head", "--include-dashboard", "false", "--temp-dir", temp_dir, *common, *HEAD_PORTS],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    subprocess.run(
+        [_ray_cli(), "start", "--address", HEAD, *common, *WORKER_PORTS], check=True, stdout=subprocess.DEVNULL
+    )
 
 
 def main() -> None:
@@ -185,8 +242,16 @@ def main() -> None:
                     return
                 time.sleep(0.01)
 
-        evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "killed", executor="ray",
-                 poses_per_task=700, progress=kill_one)
+        evaluate(
+            "barrett",
+            box(),
+            box_grasps(),
+            BOX_MODEL,
+            out_dir=out / "killed",
+            executor="ray",
+            poses_per_task=700,
+            progress=kill_one,
+        )
         report["killed_pids"] = killed
 
         # 3. Interrupted after two grasps (an exception from the progress callback, as from
@@ -199,7 +264,15 @@ def main() -> None:
                 raise Stop
 
         try:
-            evaluate("barrett", box(), box_grasps(), BOX_MODEL, out_dir=out / "resumed", executor="ray", progress=stop_after_two)
+            evaluate(
+                "barrett",
+                box(),
+                box_grasps(),
+                BOX_MODEL,
+                out_dir=out / "resumed",
+                executor="ray",
+                progress=stop_after_two,
+            )
             report["interrupted"] = False
         except Stop:
             report["interrupted"] = True
@@ -209,7 +282,9 @@ def main() -> None:
         # 3c. A real Ctrl-C (SIGINT) of a driver in another process: it stops, the cluster's
         # workers are freed (no task left running), and a resumed run completes.
         ray.shutdown()
-        driver = subprocess.Popen([sys.executable, "-c", SIGINT_DRIVER, str(out / "sigint")], stderr=subprocess.PIPE, text=True)
+        driver = subprocess.Popen(
+            [sys.executable, "-c", SIGINT_DRIVER, str(out / "sigint")], stderr=subprocess.PIPE, text=True
+        )
         manifest = out / "sigint" / "manifest.jsonl"
         deadline = time.time() + 120
         while time.time() < deadline and not (manifest.exists() and manifest.read_text().strip()):
@@ -249,13 +324,49 @@ def main() -> None:
 
         # 5. The command line: two objects of a database, through `pfc evaluate --ray`.
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "pfc_rs", "evaluate", str(db), "--out", str(out / "cli"),
-                        "--grid", "10", "5", "20", "10", "--ray", HEAD, "-q"], check=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pfc_rs",
+                "evaluate",
+                str(db),
+                "--out",
+                str(out / "cli"),
+                "--grid",
+                "10",
+                "5",
+                "20",
+                "10",
+                "--ray",
+                HEAD,
+                "-q",
+            ],
+            check=True,
+        )
         report["cli_s"] = time.perf_counter() - t
         # Again with a bare --ray (the address from RAY_ADDRESS): resumes, recomputes nothing.
         manifests = {p: p.read_text() for p in (out / "cli" / "grid").glob("*/manifest.jsonl")}
-        subprocess.run([sys.executable, "-m", "pfc_rs", "evaluate", str(db), "--out", str(out / "cli"),
-                        "--grid", "10", "5", "20", "10", "--ray", "-q"], check=True, env=dict(os.environ, RAY_ADDRESS=HEAD))
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pfc_rs",
+                "evaluate",
+                str(db),
+                "--out",
+                str(out / "cli"),
+                "--grid",
+                "10",
+                "5",
+                "20",
+                "10",
+                "--ray",
+                "-q",
+            ],
+            check=True,
+            env=dict(os.environ, RAY_ADDRESS=HEAD),
+        )
         report["cli_rerun_unchanged"] = len(manifests) == 2 and all(p.read_text() == t for p, t in manifests.items())
         report["n_grasps_db"] = len(graspdb.read_database(db))
 
@@ -265,8 +376,14 @@ def main() -> None:
 
             ray.init(address=HEAD, logging_level="ERROR")
             t = time.perf_counter()
-            lift.lift_grasps(lift_items(), n_trials=LIFT_TRIALS, out_dir=out / "lift", executor="ray", progress=False,
-                             cache=out / "lift_cache")
+            lift.lift_grasps(
+                lift_items(),
+                n_trials=LIFT_TRIALS,
+                out_dir=out / "lift",
+                executor="ray",
+                progress=False,
+                cache=out / "lift_cache",
+            )
             report["lift_s"] = time.perf_counter() - t
             ray.shutdown()
         except ImportError as e:

@@ -6,13 +6,12 @@ import signal
 import warnings
 
 import numpy as np
+import pfc_rs
 import pytest
 import trimesh
-
-import pfc_rs
-from pfc_rs.graspdb import Grasp
-from pfc_rs import _core, grid
+from pfc_rs import _core
 from pfc_rs.cli import main
+from pfc_rs.graspdb import Grasp
 from pfc_rs.grid import ErrorModel, evaluate, read_run
 from pfc_rs.objects import prepare
 from pfc_rs.pipeline import GraspObject, Hand, simulate, simulate_many
@@ -57,7 +56,10 @@ def test_cone_edges_and_iteration_counts_are_bounded_integers():
     for bad in (0, -1, 1.5):
         with pytest.raises(ValueError, match="max_iterations"):
             pfc_rs.contact_quality(p, n, mu=0.5, radius=0.05, cone="exact", max_iterations=bad)
-    assert pfc_rs.contact_wrenches(p, n, cone_edges=_core.MAX_CONE_EDGES, radius=0.05).shape == (len(p) * _core.MAX_CONE_EDGES, 6)
+    assert pfc_rs.contact_wrenches(p, n, cone_edges=_core.MAX_CONE_EDGES, radius=0.05).shape == (
+        len(p) * _core.MAX_CONE_EDGES,
+        6,
+    )
 
 
 def test_wrench_magnitudes_that_would_overflow_are_refused_not_misreported():
@@ -84,7 +86,9 @@ def test_sample_counts_are_capped_like_grids(box):
         with pytest.raises(ValueError, match="poses"):
             len(model)
         with pytest.raises(ValueError, match="poses"):
-            evaluate("barrett", box, [Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)], model)
+            evaluate(
+                "barrett", box, [Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)], model
+            )
     assert len(ErrorModel.uniform(1000)) == 1000 and len(ErrorModel()) == 18081
 
 
@@ -133,9 +137,11 @@ def test_wrong_shapes_raise_instead_of_being_reshaped(box, box_obj):
     with pytest.raises(ValueError, match="center must have shape"):
         simulate(hand, box_obj, top_grasp(), center=[0.0, 0.0])
     base = dict(position_m=[0, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)
-    for k, field, v in (("contacts_m", "planned_contacts_m", np.zeros((3, 2))),
-                        ("quaternion_wxyz", "pregrasp_quaternion_wxyz", np.zeros((2, 2))),
-                        ("position_m", "pregrasp_position_m", [0, 0])):
+    for k, field, v in (
+        ("contacts_m", "planned_contacts_m", np.zeros((3, 2))),
+        ("quaternion_wxyz", "pregrasp_quaternion_wxyz", np.zeros((2, 2))),
+        ("position_m", "pregrasp_position_m", [0, 0]),
+    ):
         with pytest.raises(ValueError, match=field):
             Grasp.from_pose(**{**base, k: v})
     # One perturbation may still be given as a plain (3,) row.
@@ -147,7 +153,9 @@ def test_simulation_options_are_checked_and_named(box_obj):
     for opts in ({"fc_delta": float("nan")}, {"fc_delta": float("inf")}, {"cone_edges": 10**9}):
         r = simulate(hand, box_obj, top_grasp(), options=opts)
         assert r.status == "invalid_input" and not r.force_closure, opts
-        assert simulate_many(hand, box_obj, top_grasp(), np.zeros((2, 3)), options=opts)["status"] == ["invalid_input"] * 2
+        assert (
+            simulate_many(hand, box_obj, top_grasp(), np.zeros((2, 3)), options=opts)["status"] == ["invalid_input"] * 2
+        )
     for key, v in (("mu", "a"), ("support_plane", "yes"), ("cone_edges", -1)):
         with pytest.raises(ValueError, match=rf'options\["{key}"\]'):
             simulate(hand, box_obj, top_grasp(), options={key: v})
@@ -163,12 +171,19 @@ def test_read_run_refuses_what_is_not_a_run(tmp_path):
 
 def test_manifest_lines_that_are_not_entries_are_ignored(box, tmp_path):
     out = tmp_path / "run"
-    gs = [Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.004 * k, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)
-          for k in range(2)]
+    gs = [
+        Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.004 * k, 0, 0.05], quaternion_wxyz=DOWN, dofs=[0] * 4)
+        for k in range(2)
+    ]
     full = evaluate("barrett", box, gs, TINY, out_dir=out)
     with open(out / "manifest.jsonl", "ab") as fh:
-        for junk in ("[]", "1", json.dumps({"file": "x"}), json.dumps({"key": "k", "file": None}),
-                     json.dumps({"key": "k", "file": "../../etc", "sha256": "0", "rows": 1, "summary": {}})):
+        for junk in (
+            "[]",
+            "1",
+            json.dumps({"file": "x"}),
+            json.dumps({"key": "k", "file": None}),
+            json.dumps({"key": "k", "file": "../../etc", "sha256": "0", "rows": 1, "summary": {}}),
+        ):
             fh.write(junk.encode() + b"\n")
         fh.write(b"\xff\xfe not utf-8\n")
     with warnings.catch_warnings(record=True) as caught:

@@ -8,7 +8,6 @@ import sys
 import numpy as np
 import polars as pl
 import pytest
-
 from pfc_rs import analysis, datasets, graspdb
 from pfc_rs.cli import main
 
@@ -17,13 +16,15 @@ from pfc_rs.cli import main
 
 # A: the P(fc)-best (a2) is not the epsilon-best (a1): gain 0.6. B: the same grasp. C: a P(fc)
 # tie, broken by planned epsilon, so the same grasp (gain 0).
-TABLE = pl.DataFrame({
-    "object": ["A", "A", "B", "B", "C", "C"],
-    "grasp_id": ["a1", "a2", "b1", "b2", "c1", "c2"],
-    "planned_epsilon": [0.30, 0.10, 0.25, 0.05, 0.15, 0.12],
-    "p_fc": [0.20, 0.80, 0.90, 0.50, 0.40, 0.40],
-    "radius": [0.1, 0.9, 0.5, 0.7, 0.2, 0.3],
-})
+TABLE = pl.DataFrame(
+    {
+        "object": ["A", "A", "B", "B", "C", "C"],
+        "grasp_id": ["a1", "a2", "b1", "b2", "c1", "c2"],
+        "planned_epsilon": [0.30, 0.10, 0.25, 0.05, 0.15, 0.12],
+        "p_fc": [0.20, 0.80, 0.90, 0.50, 0.40, 0.40],
+        "radius": [0.1, 0.9, 0.5, 0.7, 0.2, 0.3],
+    }
+)
 
 
 def test_best_choices_gain_and_differ():
@@ -56,8 +57,14 @@ def test_spearman_against_hand_computed_ranks():
 
 
 def test_spearman_high_region_perfect_order():
-    df = pl.DataFrame({"object": ["A"] * 5, "grasp_id": list("abcde"),
-                       "planned_epsilon": [0.21, 0.3, 0.4, 0.1, 0.05], "p_fc": [0.5, 0.6, 0.9, 0.95, 0.1]})
+    df = pl.DataFrame(
+        {
+            "object": ["A"] * 5,
+            "grasp_id": list("abcde"),
+            "planned_epsilon": [0.21, 0.3, 0.4, 0.1, 0.05],
+            "p_fc": [0.5, 0.6, 0.9, 0.95, 0.1],
+        }
+    )
     s = analysis.statistics(df)
     assert s["n_high"] == 3 and s["spearman_rho_high"] == pytest.approx(1.0)
 
@@ -77,9 +84,15 @@ def test_rank_by_keys_and_expression():
 
 
 def test_radius_from_poses():
-    poses = pl.DataFrame({"grasp_id": ["g"] * 4 + ["h"] * 2, "dx_mm": [0.0, 10, 0, 5, 0, 10],
-                          "dy_mm": [0.0, 0, 10, 0, 0, 0], "dtheta_deg": [0.0, 0, 20, 10, 0, 0],
-                          "fc": [True, False, False, True, True, True]})
+    poses = pl.DataFrame(
+        {
+            "grasp_id": ["g"] * 4 + ["h"] * 2,
+            "dx_mm": [0.0, 10, 0, 5, 0, 10],
+            "dy_mm": [0.0, 0, 10, 0, 0, 0],
+            "dtheta_deg": [0.0, 0, 20, 10, 0, 0],
+            "fc": [True, False, False, True, True, True],
+        }
+    )
     r = analysis.radius_from_poses(poses).sort("grasp_id")
     assert r["radius"].to_list()[0] == pytest.approx(1.0)
     assert r["radius"].to_list()[1] == float("inf")
@@ -106,8 +119,15 @@ def test_fig4_and_fc_maps_are_real_pngs(tmp_path):
     xs = np.arange(-10, 11, 5.0)
     ts = np.arange(-20, 21, 10.0)
     g = np.array([(x, y, t) for x in xs for y in xs for t in ts])
-    poses = pl.DataFrame({"grasp_id": "a1", "dx_mm": g[:, 0], "dy_mm": g[:, 1], "dtheta_deg": g[:, 2],
-                          "fc": (np.abs(g[:, 0]) + np.abs(g[:, 2]) / 2) < 12})
+    poses = pl.DataFrame(
+        {
+            "grasp_id": "a1",
+            "dx_mm": g[:, 0],
+            "dy_mm": g[:, 1],
+            "dtheta_deg": g[:, 2],
+            "fc": (np.abs(g[:, 0]) + np.abs(g[:, 2]) / 2) < 12,
+        }
+    )
     _png_ok(figures.fc_maps(poses, "a1", tmp_path / "m.png"))
     assert not list(tmp_path.glob("*.tmp"))
 
@@ -123,9 +143,29 @@ def study(tmp_path_factory):
     (d / "objects").mkdir()
     mug = datasets.get("mug")
     mug.mesh.export(d / "objects" / "mug.ply")
-    assert main(["plan", str(d / "objects" / "mug.ply"), "--out", str(d / "db.parquet"), "-k", "3", "--seed", "1", "-q"]) == 0
-    assert main(["evaluate", str(d / "db.parquet"), "--objects", str(d / "objects"), "--out", str(d / "run"),
-                 "--grid", "10", "10", "20", "20", "-q"]) == 0
+    assert (
+        main(["plan", str(d / "objects" / "mug.ply"), "--out", str(d / "db.parquet"), "-k", "3", "--seed", "1", "-q"])
+        == 0
+    )
+    assert (
+        main(
+            [
+                "evaluate",
+                str(d / "db.parquet"),
+                "--objects",
+                str(d / "objects"),
+                "--out",
+                str(d / "run"),
+                "--grid",
+                "10",
+                "10",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 0
+    )
     return d
 
 
@@ -143,12 +183,46 @@ def test_plan_and_evaluate_outputs(study):
 def test_evaluate_resumes(study, capsys):
     manifest = study / "run" / "grid" / "mug" / "manifest.jsonl"
     before = manifest.read_text()
-    assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(study / "run"),
-                 "--grid", "10", "10", "20", "20", "-q"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(study / "db.parquet"),
+                "--objects",
+                str(study / "objects"),
+                "--out",
+                str(study / "run"),
+                "--grid",
+                "10",
+                "10",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 0
+    )
     assert manifest.read_text() == before  # nothing recomputed
     results = (study / "run" / "results.parquet").read_bytes()
-    assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(study / "run"),
-                 "--grid", "10", "5", "20", "20", "-q"]) == 1  # another grid: refused, run untouched
+    assert (
+        main(
+            [
+                "evaluate",
+                str(study / "db.parquet"),
+                "--objects",
+                str(study / "objects"),
+                "--out",
+                str(study / "run"),
+                "--grid",
+                "10",
+                "5",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 1
+    )  # another grid: refused, run untouched
     assert "another error model" in capsys.readouterr().err
     assert (study / "run" / "results.parquet").read_bytes() == results and manifest.read_text() == before
 
@@ -184,8 +258,23 @@ def test_report_is_self_contained(study):
 def test_show_renders_png_and_html(study):
     gid = graspdb.read_database(study / "db.parquet")[0].grasp_id
     png, html = study / "show" / "g.png", study / "show" / "g.html"
-    assert main(["show", gid, "--db", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(png),
-                 "--html", str(html)]) == 0
+    assert (
+        main(
+            [
+                "show",
+                gid,
+                "--db",
+                str(study / "db.parquet"),
+                "--objects",
+                str(study / "objects"),
+                "--out",
+                str(png),
+                "--html",
+                str(html),
+            ]
+        )
+        == 0
+    )
     _png_ok(png)
     assert "scene-data" in html.read_text()
 
@@ -242,26 +331,42 @@ def _fails(capsys, argv, *, created=()):
 
 def test_bad_input(capsys, tmp_path, study):
     out = tmp_path / "o"
-    assert "no such file" in _fails(capsys, ["evaluate", str(tmp_path / "nope.parquet"), "--out", str(out)], created=[out])
+    assert "no such file" in _fails(
+        capsys, ["evaluate", str(tmp_path / "nope.parquet"), "--out", str(out)], created=[out]
+    )
     txt = tmp_path / "db.txt"
     txt.write_text("hello")
     assert "not a valid grasp database" in _fails(capsys, ["evaluate", str(txt), "--out", str(out)], created=[out])
     empty = tmp_path / "empty.parquet"
     graspdb.write_database(empty, [])
     assert "empty" in _fails(capsys, ["evaluate", str(empty), "--out", str(out)], created=[out])
-    _fails(capsys, ["evaluate", str(study / "db.parquet"), "--objects", str(tmp_path), "--out", str(out)], created=[out])
-    assert "not both" in _fails(capsys, ["evaluate", str(study / "db.parquet"), "--full", "--grid", "10", "5", "20", "5",
-                                         "--out", str(out)], created=[out])
-    assert "not both" in _fails(capsys, ["demo", "--full", "--grid", "10", "5", "20", "5", "--out", str(out)], created=[out])
-    _fails(capsys, ["plan", str(tmp_path / "none.stl"), "--out", str(tmp_path / "x.parquet")], created=[tmp_path / "x.parquet"])
+    _fails(
+        capsys, ["evaluate", str(study / "db.parquet"), "--objects", str(tmp_path), "--out", str(out)], created=[out]
+    )
+    assert "not both" in _fails(
+        capsys,
+        ["evaluate", str(study / "db.parquet"), "--full", "--grid", "10", "5", "20", "5", "--out", str(out)],
+        created=[out],
+    )
+    assert "not both" in _fails(
+        capsys, ["demo", "--full", "--grid", "10", "5", "20", "5", "--out", str(out)], created=[out]
+    )
+    _fails(
+        capsys,
+        ["plan", str(tmp_path / "none.stl"), "--out", str(tmp_path / "x.parquet")],
+        created=[tmp_path / "x.parquet"],
+    )
     bad = tmp_path / "bad.stl"
     bad.write_text("not a mesh")
     _fails(capsys, ["plan", str(bad), "--out", str(tmp_path / "x.parquet")], created=[tmp_path / "x.parquet"])
     _fails(capsys, ["rank", str(tmp_path / "norun")])
     _fails(capsys, ["rank", str(txt)])
     _fails(capsys, ["report", str(tmp_path / "norun"), "--out", str(out)], created=[out])
-    _fails(capsys, ["show", "nope", "--db", str(study / "db.parquet"), "--out", str(tmp_path / "s.png")],
-           created=[tmp_path / "s.png"])
+    _fails(
+        capsys,
+        ["show", "nope", "--db", str(study / "db.parquet"), "--out", str(tmp_path / "s.png")],
+        created=[tmp_path / "s.png"],
+    )
     _fails(capsys, ["import-graspit", str(txt), "--out", str(tmp_path / "i.parquet")], created=[tmp_path / "i.parquet"])
     _fails(capsys, ["rank", str(study / "run"), "--by", "nonsense"])  # usage error: still one line
     _fails(capsys, ["nonsense"])
@@ -287,8 +392,25 @@ def test_corrupt_run_file_is_named(study, tmp_path, capsys):
     shutil.copytree(study / "run", run)
     (run / "run.json").write_text("{not json")
     capsys.readouterr()
-    assert main(["evaluate", str(study / "db.parquet"), "--objects", str(study / "objects"), "--out", str(run),
-                 "--grid", "10", "10", "20", "20", "-q"]) == 1
+    assert (
+        main(
+            [
+                "evaluate",
+                str(study / "db.parquet"),
+                "--objects",
+                str(study / "objects"),
+                "--out",
+                str(run),
+                "--grid",
+                "10",
+                "10",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 1
+    )
     *report, err = capsys.readouterr().err.strip().splitlines()  # the mesh's repair report, then the error
     assert all(line.startswith("pfc: mesh ") for line in report)
     assert err.startswith("pfc: error:") and str(run / "run.json") in err
@@ -299,11 +421,19 @@ def test_fc_maps_have_a_colour_legend(tmp_path, monkeypatch):
 
     seen = []
     real = figures._save
-    monkeypatch.setattr(figures, "_save", lambda fig, path: (seen.append([t.get_text() for leg in fig.legends
-                                                                           for t in leg.get_texts()]), real(fig, path))[1])
+    monkeypatch.setattr(
+        figures,
+        "_save",
+        lambda fig, path: (
+            seen.append([t.get_text() for leg in fig.legends for t in leg.get_texts()]),
+            real(fig, path),
+        )[1],
+    )
     xs = np.arange(-10, 11, 5.0)
     g = np.array([(x, y, t) for x in xs for y in xs for t in (-20.0, 0.0, 20.0)])
-    poses = pl.DataFrame({"grasp_id": "a", "dx_mm": g[:, 0], "dy_mm": g[:, 1], "dtheta_deg": g[:, 2], "fc": g[:, 0] < 3})
+    poses = pl.DataFrame(
+        {"grasp_id": "a", "dx_mm": g[:, 0], "dy_mm": g[:, 1], "dtheta_deg": g[:, 2], "fc": g[:, 0] < 3}
+    )
     _png_ok(figures.fc_maps(poses, "a", tmp_path / "m.png"))
     assert seen == [["force closure", "not force closure"]]
     hole = (pl.col("dx_mm") == 0) & (pl.col("dy_mm") == 0) & (pl.col("dtheta_deg") == 0)

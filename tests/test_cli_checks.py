@@ -12,7 +12,6 @@ import numpy as np
 import polars as pl
 import pytest
 import trimesh
-
 from pfc_rs import datasets, graspdb
 from pfc_rs.cli import main
 
@@ -40,14 +39,25 @@ def study(tmp_path_factory):
     mug = datasets.get("mug").mesh
     mug.export(d / "objects" / "mug.ply")
     assert main(["plan", str(d / "objects" / "mug.ply"), "--out", str(d / "db.parquet"), "-k", "2", "-q"]) == 0
-    assert main(["evaluate", str(d / "db.parquet"), "--objects", str(d / "objects"), "--out", str(d / "run"), *GRID,
-                 "-q"]) == 0
+    assert (
+        main(["evaluate", str(d / "db.parquet"), "--objects", str(d / "objects"), "--out", str(d / "run"), *GRID, "-q"])
+        == 0
+    )
     return d
 
 
 def evaluate(study, out, *extra, objects=None, db=None):
-    return ["evaluate", db or study / "db.parquet", "--objects", objects or study / "objects", "--out", out, *GRID,
-            "-q", *extra]
+    return [
+        "evaluate",
+        db or study / "db.parquet",
+        "--objects",
+        objects or study / "objects",
+        "--out",
+        out,
+        *GRID,
+        "-q",
+        *extra,
+    ]
 
 
 # ---------------------------------------------------------------------------
@@ -116,7 +126,9 @@ def test_two_files_for_one_object_name_both(study, tmp_path, capsys):
 
 
 def test_old_database_without_fingerprint_warns(study, tmp_path, capsys):
-    old = [g.__class__(**{**g.__dict__, "metadata": {"units": "m"}}) for g in graspdb.read_database(study / "db.parquet")]
+    old = [
+        g.__class__(**{**g.__dict__, "metadata": {"units": "m"}}) for g in graspdb.read_database(study / "db.parquet")
+    ]
     graspdb.write_database(tmp_path / "old.parquet", old)
     rc, _, err = run(capsys, evaluate(study, tmp_path / "run", db=tmp_path / "old.parquet"))
     assert rc == 0 and any("records no fingerprint" in e for e in err), err
@@ -137,7 +149,10 @@ def test_unit_mistakes_are_errors(study, tmp_path, capsys):
     e = error_line(err)
     assert rc == 1 and "0.127 mm across" in e and "--units m" in e
     # Planned in mm, evaluated as metres: the fingerprint catches it (no silent P(fc) 0).
-    assert run(capsys, ["plan", mm / "mug.ply", "--units", "mm", "--out", tmp_path / "mm.parquet", "-k", "1", "-q"])[0] == 0
+    assert (
+        run(capsys, ["plan", mm / "mug.ply", "--units", "mm", "--out", tmp_path / "mm.parquet", "-k", "1", "-q"])[0]
+        == 0
+    )
     rc, _, err = run(capsys, evaluate(study, tmp_path / "run", "--units", "m", objects=mm, db=tmp_path / "mm.parquet"))
     e = error_line(err)
     assert rc == 1 and "read as m, planned as mm" in e and "1000x" in e
@@ -151,14 +166,19 @@ def test_any_scale_factor_and_size_override(study, tmp_path, capsys):
     d = tmp_path / "o"
     d.mkdir()
     datasets.get("mug").mesh.apply_scale(20.0).export(d / "mug.ply")  # a URDF-style mesh with scale 0.05
-    assert run(capsys, ["plan", d / "mug.ply", "--scale", "0.05", "--out", tmp_path / "s.parquet", "-k", "1", "-q"])[0] == 0
+    assert (
+        run(capsys, ["plan", d / "mug.ply", "--scale", "0.05", "--out", tmp_path / "s.parquet", "-k", "1", "-q"])[0]
+        == 0
+    )
     (g,) = graspdb.read_database(tmp_path / "s.parquet")
     fp = g.metadata[graspdb.OBJECT_FINGERPRINT_KEY]
     assert fp["scale_to_m"] == 0.05 and fp["units"] is None
     planned = graspdb.read_database(study / "db.parquet")[0].metadata["object_fingerprint"]
     np.testing.assert_allclose(fp["bbox_max_m"], planned["bbox_max_m"], rtol=1e-6)  # the metre mug (PLY: float32)
     rc, _, err = run(capsys, evaluate(study, tmp_path / "run", objects=d, db=tmp_path / "s.parquet"))
-    assert rc == 0 and pl.read_parquet(tmp_path / "run" / "results.parquet")["replay_ok"].all(), err  # scale as recorded
+    assert rc == 0 and pl.read_parquet(tmp_path / "run" / "results.parquet")["replay_ok"].all(), (
+        err
+    )  # scale as recorded
     big = tmp_path / "big.stl"
     trimesh.creation.box((2.0, 0.05, 0.05)).export(big)  # a 2 m pole
     rc, _, err = run(capsys, ["plan", big, "--out", tmp_path / "b.parquet", "-q"])
@@ -182,8 +202,9 @@ def test_open_mesh_refused_unless_allowed(tmp_path, capsys):
     assert err[0].startswith(f"pfc: mesh {holed}") and "NOT watertight" in err[0]
     e = error_line(err)
     assert rc == 1 and "not watertight" in e and "inside/outside" in e and "--allow-open" in e
-    rc, _, err = run(capsys, ["plan", holed, "--out", tmp_path / "x.parquet", "-q", "-k", "1", "--up", "0", "0", "1",
-                              "--allow-open"])
+    rc, _, err = run(
+        capsys, ["plan", holed, "--out", tmp_path / "x.parquet", "-q", "-k", "1", "--up", "0", "0", "1", "--allow-open"]
+    )
     assert any(e.startswith("pfc: warning:") and "not watertight" in e for e in err), err
 
 
@@ -191,10 +212,16 @@ def test_repair_report_on_every_mesh_load(study, tmp_path, capsys):
     rc, _, err = run(capsys, evaluate(study, tmp_path / "run"))
     assert rc == 0
     (line,) = [e for e in err if e.startswith("pfc: mesh ")]
-    assert str(study / "objects" / "mug.ply") in line and "merged" in line and "dropped" in line and line.endswith("watertight")
+    assert (
+        str(study / "objects" / "mug.ply") in line
+        and "merged" in line
+        and "dropped" in line
+        and line.endswith("watertight")
+    )
     gid = graspdb.read_database(study / "db.parquet")[0].grasp_id
-    rc, _, err = run(capsys, ["show", gid, "--db", study / "db.parquet", "--objects", study / "objects",
-                              "--out", tmp_path / "s.png"])
+    rc, _, err = run(
+        capsys, ["show", gid, "--db", study / "db.parquet", "--objects", study / "objects", "--out", tmp_path / "s.png"]
+    )
     assert rc == 0 and any(e.startswith("pfc: mesh ") for e in err)
 
 
@@ -295,8 +322,13 @@ def test_bad_command_lines_exit_2(study, tmp_path, capsys):
 def test_ray_without_a_cluster_is_our_error(study, tmp_path, capsys):
     pytest.importorskip("ray")
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    r = subprocess.run([sys.executable, "-m", "pfc_rs", *map(str, evaluate(study, tmp_path / "run", "--ray", "auto"))],
-                       capture_output=True, text=True, env=env, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "pfc_rs", *map(str, evaluate(study, tmp_path / "run", "--ray", "auto"))],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert r.returncode == 1, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert last.startswith("pfc: error: no Ray cluster") and "ray start --head" in last

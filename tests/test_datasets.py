@@ -32,9 +32,26 @@ def _load(modname: str = "_pfc_rs_datasets_under_test"):
 ds = _load()
 
 REQUIRED = {
-    "hammer", "mallet", "screwdriver", "wrench", "pliers", "shovel", "spatula", "saw", "file",
-    "chisel", "knife", "flashlight", "drill", "detergent_bottle", "drink_carton", "mug", "rock",
-    "box", "cylinder", "sphere",
+    "hammer",
+    "mallet",
+    "screwdriver",
+    "wrench",
+    "pliers",
+    "shovel",
+    "spatula",
+    "saw",
+    "file",
+    "chisel",
+    "knife",
+    "flashlight",
+    "drill",
+    "detergent_bottle",
+    "drink_carton",
+    "mug",
+    "rock",
+    "box",
+    "cylinder",
+    "sphere",
 }
 
 # Sorted bounding-box extents (largest, middle, smallest) in metres: (lo, hi) each.
@@ -92,7 +109,13 @@ def test_catalogue():
     by_category = set(ds.names("tool")) | set(ds.names("household")) | set(ds.names("solid"))
     assert by_category == set(ds.names())
     assert [o.name for o in ds.default_objects()] == [
-        "hammer", "screwdriver", "mug", "drill", "detergent_bottle", "drink_carton"]
+        "hammer",
+        "screwdriver",
+        "mug",
+        "drill",
+        "detergent_bottle",
+        "drink_carton",
+    ]
     with pytest.raises(ValueError):
         ds.names("furniture")
 
@@ -130,8 +153,8 @@ def test_paper_like_dimensions():
     assert 0.28 <= ham.extents[0] <= 0.32 and 0.09 <= ham.extents[1] <= 0.13
     assert 0.18 <= ds.get("screwdriver").mesh.extents[0] <= 0.22
     mug = ds.get("mug").mesh
-    assert 0.09 <= mug.extents[2] <= 0.11           # height, standing on z
-    assert 0.075 <= mug.extents[1] <= 0.085         # body diameter (handle on +x)
+    assert 0.09 <= mug.extents[2] <= 0.11  # height, standing on z
+    assert 0.075 <= mug.extents[1] <= 0.085  # body diameter (handle on +x)
 
 
 def test_resting_pose_is_stable(all_objects):
@@ -197,9 +220,16 @@ def test_deterministic_across_processes():
         "    h.update(o.mesh.vertices.tobytes()); h.update(o.mesh.faces.tobytes())\n"
         "print(h.hexdigest())\n"
     )
-    env_runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                               check=True, env={**os.environ, "PYTHONHASHSEED": s})
-                for s in ("0", "12345")]
+    env_runs = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": s},
+        )
+        for s in ("0", "12345")
+    ]
     here = _digest(ds.default_objects() + ds.tools(16, seed=4))
     assert env_runs[0].stdout.strip() == env_runs[1].stdout.strip() == here
 

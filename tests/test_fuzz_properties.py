@@ -6,22 +6,22 @@ equal to scipy's qhull where the set is full-dimensional. The Rust side is fuzze
 cargo fuzz (fuzz/, RELIABILITY.md). Examples are bounded so the file runs in seconds.
 """
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
+import pfc_rs
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from scipy.spatial import ConvexHull, QhullError
-
-import pfc_rs
 from pfc_rs import _core, graspdb, graspit_io
+from scipy.spatial import ConvexHull, QhullError
 
 DATA = Path(__file__).parent / "data"
 DOCUMENTED = (ValueError, TypeError, FileNotFoundError)
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+FAST = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 
 # Floats as callers pass them: ordinary, lattice, tiny, huge, and the specials.
 any_float = st.one_of(
@@ -34,7 +34,9 @@ any_float = st.one_of(
 
 @st.composite
 def wrench_sets(draw, specials=True):
-    kind = draw(st.sampled_from(["lattice", "random", "low_rank", "raw"] if specials else ["lattice", "random", "low_rank"]))
+    kind = draw(
+        st.sampled_from(["lattice", "random", "low_rank", "raw"] if specials else ["lattice", "random", "low_rank"])
+    )
     n = draw(st.integers(0, 40))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     if kind == "lattice":
@@ -182,7 +184,9 @@ def _mutate(text: str, data) -> str:
         i = data.draw(st.integers(0, len(text) - 1))
         j = min(len(text), i + data.draw(st.integers(0, 12)))
         op = data.draw(st.sampled_from(["del", "dup", "rep", "ins"]))
-        ins = data.draw(st.sampled_from(["", "nan", "-inf", "1e400", "-", "{", "}", ",", '"', "<", ">", "0", "1e-320", "\x00", "é"]))
+        ins = data.draw(
+            st.sampled_from(["", "nan", "-inf", "1e400", "-", "{", "}", ",", '"', "<", ">", "0", "1e-320", "\x00", "é"])
+        )
         if op == "del":
             text = text[:i] + text[j:]
         elif op == "dup":

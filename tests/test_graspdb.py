@@ -68,8 +68,7 @@ def _full_grasp(i: int = 0) -> Grasp:
 
 
 def _minimal_grasp(gid: str = "m0") -> Grasp:
-    return Grasp(gid, "box", gdb.BARRETT, (0.0, 0.0, 0.2), (1.0, 0.0, 0.0, 0.0),
-                 (0.0, 0.0, 0.0, 0.0))
+    return Grasp(gid, "box", gdb.BARRETT, (0.0, 0.0, 0.2), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
 
 
 def _assert_same(a: Grasp, b: Grasp):
@@ -82,8 +81,7 @@ def _assert_same(a: Grasp, b: Grasp):
 def test_schema_version_and_fields():
     assert gdb.SCHEMA_VERSION == 1
     assert set(gdb.FIELDS) == {f.name for f in __import__("dataclasses").fields(Grasp)}
-    assert set(gdb.database_schema()) == (set(gdb.FIELDS) - {"metadata"}) | {"metadata_json",
-                                                                            "schema_version"}
+    assert set(gdb.database_schema()) == (set(gdb.FIELDS) - {"metadata"}) | {"metadata_json", "schema_version"}
 
 
 def test_constructor_normalises_types():
@@ -109,8 +107,9 @@ def test_json_round_trip_exact():
 
 
 def test_quaternion_validation():
-    base = dict(grasp_id="q", object_id="o", hand=gdb.BARRETT, pregrasp_position_m=(0, 0, 0),
-                pregrasp_dofs=(0, 0, 0, 0))
+    base = dict(
+        grasp_id="q", object_id="o", hand=gdb.BARRETT, pregrasp_position_m=(0, 0, 0), pregrasp_dofs=(0, 0, 0, 0)
+    )
     # exactly unit: kept bit for bit
     q = (S, 0.0, 0.0, S)
     assert Grasp(pregrasp_quaternion_wxyz=q, **base).pregrasp_quaternion_wxyz == q
@@ -124,27 +123,29 @@ def test_quaternion_validation():
         with pytest.raises(ValueError, match="pregrasp_quaternion_wxyz"):
             Grasp(pregrasp_quaternion_wxyz=bad, **base)
     with pytest.raises(ValueError, match="final_quaternion_wxyz.*unit"):
-        Grasp(pregrasp_quaternion_wxyz=q, final_position_m=(0, 0, 0),
-              final_quaternion_wxyz=(2, 0, 0, 0), **base)
+        Grasp(pregrasp_quaternion_wxyz=q, final_position_m=(0, 0, 0), final_quaternion_wxyz=(2, 0, 0, 0), **base)
 
 
-@pytest.mark.parametrize("change, field", [
-    ({"pregrasp_position_m": (0, 0)}, "pregrasp_position_m"),
-    ({"pregrasp_position_m": (0, 0, float("inf"))}, "pregrasp_position_m"),
-    ({"pregrasp_position_m": (0, 0, "1")}, "pregrasp_position_m"),
-    ({"pregrasp_dofs": (0, 0, 0)}, "pregrasp_dofs"),
-    ({"final_dofs": (0, 0)}, "final_dofs"),
-    ({"final_position_m": (0, 0, 0)}, "final_quaternion_wxyz"),
-    ({"planned_contacts_m": [(0, 0, 0), (1, 2)]}, "planned_contacts_m"),
-    ({"planned_contact_links": [1]}, "planned_contact_links"),
-    ({"planned_contacts_m": [(0, 0, 0)], "planned_contact_links": [1.5]}, "planned_contact_links"),
-    ({"planned_epsilon": float("nan")}, "planned_epsilon"),
-    ({"volume": True}, "volume"),
-    ({"grasp_id": ""}, "grasp_id"),
-    ({"hand": 3}, "hand"),
-    ({"metadata": {"x": object()}}, "metadata"),
-    ({"metadata": {1: 2}}, "metadata"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"pregrasp_position_m": (0, 0)}, "pregrasp_position_m"),
+        ({"pregrasp_position_m": (0, 0, float("inf"))}, "pregrasp_position_m"),
+        ({"pregrasp_position_m": (0, 0, "1")}, "pregrasp_position_m"),
+        ({"pregrasp_dofs": (0, 0, 0)}, "pregrasp_dofs"),
+        ({"final_dofs": (0, 0)}, "final_dofs"),
+        ({"final_position_m": (0, 0, 0)}, "final_quaternion_wxyz"),
+        ({"planned_contacts_m": [(0, 0, 0), (1, 2)]}, "planned_contacts_m"),
+        ({"planned_contact_links": [1]}, "planned_contact_links"),
+        ({"planned_contacts_m": [(0, 0, 0)], "planned_contact_links": [1.5]}, "planned_contact_links"),
+        ({"planned_epsilon": float("nan")}, "planned_epsilon"),
+        ({"volume": True}, "volume"),
+        ({"grasp_id": ""}, "grasp_id"),
+        ({"hand": 3}, "hand"),
+        ({"metadata": {"x": object()}}, "metadata"),
+        ({"metadata": {1: 2}}, "metadata"),
+    ],
+)
 def test_malformed_fields_named(change, field):
     d = _minimal_grasp().to_dict()
     d.update(change)
@@ -153,8 +154,7 @@ def test_malformed_fields_named(change, field):
 
 
 def test_missing_and_unknown_fields_named():
-    for f in ("grasp_id", "object_id", "hand", "pregrasp_position_m",
-              "pregrasp_quaternion_wxyz", "pregrasp_dofs"):
+    for f in ("grasp_id", "object_id", "hand", "pregrasp_position_m", "pregrasp_quaternion_wxyz", "pregrasp_dofs"):
         d = _minimal_grasp().to_dict()
         del d[f]
         with pytest.raises(ValueError, match=f"'{f}'.*missing"):
@@ -195,6 +195,7 @@ def test_parquet_round_trip_exact(tmp_path):
     assert df["schema_version"].to_list() == [1] * len(grasps)
     assert df["grasp_id"].to_list() == [g.grasp_id for g in grasps]
     import polars as pl
+
     assert pl.read_parquet_metadata(p).get("pfc_rs.graspdb.schema_version") == "1"
 
 
@@ -224,7 +225,7 @@ def test_truncated_and_non_parquet(tmp_path):
         gdb.read_database(txt)
     # intact header and footer, corrupted middle
     mid = bytearray(raw)
-    mid[8:len(raw) // 2] = b"\xff" * (len(raw) // 2 - 8)
+    mid[8 : len(raw) // 2] = b"\xff" * (len(raw) // 2 - 8)
     cor = tmp_path / "corrupt.parquet"
     cor.write_bytes(bytes(mid))
     with pytest.raises(ValueError, match="not a valid grasp database"):
@@ -235,6 +236,7 @@ def test_truncated_and_non_parquet(tmp_path):
 
 def test_parquet_bad_rows_named(tmp_path):
     import polars as pl
+
     p = tmp_path / "db.parquet"
     gdb.write_database(p, [_full_grasp(0), _full_grasp(1)])
     df = pl.read_parquet(p)
@@ -243,26 +245,29 @@ def test_parquet_bad_rows_named(tmp_path):
     with pytest.raises(ValueError, match="column 'pregrasp_dofs' missing"):
         gdb.read_database(tmp_path / "nocol.parquet")
     # a null in a required field of row 1
-    df.with_columns(pl.when(pl.int_range(pl.len()) == 1).then(None)
-                    .otherwise(pl.col("pregrasp_position_m")).alias("pregrasp_position_m")
-                    ).write_parquet(tmp_path / "null.parquet")
-    with pytest.raises(ValueError,
-                       match=r"'pregrasp_position_m' \(row 1, grasp_id 'g1'\).*missing"):
+    df.with_columns(
+        pl.when(pl.int_range(pl.len()) == 1)
+        .then(None)
+        .otherwise(pl.col("pregrasp_position_m"))
+        .alias("pregrasp_position_m")
+    ).write_parquet(tmp_path / "null.parquet")
+    with pytest.raises(ValueError, match=r"'pregrasp_position_m' \(row 1, grasp_id 'g1'\).*missing"):
         gdb.read_database(tmp_path / "null.parquet")
     # a malformed quaternion in row 0
-    df.with_columns(pl.when(pl.int_range(pl.len()) == 0).then(pl.lit([2.0, 0.0, 0.0, 0.0]))
-                    .otherwise(pl.col("pregrasp_quaternion_wxyz")).alias("pregrasp_quaternion_wxyz")
-                    ).write_parquet(tmp_path / "quat.parquet")
+    df.with_columns(
+        pl.when(pl.int_range(pl.len()) == 0)
+        .then(pl.lit([2.0, 0.0, 0.0, 0.0]))
+        .otherwise(pl.col("pregrasp_quaternion_wxyz"))
+        .alias("pregrasp_quaternion_wxyz")
+    ).write_parquet(tmp_path / "quat.parquet")
     with pytest.raises(ValueError, match=r"'pregrasp_quaternion_wxyz' \(row 0, grasp_id 'g0'\)"):
         gdb.read_database(tmp_path / "quat.parquet")
     # a wrong column type
-    df.with_columns(pl.col("planned_epsilon").cast(pl.String)).write_parquet(
-        tmp_path / "type.parquet")
+    df.with_columns(pl.col("planned_epsilon").cast(pl.String)).write_parquet(tmp_path / "type.parquet")
     with pytest.raises(ValueError, match="column 'planned_epsilon' has type"):
         gdb.read_database(tmp_path / "type.parquet")
     # a future schema version
-    df.with_columns(pl.lit(2, dtype=pl.Int32).alias("schema_version")).write_parquet(
-        tmp_path / "v2.parquet")
+    df.with_columns(pl.lit(2, dtype=pl.Int32).alias("schema_version")).write_parquet(tmp_path / "v2.parquet")
     with pytest.raises(ValueError, match="schema_version 2 is not supported"):
         gdb.read_database(tmp_path / "v2.parquet")
 
@@ -301,9 +306,13 @@ def test_read_world_hand_computed():
 
 def _pose_matrix(q, t):
     w, x, y, z = q
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
     return T
@@ -326,9 +335,11 @@ def test_read_world_tilted_matches_matrix_algebra():
 def test_world_round_trip(tmp_path, name):
     g = gio.read_world(DATA / "graspit" / name)
     obj = g.metadata["graspit_object_file"]
-    poses = [None, ((0.5, 0.5, -0.5, 0.5), (12.5, -300.0, 77.0)),
-             (tuple(np.array([0.3, -0.2, 0.9, 0.1]) / np.linalg.norm([0.3, -0.2, 0.9, 0.1])),
-              (1000.0, 2000.0, -3000.0))]
+    poses = [
+        None,
+        ((0.5, 0.5, -0.5, 0.5), (12.5, -300.0, 77.0)),
+        (tuple(np.array([0.3, -0.2, 0.9, 0.1]) / np.linalg.norm([0.3, -0.2, 0.9, 0.1])), (1000.0, 2000.0, -3000.0)),
+    ]
     for k, pose in enumerate(poses):
         out = tmp_path / f"rt{k}.xml"
         gio.write_world(out, g, obj, object_pose_mm=pose)
@@ -340,8 +351,7 @@ def test_world_round_trip(tmp_path, name):
         np.testing.assert_allclose(Th[:3, :3], Tg[:3, :3], atol=1e-12)
         if pose is None:  # the default placement (1 m away, not rotated): the rotation passes through untouched
             assert h.pregrasp_quaternion_wxyz == g.pregrasp_quaternion_wxyz
-            np.testing.assert_allclose(h.pregrasp_position_m, g.pregrasp_position_m,
-                                       rtol=0, atol=1e-15)
+            np.testing.assert_allclose(h.pregrasp_position_m, g.pregrasp_position_m, rtol=0, atol=1e-15)
 
 
 def test_written_world_structure(tmp_path):
@@ -349,6 +359,7 @@ def test_written_world_structure(tmp_path):
     out = tmp_path / "w.xml"
     gio.write_world(out, g, "models/objects/mug.xml")
     import xml.etree.ElementTree as ET
+
     root = ET.parse(out).getroot()
     assert root.tag == "world"
     assert [c.tag for c in root] == ["graspableBody", "robot", "camera"]
@@ -384,18 +395,21 @@ def test_world_other_robot_refused():
 def test_world_missing_and_malformed(tmp_path):
     src = (DATA / "graspit" / "barrett_mug.xml").read_text()
     cases = {
-        "dofValues": (re.sub(r"<dofValues>.*</dofValues>", "", src),
-                      r"robot\[0\]: <dofValues> missing"),
-        "robotfile": (src.replace("<filename>models/robots/Barrett/Barrett.xml</filename>", ""),
-                      r"robot\[0\]: <filename> missing"),
+        "dofValues": (re.sub(r"<dofValues>.*</dofValues>", "", src), r"robot\[0\]: <dofValues> missing"),
+        "robotfile": (
+            src.replace("<filename>models/robots/Barrett/Barrett.xml</filename>", ""),
+            r"robot\[0\]: <filename> missing",
+        ),
         "body": (src.replace("graspableBody", "obstacle"), r"<graspableBody> number 0 missing"),
-        "fullTransform": (src.replace("[+100 +200 +50]", "[+100 +200]"),
-                          r"robot\[0\]/transform/fullTransform: cannot parse"),
-        "shortdofs": (src.replace("+0.75 +0 +0 </dofValues>", "+0.75 +0 </dofValues>"),
-                      r"dofValues: DOF 3 joint 1"),
-        "quat": (src.replace("(+0.707107 +0 +0 +0.707107)[+100 +0",
-                             "(+0.9 +0 +0 +0.707107)[+100 +0"),
-                 r"graspableBody\[0\]/transform/fullTransform: quaternion .* not unit"),
+        "fullTransform": (
+            src.replace("[+100 +200 +50]", "[+100 +200]"),
+            r"robot\[0\]/transform/fullTransform: cannot parse",
+        ),
+        "shortdofs": (src.replace("+0.75 +0 +0 </dofValues>", "+0.75 +0 </dofValues>"), r"dofValues: DOF 3 joint 1"),
+        "quat": (
+            src.replace("(+0.707107 +0 +0 +0.707107)[+100 +0", "(+0.9 +0 +0 +0.707107)[+100 +0"),
+            r"graspableBody\[0\]/transform/fullTransform: quaternion .* not unit",
+        ),
         "xml": (src[: len(src) // 2], r"not a valid GraspIt! world file"),
         "root": (src.replace("world>", "scene>"), r"root element is <scene>"),
     }
@@ -416,15 +430,19 @@ def test_plain_four_dof_values_accepted(tmp_path):
 # -- CGDB records ----------------------------------------------------------------------
 def test_cgdb_record_hand_computed():
     rec = {
-        "grasp_id": 1129853, "scaled_model_id": 18744, "hand_name": "BARRETT_RUBBER",
+        "grasp_id": 1129853,
+        "scaled_model_id": 18744,
+        "hand_name": "BARRETT_RUBBER",
         "grasp_pregrasp_joints": [0.5, 0.0, 0.0, 0.0],
         "grasp_grasp_joints": [0.5, 1.2, 1.3, 1.4],
         # [Tx, Ty, Tz] mm then [Qw, Qx, Qy, Qz] (90 deg about x, as floats)
         "grasp_pregrasp_position": [10.0, -20.0, 150.0, 0.7071068, 0.7071068, 0.0, 0.0],
         "grasp_grasp_position": [10.0, -20.0, 120.0, 1.0, 0.0, 0.0, 0.0],
-        "grasp_epsilon_quality": 0.125, "grasp_volume_quality": 0.0375,
+        "grasp_epsilon_quality": 0.125,
+        "grasp_volume_quality": 0.0375,
         "grasp_contacts": [1.0, 2.0, 3.0, -4.0, -5.0, -6.0],
-        "grasp_source_name": "EIGENGRASPS", "grasp_energy": -43.5,
+        "grasp_source_name": "EIGENGRASPS",
+        "grasp_energy": -43.5,
         "grasp_pregrasp_clearance": 2.5,
     }
     g = gio.cgdb_record_to_grasp(rec)
@@ -447,10 +465,14 @@ def test_cgdb_record_hand_computed():
 
 
 def test_cgdb_sql_arrays_and_strings():
-    rec = {"grasp_id": "7", "hand_name": "Barrett", "object_id": "mug",
-           "grasp_pregrasp_joints": "{5, 0.1, 0.2, 0.3, 0.4}",
-           "grasp_pregrasp_position": "{0, 1, 2, 3, 1, 0, 0, 0}",
-           "grasp_contacts": "{1000, 0, 0}"}
+    rec = {
+        "grasp_id": "7",
+        "hand_name": "Barrett",
+        "object_id": "mug",
+        "grasp_pregrasp_joints": "{5, 0.1, 0.2, 0.3, 0.4}",
+        "grasp_pregrasp_position": "{0, 1, 2, 3, 1, 0, 0, 0}",
+        "grasp_contacts": "{1000, 0, 0}",
+    }
     g = gio.cgdb_record_to_grasp(rec, sql_arrays=True)
     assert g.pregrasp_dofs == (0.1, 0.2, 0.3, 0.4)
     assert g.pregrasp_position_m == (0.001, 0.002, 0.003)
@@ -463,8 +485,7 @@ def test_cgdb_csv():
     assert [g.grasp_id for g in gs] == ["1129853", "1129854"]
     a, b = gs
     assert a.pregrasp_position_m == (0.01, -0.02, 0.15)
-    assert a.planned_contacts_m == ((0.001, 0.002, 0.003), (-0.004, -0.005, -0.006),
-                                    (0.0075, 0.008, 0.009))
+    assert a.planned_contacts_m == ((0.001, 0.002, 0.003), (-0.004, -0.005, -0.006), (0.0075, 0.008, 0.009))
     assert a.metadata["cgdb_pregrasp_clearance"] == 2.5 and "cgdb_grasp_clearance" not in a.metadata
     assert b.final_dofs is None and b.final_position_m is None and b.planned_contacts_m is None
     assert b.planned_epsilon == -1.0 and b.energy is None
@@ -473,9 +494,13 @@ def test_cgdb_csv():
 
 
 def test_cgdb_errors_named():
-    base = {"grasp_id": 3, "hand_name": "BARRETT_RUBBER", "scaled_model_id": 1,
-            "grasp_pregrasp_joints": [0, 0, 0, 0],
-            "grasp_pregrasp_position": [0, 0, 0, 1, 0, 0, 0]}
+    base = {
+        "grasp_id": 3,
+        "hand_name": "BARRETT_RUBBER",
+        "scaled_model_id": 1,
+        "grasp_pregrasp_joints": [0, 0, 0, 0],
+        "grasp_pregrasp_position": [0, 0, 0, 1, 0, 0, 0],
+    }
     gio.cgdb_record_to_grasp(base)
     for k in ("grasp_pregrasp_position", "grasp_pregrasp_joints", "hand_name", "grasp_id"):
         rec = dict(base)

@@ -2,15 +2,12 @@
 files that round-trip the final state. Every file here is written by the tests."""
 
 import json
-import math
 
 import numpy as np
 import pytest
 import trimesh
-
-from graspit_files import write_barrett_like, write_box_object, box_iv
+from graspit_files import box_iv, write_barrett_like, write_box_object
 from pfc_rs import graspdb, graspit_io, graspit_models, hands, objects
-from pfc_rs.graspdb import Grasp
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate
 
 
@@ -23,8 +20,9 @@ def test_robot_xml_loads_with_graspits_barrett_kinematics(robot):
     h = Hand.load(robot)
     b = Hand.barrett()
     assert h.name == "TestBarrett" and h.num_dofs == 4 and len(h.link_names) == 9
-    assert np.allclose(h.dof_limits, [[0, np.pi], [0, np.radians(144)], [0, np.radians(144)], [0, np.radians(144)]],
-                       atol=1e-12)
+    assert np.allclose(
+        h.dof_limits, [[0, np.pi], [0, np.radians(144)], [0, np.radians(144)], [0, np.radians(144)]], atol=1e-12
+    )
     assert h._core.dof_closes == [False, True, True, True]  # defaultVelocity 0: the spread is held
     # breakaway: every finger joint after the DOF's first; coupling d1*0.333333333
     joints = h._core.joints
@@ -49,7 +47,9 @@ def test_robot_links_are_the_convex_hulls_of_their_inventor_geometry(robot):
 
     # link frames, metres: the FaceSet proximal box, the Transform + Cube knuckle, the palm
     assert np.allclose(bounds(d["chains"][0]["links"][1]), [[-0.070, -0.005, -0.012], [0.0, 0.014, 0.012]], atol=1e-12)
-    assert np.allclose(bounds(d["chains"][0]["links"][0]), [[-0.060, -0.020, -0.010], [-0.020, -0.008, 0.010]], atol=1e-12)
+    assert np.allclose(
+        bounds(d["chains"][0]["links"][0]), [[-0.060, -0.020, -0.010], [-0.020, -0.008, 0.010]], atol=1e-12
+    )
     assert np.allclose(bounds(d["palm"]), [[-0.040, -0.026, -0.014], [0.040, 0.026, -0.002]], atol=1e-12)
     for m in h.link_meshes(np.zeros(8)):
         assert trimesh.Trimesh(m.vertices, m.faces).is_convex
@@ -72,8 +72,9 @@ def test_robot_simulates_and_plans(robot):
     from pfc_rs import planner
 
     h = Hand.load(robot)
-    obj = GraspObject.from_mesh(trimesh.creation.box((0.05, 0.05, 0.1)).apply_translation((0, 0, -0.05)), "box",
-                                up=[0, 0, 1])
+    obj = GraspObject.from_mesh(
+        trimesh.creation.box((0.05, 0.05, 0.1)).apply_translation((0, 0, -0.05)), "box", up=[0, 0, 1]
+    )
     r = simulate(h, obj, look_at_grasp([0, 0, 0], [0, 0, 1], standoff_m=0.06, dofs=[0, 0, 0, 0], hand=h))
     assert r.status == "ok" and r.n_contacts > 0
     db = planner.plan(h, obj, n_grasps=1, seed=0, options=planner.EigengraspOptions(max_steps=31_000), quiet=True)
@@ -95,7 +96,9 @@ def test_robot_errors_name_file_and_element(tmp_path, robot):
     with pytest.raises(ValueError, match="'Universal': only Revolute and Prismatic"):
         Hand.load(robot)
     robot.write_text(text)
-    (robot.parent / "iv" / "distal.iv").write_text("#Inventor V2.0 ascii\nSeparator { NurbsSurface { numUControlPoints 4 } }\n")
+    (robot.parent / "iv" / "distal.iv").write_text(
+        "#Inventor V2.0 ascii\nSeparator { NurbsSurface { numUControlPoints 4 } }\n"
+    )
     with pytest.raises(ValueError, match=r"distal.iv: node NurbsSurface: not supported"):
         Hand.load(robot)
 
@@ -168,9 +171,19 @@ def test_object_xml_uses_the_files_cog_and_material(tmp_path):
     r = simulate(b, obj, g, options={"friction": "materials", "threshold_m": hands.GRASPIT_CONTACT_THRESHOLD_M})
     assert r.status == "ok" and r.raw["contacts"]["gaps_m"].max() <= 2e-4
     mu = {0: hands.friction("plastic", "glass")}
-    w = np.concatenate([reference_wrenches(p_[None], n_[None], mu.get(int(k), hands.friction("wood", "glass")), 8,
-                                           obj.center_of_gravity, obj.max_radius_m)
-                        for p_, n_, k in zip(r.contacts["points"], r.contacts["normals"], r.contacts["links"])])
+    w = np.concatenate(
+        [
+            reference_wrenches(
+                p_[None],
+                n_[None],
+                mu.get(int(k), hands.friction("wood", "glass")),
+                8,
+                obj.center_of_gravity,
+                obj.max_radius_m,
+            )
+            for p_, n_, k in zip(r.contacts["points"], r.contacts["normals"], r.contacts["links"])
+        ]
+    )
     assert r.epsilon == pytest.approx(pfc_rs.epsilon(w), rel=1e-9, abs=1e-12)
     assert r.epsilon != simulate(b, obj, g, options={"threshold_m": 2e-4}).epsilon  # mu 2.0 differs
 
@@ -178,10 +191,18 @@ def test_object_xml_uses_the_files_cog_and_material(tmp_path):
 def test_final_world_round_trips_breakaway(tmp_path):
     # a record whose thumb broke away: proximal stopped at 0.6 rad, distal closed to 0.45 rad
     fj = [0.2, 0.8, 0.8 / 3, 0.2, 0.9, 0.3, 0.6, 0.45]
-    g = graspdb.Grasp(grasp_id="g", object_id="mug", hand="barrett_bh8_280", pregrasp_position_m=(0, 0, 0.1),
-                      pregrasp_quaternion_wxyz=(1, 0, 0, 0), pregrasp_dofs=(0.2, 0, 0, 0),
-                      final_dofs=(0.2, 0.8, 0.9, 0.6), final_position_m=(0.001, 0.002, 0.09),
-                      final_quaternion_wxyz=(0, 1, 0, 0), metadata={"final_joints": fj})
+    g = graspdb.Grasp(
+        grasp_id="g",
+        object_id="mug",
+        hand="barrett_bh8_280",
+        pregrasp_position_m=(0, 0, 0.1),
+        pregrasp_quaternion_wxyz=(1, 0, 0, 0),
+        pregrasp_dofs=(0.2, 0, 0, 0),
+        final_dofs=(0.2, 0.8, 0.9, 0.6),
+        final_position_m=(0.001, 0.002, 0.09),
+        final_quaternion_wxyz=(0, 1, 0, 0),
+        metadata={"final_joints": fj},
+    )
     path = tmp_path / "w.xml"
     graspit_io.write_world(path, g, "models/objects/mug.xml", state="final")
     text = path.read_text()
@@ -211,28 +232,80 @@ def test_box_iv_styles_agree(tmp_path):
 
 def test_cli_plans_and_evaluates_with_a_graspit_robot_and_object(tmp_path, robot, capsys):
     import polars as pl
-
     from pfc_rs.cli import main
 
     objs = tmp_path / "objects"
     write_box_object(objs, size_mm=(50, 50, 100), cog_mm=(0, 0, 0), material="glass", name="box")
     db, run = tmp_path / "db.parquet", tmp_path / "run"
-    assert main(["plan", str(objs / "box.xml"), "--hand", str(robot), "--planner", "sampling", "-k", "2", "--out", str(db),
-                 "-q"]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                str(objs / "box.xml"),
+                "--hand",
+                str(robot),
+                "--planner",
+                "sampling",
+                "-k",
+                "2",
+                "--out",
+                str(db),
+                "-q",
+            ]
+        )
+        == 0
+    )
     grasps = graspdb.read_database(db)
     h = Hand.load(robot)
     assert grasps and all(g.hand == "TestBarrett" and g.metadata[graspdb.HAND_SHA256_KEY] == h.sha256 for g in grasps)
     # another hand is refused, naming the one the grasps were planned with
-    assert main(["evaluate", str(db), "--objects", str(objs), "--out", str(run), "--grid", "10", "10", "20", "20",
-                 "-q"]) == 1
+    assert (
+        main(["evaluate", str(db), "--objects", str(objs), "--out", str(run), "--grid", "10", "10", "20", "20", "-q"])
+        == 1
+    )
     assert "planned with hand 'TestBarrett'" in capsys.readouterr().err
-    assert main(["evaluate", str(db), "--objects", str(objs), "--hand", str(robot), "--graspit-contacts", "--out",
-                 str(run), "--grid", "10", "10", "20", "20", "-q"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(db),
+                "--objects",
+                str(objs),
+                "--hand",
+                str(robot),
+                "--graspit-contacts",
+                "--out",
+                str(run),
+                "--grid",
+                "10",
+                "10",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 0
+    )
     res = pl.read_parquet(run / "results.parquet")
     assert res.height == len(grasps) and res["p_fc"].is_between(0, 1).all()
     info = json.loads((run / "run.json").read_text())
     assert info["hand"] == "TestBarrett" and info["sim_options"]["friction"] == "materials"
     # a saved copy of the robot is the same hand
     saved = h.save(tmp_path / "robot.json")
-    assert main(["show", grasps[0].grasp_id, "--db", str(db), "--objects", str(objs), "--hand", str(saved), "--out",
-                 str(tmp_path / "g.png")]) == 0
+    assert (
+        main(
+            [
+                "show",
+                grasps[0].grasp_id,
+                "--db",
+                str(db),
+                "--objects",
+                str(objs),
+                "--hand",
+                str(saved),
+                "--out",
+                str(tmp_path / "g.png"),
+            ]
+        )
+        == 0
+    )

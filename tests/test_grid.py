@@ -8,12 +8,10 @@ import numpy as np
 import polars as pl
 import pytest
 import trimesh
-from polars.testing import assert_frame_equal
-
+from pfc_rs import _core, grid
 from pfc_rs.graspdb import Grasp
-from pfc_rs import _core
-from pfc_rs import grid
-from pfc_rs.grid import ErrorModel, STATUS_NAMES, evaluate, read_run, robustness_radius
+from pfc_rs.grid import STATUS_NAMES, ErrorModel, evaluate, read_run, robustness_radius
+from polars.testing import assert_frame_equal
 
 # Palm looking down (-z) from above: a rotation of pi about x, quaternion (w, x, y, z) = (0, 1, 0, 0).
 DOWN = [0.0, 1.0, 0.0, 0.0]
@@ -30,7 +28,9 @@ def box():
 
 def box_grasps(n=3):
     return [
-        Grasp.from_pose(grasp_id=f"g{k}", position_m=[0.004 * k, 0.0, 0.05], quaternion_wxyz=DOWN, dofs=[0.0, 0.1 * k, 0.1 * k, 0.0])
+        Grasp.from_pose(
+            grasp_id=f"g{k}", position_m=[0.004 * k, 0.0, 0.05], quaternion_wxyz=DOWN, dofs=[0.0, 0.1 * k, 0.1 * k, 0.0]
+        )
         for k in range(n)
     ]
 
@@ -75,7 +75,9 @@ def test_grid_pfc_in_unit_interval_and_equals_per_pose_mean(box):
 
 def test_grid_deterministic_across_threads(box):
     a = evaluate("barrett", box, box_grasps(1), COARSE, mode="epsilon", per_pose=True, threads=1, progress=False)
-    b = evaluate("barrett", box, box_grasps(1), COARSE, mode="epsilon", per_pose=True, threads=2, progress=False, chunk=7)
+    b = evaluate(
+        "barrett", box, box_grasps(1), COARSE, mode="epsilon", per_pose=True, threads=2, progress=False, chunk=7
+    )
     assert_frame_equal(a[0], b[0])
     assert_frame_equal(a[1], b[1])
 
@@ -92,7 +94,9 @@ def test_grid_sphere_outcome_independent_of_theta():
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.04)
     grasp = Grasp.from_pose(position_m=[0.0, 0.0, 0.1], quaternion_wxyz=DOWN, dofs=[0.0] * 4)
     model = ErrorModel(x_mm=(0.0, 50.0, 10.0), y_mm=(0.0, 50.0, 10.0), theta_deg=(-40.0, 40.0, 20.0))
-    _, poses = evaluate("barrett", sphere, [grasp], model, mode="epsilon", per_pose=True, center=(0, 0, 0), progress=False)
+    _, poses = evaluate(
+        "barrett", sphere, [grasp], model, mode="epsilon", per_pose=True, center=(0, 0, 0), progress=False
+    )
     band = 0.15
     agg = poses.group_by("dx_mm", "dy_mm").agg(
         pl.col("fc").n_unique().alias("n_outcomes"),
@@ -116,12 +120,18 @@ def test_grid_robustness_radius_matches_scan(box):
     fails = poses.with_row_index("k").with_columns(norm.alias("norm")).filter(~pl.col("fc")).sort("norm", "k")
     assert fails.height > 0
     assert r["radius"][0] == pytest.approx(fails["norm"][0], rel=0, abs=1e-12)
-    assert (r["fail_dx_mm"][0], r["fail_dy_mm"][0], r["fail_dtheta_deg"][0]) == (fails["dx_mm"][0], fails["dy_mm"][0], fails["dtheta_deg"][0])
+    assert (r["fail_dx_mm"][0], r["fail_dy_mm"][0], r["fail_dtheta_deg"][0]) == (
+        fails["dx_mm"][0],
+        fails["dy_mm"][0],
+        fails["dtheta_deg"][0],
+    )
 
 
 def test_grid_resume_after_interruption_equals_full_run(box, tmp_path):
     grasps = box_grasps(3)
-    full, full_poses = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path / "full", per_pose=True, progress=False)
+    full, full_poses = evaluate(
+        "barrett", box, grasps, COARSE, out_dir=tmp_path / "full", per_pose=True, progress=False
+    )
     n = len(COARSE)
 
     class Stop(Exception):
@@ -145,7 +155,9 @@ def test_grid_resume_after_interruption_equals_full_run(box, tmp_path):
     assert_frame_equal(resumed, full)
     assert_frame_equal(resumed_poses.collect(), full_poses.collect())
     # A finished run resumes to a no-op.
-    again = evaluate("barrett", box, grasps, COARSE, out_dir=tmp_path / "run", progress=lambda d, t: pytest.fail("recomputed"))
+    again = evaluate(
+        "barrett", box, grasps, COARSE, out_dir=tmp_path / "run", progress=lambda d, t: pytest.fail("recomputed")
+    )
     assert_frame_equal(again, full)
     with pytest.raises(ValueError, match="different configuration"):
         evaluate("barrett", box, grasps, COARSE, mode="epsilon", out_dir=tmp_path / "run", progress=False)
@@ -215,7 +227,13 @@ def test_grid_monte_carlo_interval_covers_the_grid_value(box):
     model = ErrorModel(x_mm=(-40.0, 40.0, 10.0), y_mm=(-40.0, 40.0, 10.0), theta_deg=(-60.0, 60.0, 30.0))
     exact = evaluate("barrett", box, box_grasps(1), model, progress=False)
     assert exact["p_fc_ci95_low"].is_null().all()
-    mc = evaluate("barrett", box, box_grasps(1), ErrorModel(x_mm=model.x_mm, y_mm=model.y_mm, theta_deg=model.theta_deg, sampling="uniform", n=400, seed=1), progress=False)
+    mc = evaluate(
+        "barrett",
+        box,
+        box_grasps(1),
+        ErrorModel(x_mm=model.x_mm, y_mm=model.y_mm, theta_deg=model.theta_deg, sampling="uniform", n=400, seed=1),
+        progress=False,
+    )
     lo, hi, p = mc["p_fc_ci95_low"][0], mc["p_fc_ci95_high"][0], mc["p_fc"][0]
     assert 0 <= lo <= p <= hi <= 1 and hi - lo < 0.12
     # The uniform continuous box and the grid are different models, but close: a loose check.
@@ -262,7 +280,9 @@ def test_grid_killed_run_keeps_finished_grasps_and_resumes(tmp_path, sig):
     a, pa = read_run(out)
     b, pb = read_run(tmp_path / "full")
     assert_frame_equal(a.sort("grasp_id"), b.sort("grasp_id"))
-    assert_frame_equal(pa.collect().sort("grasp_id", maintain_order=True), pb.collect().sort("grasp_id", maintain_order=True))
+    assert_frame_equal(
+        pa.collect().sort("grasp_id", maintain_order=True), pb.collect().sort("grasp_id", maintain_order=True)
+    )
 
 
 def test_grasps_from_a_pose_a_record_and_a_database_frame_agree(tmp_path):
@@ -278,8 +298,15 @@ def test_grasps_from_a_pose_a_record_and_a_database_frame_agree(tmp_path):
 
     pose = g.pregrasp_pose
     q = quaternion_wxyz(pose[:3, :3])
-    rec = graspdb.Grasp(grasp_id="top", object_id="mug", hand=graspdb.BARRETT, pregrasp_position_m=list(pose[:3, 3]),
-                        pregrasp_quaternion_wxyz=q, pregrasp_dofs=[0.3, 0.0, 0.0, 0.0], source="test")
+    rec = graspdb.Grasp(
+        grasp_id="top",
+        object_id="mug",
+        hand=graspdb.BARRETT,
+        pregrasp_position_m=list(pose[:3, 3]),
+        pregrasp_quaternion_wxyz=q,
+        pregrasp_dofs=[0.3, 0.0, 0.0, 0.0],
+        source="test",
+    )
     graspdb.write_database(tmp_path / "db.parquet", [rec])
     frame = graspdb.read_database_frame(tmp_path / "db.parquet")
     em = grid.ErrorModel.grid(10, 5, 20, 10)
@@ -297,8 +324,13 @@ def test_grid_uses_the_objects_given_centre_of_gravity_and_radius():
     mug = datasets.get("mug")
     hand = Hand.barrett()
     plain = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up)
-    moved = GraspObject.from_mesh(mug.mesh, "mug", up=mug.up, center_of_gravity=plain.center_of_gravity + [0.02, 0, 0],
-                                  max_radius_m=0.5 * plain.max_radius_m)
+    moved = GraspObject.from_mesh(
+        mug.mesh,
+        "mug",
+        up=mug.up,
+        center_of_gravity=plain.center_of_gravity + [0.02, 0, 0],
+        max_radius_m=0.5 * plain.max_radius_m,
+    )
     assert moved.max_radius_m == pytest.approx(0.5 * plain.max_radius_m)
     g = look_at_grasp([0, 0, 0.04], [1, 0, 0], 0.0, 0.12, [0.0, 0, 0, 0], grasp_id="side")
     sims = {k: simulate(hand, o, g) for k, o in (("plain", plain), ("moved", moved))}
@@ -318,7 +350,9 @@ def test_grid_uses_the_objects_given_centre_of_gravity_and_radius():
 
 
 def test_grid_step_must_divide_the_half_range():
-    with pytest.raises(ValueError, match=r"xy step 3 mm does not divide the half-range 10 mm \(the grid would stop at \+-9 mm\)"):
+    with pytest.raises(
+        ValueError, match=r"xy step 3 mm does not divide the half-range 10 mm \(the grid would stop at \+-9 mm\)"
+    ):
         ErrorModel.grid(10, 3, 20, 4)
     with pytest.raises(ValueError, match="theta step 3 deg does not divide"):
         ErrorModel.grid(10, 2, 20, 3)

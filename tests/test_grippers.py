@@ -9,14 +9,13 @@ kinematics for the MJCF reader."""
 import math
 
 import numpy as np
+import pfc_rs
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
-
-import pfc_rs
 from pfc_rs import grid, hands, mjcf
 from pfc_rs.graspdb import Grasp
 from pfc_rs.pipeline import GraspObject, Hand, pose_matrix, simulate
+from scipy.spatial import ConvexHull
 
 FINGER_Z_M = 0.0584  # finger joints above the hand frame
 FINGER = (0.02, 0.012, 0.054)  # x, y (thickness), z (length) of a finger box
@@ -25,18 +24,26 @@ FINGER = (0.02, 0.012, 0.054)  # x, y (thickness), z (length) of a finger box
 def gripper_urdf(name: str = "jaw", mesh_file: str | None = None) -> str:
     """Hand box under the fingers; finger1 on +y opens along +y, finger2 mirrors it."""
     fx, fy, fz = FINGER
-    geo = (f'<mesh filename="{mesh_file}"/>' if mesh_file else f'<box size="{fx} {fy} {fz}"/>')
+    geo = f'<mesh filename="{mesh_file}"/>' if mesh_file else f'<box size="{fx} {fy} {fz}"/>'
     fingers = []
     for i, (s, ax) in enumerate(((1, "0 1 0"), (-1, "0 -1 0")), start=1):
         mimic = '<mimic joint="finger_joint1" multiplier="1" offset="0"/>' if i == 2 else ""
         origin = f'<origin xyz="0 {s * fy / 2} {fz / 2}"/>' if not mesh_file else ""
-        fingers += [f'<joint name="finger_joint{i}" type="prismatic"><parent link="hand"/><child link="finger{i}"/>'
-                    f'<origin xyz="0 0 {FINGER_Z_M}"/><axis xyz="{ax}"/><limit lower="0" upper="0.04" effort="20" '
-                    f'velocity="0.2"/>{mimic}</joint>',
-                    f'<link name="finger{i}"><collision>{origin}<geometry>{geo}</geometry></collision></link>']
-    return "\n".join([f'<robot name="{name}">',
-                      f'<link name="hand"><collision><origin xyz="0 0 {FINGER_Z_M / 2}"/><geometry>'
-                      f'<box size="0.05 0.2 {FINGER_Z_M}"/></geometry></collision></link>', *fingers, "</robot>"])
+        fingers += [
+            f'<joint name="finger_joint{i}" type="prismatic"><parent link="hand"/><child link="finger{i}"/>'
+            f'<origin xyz="0 0 {FINGER_Z_M}"/><axis xyz="{ax}"/><limit lower="0" upper="0.04" effort="20" '
+            f'velocity="0.2"/>{mimic}</joint>',
+            f'<link name="finger{i}"><collision>{origin}<geometry>{geo}</geometry></collision></link>',
+        ]
+    return "\n".join(
+        [
+            f'<robot name="{name}">',
+            f'<link name="hand"><collision><origin xyz="0 0 {FINGER_Z_M / 2}"/><geometry>'
+            f'<box size="0.05 0.2 {FINGER_Z_M}"/></geometry></collision></link>',
+            *fingers,
+            "</robot>",
+        ]
+    )
 
 
 def gripper_mjcf() -> str:
@@ -163,8 +170,9 @@ def test_thin_plate_is_not_tunnelled(gripper):
 def test_gripper_evaluates_pfc_end_to_end(gripper, box):
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
     g = top_grasp(gripper, contacts_m=[[0, -0.02, 0.0], [0, 0.02, 0.0]], contact_links=[1, 2])  # fingertips: no 2b
-    s = grid.evaluate(gripper, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), mode="epsilon", progress=False,
-                      sim_options={"mu": 0.5})
+    s = grid.evaluate(
+        gripper, obj, [g], grid.ErrorModel.grid(4, 2, 10, 10), mode="epsilon", progress=False, sim_options={"mu": 0.5}
+    )
     assert s["n_poses"][0] == 75 and s["planned_status"][0] == "ok" and 0 < s["p_fc"][0] <= 1
 
 
@@ -200,8 +208,9 @@ def test_mesh_fingers_from_stl(tmp_path, box):
     finger = trimesh.creation.box(extents=FINGER).apply_translation((0, fy / 2, fz / 2))
     finger.export(tmp_path / "finger1.stl")
     text = gripper_urdf(mesh_file="finger1.stl").replace(  # finger2: the same mesh mirrored
-        'finger2"><collision><geometry><mesh filename="finger1.stl"/>', 'finger2"><collision><geometry>'
-        '<mesh filename="finger1.stl" scale="1 -1 1"/>')
+        'finger2"><collision><geometry><mesh filename="finger1.stl"/>',
+        'finger2"><collision><geometry><mesh filename="finger1.stl" scale="1 -1 1"/>',
+    )
     (tmp_path / "mesh.urdf").write_text(text)
     h = Hand.load(tmp_path / "mesh.urdf")
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
@@ -261,25 +270,47 @@ def test_mjcf_kinematics_match_mujoco(tmp_path):
         assert np.allclose(mid, data.geom_xpos[2], atol=1e-12) and cap["radius_m"] == model.geom_size[2][0]
 
 
-@pytest.mark.parametrize("bad, match", [
-    ('<mujoco><worldbody><body name="p"><geom type="plane" size="1 1 1"/></body></worldbody></mujoco>',
-     "geom type 'plane' is not supported"),
-    ('<mujoco><worldbody><body name="p"><geom type="box" size="1 1 1"/><body name="f"><joint name="b" type="ball"/>'
-     '<geom type="sphere" size="0.1"/></body></body></worldbody></mujoco>', "type 'ball' is not supported"),
-    ('<mujoco><worldbody><body name="p"><freejoint/></body></worldbody></mujoco>', "freejoint"),
-    ('<mujoco><worldbody><body name="p"><body name="f"><joint name="h"/><geom size="0.1"/></body></body>'
-     '</worldbody></mujoco>', "'h'.*needs a range"),
-    ('<mujoco><tendon><fixed name="t"><joint joint="h" coef="1"/></fixed></tendon><worldbody><body name="p"/>'
-     '</worldbody></mujoco>', "tendon"),
-    ('<mujoco><worldbody><body name="p"/></worldbody><equality><connect body1="p" anchor="0 0 0"/></equality>'
-     '</mujoco>', "only joint equalities"),
-    ('<mujoco><worldbody><body name="p"><body name="f"><joint name="a" range="0 1"/><geom size="0.1"/></body>'
-     '</body></worldbody><equality><joint joint1="a" joint2="a" polycoef="0 1 0.5 0 0"/></equality></mujoco>',
-     "only linear couplings"),
-    ('<mujoco><include file="x.xml"/></mujoco>', "include"),
-    ('<mujoco><worldbody><body name="p"><body name="f"><joint name="a" range="0 1"/><joint name="b" range="0 1"/>'
-     '</body></body></worldbody></mujoco>', "2 joints in one body"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (
+            '<mujoco><worldbody><body name="p"><geom type="plane" size="1 1 1"/></body></worldbody></mujoco>',
+            "geom type 'plane' is not supported",
+        ),
+        (
+            '<mujoco><worldbody><body name="p"><geom type="box" size="1 1 1"/><body name="f"><joint name="b" type="ball"/>'
+            '<geom type="sphere" size="0.1"/></body></body></worldbody></mujoco>',
+            "type 'ball' is not supported",
+        ),
+        ('<mujoco><worldbody><body name="p"><freejoint/></body></worldbody></mujoco>', "freejoint"),
+        (
+            '<mujoco><worldbody><body name="p"><body name="f"><joint name="h"/><geom size="0.1"/></body></body>'
+            "</worldbody></mujoco>",
+            "'h'.*needs a range",
+        ),
+        (
+            '<mujoco><tendon><fixed name="t"><joint joint="h" coef="1"/></fixed></tendon><worldbody><body name="p"/>'
+            "</worldbody></mujoco>",
+            "tendon",
+        ),
+        (
+            '<mujoco><worldbody><body name="p"/></worldbody><equality><connect body1="p" anchor="0 0 0"/></equality>'
+            "</mujoco>",
+            "only joint equalities",
+        ),
+        (
+            '<mujoco><worldbody><body name="p"><body name="f"><joint name="a" range="0 1"/><geom size="0.1"/></body>'
+            '</body></worldbody><equality><joint joint1="a" joint2="a" polycoef="0 1 0.5 0 0"/></equality></mujoco>',
+            "only linear couplings",
+        ),
+        ('<mujoco><include file="x.xml"/></mujoco>', "include"),
+        (
+            '<mujoco><worldbody><body name="p"><body name="f"><joint name="a" range="0 1"/><joint name="b" range="0 1"/>'
+            "</body></body></worldbody></mujoco>",
+            "2 joints in one body",
+        ),
+    ],
+)
 def test_bad_mjcf_is_a_clear_error(tmp_path, bad, match):
     p = tmp_path / "bad.mjcf"
     p.write_text(bad)
@@ -288,14 +319,24 @@ def test_bad_mjcf_is_a_clear_error(tmp_path, bad, match):
     assert mjcf.is_mjcf(p)
 
 
-@pytest.mark.parametrize("edit, match", [
-    (lambda t: t.replace('<limit lower="0" upper="0.04" effort="20" velocity="0.2"/><mimic',
-                         '<mimic'), "finger_joint2.*needs <limit"),
-    (lambda t: t.replace('lower="0" upper="0.04"', 'lower="0.05" upper="0.04"', 1), "finger_joint1.*ordered"),
-    (lambda t: t.replace('type="prismatic"><parent link="hand"/><child link="finger2"/>',
-                         'type="revolute"><parent link="hand"/><child link="finger2"/>'), "revolute joint mimics"),
-    (lambda t: t.replace('type="prismatic"', 'type="planar"', 1), "planar.*not supported"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (
+            lambda t: t.replace('<limit lower="0" upper="0.04" effort="20" velocity="0.2"/><mimic', "<mimic"),
+            "finger_joint2.*needs <limit",
+        ),
+        (lambda t: t.replace('lower="0" upper="0.04"', 'lower="0.05" upper="0.04"', 1), "finger_joint1.*ordered"),
+        (
+            lambda t: t.replace(
+                'type="prismatic"><parent link="hand"/><child link="finger2"/>',
+                'type="revolute"><parent link="hand"/><child link="finger2"/>',
+            ),
+            "revolute joint mimics",
+        ),
+        (lambda t: t.replace('type="prismatic"', 'type="planar"', 1), "planar.*not supported"),
+    ],
+)
 def test_bad_gripper_urdf_is_a_clear_error(tmp_path, edit, match):
     p = tmp_path / "bad.urdf"
     p.write_text(edit(gripper_urdf()))
@@ -304,9 +345,12 @@ def test_bad_gripper_urdf_is_a_clear_error(tmp_path, edit, match):
 
 
 def test_bad_prismatic_json_fields_are_named():
-    d = hands.description("j", hands.link("palm", [hands.box([0.01] * 3)]),
-                          [hands.chain("c", [hands.prismatic(0)], [hands.link("f", [hands.box([0.01] * 3)])])],
-                          [hands.dof("q", 0, 0.04, metres=True)])
+    d = hands.description(
+        "j",
+        hands.link("palm", [hands.box([0.01] * 3)]),
+        [hands.chain("c", [hands.prismatic(0)], [hands.link("f", [hands.box([0.01] * 3)])])],
+        [hands.dof("q", 0, 0.04, metres=True)],
+    )
     Hand.from_description(d)
     bad = {**d, "chains": [{**d["chains"][0], "joints": [{**d["chains"][0]["joints"][0], "limits_rad": [0, 1]}]}]}
     with pytest.raises(ValueError, match="limits_rad.*prismatic joint gives its limits as limits_m"):
@@ -324,18 +368,25 @@ def test_graspit_prismatic_dh_joint(tmp_path):
 
     iv = tmp_path / "iv"
     iv.mkdir()
-    (iv / "palm.xml").write_text('<?xml version="1.0"?><root><material>plastic</material>'
-                                 '<geometryFile type="Inventor">palm.iv</geometryFile></root>')
+    (iv / "palm.xml").write_text(
+        '<?xml version="1.0"?><root><material>plastic</material>'
+        '<geometryFile type="Inventor">palm.iv</geometryFile></root>'
+    )
     (iv / "palm.iv").write_text(box_iv((-25, -100, 0), (25, 100, 58)))
-    (iv / "f.xml").write_text('<?xml version="1.0"?><root><material>rubber</material>'
-                              '<geometryFile type="Inventor">f.iv</geometryFile></root>')
+    (iv / "f.xml").write_text(
+        '<?xml version="1.0"?><root><material>rubber</material><geometryFile type="Inventor">f.iv</geometryFile></root>'
+    )
     (iv / "f.iv").write_text(box_iv((-10, -6, 0), (10, 6, 54)))
-    chain = ('<chain><transform><translation>0 0 58.4</translation></transform>'
-             '<joint type="Prismatic"><theta>0</theta><d>d0*-1+40</d><a>0</a><alpha>0</alpha>'
-             '<minValue>0</minValue><maxValue>40</maxValue></joint>'
-             '<link dynamicJointType="Prismatic">f.xml</link></chain>')
-    (tmp_path / "jaw.xml").write_text(f'<?xml version="1.0"?><robot type="Jaw"><palm>palm.xml</palm>'
-                                      f'<dof type="r"><defaultVelocity>1</defaultVelocity></dof>{chain}</robot>')
+    chain = (
+        "<chain><transform><translation>0 0 58.4</translation></transform>"
+        '<joint type="Prismatic"><theta>0</theta><d>d0*-1+40</d><a>0</a><alpha>0</alpha>'
+        "<minValue>0</minValue><maxValue>40</maxValue></joint>"
+        '<link dynamicJointType="Prismatic">f.xml</link></chain>'
+    )
+    (tmp_path / "jaw.xml").write_text(
+        f'<?xml version="1.0"?><robot type="Jaw"><palm>palm.xml</palm>'
+        f'<dof type="r"><defaultVelocity>1</defaultVelocity></dof>{chain}</robot>'
+    )
     h = Hand.load(tmp_path / "jaw.xml")
     j = h.to_dict()["chains"][0]["joints"][0]
     assert j["type"] == "prismatic" and j["ratio"] == -1.0 and j["dh"]["d_m"] == pytest.approx(0.04)
@@ -347,7 +398,6 @@ def test_graspit_prismatic_dh_joint(tmp_path):
 
 def test_cli_plans_and_evaluates_with_a_urdf_gripper(tmp_path, box):
     import polars as pl
-
     from pfc_rs import graspdb
     from pfc_rs.cli import main
 
@@ -356,12 +406,51 @@ def test_cli_plans_and_evaluates_with_a_urdf_gripper(tmp_path, box):
     objs.mkdir()
     box.export(objs / "box.stl")
     db, run = tmp_path / "db.parquet", tmp_path / "run"
-    assert main(["plan", str(objs / "box.stl"), "--hand", str(tmp_path / "jaw.urdf"), "--planner", "sampling", "-k", "2",
-                 "--up", "0", "0", "1", "--out", str(db), "-q"]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                str(objs / "box.stl"),
+                "--hand",
+                str(tmp_path / "jaw.urdf"),
+                "--planner",
+                "sampling",
+                "-k",
+                "2",
+                "--up",
+                "0",
+                "0",
+                "1",
+                "--out",
+                str(db),
+                "-q",
+            ]
+        )
+        == 0
+    )
     grasps = graspdb.read_database(db)
     assert grasps and all(g.hand == "jaw" for g in grasps)
-    assert main(["evaluate", str(db), "--objects", str(objs), "--hand", str(tmp_path / "jaw.urdf"), "--out", str(run),
-                 "--grid", "4", "2", "10", "10", "-q"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(db),
+                "--objects",
+                str(objs),
+                "--hand",
+                str(tmp_path / "jaw.urdf"),
+                "--out",
+                str(run),
+                "--grid",
+                "4",
+                "2",
+                "10",
+                "10",
+                "-q",
+            ]
+        )
+        == 0
+    )
     res = pl.read_parquet(run / "results.parquet")
     assert res.height == len(grasps) and res["p_fc"].is_between(0, 1).all()
 
@@ -376,20 +465,32 @@ def test_revolute_then_prismatic_chain_does_not_penetrate():
     for i, s in enumerate((1, -1)):
         # base z = the swing axis (palm +-x); at swing 0 the slide (z of the joint-1 frame)
         # points up, and the swing turns it toward the palm axis
-        fingers.append(hands.chain(
-            f"f{i}", [hands.revolute(0, alpha_rad=-math.pi / 2, theta_offset_rad=s * math.pi / 2, limits_rad=(0, 1.2)),
-                      hands.prismatic(0, d_m=0.02, ratio=0.02, limits_m=(0, 0.03))],
-            [hands.link(f"k{i}", []), hands.link(f"t{i}", [hands.box([0.006, 0.006, 0.02], hands.pose([0, 0, 0.02]))])],
-            base=hands.pose([0, s * 0.05, 0], [r2, 0, s * r2, 0])))
-    d = hands.description("swing", hands.link("palm", [hands.box([0.06, 0.06, 0.005], hands.pose([0, 0, -0.005]))]),
-                          fingers, dofs)
+        fingers.append(
+            hands.chain(
+                f"f{i}",
+                [
+                    hands.revolute(0, alpha_rad=-math.pi / 2, theta_offset_rad=s * math.pi / 2, limits_rad=(0, 1.2)),
+                    hands.prismatic(0, d_m=0.02, ratio=0.02, limits_m=(0, 0.03)),
+                ],
+                [
+                    hands.link(f"k{i}", []),
+                    hands.link(f"t{i}", [hands.box([0.006, 0.006, 0.02], hands.pose([0, 0, 0.02]))]),
+                ],
+                base=hands.pose([0, s * 0.05, 0], [r2, 0, s * r2, 0]),
+            )
+        )
+    d = hands.description(
+        "swing", hands.link("palm", [hands.box([0.06, 0.06, 0.005], hands.pose([0, 0, -0.005]))]), fingers, dofs
+    )
     h = Hand.from_description(d)
     tip = h.fk([0.0])
     assert np.allclose(tip[2][:3, 2], [0, 0, 1], atol=1e-12) and np.allclose(tip[4][:3, 2], [0, 0, 1], atol=1e-12)
-    obj = GraspObject.from_mesh(trimesh.creation.box(extents=(0.04, 0.04, 0.04)).apply_translation((0, 0, 0.03)), "box",
-                                up=[0, 0, 1])
-    r = simulate(h, obj, Grasp.from_pose(np.eye(4), [0.0], hand=h),
-                 options={"phase2b": "never", "check_penetration": True})
+    obj = GraspObject.from_mesh(
+        trimesh.creation.box(extents=(0.04, 0.04, 0.04)).apply_translation((0, 0, 0.03)), "box", up=[0, 0, 1]
+    )
+    r = simulate(
+        h, obj, Grasp.from_pose(np.eye(4), [0.0], hand=h), options={"phase2b": "never", "check_penetration": True}
+    )
     assert r.status == "ok" and r.raw["max_penetration_m"] == 0.0
     assert [f["stop"] for f in r.fingers] == ["contact_distal"] * 2
     assert 0.1 < r.joints[0] < 1.2 and r.joints[1] == pytest.approx(0.02 * r.joints[0])  # mid-way, both moving
@@ -403,26 +504,31 @@ def robotiq_like_urdf() -> str:
     driven joint, or its mirror mimic) carrying an inner finger that counter-rotates
     (mimic -1) so its pad stays parallel, plus an inner knuckle (mimic); the right side is
     listed first, mimicking a joint that comes later in the file."""
-    out = ['<robot name="two_finger_85">', '<link name="base"><collision><origin xyz="0 0 0.025"/><geometry>'
-           '<box size="0.06 0.09 0.05"/></geometry></collision></link>']
+    out = [
+        '<robot name="two_finger_85">',
+        '<link name="base"><collision><origin xyz="0 0 0.025"/><geometry>'
+        '<box size="0.06 0.09 0.05"/></geometry></collision></link>',
+    ]
     for side, s in (("right", -1), ("left", 1)):
-        drive = '' if side == "left" else '<mimic joint="finger_joint" multiplier="1"/>'
+        drive = "" if side == "left" else '<mimic joint="finger_joint" multiplier="1"/>'
         name = "finger_joint" if side == "left" else "right_outer_knuckle_joint"
         ax = f"{s} 0 0"  # + x turns the left (+y) link toward -y
-        out += [f'<joint name="{name}" type="revolute"><parent link="base"/><child link="{side}_outer"/>'
-                f'<origin xyz="0 {s * 0.03} 0.055"/><axis xyz="{ax}"/><limit lower="0" upper="0.8"/>{drive}</joint>',
-                f'<link name="{side}_outer"><collision><origin xyz="0 0 0.025"/><geometry><box size="0.02 0.008 0.05"/>'
-                '</geometry></collision></link>',
-                f'<joint name="{side}_inner_finger_joint" type="revolute"><parent link="{side}_outer"/>'
-                f'<child link="{side}_inner_finger"/><origin xyz="0 0 0.05"/><axis xyz="{ax}"/>'
-                '<limit lower="-0.8" upper="0"/><mimic joint="finger_joint" multiplier="-1"/></joint>',
-                f'<link name="{side}_inner_finger"><collision><origin xyz="0 {-s * 0.006} 0.02"/><geometry>'
-                '<box size="0.02 0.006 0.04"/></geometry></collision></link>',
-                f'<joint name="{side}_inner_knuckle_joint" type="revolute"><parent link="base"/>'
-                f'<child link="{side}_inner_knuckle"/><origin xyz="0 {s * 0.0127} 0.061"/><axis xyz="{ax}"/>'
-                '<limit lower="0" upper="0.8"/><mimic joint="finger_joint" multiplier="1"/></joint>',
-                f'<link name="{side}_inner_knuckle"><collision><origin xyz="0 0 0.015"/><geometry>'
-                '<box size="0.02 0.006 0.03"/></geometry></collision></link>']
+        out += [
+            f'<joint name="{name}" type="revolute"><parent link="base"/><child link="{side}_outer"/>'
+            f'<origin xyz="0 {s * 0.03} 0.055"/><axis xyz="{ax}"/><limit lower="0" upper="0.8"/>{drive}</joint>',
+            f'<link name="{side}_outer"><collision><origin xyz="0 0 0.025"/><geometry><box size="0.02 0.008 0.05"/>'
+            "</geometry></collision></link>",
+            f'<joint name="{side}_inner_finger_joint" type="revolute"><parent link="{side}_outer"/>'
+            f'<child link="{side}_inner_finger"/><origin xyz="0 0 0.05"/><axis xyz="{ax}"/>'
+            '<limit lower="-0.8" upper="0"/><mimic joint="finger_joint" multiplier="-1"/></joint>',
+            f'<link name="{side}_inner_finger"><collision><origin xyz="0 {-s * 0.006} 0.02"/><geometry>'
+            '<box size="0.02 0.006 0.04"/></geometry></collision></link>',
+            f'<joint name="{side}_inner_knuckle_joint" type="revolute"><parent link="base"/>'
+            f'<child link="{side}_inner_knuckle"/><origin xyz="0 {s * 0.0127} 0.061"/><axis xyz="{ax}"/>'
+            '<limit lower="0" upper="0.8"/><mimic joint="finger_joint" multiplier="1"/></joint>',
+            f'<link name="{side}_inner_knuckle"><collision><origin xyz="0 0 0.015"/><geometry>'
+            '<box size="0.02 0.006 0.03"/></geometry></collision></link>',
+        ]
     return "\n".join(out + ["</robot>"])
 
 
@@ -445,8 +551,7 @@ def test_robotiq_like_linkage_keeps_its_pads_parallel_and_grasps(tmp_path):
         assert c[1, 3] - 0.003 == pytest.approx(0.021 - 0.05 * math.sin(q), abs=1e-12)
     box = trimesh.creation.box(extents=(0.02, 0.02, 0.04)).apply_translation((0, 0, 0.12))
     obj = GraspObject.from_mesh(box, "box", up=[0, 0, 1])
-    g = Grasp.from_pose(np.eye(4), [0.0], hand=h, contacts_m=[[0, 0.01, 0.12], [0, -0.01, 0.12]],
-                        contact_links=pads)
+    g = Grasp.from_pose(np.eye(4), [0.0], hand=h, contacts_m=[[0, 0.01, 0.12], [0, -0.01, 0.12]], contact_links=pads)
     r = simulate(h, obj, g, options={"mu": 0.5})
     assert r.status == "ok" and set(r.contacts["links"]) == set(pads) and r.force_closure
     assert np.allclose(np.abs(r.contacts["normals"][:, 1]), 1.0, atol=1e-9)  # flat pads on flat faces
@@ -462,12 +567,20 @@ def test_mjcf_mesh_fingers_match_the_urdf(tmp_path, box):
     trimesh.creation.box(extents=FINGER).apply_translation((0, fy / 2, fz / 2)).export(tmp_path / "meshes" / "f.stl")
     urdf_text = gripper_urdf(mesh_file="meshes/f.stl").replace(
         'finger2"><collision><geometry><mesh filename="meshes/f.stl"/>',
-        'finger2"><collision><geometry><mesh filename="meshes/f.stl" scale="1 -1 1"/>')
+        'finger2"><collision><geometry><mesh filename="meshes/f.stl" scale="1 -1 1"/>',
+    )
     (tmp_path / "m.urdf").write_text(urdf_text)
-    mj = gripper_mjcf().replace('<compiler angle="radian"/>', '<compiler angle="radian" meshdir="meshes"/>'
-                                '<asset><mesh name="f1" file="f.stl"/><mesh name="f2" file="f.stl" scale="1 -1 1"/></asset>')
-    mj = mj.replace(f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f1"/>')
-    mj = mj.replace(f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {-fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f2"/>')
+    mj = gripper_mjcf().replace(
+        '<compiler angle="radian"/>',
+        '<compiler angle="radian" meshdir="meshes"/>'
+        '<asset><mesh name="f1" file="f.stl"/><mesh name="f2" file="f.stl" scale="1 -1 1"/></asset>',
+    )
+    mj = mj.replace(
+        f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f1"/>'
+    )
+    mj = mj.replace(
+        f'<geom size="{fx / 2} {fy / 2} {fz / 2}" pos="0 {-fy / 2} {fz / 2}"/>', '<geom type="mesh" mesh="f2"/>'
+    )
     (tmp_path / "m.xml").write_text(mj)
     a, b = Hand.load(tmp_path / "m.urdf"), Hand.load(tmp_path / "m.xml")
     assert a.sha256 == b.sha256

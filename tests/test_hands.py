@@ -5,13 +5,11 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
-
 from conftest import reference_wrenches
 from pfc_rs import grid, hands, planner
-from pfc_rs.graspdb import HAND_SHA256_KEY, hand_mismatch
-from pfc_rs.graspdb import Grasp
+from pfc_rs.graspdb import HAND_SHA256_KEY, Grasp, hand_mismatch
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate
+from scipy.spatial import ConvexHull
 
 
 def two_finger(name="pincer", material=None, mu=2.0):
@@ -22,8 +20,14 @@ def two_finger(name="pincer", material=None, mu=2.0):
     for i, (x, rot) in enumerate(((0.04, [0.5, 0.5, -0.5, 0.5]), (-0.04, [0.5, -0.5, -0.5, -0.5]))):
         # base frame: z = joint axis (palm -y / +y), x = along the finger (palm +z) at q = 0
         finger = hands.link(f"finger{i}", [hands.box((0.03, 0.006, 0.01), hands.pose((-0.03, 0.0, 0.0)))], material)
-        chains.append(hands.chain(f"finger{i}", [hands.revolute(i, a_m=0.06, limits_rad=(0.0, 1.5))], [finger],
-                                  hands.pose((x, 0.0, 0.0), rot)))
+        chains.append(
+            hands.chain(
+                f"finger{i}",
+                [hands.revolute(i, a_m=0.06, limits_rad=(0.0, 1.5))],
+                [finger],
+                hands.pose((x, 0.0, 0.0), rot),
+            )
+        )
     dofs = [hands.dof("f0", 0.0, 1.5), hands.dof("f1", 0.0, 1.5)]
     return hands.description(name, palm, chains, dofs, mu=mu)
 
@@ -39,9 +43,13 @@ def dh(theta, d, a, alpha):
 
 def quat_matrix(q):
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def test_barrett_description_round_trips_to_the_identical_model(tmp_path):
@@ -127,18 +135,27 @@ def test_contact_threshold_option_widens_contacts():
     assert r.status == "ok" and gaps.max() <= 2e-4 and gaps.min() >= 0
 
 
-@pytest.mark.parametrize("edit, msg", [
-    (lambda d: d.pop("dofs"), r"hand\.dofs: missing"),
-    (lambda d: d["chains"][0]["joints"][0].update(dof=5), "DOF 5"),
-    (lambda d: d["chains"][1]["links"][0].update(material="velvet"), r"hand\.chains\[1\]\.links\[0\]\.material.*velvet"),
-    (lambda d: d["palm"]["parts"][0].update(shape="torus"), r"hand\.palm\.parts\[0\]\.shape.*torus"),
-    (lambda d: d["chains"][0]["base"].update(quaternion_wxyz=[1, 1, 0, 0]), r"hand\.chains\[0\]\.base\.quaternion_wxyz"),
-    (lambda d: d["chains"][0]["joints"][0]["dh"].update(a_m="long"), r"hand\.chains\[0\]\.joints\[0\]\.dh\.a_m"),
-    (lambda d: d["chains"][0]["joints"][0].update(limits_rad=[1.0, 0.0]), "limits"),
-    (lambda d: d.update(version=7), "version 7"),
-    (lambda d: d.update(colour="red"), "colour"),
-    (lambda d: d["palm"]["parts"][0].update(half_extents_m=[0.1, 0.0, 0.1]), "half extent"),
-])
+@pytest.mark.parametrize(
+    "edit, msg",
+    [
+        (lambda d: d.pop("dofs"), r"hand\.dofs: missing"),
+        (lambda d: d["chains"][0]["joints"][0].update(dof=5), "DOF 5"),
+        (
+            lambda d: d["chains"][1]["links"][0].update(material="velvet"),
+            r"hand\.chains\[1\]\.links\[0\]\.material.*velvet",
+        ),
+        (lambda d: d["palm"]["parts"][0].update(shape="torus"), r"hand\.palm\.parts\[0\]\.shape.*torus"),
+        (
+            lambda d: d["chains"][0]["base"].update(quaternion_wxyz=[1, 1, 0, 0]),
+            r"hand\.chains\[0\]\.base\.quaternion_wxyz",
+        ),
+        (lambda d: d["chains"][0]["joints"][0]["dh"].update(a_m="long"), r"hand\.chains\[0\]\.joints\[0\]\.dh\.a_m"),
+        (lambda d: d["chains"][0]["joints"][0].update(limits_rad=[1.0, 0.0]), "limits"),
+        (lambda d: d.update(version=7), "version 7"),
+        (lambda d: d.update(colour="red"), "colour"),
+        (lambda d: d["palm"]["parts"][0].update(half_extents_m=[0.1, 0.0, 0.1]), "half extent"),
+    ],
+)
 def test_bad_descriptions_name_the_field(edit, msg):
     d = two_finger()
     edit(d)
@@ -170,23 +187,35 @@ def test_grid_with_a_custom_hand_matches_simulate_and_its_description_rebuilds_i
     obj = box_object()
     g = Grasp.from_pose(np.eye(4), [0.0, 0.0], hand=h, grasp_id="g")
     model = grid.ErrorModel.grid(4, 2, 10, 10)
-    s, poses = grid.evaluate(h, obj, [g], model, mode="epsilon", per_pose=True, sim_options={"phase2b": "never"},
-                             progress=False)
+    s, poses = grid.evaluate(
+        h, obj, [g], model, mode="epsilon", per_pose=True, sim_options={"phase2b": "never"}, progress=False
+    )
     # each pose equals a direct simulation at that perturbation
     c = grid.rotation_center(h, obj, g, sim_options={"phase2b": "never"})
     assert c["source"] == "simulated_contacts"
     pg = Grasp.from_pose(np.eye(4), np.zeros(2), hand=h)
     for row in poses.head(5).iter_rows(named=True):
-        r = simulate(h, obj, pg, (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])),
-                     center=c["center_m"], options={"phase2b": "never"})
+        r = simulate(
+            h,
+            obj,
+            pg,
+            (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])),
+            center=c["center_m"],
+            options={"phase2b": "never"},
+        )
         assert r.epsilon == row["epsilon"]
     # the hand's description (what a Ray worker gets) rebuilds the same scene
     key, desc = grid._hand_identity(h)
     assert key == "sha256:" + h.sha256 and desc == h.to_dict()
-    sc = _core.GridScene(obj.loaded.vertices, obj.loaded.faces, _core.Hand.from_dict(desc),
-                         cog=list(obj.center_of_gravity), max_radius_m=obj.max_radius_m)
+    sc = _core.GridScene(
+        obj.loaded.vertices,
+        obj.loaded.faces,
+        _core.Hand.from_dict(desc),
+        cog=list(obj.center_of_gravity),
+        max_radius_m=obj.max_radius_m,
+    )
     opts = grid._options("epsilon", [0.0, 1.0, 0.0], None, {"phase2b": "never"})
-    (_, gd), = grid._grasp_list([g])
+    ((_, gd),) = grid._grasp_list([g])
     cols, s2 = _core.grid_evaluate(sc, gd, model.to_dict(), opts)
     assert np.array_equal(cols["epsilon"], poses["epsilon"].to_numpy()) and s2["p_fc"] == s["p_fc"][0]
     assert grid._hand_identity("barrett") == ("barrett", None) == grid._hand_identity(Hand.barrett())
@@ -202,8 +231,9 @@ def test_grid_detail_columns_explain_each_pose():
     c = grid.rotation_center(b, obj, g)
     pg = g
     for row in poses.iter_rows(named=True):
-        r = simulate(b, obj, pg, (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])),
-                     center=c["center_m"])
+        r = simulate(
+            b, obj, pg, (row["dx_mm"] * 1e-3, row["dy_mm"] * 1e-3, np.radians(row["dtheta_deg"])), center=c["center_m"]
+        )
         assert row["contact_links"] == [int(k) for k in r.contacts["links"]]
         assert np.array_equal(np.asarray(row["contact_points_m"]).reshape(-1, 3), r.contacts["points"])
         assert row["links_touched"] == sorted(set(row["contact_links"])) and row["n_contacts"] == r.n_contacts
@@ -217,8 +247,13 @@ def test_rotation_center_is_the_planned_contacts_centroid():
     b = Hand.barrett()
     obj = box_object((0.06, 0.06, 0.12), -0.06)
     pts = [[0.03, 0, -0.02], [-0.03, 0, -0.02], [0, 0.03, -0.05]]
-    g = Grasp.from_pose(position_m=[0, 0, 0.05], quaternion_wxyz=[0, 1, 0, 0], dofs=[0, 0, 0, 0],
-                        contacts_m=pts, contact_links=[3, 6, 8])
+    g = Grasp.from_pose(
+        position_m=[0, 0, 0.05],
+        quaternion_wxyz=[0, 1, 0, 0],
+        dofs=[0, 0, 0, 0],
+        contacts_m=pts,
+        contact_links=[3, 6, 8],
+    )
     c = grid.rotation_center(b, obj, g)
     assert c["source"] == "planned_contacts" and np.allclose(c["center_m"], np.mean(pts, axis=0), atol=1e-15)
     assert grid.rotation_center(b, obj, g, center=[0.01, 0, 0])["source"] == "option"
@@ -227,8 +262,9 @@ def test_rotation_center_is_the_planned_contacts_centroid():
 def test_sampling_planner_plans_with_a_custom_hand_and_records_it():
     h = Hand.from_description(two_finger())
     obj = box_object((0.05, 0.04, 0.04), 0.0)
-    db = planner.plan(h, obj, n_grasps=2, seed=0, method="sampling",
-                      options=planner.PlannerOptions(samples=60, refine_rounds=2))
+    db = planner.plan(
+        h, obj, n_grasps=2, seed=0, method="sampling", options=planner.PlannerOptions(samples=60, refine_rounds=2)
+    )
     assert db, "the pincer should find a force-closure grasp on a small box"
     for g in db:
         assert g.hand == "pincer" and g.metadata[HAND_SHA256_KEY] == h.sha256 and len(g.pregrasp_dofs) == 2

@@ -39,10 +39,16 @@ def cube(hand, tmp_path_factory):
 
 
 def record(gid, pose, dofs, contacts=None, links=None, obj="cube"):
-    return graspdb.Grasp(grasp_id=gid, object_id=obj, hand=graspdb.BARRETT, pregrasp_position_m=tuple(pose[:3, 3]),
-                         pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(pose[:3, :3])), pregrasp_dofs=tuple(dofs),
-                         planned_contacts_m=None if contacts is None else tuple(map(tuple, contacts)),
-                         planned_contact_links=None if links is None else tuple(links))
+    return graspdb.Grasp(
+        grasp_id=gid,
+        object_id=obj,
+        hand=graspdb.BARRETT,
+        pregrasp_position_m=tuple(pose[:3, 3]),
+        pregrasp_quaternion_wxyz=tuple(quaternion_wxyz(pose[:3, :3])),
+        pregrasp_dofs=tuple(dofs),
+        planned_contacts_m=None if contacts is None else tuple(map(tuple, contacts)),
+        planned_contact_links=None if links is None else tuple(links),
+    )
 
 
 def power_grasp(sign: float = 1.0, h: float = CUBE_M / 2):
@@ -100,8 +106,12 @@ def test_hand_in_mujoco_is_the_core_hand(hand, cube):
 def test_object_without_grasp_falls_to_the_table_and_stays(hand, tmp_path):
     """A non-convex object (CoACD parts) released 3 cm up lands on the table and rests: no
     sinking, no bouncing away, energy only lost, penetration below 3 mm at the landing and 0.5 mm at rest."""
-    ell = trimesh.boolean.union([trimesh.creation.box((0.12, 0.04, 0.04)),
-                                 trimesh.creation.box((0.04, 0.04, 0.10)).apply_translation((0.04, 0, 0.06))])
+    ell = trimesh.boolean.union(
+        [
+            trimesh.creation.box((0.12, 0.04, 0.04)),
+            trimesh.creation.box((0.04, 0.04, 0.10)).apply_translation((0.04, 0, 0.06)),
+        ]
+    )
     obj = GraspObject.from_mesh(ell, "ell", up=(0, 0, 1))  # on its long bar: stable
     scene = lift.build_scene(hand, obj, cache=tmp_path)
     assert len(scene.object_parts) >= 2  # decomposed
@@ -181,8 +191,9 @@ def test_study_parallel_resumable_and_analysis(hand, cube, tmp_path):
     a, b = (par.filter(pl.col("grasp_id") == k).select("dx_mm", "dy_mm", "dtheta_deg") for k in ("power", "air"))
     assert a.equals(b)
 
-    results = pl.DataFrame({"object": ["cube", "cube"], "grasp_id": ["power", "air"], "planned_epsilon": [0.1, 0.3],
-                            "p_fc": [0.95, 0.2]})
+    results = pl.DataFrame(
+        {"object": ["cube", "cube"], "grasp_id": ["power", "air"], "planned_epsilon": [0.1, 0.3], "p_fc": [0.95, 0.2]}
+    )
     _, roles = lift.study.select_grasps(grasps, results, "best")
     assert roles == {"power": "pfc_best", "air": "epsilon_best"}
     summary = lift.summarize(par, results, roles)
@@ -198,8 +209,9 @@ def test_study_parallel_resumable_and_analysis(hand, cube, tmp_path):
 
 def test_render_or_clear_skip(hand, cube, tmp_path):
     obj, _, cache = cube
-    r = lift.render_trial(obj.loaded, air_grasp(), (0, 0, 0), tmp_path / "a.png", options=lift.LiftOptions(hold_s=0.2),
-                          cache=cache)
+    r = lift.render_trial(
+        obj.loaded, air_grasp(), (0, 0, 0), tmp_path / "a.png", options=lift.LiftOptions(hold_s=0.2), cache=cache
+    )
     if "error" in r:
         assert "no OpenGL backend" in r["error"] and "libosmesa6" in r["error"]
     else:
@@ -243,8 +255,10 @@ def test_pfc_lift_on_a_database_and_on_a_run(tmp_path):
     t = pl.read_parquet(out / "trials.parquet")
     assert sorted(t["grasp_id"]) == ["air", "power"] and (out / "report.html").exists()
     run = tmp_path / "run"
-    assert main(["evaluate", str(db), "--objects", str(objs), "--out", str(run), "--grid", "10", "10", "20", "20",
-                 "-q"]) == 0
+    assert (
+        main(["evaluate", str(db), "--objects", str(objs), "--out", str(run), "--grid", "10", "10", "20", "20", "-q"])
+        == 0
+    )
     assert main(["lift", str(run), "--trials", "1", "--workers", "1", "--no-render", "-q"]) == 0
     s = pl.read_parquet(run / "lift" / "grasps.parquet")
     assert set(s["role"]) <= {"epsilon_best", "pfc_best", "both"} and s.height >= 1
@@ -271,8 +285,27 @@ def test_demo_on_the_table_then_lift_fills_the_report(tmp_path):
     from pfc_rs.cli import main
 
     out = tmp_path / "demo"
-    assert main(["demo", "--table", "--out", str(out), "--n-objects", "3", "-k", "2", "--grid", "10", "10", "20", "20",
-                 "-q"]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--table",
+                "--out",
+                str(out),
+                "--n-objects",
+                "3",
+                "-k",
+                "2",
+                "--grid",
+                "10",
+                "10",
+                "20",
+                "20",
+                "-q",
+            ]
+        )
+        == 0
+    )
     grasps = graspdb.read_database(out / "grasps.parquet")
     assert grasps and all(graspdb.support_plane(g) is not None for g in grasps)
     assert main(["lift", str(out / "run"), "--trials", "1", "--workers", "1", "--no-render", "-q"]) == 0
@@ -283,4 +316,8 @@ def test_demo_on_the_table_then_lift_fills_the_report(tmp_path):
     assert "Lift test in physics" in (out / "report" / "report.html").read_text()
     assert main(["report", str(out / "run"), "--out", str(tmp_path / "rep"), "-q"]) == 0
     md = (tmp_path / "rep" / "report.md").read_text()
-    assert "Lift test in physics" in md and "figures/lift.png" in md and (tmp_path / "rep" / "figures" / "lift.png").exists()
+    assert (
+        "Lift test in physics" in md
+        and "figures/lift.png" in md
+        and (tmp_path / "rep" / "figures" / "lift.png").exists()
+    )

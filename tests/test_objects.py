@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import trimesh
-
 from pfc_rs.objects import load_object, prepare
 
 
@@ -80,7 +79,9 @@ def test_repair_keeps_a_closed_mesh_closed():
     obj = prepare(trimesh.Trimesh(v, f, process=False), up=[0, 0, 1])
     assert _open_edges(obj.faces) == 0 and obj.repairs["watertight"] and obj.repairs["open_edges"] == 0
     assert obj.repairs["merged_vertices"] == 1 and obj.repairs["slivers_kept"] == 1
-    assert obj.mesh.volume == pytest.approx(trimesh.Trimesh([A, B, C, D], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]]).volume)
+    assert obj.mesh.volume == pytest.approx(
+        trimesh.Trimesh([A, B, C, D], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]]).volume
+    )
     for kind in datasets.KINDS:  # every built-in stays closed through the repair
         assert _open_edges(prepare(datasets.get(kind).mesh, up=[0, 0, 1]).faces) == 0, kind
 
@@ -92,7 +93,9 @@ def test_open_mesh_is_reported():
     obj = prepare(trimesh.Trimesh(box.vertices, box.faces[1:], process=False), up=[0, 0, 1], source="dir/box.stl")
     assert not obj.repairs["watertight"] and obj.repairs["open_edges"] == _open_edges(obj.faces) == 3
     s = repair_summary(obj)
-    assert s.startswith("dir/box.stl (m): 8 vertices, 11 faces, 50 x 50 x 50 mm") and "NOT watertight (3 open edges)" in s
+    assert (
+        s.startswith("dir/box.stl (m): 8 vertices, 11 faces, 50 x 50 x 50 mm") and "NOT watertight (3 open edges)" in s
+    )
 
 
 def test_fingerprint_identity_and_differences():

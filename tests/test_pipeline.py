@@ -5,11 +5,10 @@ import fcl
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
-
 from pfc_rs import datasets
 from pfc_rs.graspdb import Grasp
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, simulate, simulate_many
+from scipy.spatial import ConvexHull
 
 THRESHOLD_M = 1e-4
 TOL_M = 5e-4
@@ -65,7 +64,7 @@ def test_at_least_200_grasps_ran_ok(simulated):
 def test_final_configuration_penetration_and_contacts(hand, simulated):
     # Results are in the object's own frame, perturbed or not, so every run is checked.
     checked = 0
-    for obj, g, p, res in simulated:
+    for obj, g, _p, res in simulated:
         if res.status != "ok":
             continue
         mesh = obj.mesh
@@ -93,13 +92,13 @@ def test_every_finger_touches_or_reached_its_limit(hand, simulated):
     stopped by contact; otherwise the finger is at its joint limit."""
     limits = hand.dof_limits
     checked = 0
-    for obj, g, p, res in simulated[::2]:
+    for obj, g, _p, res in simulated[::2]:
         if res.status != "ok":
             continue
         target = fcl_mesh(obj.mesh)
         names = hand.link_names
         links_now = hand.link_meshes(res.joints, res.palm_pose)
-        for f, finger in enumerate(res.fingers):
+        for _f, finger in enumerate(res.fingers):
             stop = finger["stop"]
             if "contact" in stop:
                 links = finger["contact_links"]
@@ -146,7 +145,12 @@ def test_bad_input_gives_errors_or_statuses(hand):
     with pytest.raises(TypeError, match="graspdb.Grasp"):
         simulate(hand, obj, {"position_m": [0, 0, 0.2], "quaternion_wxyz": [1, 0, 0, 0], "pregrasp_dofs": [0] * 4})
     with pytest.raises(ValueError):
-        simulate(hand, obj, Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0]), (np.nan, 0, 0))
+        simulate(
+            hand,
+            obj,
+            Grasp.from_pose(position_m=[0, 0, 0.2], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0]),
+            (np.nan, 0, 0),
+        )
     # a pre-grasp with the palm inside the object: phase 1b stops at first contact, as in
     # the paper, so the hand ends outside (ok) - never a crash
     inside = Grasp.from_pose(position_m=[0, 0, 0], quaternion_wxyz=[1, 0, 0, 0], dofs=[0, 0, 0, 0])

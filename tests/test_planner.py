@@ -14,7 +14,6 @@ import fcl
 import numpy as np
 import pytest
 import trimesh
-
 from pfc_rs import _core, datasets, graspdb, grid
 from pfc_rs.pipeline import GraspObject, Hand, pose_matrix
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, is_fingertip_grasp, plan, replay
@@ -121,7 +120,7 @@ def test_energy_of_a_hand_placed_configuration(hand):
     links = np.asarray(vc["links"])
     poses = hand.fk(dofs)
     pts = []
-    for link, p, n in zip(links, vc["points"], vc["normals"]):
+    for link, p, _n in zip(links, vc["points"], vc["normals"]):
         m = palm @ poses[link]
         pts.append(m[:3, :3] @ p + m[:3, 3])
     closest, dist, _ = trimesh.proximity.closest_point(box, np.asarray(pts))
@@ -144,11 +143,13 @@ def test_energy_of_a_hand_placed_configuration(hand):
 
 
 def _plan_subprocess(threads: int) -> str:
-    code = ("import json; from pfc_rs import datasets; from pfc_rs.pipeline import GraspObject, Hand;"
-            "from pfc_rs.planner import plan, EigengraspOptions;"
-            "b = datasets.get('mug'); o = GraspObject.from_mesh(b.mesh, 'mug', up=b.up);"
-            "gs = plan(Hand.barrett(), o, 3, seed=4, options=EigengraspOptions(max_steps=34000, runs=3), quiet=True);"
-            "print(json.dumps([g.to_dict() for g in gs]))")
+    code = (
+        "import json; from pfc_rs import datasets; from pfc_rs.pipeline import GraspObject, Hand;"
+        "from pfc_rs.planner import plan, EigengraspOptions;"
+        "b = datasets.get('mug'); o = GraspObject.from_mesh(b.mesh, 'mug', up=b.up);"
+        "gs = plan(Hand.barrett(), o, 3, seed=4, options=EigengraspOptions(max_steps=34000, runs=3), quiet=True);"
+        "print(json.dumps([g.to_dict() for g in gs]))"
+    )
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
 

@@ -14,7 +14,6 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
-
 from pfc_rs import _core, datasets, graspdb, grid
 from pfc_rs.pipeline import GraspObject, Hand, pose_matrix
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan, replay
@@ -63,7 +62,9 @@ def test_table_record_and_geometry(hand, mug, mug_table):
         pre_joints = hand._core.joint_values(np.asarray(g.pregrasp_dofs))
         assert _lowest(hand, pre, pre_joints, up) >= offset - 1e-9, f"{g.grasp_id}: pre-grasp below the table"
         # Phase 1a's initial pose (backed off along the approach) clears it too.
-        r = _core.simulate(hand._core, mug._core, g.to_core(), (0.0, 0.0, 0.0), up=list(up), options={"support_plane": True})
+        r = _core.simulate(
+            hand._core, mug._core, g.to_core(), (0.0, 0.0, 0.0), up=list(up), options={"support_plane": True}
+        )
         assert r["status"] != "initial_pose_in_collision"
         init = pre.copy()
         init[:3, 3] -= pre[:3, :3] @ approach * r["backoff_m"]
@@ -84,8 +85,15 @@ def test_without_the_table_the_planner_goes_below_it(hand, mug):
     offset = float((np.asarray(mug.mesh.vertices) @ up).min())
     free = plan(hand, mug, 8, seed=3, options=SHORT, quiet=True)
     assert all(graspdb.support_plane(g) is None for g in free)
-    low = [_lowest(hand, pose_matrix(g.pregrasp_position_m, g.pregrasp_quaternion_wxyz),
-                   hand._core.joint_values(np.asarray(g.pregrasp_dofs)), up) for g in free]
+    low = [
+        _lowest(
+            hand,
+            pose_matrix(g.pregrasp_position_m, g.pregrasp_quaternion_wxyz),
+            hand._core.joint_values(np.asarray(g.pregrasp_dofs)),
+            up,
+        )
+        for g in free
+    ]
     assert min(low) < offset, low
     # The energy call agrees: such a configuration is legal alone, illegal on the table.
     i = int(np.argmin(low))
@@ -146,9 +154,15 @@ def test_bad_support_plane(hand, mug):
         plan(hand, mug, 1, options=SHORT, support_plane=[0.0, 0.0, 0.0], quiet=True)
     with pytest.raises(ValueError, match="support_plane"):
         plan(hand, mug, 1, options=SHORT, support_plane="yes", quiet=True)
-    bad = graspdb.Grasp(grasp_id="g", object_id="o", hand="barrett_bh8_280", pregrasp_position_m=(0, 0, 0.2),
-                        pregrasp_quaternion_wxyz=(1, 0, 0, 0), pregrasp_dofs=(0, 0, 0, 0),
-                        metadata={graspdb.SUPPORT_PLANE_KEY: {"up": [0, 0, 2], "offset_m": 0.0}})
+    bad = graspdb.Grasp(
+        grasp_id="g",
+        object_id="o",
+        hand="barrett_bh8_280",
+        pregrasp_position_m=(0, 0, 0.2),
+        pregrasp_quaternion_wxyz=(1, 0, 0, 0),
+        pregrasp_dofs=(0, 0, 0, 0),
+        metadata={graspdb.SUPPORT_PLANE_KEY: {"up": [0, 0, 2], "offset_m": 0.0}},
+    )
     with pytest.raises(ValueError, match="unit up"):
         graspdb.support_plane(bad)
 
@@ -166,12 +180,14 @@ def _plan_on_table_subprocess(threads: int) -> str:
     import subprocess
     import sys
 
-    code = ("import json; from pfc_rs import datasets; from pfc_rs.pipeline import GraspObject, Hand;"
-            "from pfc_rs.planner import plan, EigengraspOptions;"
-            "b = datasets.get('mug'); o = GraspObject.from_mesh(b.mesh, 'mug', up=b.up);"
-            "gs = plan(Hand.barrett(), o, 3, seed=4, options=EigengraspOptions(max_steps=34000, runs=3), quiet=True,"
-            " support_plane=True);"
-            "print(json.dumps([g.to_dict() for g in gs]))")
+    code = (
+        "import json; from pfc_rs import datasets; from pfc_rs.pipeline import GraspObject, Hand;"
+        "from pfc_rs.planner import plan, EigengraspOptions;"
+        "b = datasets.get('mug'); o = GraspObject.from_mesh(b.mesh, 'mug', up=b.up);"
+        "gs = plan(Hand.barrett(), o, 3, seed=4, options=EigengraspOptions(max_steps=34000, runs=3), quiet=True,"
+        " support_plane=True);"
+        "print(json.dumps([g.to_dict() for g in gs]))"
+    )
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
 

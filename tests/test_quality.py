@@ -6,11 +6,10 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
-from scipy.spatial import ConvexHull, QhullError
-
 import pfc_rs
+import pytest
 from conftest import ellipsoid_contacts, reference_wrenches
+from scipy.spatial import ConvexHull, QhullError
 
 
 def qhull_epsilon(w):
@@ -131,7 +130,7 @@ def test_batch_equals_singles_and_is_thread_count_independent():
     # pad with copies of the first row: a repeated point changes neither hull nor epsilon
     for i, w in enumerate(sets):
         padded[i, : len(w)] = w
-        padded[i, len(w):] = w[0]
+        padded[i, len(w) :] = w[0]
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:

@@ -1,12 +1,11 @@
 """Properties of epsilon (hypothesis), degenerate sets, bad input, and the exact cones."""
 
 import numpy as np
+import pfc_rs
 import pytest
+from conftest import ellipsoid_contacts
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import pfc_rs
-from conftest import ellipsoid_contacts
 
 TOL = 1e-9
 
@@ -95,12 +94,16 @@ def test_degenerate_sets_have_documented_answers():
     ring = np.c_[np.cos(a), np.sin(a), np.zeros(6)]
     w = W(0.05 * ring, -ring)
     assert pfc_rs.grasp_quality(w).epsilon == pytest.approx(qhull_epsilon(w), abs=1e-12)
-    tri = W([[0.05, 0, 0], [0.05, 0, 0], [-0.025, 0.0433, 0], [-0.025, -0.0433, 0]],
-            [[-1, 0, 0], [-1, 0, 0], [0.5, -0.866, 0], [0.5, 0.866, 0]])
+    tri = W(
+        [[0.05, 0, 0], [0.05, 0, 0], [-0.025, 0.0433, 0], [-0.025, -0.0433, 0]],
+        [[-1, 0, 0], [-1, 0, 0], [0.5, -0.866, 0], [0.5, 0.866, 0]],
+    )
     assert pfc_rs.grasp_quality(tri).epsilon == pytest.approx(qhull_epsilon(tri), abs=1e-12)
     # a face-on box grip: many coplanar wrenches on each face
-    box = W([[0.03, 0.01, 0.01], [0.03, -0.01, -0.01], [-0.03, 0.01, -0.01], [-0.03, -0.01, 0.01]],
-            [[-1, 0, 0]] * 2 + [[1, 0, 0]] * 2)
+    box = W(
+        [[0.03, 0.01, 0.01], [0.03, -0.01, -0.01], [-0.03, 0.01, -0.01], [-0.03, -0.01, 0.01]],
+        [[-1, 0, 0]] * 2 + [[1, 0, 0]] * 2,
+    )
     assert pfc_rs.grasp_quality(box).epsilon == pytest.approx(qhull_epsilon(box), abs=1e-12)
     # empty
     q = pfc_rs.grasp_quality(np.zeros((0, 6)))

@@ -53,7 +53,9 @@ def database(tmp_path_factory):
     grasps = []
     for name in ("mug", "box"):
         b = datasets.get(name)
-        grasps += plan(Hand.barrett(), GraspObject.from_mesh(b.mesh, b.name, up=b.up), 2, seed=3, object_id=name, quiet=True)
+        grasps += plan(
+            Hand.barrett(), GraspObject.from_mesh(b.mesh, b.name, up=b.up), 2, seed=3, object_id=name, quiet=True
+        )
     graspdb.write_database(d / "db.parquet", grasps)
     return d / "db.parquet"
 
@@ -65,8 +67,12 @@ def cluster_runs(tmp_path_factory, database):
     if reason:
         pytest.skip(reason)
     out = tmp_path_factory.mktemp("rayruns")
-    proc = subprocess.Popen(["bash", str(NETNS), sys.executable, str(ROOT / "tests" / "ray_scenarios.py"), str(out), str(database)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        ["bash", str(NETNS), sys.executable, str(ROOT / "tests" / "ray_scenarios.py"), str(out), str(database)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         log, _ = proc.communicate(timeout=600)
     except subprocess.TimeoutExpired:
@@ -98,7 +104,9 @@ def _assert_same_run(ray_run: Path, local_run: Path) -> None:
     sr, pr = read_run(ray_run)
     sl, pl_ = read_run(local_run)
     assert_frame_equal(sr.sort("grasp_id"), sl.sort("grasp_id"))
-    assert_frame_equal(pr.collect().sort("grasp_id", maintain_order=True), pl_.collect().sort("grasp_id", maintain_order=True))
+    assert_frame_equal(
+        pr.collect().sort("grasp_id", maintain_order=True), pl_.collect().sort("grasp_id", maintain_order=True)
+    )
     assert (ray_run / "summary.parquet").read_bytes() == (local_run / "summary.parquet").read_bytes()
 
 
@@ -143,7 +151,8 @@ def test_sigint_of_a_ray_driver_frees_the_cluster_and_resumes(cluster_runs, loca
     # (a Ray bug, see ray_scenarios.py); either way what matters is asserted below: finished
     # grasps kept, no task left running, and the resumed run identical.
     assert rep["sigint_rc"] != 0 and (rep["sigint_keyboard_interrupt"] or rep["sigint_ray_core_abort"]), (
-        "the driver was not interrupted by SIGINT; its stderr ends: " + rep.get("sigint_stderr_tail", ""))
+        "the driver was not interrupted by SIGINT; its stderr ends: " + rep.get("sigint_stderr_tail", "")
+    )
     assert 1 <= rep["sigint_done"] < sc.N_BOX_GRASPS
     assert rep["sigint_busy_after"] == 0, "tasks of the interrupted run kept running"
     _assert_same_run(cluster_runs / "sigint", local_box)
@@ -171,7 +180,6 @@ def test_chunked_grid_merges_to_the_single_task_summary(local_box):
     """Chunks of a grasp's poses, concatenated and re-summarised by the core, give the
     summary of one evaluation bit for bit (the Ray executor's merge), here in-process."""
     import numpy as np
-
     from pfc_rs import _core, ray_executor
 
     g = grid._grasp_list(sc.box_grasps())[3][1]
@@ -179,7 +187,9 @@ def test_chunked_grid_merges_to_the_single_task_summary(local_box):
     opts = grid._options("epsilon", [0.0, 0.0, 1.0], None, None)
     m = sc.BOX_MODEL.to_dict()
     whole = _core.grid_evaluate(scene, g, m, opts, 2)
-    parts = [_core.grid_evaluate(scene, g, m, opts, 1, 2048, None, r) for r in ray_executor._ranges(len(sc.BOX_MODEL), 300)]
+    parts = [
+        _core.grid_evaluate(scene, g, m, opts, 1, 2048, None, r) for r in ray_executor._ranges(len(sc.BOX_MODEL), 300)
+    ]
     cols, s = ray_executor._merge(parts)
     assert list(s) == list(whole[1]) and s.keys() == whole[1].keys()
     for k, v in whole[1].items():
@@ -196,7 +206,9 @@ def test_ray_executor_arguments_are_checked(local_box):
     with pytest.raises(ValueError, match="executor"):
         evaluate("barrett", sc.box(), sc.box_grasps(1), sc.BOX_MODEL, executor="dask")
     with pytest.raises(ValueError, match="GridScene"):
-        evaluate("barrett", grid.scene("barrett", sc.box()), sc.box_grasps(1), sc.BOX_MODEL, executor="ray", progress=False)
+        evaluate(
+            "barrett", grid.scene("barrett", sc.box()), sc.box_grasps(1), sc.BOX_MODEL, executor="ray", progress=False
+        )
 
 
 def test_lift_on_the_cluster_equals_local_processes(cluster_runs, tmp_path):

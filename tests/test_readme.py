@@ -11,7 +11,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from pfc_rs.cli import main
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -27,7 +26,9 @@ def test_readme_has_python_blocks():
 def readme_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("readme")
     assert main(["plan", "mug", "--out", str(d / "db.parquet"), "-k", "2", "-q"]) == 0
-    assert main(["evaluate", str(d / "db.parquet"), "--out", str(d / "run"), "--grid", "10", "10", "20", "20", "-q"]) == 0
+    assert (
+        main(["evaluate", str(d / "db.parquet"), "--out", str(d / "run"), "--grid", "10", "10", "20", "20", "-q"]) == 0
+    )
     return d
 
 

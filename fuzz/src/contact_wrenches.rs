@@ -40,11 +40,19 @@ pub fn run(data: &[u8]) {
         0 => g.special(),
         _ => g.uniform(0.01, 0.2) * 10f64.powi(g.int(-3, 3) as i32),
     };
-    let center = if g.byte() % 8 == 0 { g.vec3(1.0, true) } else { g.vec3(0.05, false) };
-    let scale = TorqueScale { center, radius_m: radius };
+    let center = if g.byte() % 8 == 0 {
+        g.vec3(1.0, true)
+    } else {
+        g.vec3(0.05, false)
+    };
+    let scale = TorqueScale {
+        center,
+        radius_m: radius,
+    };
 
     let valid_contacts = contacts.iter().all(|c| {
-        c.point.iter().chain(&c.normal).all(|v| v.is_finite()) && super::gen::robust_max_norm(&[c.normal]) >= 1e-12
+        c.point.iter().chain(&c.normal).all(|v| v.is_finite())
+            && super::gen::robust_max_norm(&[c.normal]) >= 1e-12
     });
     let valid = valid_contacts
         && mu.is_finite()
@@ -54,7 +62,9 @@ pub fn run(data: &[u8]) {
         && radius > 0.0
         && center.iter().all(|v| v.is_finite());
     // A normal of length within rounding of the 1e-12 cut-off may go either way.
-    let borderline = contacts.iter().any(|c| (super::gen::robust_max_norm(&[c.normal]) / 1e-12 - 1.0).abs() < 1e-9);
+    let borderline = contacts
+        .iter()
+        .any(|c| (super::gen::robust_max_norm(&[c.normal]) / 1e-12 - 1.0).abs() < 1e-9);
     if borderline {
         let _ = quality::contact_wrenches(&contacts, mu, edges, &scale);
         return;
@@ -62,12 +72,21 @@ pub fn run(data: &[u8]) {
     match quality::contact_wrenches(&contacts, mu, edges, &scale) {
         Err(e) => {
             // Valid input may still be refused when its wrenches would overflow: say so.
-            assert!(!valid || e.to_string().contains("not finite"), "valid input refused: {e}");
+            assert!(
+                !valid || e.to_string().contains("not finite"),
+                "valid input refused: {e}"
+            );
         }
         Ok(w) => {
-            assert!(valid, "invalid input accepted: {contacts:?} mu {mu} edges {edges} {scale:?}");
+            assert!(
+                valid,
+                "invalid input accepted: {contacts:?} mu {mu} edges {edges} {scale:?}"
+            );
             assert_eq!(w.len(), n * edges);
-            assert!(w.iter().flatten().all(|v| v.is_finite()), "non-finite wrench from finite input: {contacts:?} {scale:?} mu {mu}");
+            assert!(
+                w.iter().flatten().all(|v| v.is_finite()),
+                "non-finite wrench from finite input: {contacts:?} {scale:?} mu {mu}"
+            );
             for (i, c) in contacts.iter().enumerate() {
                 let m = super::gen::robust_max_norm(&[c.normal]);
                 let nu = c.normal.map(|v| v / m);
@@ -78,10 +97,20 @@ pub fn run(data: &[u8]) {
                     if !fnorm.is_finite() {
                         continue; // |f| ~ mu > 1e154: the check itself would overflow
                     }
-                    assert!((fnorm - 1.0).abs() < 1e-9 * (1.0 + mu), "normal component {fnorm}, contact {c:?}");
-                    let t = [e[0] - fnorm * nu[0], e[1] - fnorm * nu[1], e[2] - fnorm * nu[2]];
+                    assert!(
+                        (fnorm - 1.0).abs() < 1e-9 * (1.0 + mu),
+                        "normal component {fnorm}, contact {c:?}"
+                    );
+                    let t = [
+                        e[0] - fnorm * nu[0],
+                        e[1] - fnorm * nu[1],
+                        e[2] - fnorm * nu[2],
+                    ];
                     let tl = super::gen::robust_max_norm(&[t]);
-                    assert!((tl - mu).abs() < 1e-9 * (1.0 + mu), "tangential length {tl} vs mu {mu}");
+                    assert!(
+                        (tl - mu).abs() < 1e-9 * (1.0 + mu),
+                        "tangential length {tl} vs mu {mu}"
+                    );
                 }
             }
         }

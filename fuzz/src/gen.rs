@@ -11,7 +11,9 @@ pub struct Gen<'a> {
 
 impl<'a> Gen<'a> {
     pub fn new(data: &'a [u8]) -> Self {
-        Gen { u: Unstructured::new(data) }
+        Gen {
+            u: Unstructured::new(data),
+        }
     }
 
     pub fn byte(&mut self) -> u8 {
@@ -76,16 +78,28 @@ impl<'a> Gen<'a> {
     }
 
     pub fn vec3(&mut self, scale: f64, specials: bool) -> [f64; 3] {
-        [self.real(scale, specials), self.real(scale, specials), self.real(scale, specials)]
+        [
+            self.real(scale, specials),
+            self.real(scale, specials),
+            self.real(scale, specials),
+        ]
     }
 
     /// A unit vector: a lattice direction (axes, diagonals) or a uniform-ish one.
     pub fn unit3(&mut self) -> [f64; 3] {
         loop {
             let v = if self.bool() {
-                [self.int(-1, 1) as f64, self.int(-1, 1) as f64, self.int(-1, 1) as f64]
+                [
+                    self.int(-1, 1) as f64,
+                    self.int(-1, 1) as f64,
+                    self.int(-1, 1) as f64,
+                ]
             } else {
-                [self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0)]
+                [
+                    self.uniform(-1.0, 1.0),
+                    self.uniform(-1.0, 1.0),
+                    self.uniform(-1.0, 1.0),
+                ]
             };
             let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if n > 1e-3 {
@@ -100,9 +114,19 @@ impl<'a> Gen<'a> {
     /// A unit quaternion `[w, x, y, z]` (lattice or uniform-ish).
     pub fn unit_quaternion(&mut self) -> [f64; 4] {
         let v = if self.bool() {
-            [self.int(-1, 1) as f64, self.int(-1, 1) as f64, self.int(-1, 1) as f64, self.int(-1, 1) as f64]
+            [
+                self.int(-1, 1) as f64,
+                self.int(-1, 1) as f64,
+                self.int(-1, 1) as f64,
+                self.int(-1, 1) as f64,
+            ]
         } else {
-            [self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0), self.uniform(-1.0, 1.0)]
+            [
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+                self.uniform(-1.0, 1.0),
+            ]
         };
         let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
         if n < 1e-3 {
@@ -137,15 +161,41 @@ pub fn box_mesh(h: [f64; 3]) -> Mesh {
             [s(1) * h[0], s(2) * h[1], s(4) * h[2]]
         })
         .collect();
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let t = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
     (v, t)
 }
 
 /// Closed octahedron of radius `r` (6 vertices, 8 triangles), outward wound.
 pub fn octahedron(r: f64) -> Mesh {
-    let v = vec![[r, 0.0, 0.0], [-r, 0.0, 0.0], [0.0, r, 0.0], [0.0, -r, 0.0], [0.0, 0.0, r], [0.0, 0.0, -r]];
-    let t = vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+    let v = vec![
+        [r, 0.0, 0.0],
+        [-r, 0.0, 0.0],
+        [0.0, r, 0.0],
+        [0.0, -r, 0.0],
+        [0.0, 0.0, r],
+        [0.0, 0.0, -r],
+    ];
+    let t = vec![
+        [0, 2, 4],
+        [2, 1, 4],
+        [1, 3, 4],
+        [3, 0, 4],
+        [2, 0, 5],
+        [1, 2, 5],
+        [3, 1, 5],
+        [0, 3, 5],
+    ];
     (v, t)
 }
 
@@ -157,7 +207,11 @@ pub fn sphere(r: f64, nu: u32, nv: u32) -> Mesh {
         let phi = std::f64::consts::PI * i as f64 / nv as f64;
         for j in 0..nu {
             let th = std::f64::consts::TAU * j as f64 / nu as f64;
-            v.push([r * phi.sin() * th.cos(), r * phi.sin() * th.sin(), r * phi.cos()]);
+            v.push([
+                r * phi.sin() * th.cos(),
+                r * phi.sin() * th.sin(),
+                r * phi.cos(),
+            ]);
         }
     }
     let ring = |i: u32, j: u32| 2 + (i - 1) * nu + j % nu;
@@ -168,7 +222,12 @@ pub fn sphere(r: f64, nu: u32, nv: u32) -> Mesh {
     }
     for i in 1..nv - 1 {
         for j in 0..nu {
-            let (a, b, c, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1));
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j),
+                ring(i + 1, j + 1),
+            );
             t.push([a, c, b]);
             t.push([b, c, d]);
         }
@@ -182,17 +241,33 @@ impl Gen<'_> {
     /// added, vertices jittered or snapped together), or a random triangle soup.
     pub fn mesh(&mut self, size: f64, specials: bool) -> Mesh {
         let (mut v, mut t) = match self.byte() % 6 {
-            0 => box_mesh([self.uniform(0.1, 1.0) * size, self.uniform(0.1, 1.0) * size, self.uniform(0.1, 1.0) * size]),
+            0 => box_mesh([
+                self.uniform(0.1, 1.0) * size,
+                self.uniform(0.1, 1.0) * size,
+                self.uniform(0.1, 1.0) * size,
+            ]),
             1 => octahedron(size),
             2 => sphere(size, self.usize(3, 12) as u32, self.usize(2, 8) as u32),
             // Thin plate and needle: one extent 1e-3 .. 1e-9 of the others.
             3 => box_mesh([size, size, size * 10f64.powi(-(self.int(3, 9) as i32))]),
-            4 => box_mesh([size * 10f64.powi(-(self.int(3, 9) as i32)), size * 1e-4, size]),
+            4 => box_mesh([
+                size * 10f64.powi(-(self.int(3, 9) as i32)),
+                size * 1e-4,
+                size,
+            ]),
             _ => {
                 let n = self.usize(1, 24);
                 let v: Vec<[f64; 3]> = (0..n).map(|_| self.vec3(size, specials)).collect();
                 let m = self.usize(1, 32);
-                let t = (0..m).map(|_| [self.usize(0, n) as u32, self.usize(0, n - 1) as u32, self.usize(0, n - 1) as u32]).collect();
+                let t = (0..m)
+                    .map(|_| {
+                        [
+                            self.usize(0, n) as u32,
+                            self.usize(0, n - 1) as u32,
+                            self.usize(0, n - 1) as u32,
+                        ]
+                    })
+                    .collect();
                 (v, t)
             }
         };
@@ -211,7 +286,10 @@ impl Gen<'_> {
                     t.push(t[i]);
                 }
                 3 if !v.is_empty() => {
-                    let (a, b) = (self.usize(0, v.len() - 1) as u32, self.usize(0, v.len() - 1) as u32);
+                    let (a, b) = (
+                        self.usize(0, v.len() - 1) as u32,
+                        self.usize(0, v.len() - 1) as u32,
+                    );
                     t.push([a, b, a]);
                 }
                 4 if !v.is_empty() => {
@@ -222,7 +300,11 @@ impl Gen<'_> {
                 5 if !v.is_empty() => {
                     let i = self.usize(0, v.len() - 1);
                     let e = size * 10f64.powi(-(self.int(1, 15) as i32));
-                    v[i] = [v[i][0] + self.real(e, false), v[i][1] + self.real(e, false), v[i][2] + self.real(e, false)];
+                    v[i] = [
+                        v[i][0] + self.real(e, false),
+                        v[i][1] + self.real(e, false),
+                        v[i][2] + self.real(e, false),
+                    ];
                 }
                 6 if specials && !v.is_empty() => {
                     let i = self.usize(0, v.len() - 1);
@@ -231,7 +313,8 @@ impl Gen<'_> {
                 }
                 _ => {
                     let off = self.vec3(size, false);
-                    v.iter_mut().for_each(|p| (0..3).for_each(|k| p[k] += off[k]));
+                    v.iter_mut()
+                        .for_each(|p| (0..3).for_each(|k| p[k] += off[k]));
                 }
             }
         }

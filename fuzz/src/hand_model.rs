@@ -22,11 +22,26 @@ fn pose(g: &mut Gen, specials: bool) -> Isometry3<f64> {
 
 fn shape(g: &mut Gen, specials: bool) -> LinkShape {
     let s = 0.02;
-    let pos = |g: &mut Gen| if specials && g.byte() % 8 == 0 { g.special() } else { g.uniform(0.0, 1.0) * s * g.pow2(-20, 4) };
+    let pos = |g: &mut Gen| {
+        if specials && g.byte() % 8 == 0 {
+            g.special()
+        } else {
+            g.uniform(0.0, 1.0) * s * g.pow2(-20, 4)
+        }
+    };
     match g.byte() % 4 {
-        0 => LinkShape::Box { half_extents: Vector3::new(pos(g), pos(g), pos(g)) },
-        1 => LinkShape::Capsule { a: Point3::from(g.vec3(s, specials)), b: Point3::from(g.vec3(s, specials)), radius: pos(g) },
-        2 => LinkShape::Cylinder { half_height: pos(g), radius: pos(g) },
+        0 => LinkShape::Box {
+            half_extents: Vector3::new(pos(g), pos(g), pos(g)),
+        },
+        1 => LinkShape::Capsule {
+            a: Point3::from(g.vec3(s, specials)),
+            b: Point3::from(g.vec3(s, specials)),
+            radius: pos(g),
+        },
+        2 => LinkShape::Cylinder {
+            half_height: pos(g),
+            radius: pos(g),
+        },
         _ => {
             let n = g.usize(0, 24);
             let flat = g.byte() % 4 == 0;
@@ -45,7 +60,9 @@ fn shape(g: &mut Gen, specials: bool) -> LinkShape {
 }
 
 fn link(g: &mut Gen, name: &str, specials: bool) -> Result<Link, pfc_rs::hand::HandError> {
-    let parts = (0..g.usize(0, 2)).map(|_| (pose(g, specials), shape(g, specials))).collect();
+    let parts = (0..g.usize(0, 2))
+        .map(|_| (pose(g, specials), shape(g, specials)))
+        .collect();
     Link::new(name, parts)
 }
 
@@ -57,8 +74,17 @@ pub fn random_hand(g: &mut Gen) -> Option<HandModel> {
     let dofs: Vec<Dof> = (0..n_dofs)
         .map(|i| {
             let a = g.real(1.5, specials);
-            let b = if g.byte() % 8 == 0 { a } else { a + g.uniform(0.0, 3.0) };
-            Dof { name: format!("d{i}"), min: a, max: b, closes: g.byte() % 4 != 0 }
+            let b = if g.byte() % 8 == 0 {
+                a
+            } else {
+                a + g.uniform(0.0, 3.0)
+            };
+            Dof {
+                name: format!("d{i}"),
+                min: a,
+                max: b,
+                closes: g.byte() % 4 != 0,
+            }
         })
         .collect();
     let mut chains = Vec::new();
@@ -67,15 +93,35 @@ pub fn random_hand(g: &mut Gen) -> Option<HandModel> {
         let mut joints = Vec::new();
         let mut links = Vec::new();
         for k in 0..n {
-            let dof = if g.byte() % 16 == 0 { g.usize(0, n_dofs + 1) } else { g.usize(0, n_dofs - 1) };
+            let dof = if g.byte() % 16 == 0 {
+                g.usize(0, n_dofs + 1)
+            } else {
+                g.usize(0, n_dofs - 1)
+            };
             let ratio = [1.0, 1.0 / 3.0, 0.5, -1.0, 0.0][g.usize(0, 4)];
-            let (lo, hi) = (dofs.get(dof).map_or(0.0, |d| d.min), dofs.get(dof).map_or(1.0, |d| d.max));
-            let (jl, jh) = if ratio >= 0.0 { (ratio * lo, ratio * hi) } else { (ratio * hi, ratio * lo) };
+            let (lo, hi) = (
+                dofs.get(dof).map_or(0.0, |d| d.min),
+                dofs.get(dof).map_or(1.0, |d| d.max),
+            );
+            let (jl, jh) = if ratio >= 0.0 {
+                (ratio * lo, ratio * hi)
+            } else {
+                (ratio * hi, ratio * lo)
+            };
             let slack = if g.byte() % 8 == 0 { -0.1 } else { 0.0 };
             joints.push(Joint {
                 // (no byte of its own, so the kept corpus stays valid: half-ratio joints slide)
-                kind: if ratio == 0.5 { JointKind::Prismatic } else { JointKind::Revolute },
-                dh: Dh { d: g.real(0.05, specials), a: g.real(0.05, specials), alpha: g.real(1.6, specials), theta_offset: g.real(1.6, specials) },
+                kind: if ratio == 0.5 {
+                    JointKind::Prismatic
+                } else {
+                    JointKind::Revolute
+                },
+                dh: Dh {
+                    d: g.real(0.05, specials),
+                    a: g.real(0.05, specials),
+                    alpha: g.real(1.6, specials),
+                    theta_offset: g.real(1.6, specials),
+                },
                 dof,
                 ratio,
                 limits: (jl - slack, jh + slack),
@@ -86,15 +132,32 @@ pub fn random_hand(g: &mut Gen) -> Option<HandModel> {
         if g.byte() % 16 == 0 {
             links.pop();
         }
-        chains.push(Chain { name: format!("c{c}"), base: pose(g, specials), joints, links });
+        chains.push(Chain {
+            name: format!("c{c}"),
+            base: pose(g, specials),
+            joints,
+            links,
+        });
     }
-    let approach = if g.byte() % 8 == 0 { Vector3::from(g.vec3(1.0, true)) } else { Vector3::from(g.unit3()) };
-    let mu = if specials { g.special() } else { g.uniform(0.0, 3.0) };
+    let approach = if g.byte() % 8 == 0 {
+        Vector3::from(g.vec3(1.0, true))
+    } else {
+        Vector3::from(g.unit3())
+    };
+    let mu = if specials {
+        g.special()
+    } else {
+        g.uniform(0.0, 3.0)
+    };
     HandModel::new("fuzz", palm, chains, dofs, approach, mu).ok()
 }
 
 fn finite_pose(p: &Isometry3<f64>) -> bool {
-    p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|v| v.is_finite())
+    p.translation
+        .vector
+        .iter()
+        .chain(p.rotation.coords.iter())
+        .all(|v| v.is_finite())
 }
 
 pub fn run(data: &[u8]) {
@@ -119,27 +182,47 @@ pub fn run(data: &[u8]) {
             assert!(j.iter().all(|v| v.is_finite()));
             let poses = hand.link_poses(&d).expect("joint values were accepted");
             assert_eq!(poses.len(), hand.num_links());
-            assert!(poses.iter().all(finite_pose), "non-finite link pose at {d:?}");
+            assert!(
+                poses.iter().all(finite_pose),
+                "non-finite link pose at {d:?}"
+            );
             let palm = pose(&mut g, false);
             let meshes = hand.link_meshes(&j, &palm).expect("joints accepted");
             for (v, t) in &meshes {
-                assert!(v.iter().flatten().all(|x| x.is_finite()), "non-finite link mesh vertex");
-                assert!(t.iter().flatten().all(|&i| (i as usize) < v.len()), "link mesh index out of range");
+                assert!(
+                    v.iter().flatten().all(|x| x.is_finite()),
+                    "non-finite link mesh vertex"
+                );
+                assert!(
+                    t.iter().flatten().all(|&i| (i as usize) < v.len()),
+                    "link mesh index out of range"
+                );
             }
             let init = pfc_rs::pipeline::approach::initial_posture(&hand, &d);
             if let Ok(init) = &init {
-                assert!(hand.joint_values(init).is_ok(), "initial posture {init:?} does not fit the hand");
+                assert!(
+                    hand.joint_values(init).is_ok(),
+                    "initial posture {init:?} does not fit the hand"
+                );
             }
         }
     }
     if !barrett && g.byte() % 4 == 0 {
         let size = [0.02, 0.05, 0.1][g.usize(0, 2)];
         let (v, t) = g.mesh(size, false);
-        let Ok(obj) = GraspObject::new(v, t) else { return };
+        let Ok(obj) = GraspObject::new(v, t) else {
+            return;
+        };
         let c = super::simulate::case(&mut g, &hand, &obj, size);
         if std::env::var_os("PFC_FUZZ_DEBUG").is_some() {
             eprintln!("palm {:?}", hand.palm().parts());
-            eprintln!("object {} vertices, watertight {}; grasp {:?}; options {:?}", obj.vertices().len(), obj.is_watertight(), c.grasp, c.opts);
+            eprintln!(
+                "object {} vertices, watertight {}; grasp {:?}; options {:?}",
+                obj.vertices().len(),
+                obj.is_watertight(),
+                c.grasp,
+                c.opts
+            );
         }
         super::simulate::check(&hand, &obj, &c, false);
     }

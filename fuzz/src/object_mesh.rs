@@ -25,31 +25,53 @@ pub fn run(data: &[u8]) {
         };
     }
     if g.byte() % 4 == 0 {
-        opts.cog_override = Some(if specials { g.vec3(size, true) } else { g.vec3(size, false) });
+        opts.cog_override = Some(if specials {
+            g.vec3(size, true)
+        } else {
+            g.vec3(size, false)
+        });
     }
     if g.byte() % 4 == 0 {
-        opts.max_radius_override_m = Some(if specials { g.special() } else { g.uniform(0.0, 2.0) * size });
+        opts.max_radius_override_m = Some(if specials {
+            g.special()
+        } else {
+            g.uniform(0.0, 2.0) * size
+        });
     }
     let obj = match GraspObject::with_options(v.clone(), t.clone(), &opts) {
         Err(e) => {
             let msg = e.to_string();
             assert!(!msg.is_empty());
-            if let ObjectError::IndexOutOfRange { index, n_vertices, .. } = e {
+            if let ObjectError::IndexOutOfRange {
+                index, n_vertices, ..
+            } = e
+            {
                 assert!(index as usize >= n_vertices);
             }
             return;
         }
         Ok(o) => o,
     };
-    assert!(v.iter().flatten().all(|c| c.is_finite()), "non-finite vertex accepted");
+    assert!(
+        v.iter().flatten().all(|c| c.is_finite()),
+        "non-finite vertex accepted"
+    );
     let cog = obj.center_of_gravity();
-    assert!(cog.coords.iter().all(|c| c.is_finite()), "non-finite CoG {cog:?}: {v:?} {t:?}");
+    assert!(
+        cog.coords.iter().all(|c| c.is_finite()),
+        "non-finite CoG {cog:?}: {v:?} {t:?}"
+    );
     let r = obj.max_radius_m();
     assert!(r.is_finite() && r > 0.0, "max radius {r}: {v:?} {t:?}");
     let area = obj.surface_area_m2();
-    assert!(area.is_finite() && area > 0.0, "surface area {area}: {v:?} {t:?}");
+    assert!(
+        area.is_finite() && area > 0.0,
+        "surface area {area}: {v:?} {t:?}"
+    );
     let ts = obj.torque_scale();
-    assert!(ts.center.iter().all(|c| c.is_finite()) && ts.radius_m.is_finite() && ts.radius_m > 0.0);
+    assert!(
+        ts.center.iter().all(|c| c.is_finite()) && ts.radius_m.is_finite() && ts.radius_m > 0.0
+    );
     let rep = obj.repair_report();
     assert_eq!(rep.vertices_in, v.len());
     assert_eq!(rep.triangles_in, t.len());
@@ -61,7 +83,10 @@ pub fn run(data: &[u8]) {
         rep.dropped_repeated_index_triangles + rep.dropped_zero_area_triangles,
         "{rep:?}"
     );
-    assert_eq!(obj.is_watertight(), rep.boundary_edges == 0 && rep.non_manifold_edges == 0);
+    assert_eq!(
+        obj.is_watertight(),
+        rep.boundary_edges == 0 && rep.non_manifold_edges == 0
+    );
     let nv = obj.vertices().len();
     assert!(obj.triangles().iter().flatten().all(|&i| (i as usize) < nv));
     // The hull must contain the mesh: its support value bounds every vertex's (the
@@ -72,9 +97,16 @@ pub fn run(data: &[u8]) {
             let d = nalgebra::Vector3::from(g.unit3());
             let s = h.support(&d) as usize;
             assert!(s < h.points().len());
-            let best = obj.vertices().iter().map(|p| p.coords.dot(&d)).fold(f64::NEG_INFINITY, f64::max);
+            let best = obj
+                .vertices()
+                .iter()
+                .map(|p| p.coords.dot(&d))
+                .fold(f64::NEG_INFINITY, f64::max);
             let got = h.points()[s].coords.dot(&d);
-            assert!(got >= best - slack, "hull support {got} < vertex max {best} along {d:?}: {v:?} {t:?}");
+            assert!(
+                got >= best - slack,
+                "hull support {got} < vertex max {best} along {d:?}: {v:?} {t:?}"
+            );
         }
     }
 }

@@ -15,7 +15,8 @@ use nalgebra::{Point3, Vector3};
 use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::GraspObject;
 use pfc_rs::pipeline::{
-    simulate, ErrorFrame, Grasp, Perturbation, Phase2b, PlannedContact, SimOptions, SimResult, SimStatus,
+    simulate, ErrorFrame, Grasp, Perturbation, Phase2b, PlannedContact, SimOptions, SimResult,
+    SimStatus,
 };
 
 pub fn barrett() -> &'static HandModel {
@@ -71,14 +72,22 @@ pub fn case(g: &mut Gen, hand: &HandModel, obj: &GraspObject, size: f64) -> Case
     let dir = g.unit3();
     let dist = size * g.uniform(0.3, 3.0) + g.uniform(0.0, 0.1);
     let c = obj.center_of_gravity();
-    let mut pos = [c.x + dir[0] * dist, c.y + dir[1] * dist, c.z + dir[2] * dist];
+    let mut pos = [
+        c.x + dir[0] * dist,
+        c.y + dir[1] * dist,
+        c.z + dir[2] * dist,
+    ];
     let q = if g.bool() {
         // Rotate the hand's approach (+z for the Barrett) onto -dir, then spin about it.
         let a = hand.approach();
         let target = -Vector3::from(dir);
-        let r = nalgebra::UnitQuaternion::rotation_between(&a, &target)
-            .unwrap_or_else(|| nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-        let spin = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(target), g.uniform(-3.2, 3.2));
+        let r = nalgebra::UnitQuaternion::rotation_between(&a, &target).unwrap_or_else(|| {
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        let spin = nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Unit::new_normalize(target),
+            g.uniform(-3.2, 3.2),
+        );
         let q = spin * r;
         [q.w, q.i, q.j, q.k]
     } else {
@@ -95,7 +104,11 @@ pub fn case(g: &mut Gen, hand: &HandModel, obj: &GraspObject, size: f64) -> Case
     let pose = match pfc_rs::pipeline::grasp::pose_from_position_quaternion(pos, q) {
         Ok(p) => p,
         // An invalid pose cannot be built: take a valid one but keep the case marked.
-        Err(_) => pfc_rs::pipeline::grasp::pose_from_position_quaternion([0.0, 0.0, size * 2.0], [0.0, 1.0, 0.0, 0.0]).unwrap(),
+        Err(_) => pfc_rs::pipeline::grasp::pose_from_position_quaternion(
+            [0.0, 0.0, size * 2.0],
+            [0.0, 1.0, 0.0, 0.0],
+        )
+        .unwrap(),
     };
     let pregrasp_dofs = dofs(g, hand, invalid_ok);
     let final_dofs = g.bool().then(|| dofs(g, hand, invalid_ok));
@@ -111,34 +124,73 @@ pub fn case(g: &mut Gen, hand: &HandModel, obj: &GraspObject, size: f64) -> Case
             PlannedContact { point: p, link }
         })
         .collect();
-    let grasp = Grasp { pregrasp_pose: pose, pregrasp_dofs, final_dofs, planned_contacts };
-    let up = if g.byte() % 4 == 0 { Vector3::from(g.vec3(1.0, invalid_ok)) } else { Vector3::z() };
+    let grasp = Grasp {
+        pregrasp_pose: pose,
+        pregrasp_dofs,
+        final_dofs,
+        planned_contacts,
+    };
+    let up = if g.byte() % 4 == 0 {
+        Vector3::from(g.vec3(1.0, invalid_ok))
+    } else {
+        Vector3::z()
+    };
     let center = grasp.contact_centroid().unwrap_or(c);
-    let frame = ErrorFrame::new(up, center).unwrap_or_else(|_| ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap());
+    let frame = ErrorFrame::new(up, center)
+        .unwrap_or_else(|_| ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap());
     let (dx, dy, dt) = match g.byte() % 4 {
         0 => (0.0, 0.0, 0.0),
-        1 => (g.int(-10, 10) as f64 * 1e-3, g.int(-10, 10) as f64 * 1e-3, (g.int(-20, 20) as f64).to_radians()),
-        2 => (g.real(0.05, invalid_ok), g.real(0.05, invalid_ok), g.real(3.0, invalid_ok)),
-        _ => (g.uniform(-1.0, 1.0) * size, g.uniform(-1.0, 1.0) * size, g.uniform(-7.0, 7.0)),
+        1 => (
+            g.int(-10, 10) as f64 * 1e-3,
+            g.int(-10, 10) as f64 * 1e-3,
+            (g.int(-20, 20) as f64).to_radians(),
+        ),
+        2 => (
+            g.real(0.05, invalid_ok),
+            g.real(0.05, invalid_ok),
+            g.real(3.0, invalid_ok),
+        ),
+        _ => (
+            g.uniform(-1.0, 1.0) * size,
+            g.uniform(-1.0, 1.0) * size,
+            g.uniform(-7.0, 7.0),
+        ),
     };
     let pert = Perturbation::new(frame, dx, dy, dt);
     let mut opts = SimOptions::default();
     if g.bool() {
-        opts.threshold_m = if invalid_ok && g.byte() % 4 == 0 { g.special() } else { 1e-4 * g.pow2(-4, 4) };
+        opts.threshold_m = if invalid_ok && g.byte() % 4 == 0 {
+            g.special()
+        } else {
+            1e-4 * g.pow2(-4, 4)
+        };
         opts.mu = match g.byte() % 4 {
             0 => None,
             1 if invalid_ok => Some(g.special()),
             _ => Some(g.uniform(0.0, 3.0)),
         };
-        opts.cone_edges = if invalid_ok && g.byte() % 4 == 0 { g.usize(0, 2000) } else { [1, 3, 4, 8][g.usize(0, 3)] };
-        opts.fc_delta = if invalid_ok && g.byte() % 4 == 0 { g.special() } else { g.real(0.01, false) };
+        opts.cone_edges = if invalid_ok && g.byte() % 4 == 0 {
+            g.usize(0, 2000)
+        } else {
+            [1, 3, 4, 8][g.usize(0, 3)]
+        };
+        opts.fc_delta = if invalid_ok && g.byte() % 4 == 0 {
+            g.special()
+        } else {
+            g.real(0.01, false)
+        };
         opts.phase2b = [Phase2b::Auto, Phase2b::Always, Phase2b::Never][g.usize(0, 2)];
         opts.support_plane = g.byte() % 4 == 0;
         opts.compute_quality = g.byte() % 8 != 0;
         opts.check_penetration = g.bool();
         opts.max_cast_iterations = [1, 2, 10, 100, 1000][g.usize(0, 4)];
     }
-    Case { grasp, pert, opts, maybe_invalid: invalid_ok }
+    Case {
+        grasp,
+        pert,
+        opts,
+        maybe_invalid: invalid_ok,
+    }
 }
 
 /// Is the case valid input for `hand` (the documented `InvalidInput` conditions)?
@@ -149,8 +201,14 @@ pub fn is_valid(hand: &HandModel, c: &Case) -> bool {
         && c.pert.validate().is_ok()
         && hand.check_dofs(&c.grasp.pregrasp_dofs).is_ok()
         && hand.joint_values(&c.grasp.pregrasp_dofs).is_ok()
-        && c.grasp.final_dofs.as_ref().map_or(true, |d| hand.check_dofs(d).is_ok())
-        && c.grasp.planned_contacts.iter().all(|p| p.link.map_or(true, |l| l < hand.num_links()))
+        && c.grasp
+            .final_dofs
+            .as_ref()
+            .map_or(true, |d| hand.check_dofs(d).is_ok())
+        && c.grasp
+            .planned_contacts
+            .iter()
+            .all(|p| p.link.map_or(true, |l| l < hand.num_links()))
         && o.threshold_m.is_finite()
         && o.threshold_m >= pfc_rs::pipeline::MIN_CONTACT_THRESHOLD_M
         && o.threshold_m <= pfc_rs::pipeline::grasp::MAX_COORDINATE_M
@@ -163,35 +221,84 @@ pub fn is_valid(hand: &HandModel, c: &Case) -> bool {
 /// Runs the case and checks the result's documented properties.
 pub fn check(hand: &HandModel, obj: &GraspObject, c: &Case, repeat: bool) -> SimResult {
     let r = simulate(hand, obj, &c.grasp, &c.pert, &c.opts);
-    assert!(!r.message.contains("internal panic"), "the simulation panicked: {}", r.message);
+    assert!(
+        !r.message.contains("internal panic"),
+        "the simulation panicked: {}",
+        r.message
+    );
     let valid = is_valid(hand, c);
     if !valid {
-        assert_eq!(r.status, SimStatus::InvalidInput, "invalid input not refused: {:?} {}", r.status, r.message);
+        assert_eq!(
+            r.status,
+            SimStatus::InvalidInput,
+            "invalid input not refused: {:?} {}",
+            r.status,
+            r.message
+        );
         return r;
     }
-    assert!(r.status != SimStatus::InvalidInput || c.opts.support_plane, "valid input refused: {}", r.message);
+    assert!(
+        r.status != SimStatus::InvalidInput || c.opts.support_plane,
+        "valid input refused: {}",
+        r.message
+    );
     // (A friction coefficient near 1e100 puts the wrenches past the magnitude limits.)
     let mu = c.opts.mu.unwrap_or(hand.mu());
-    assert!(r.status != SimStatus::QualityFailed || mu > 1e90, "quality engine refused the contacts: {}", r.message);
+    assert!(
+        r.status != SimStatus::QualityFailed || mu > 1e90,
+        "quality engine refused the contacts: {}",
+        r.message
+    );
     let p = &r.palm_pose;
-    assert!(p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|v| v.is_finite()), "palm pose {p:?}");
+    assert!(
+        p.translation
+            .vector
+            .iter()
+            .chain(p.rotation.coords.iter())
+            .all(|v| v.is_finite()),
+        "palm pose {p:?}"
+    );
     match r.status {
         SimStatus::Ok => {
             assert!(!r.contacts.is_empty());
             for k in &r.contacts {
-                assert!(k.point.coords.iter().all(|v| v.is_finite()) && k.gap_m.is_finite(), "contact {k:?}");
-                assert!((k.normal.norm() - 1.0).abs() < 1e-9 && k.normal.iter().all(|v| v.is_finite()), "normal {k:?}");
+                assert!(
+                    k.point.coords.iter().all(|v| v.is_finite()) && k.gap_m.is_finite(),
+                    "contact {k:?}"
+                );
+                assert!(
+                    (k.normal.norm() - 1.0).abs() < 1e-9 && k.normal.iter().all(|v| v.is_finite()),
+                    "normal {k:?}"
+                );
                 assert!(k.link < hand.num_links());
             }
             assert_eq!(r.dofs.len(), hand.num_dofs());
-            assert!(hand.check_dofs(&r.dofs).is_ok(), "final DOFs {:?} outside the limits", r.dofs);
-            assert!(hand.check_joints(&r.joints).is_ok(), "final joints {:?} outside the limits", r.joints);
+            assert!(
+                hand.check_dofs(&r.dofs).is_ok(),
+                "final DOFs {:?} outside the limits",
+                r.dofs
+            );
+            assert!(
+                hand.check_joints(&r.joints).is_ok(),
+                "final joints {:?} outside the limits",
+                r.joints
+            );
             if c.opts.compute_quality {
-                assert!(r.epsilon.is_finite(), "epsilon {} with {} contacts", r.epsilon, r.contacts.len());
+                assert!(
+                    r.epsilon.is_finite(),
+                    "epsilon {} with {} contacts",
+                    r.epsilon,
+                    r.contacts.len()
+                );
                 // Force closure with margin: force closure (epsilon > 0) and epsilon > fc_delta.
-                let fc = r.quality_status == Some(pfc_rs::quality::QualityStatus::ForceClosure) && r.epsilon > c.opts.fc_delta;
+                let fc = r.quality_status == Some(pfc_rs::quality::QualityStatus::ForceClosure)
+                    && r.epsilon > c.opts.fc_delta;
                 if r.quality_status != Some(pfc_rs::quality::QualityStatus::Bracketed) {
-                    assert_eq!(r.force_closure, fc, "force_closure vs epsilon {} (delta {})", r.epsilon, c.opts.fc_delta);
+                    assert_eq!(
+                        r.force_closure, fc,
+                        "force_closure vs epsilon {} (delta {})",
+                        r.epsilon, c.opts.fc_delta
+                    );
                 }
                 assert!(r.quality_status.is_some());
             }
@@ -207,7 +314,11 @@ pub fn check(hand: &HandModel, obj: &GraspObject, c: &Case, repeat: bool) -> Sim
     if repeat {
         let r2 = simulate(hand, obj, &c.grasp, &c.pert, &c.opts);
         assert_eq!(r.status, r2.status);
-        assert_eq!(r.epsilon.to_bits(), r2.epsilon.to_bits(), "not deterministic");
+        assert_eq!(
+            r.epsilon.to_bits(),
+            r2.epsilon.to_bits(),
+            "not deterministic"
+        );
         assert_eq!(r.contacts, r2.contacts);
     }
     r
@@ -217,17 +328,34 @@ pub fn run(data: &[u8]) {
     let mut g = Gen::new(data);
     let size = [0.005, 0.02, 0.05, 0.1, 0.3, 1.0][g.usize(0, 5)] * g.uniform(0.5, 1.5);
     let (v, t) = g.mesh(size, false);
-    let Ok(obj) = GraspObject::new(v, t) else { return };
+    let Ok(obj) = GraspObject::new(v, t) else {
+        return;
+    };
     let c = case(&mut g, barrett(), &obj, size);
     let repeat = g.byte() % 8 == 0;
     if std::env::var_os("PFC_FUZZ_DEBUG").is_some() {
-        eprintln!("object: size {size} m, {} vertices, {} triangles, watertight {}", obj.vertices().len(), obj.triangles().len(), obj.is_watertight());
-        eprintln!("grasp {:?}\nperturbation {:?}\noptions {:?}", c.grasp, c.pert, c.opts);
+        eprintln!(
+            "object: size {size} m, {} vertices, {} triangles, watertight {}",
+            obj.vertices().len(),
+            obj.triangles().len(),
+            obj.is_watertight()
+        );
+        eprintln!(
+            "grasp {:?}\nperturbation {:?}\noptions {:?}",
+            c.grasp, c.pert, c.opts
+        );
         let mut o = c.opts;
         o.timing = true;
         let t = std::time::Instant::now();
         let r = simulate(barrett(), &obj, &c.grasp, &c.pert, &o);
-        eprintln!("{:?} {} eps {} in {:?}: {:?}", r.status, r.message, r.epsilon, t.elapsed(), r.times);
+        eprintln!(
+            "{:?} {} eps {} in {:?}: {:?}",
+            r.status,
+            r.message,
+            r.epsilon,
+            t.elapsed(),
+            r.times
+        );
     }
     check(barrett(), &obj, &c, repeat);
 }

@@ -18,6 +18,7 @@ computes the pieces of that analysis with a Rust core:
 Units: metres in the core; mm and degrees only where a name says so.
 """
 
+from pfc_rs import ray_executor as _ray_executor  # noqa: F401 - registers executor="ray" (Ray itself loads on first use)
 from pfc_rs._core import (
     CONE_EDGES,
     CONTACT_THRESHOLD_M,
@@ -25,6 +26,8 @@ from pfc_rs._core import (
     MU,
     __version__,
 )
+from pfc_rs.graspdb import Grasp
+from pfc_rs.grid import ErrorModel, evaluate, evaluate_many, robustness_radius
 from pfc_rs.quality import (
     Quality,
     conic_distance,
@@ -39,10 +42,6 @@ from pfc_rs.quality import (
     grasp_quality,
     torque_scale,
 )
-
-from pfc_rs.graspdb import Grasp
-from pfc_rs.grid import ErrorModel, evaluate, evaluate_many, robustness_radius
-from pfc_rs import ray_executor as _ray_executor  # registers executor="ray" (Ray itself loads on first use)
 
 __all__ = [
     "ErrorModel",

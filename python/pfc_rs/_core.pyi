@@ -65,7 +65,9 @@ class Hand:
     approach: NDArray[np.float64]
     mu: float
     def joint_values(self, dofs: NDArray[np.float64]) -> NDArray[np.float64]: ...
-    def fk(self, dofs: NDArray[np.float64] | None = None, joints: NDArray[np.float64] | None = None) -> NDArray[np.float64]: ...
+    def fk(
+        self, dofs: NDArray[np.float64] | None = None, joints: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]: ...
     def hand_mesh(
         self,
         dofs: NDArray[np.float64] | None = None,
@@ -187,7 +189,9 @@ def grid_evaluate(
 def grid_summarize(columns: dict[str, NDArray]) -> dict: ...
 def grid_center(scene: GridScene, grasp: dict, options: dict) -> dict: ...
 def friction_table() -> dict: ...
+
 GRASPIT_CONTACT_THRESHOLD_M: float
+
 def grid_robustness(
     scene: GridScene,
     grasp: dict,

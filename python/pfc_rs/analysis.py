@@ -36,9 +36,11 @@ HIGH_EPSILON = 0.2
 #: Normalisation of the robustness radius: the paper's half-ranges (10 mm, 20 deg), as in Rust.
 RADIUS_SCALE_MM, RADIUS_SCALE_DEG = _core.GRID_XY_HALF_RANGE_MM, _core.GRID_THETA_HALF_RANGE_DEG
 #: What the ``radius`` column is, in one line: printed under tables that show it.
-RADIUS_DEFINITION = (f"radius: robustness radius, the smallest normalised pose error ||(dx/{RADIUS_SCALE_MM:g} mm, "
-                     f"dy/{RADIUS_SCALE_MM:g} mm, dtheta/{RADIUS_SCALE_DEG:g} deg)|| among the evaluated poses that are "
-                     "not force closure (1 = a full-range error on one axis); inf = no evaluated pose fails")
+RADIUS_DEFINITION = (
+    f"radius: robustness radius, the smallest normalised pose error ||(dx/{RADIUS_SCALE_MM:g} mm, "
+    f"dy/{RADIUS_SCALE_MM:g} mm, dtheta/{RADIUS_SCALE_DEG:g} deg)|| among the evaluated poses that are "
+    "not force closure (1 = a full-range error on one axis); inf = no evaluated pose fails"
+)
 
 _REQUIRED = ("object", "grasp_id", "planned_epsilon", "p_fc")
 
@@ -83,10 +85,12 @@ def rank(results: pl.DataFrame, by: Any = "pfc") -> pl.DataFrame:
     if isinstance(by, pl.Expr):
         df = df.with_columns(key.alias("score"))
         key = pl.col("score")
-    df = df.sort(["object", name, "planned_epsilon", "grasp_id"], descending=[False, True, True, False],
-                 nulls_last=True)
+    df = df.sort(
+        ["object", name, "planned_epsilon", "grasp_id"], descending=[False, True, True, False], nulls_last=True
+    )
     return df.with_columns(pl.int_range(1, pl.len() + 1).over("object").cast(pl.UInt32).alias("rank")).select(
-        ["object", "rank"] + [c for c in df.columns if c not in ("object", "rank")])
+        ["object", "rank"] + [c for c in df.columns if c not in ("object", "rank")]
+    )
 
 
 def best_choices(results: pl.DataFrame) -> pl.DataFrame:
@@ -97,17 +101,29 @@ def best_choices(results: pl.DataFrame) -> pl.DataFrame:
     Sorted by object.
     """
     df = _check(results)
-    by_eps = rank(df, "epsilon").filter(pl.col("rank") == 1).select(
-        "object", pl.col("grasp_id").alias("best_by_epsilon"), pl.col("planned_epsilon").alias("its_planned_epsilon"),
-        pl.col("p_fc").alias("its_p_fc"))
-    by_pfc = rank(df, "pfc").filter(pl.col("rank") == 1).select(
-        "object", pl.col("grasp_id").alias("best_by_pfc"), pl.col("p_fc").alias("best_p_fc"))
+    by_eps = (
+        rank(df, "epsilon")
+        .filter(pl.col("rank") == 1)
+        .select(
+            "object",
+            pl.col("grasp_id").alias("best_by_epsilon"),
+            pl.col("planned_epsilon").alias("its_planned_epsilon"),
+            pl.col("p_fc").alias("its_p_fc"),
+        )
+    )
+    by_pfc = (
+        rank(df, "pfc")
+        .filter(pl.col("rank") == 1)
+        .select("object", pl.col("grasp_id").alias("best_by_pfc"), pl.col("p_fc").alias("best_p_fc"))
+    )
     n = df.group_by("object").agg(pl.len().cast(pl.UInt32).alias("n_grasps"))
     out = n.join(by_eps, on="object").join(by_pfc, on="object").sort("object")
     # On equal P(fc) the epsilon choice is as good: count it as the same choice.
     return out.with_columns(
         (pl.col("best_p_fc") - pl.col("its_p_fc")).alias("gain"),
-        ((pl.col("best_by_epsilon") != pl.col("best_by_pfc")) & (pl.col("best_p_fc") > pl.col("its_p_fc"))).alias("differ"),
+        ((pl.col("best_by_epsilon") != pl.col("best_by_pfc")) & (pl.col("best_p_fc") > pl.col("its_p_fc"))).alias(
+            "differ"
+        ),
     )
 
 
@@ -163,11 +179,16 @@ def radius_from_poses(poses: pl.DataFrame | pl.LazyFrame) -> pl.DataFrame:
     force closure (the same definition as :func:`pfc_rs.grid.robustness_radius`, over the
     evaluated poses); +inf when every pose is. Columns: grasp_id, radius."""
     lf = poses.lazy() if isinstance(poses, pl.DataFrame) else poses
-    norm = ((pl.col("dx_mm") / RADIUS_SCALE_MM) ** 2 + (pl.col("dy_mm") / RADIUS_SCALE_MM) ** 2
-            + (pl.col("dtheta_deg") / RADIUS_SCALE_DEG) ** 2).sqrt()
-    return (lf.group_by("grasp_id", maintain_order=True)
-            .agg(norm.filter(~pl.col("fc")).min().fill_null(float("inf")).alias("radius"))
-            .collect())
+    norm = (
+        (pl.col("dx_mm") / RADIUS_SCALE_MM) ** 2
+        + (pl.col("dy_mm") / RADIUS_SCALE_MM) ** 2
+        + (pl.col("dtheta_deg") / RADIUS_SCALE_DEG) ** 2
+    ).sqrt()
+    return (
+        lf.group_by("grasp_id", maintain_order=True)
+        .agg(norm.filter(~pl.col("fc")).min().fill_null(float("inf")).alias("radius"))
+        .collect()
+    )
 
 
 def format_statistics(s: dict) -> str:
@@ -176,14 +197,16 @@ def format_statistics(s: dict) -> str:
     def f(v, fmt=".3f"):
         return "n/a" if v is None else format(v, fmt)
 
-    return "\n".join([
-        f"objects: {s['n_objects']}, grasps: {s['n_grasps']}",
-        f"mean P(fc) gain of the P(fc)-best over the epsilon-best grasp: {f(s['mean_gain'])} (paper: 0.19)",
-        f"objects where the two choices differ: {s['n_differ']} of {s['n_objects']} (paper: 72 of 96)",
-        f"Spearman rho(planned epsilon, P(fc)): {f(s['spearman_rho'])} (p = {f(s['spearman_p'], '.3g')})",
-        f"  planned epsilon > {s['high_epsilon']:g}: {s['n_high']} grasps on {s['n_objects_high']} objects, "
-        f"rho {f(s['spearman_rho_high'])} (p = {f(s['spearman_p_high'], '.3g')})",
-    ])
+    return "\n".join(
+        [
+            f"objects: {s['n_objects']}, grasps: {s['n_grasps']}",
+            f"mean P(fc) gain of the P(fc)-best over the epsilon-best grasp: {f(s['mean_gain'])} (paper: 0.19)",
+            f"objects where the two choices differ: {s['n_differ']} of {s['n_objects']} (paper: 72 of 96)",
+            f"Spearman rho(planned epsilon, P(fc)): {f(s['spearman_rho'])} (p = {f(s['spearman_p'], '.3g')})",
+            f"  planned epsilon > {s['high_epsilon']:g}: {s['n_high']} grasps on {s['n_objects_high']} objects, "
+            f"rho {f(s['spearman_rho_high'])} (p = {f(s['spearman_p_high'], '.3g')})",
+        ]
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -209,14 +232,23 @@ def choice_uncertainty(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame
     """
     df = _check(results)
     best = best_choices(df)
-    n_of = dict(zip(df["grasp_id"].to_list(), (df["n_poses"] if "n_poses" in df.columns else pl.Series([None] * df.height)).to_list()))
+    n_of = dict(
+        zip(
+            df["grasp_id"].to_list(),
+            (df["n_poses"] if "n_poses" in df.columns else pl.Series([None] * df.height)).to_list(),
+        )
+    )
     se: dict[str, float] = {}
     lf = None if poses is None else (poses.lazy() if isinstance(poses, pl.DataFrame) else poses)
     pairs = [(r["object"], r["best_by_pfc"], r["best_by_epsilon"]) for r in best.iter_rows(named=True)]
     if lf is not None:
         wanted = sorted({g for _, a, b in pairs if a != b for g in (a, b)})
         key = ["dx_mm", "dy_mm", "dtheta_deg"]
-        sub = lf.filter(pl.col("grasp_id").is_in(wanted)).select(["grasp_id"] + key + ["fc"]).collect() if wanted else None
+        sub = (
+            lf.filter(pl.col("grasp_id").is_in(wanted)).select(["grasp_id"] + key + ["fc"]).collect()
+            if wanted
+            else None
+        )
         for o, a, b in pairs:
             if a == b or sub is None:
                 continue
@@ -256,22 +288,25 @@ def grasp_types(results: pl.DataFrame) -> pl.DataFrame:
         if d.height == 0:
             continue
         rho, _ = spearman(d["planned_epsilon"], d["p_fc"])
-        out.append({
-            "grasp_type": "fingertip" if t else "non-fingertip (phase 2b)",
-            "n_grasps": d.height,
-            "share": d.height / df.height,
-            "median_planned_epsilon": float(d["planned_epsilon"].median()),
-            "mean_p_fc": float(d["p_fc"].mean()),
-            "median_p_fc": float(d["p_fc"].median()),
-            "share_p_fc_below_0.9": float((d["p_fc"] < 0.9).mean()),
-            "mean_contacts": float(d["n_planned_contacts"].mean()) if "n_planned_contacts" in d.columns else None,
-            "spearman_rho": rho,
-        })
+        out.append(
+            {
+                "grasp_type": "fingertip" if t else "non-fingertip (phase 2b)",
+                "n_grasps": d.height,
+                "share": d.height / df.height,
+                "median_planned_epsilon": float(d["planned_epsilon"].median()),
+                "mean_p_fc": float(d["p_fc"].mean()),
+                "median_p_fc": float(d["p_fc"].median()),
+                "share_p_fc_below_0.9": float((d["p_fc"] < 0.9).mean()),
+                "mean_contacts": float(d["n_planned_contacts"].mean()) if "n_planned_contacts" in d.columns else None,
+                "spearman_rho": rho,
+            }
+        )
     return pl.DataFrame(out)
 
 
-def study_statistics(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame | None = None,
-                     high_epsilon: float = HIGH_EPSILON) -> dict:
+def study_statistics(
+    results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame | None = None, high_epsilon: float = HIGH_EPSILON
+) -> dict:
     """:func:`statistics` plus what the paper-scale comparison needs: the mean gain's 95 %
     interval over objects (mean +- 1.96 sd / sqrt(objects)), the objects that differ beyond
     the sampling uncertainty of their gain (:func:`choice_uncertainty`) next to the raw
@@ -287,17 +322,19 @@ def study_statistics(results: pl.DataFrame, poses: pl.DataFrame | pl.LazyFrame |
     saturated = df.group_by("object").agg((pl.col("p_fc") >= 0.99).all().alias("all")).filter(pl.col("all")).height
     lo_ = df.filter(pl.col("planned_epsilon") <= high_epsilon)
     rho_l, p_l = spearman(lo_["planned_epsilon"], lo_["p_fc"]) if lo_.height else (None, None)
-    s.update({
-        "spearman_rho_low": rho_l,
-        "spearman_p_low": p_l,
-        "mean_gain_ci95": (s["mean_gain"] - half, s["mean_gain"] + half),
-        "n_differ_beyond": int(cu["differ_beyond"].sum()),
-        "n_objects_saturated": saturated,
-        "share_epsilon_below_high": float((df["planned_epsilon"] < high_epsilon).mean()),
-        "median_planned_epsilon": float(df["planned_epsilon"].median()),
-        "median_p_fc": float(df["p_fc"].median()),
-        "share_p_fc_below_0.9": float((df["p_fc"] < 0.9).mean()),
-    })
+    s.update(
+        {
+            "spearman_rho_low": rho_l,
+            "spearman_p_low": p_l,
+            "mean_gain_ci95": (s["mean_gain"] - half, s["mean_gain"] + half),
+            "n_differ_beyond": int(cu["differ_beyond"].sum()),
+            "n_objects_saturated": saturated,
+            "share_epsilon_below_high": float((df["planned_epsilon"] < high_epsilon).mean()),
+            "median_planned_epsilon": float(df["planned_epsilon"].median()),
+            "median_p_fc": float(df["p_fc"].median()),
+            "share_p_fc_below_0.9": float((df["p_fc"] < 0.9).mean()),
+        }
+    )
     if "fingertip" in df.columns:
         s["share_fingertip"] = float(df["fingertip"].cast(pl.Float64).mean())
     if "n_planned_contacts" in df.columns:
@@ -330,8 +367,10 @@ def format_study(s: dict) -> str:
         f"P(fc): median {f(s.get('median_p_fc'))}, {f(100 * s.get('share_p_fc_below_0.9', float('nan')), '.0f')}% below 0.9",
     ]
     if "share_fingertip" in s:
-        lines.append(f"fingertip grasps: {f(100 * s['share_fingertip'], '.0f')}%; "
-                     f"planned contacts per grasp: {f(s.get('mean_contacts'), '.2f')} on average")
+        lines.append(
+            f"fingertip grasps: {f(100 * s['share_fingertip'], '.0f')}%; "
+            f"planned contacts per grasp: {f(s.get('mean_contacts'), '.2f')} on average"
+        )
     return "\n".join(lines)
 
 
@@ -346,40 +385,50 @@ def why_they_differ(results: pl.DataFrame, s: dict | None = None) -> list[str]:
     out.append(
         f"Planned epsilon: median {s['median_planned_epsilon']:.3f}, {100 * s['share_epsilon_below_high']:.0f}% of grasps "
         f"below {s['high_epsilon']:g}; {s['n_objects_high']} of {s['n_objects']} objects ({100 * share_hi_objects:.0f}%) have a "
-        f"grasp above it, against {PAPER['n_objects_high']} of {PAPER['n_objects']} (5%) in the paper's CGDB grasps.")
+        f"grasp above it, against {PAPER['n_objects_high']} of {PAPER['n_objects']} (5%) in the paper's CGDB grasps."
+    )
     if "fingertip" in df.columns:
         t = grasp_types(df)
         rows = {r["grasp_type"]: r for r in t.iter_rows(named=True)}
         ft, nf = rows.get("fingertip"), rows.get("non-fingertip (phase 2b)")
         msg = f"{100 * s['share_fingertip']:.0f}% of the grasps are fingertip grasps (no phase 2b under pose error)."
         if ft and nf:
-            msg += (f" Their mean P(fc) is {ft['mean_p_fc']:.3f} ({100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9) against "
-                    f"{nf['mean_p_fc']:.3f} ({100 * nf['share_p_fc_below_0.9']:.0f}%) for grasps that approach on to contact.")
+            msg += (
+                f" Their mean P(fc) is {ft['mean_p_fc']:.3f} ({100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9) against "
+                f"{nf['mean_p_fc']:.3f} ({100 * nf['share_p_fc_below_0.9']:.0f}%) for grasps that approach on to contact."
+            )
         elif ft:
             msg += f" Their mean P(fc) is {ft['mean_p_fc']:.3f}, {100 * ft['share_p_fc_below_0.9']:.0f}% below 0.9."
         out.append(msg)
     counts = df.group_by("object").len()["len"]
     short = int((counts < counts.max()).sum())
     if short:
-        out.append(f"{short} of {s['n_objects']} objects have fewer than {counts.max()} grasps (the planner found fewer "
-                   f"distinct force-closure final grasps), so fewer choices and less room for a gain there.")
+        out.append(
+            f"{short} of {s['n_objects']} objects have fewer than {counts.max()} grasps (the planner found fewer "
+            f"distinct force-closure final grasps), so fewer choices and less room for a gain there."
+        )
     out.append(
         f"{s['n_objects_saturated']} of {s['n_objects']} objects have every grasp at P(fc) >= 0.99, where no choice can gain; "
-        f"median P(fc) is {s['median_p_fc']:.3f} and {100 * s['share_p_fc_below_0.9']:.0f}% of grasps are below 0.9.")
+        f"median P(fc) is {s['median_p_fc']:.3f} and {100 * s['share_p_fc_below_0.9']:.0f}% of grasps are below 0.9."
+    )
     if "nominal_epsilon" in df.columns:
         same = (df["nominal_epsilon"] - df["planned_epsilon"]).abs() <= 1e-6
         out.append(
             f"The pipeline's unperturbed simulation (approach from the initial pose, pre-shape, close) reproduces the "
             f"planner's final grasp (closed from the pre-grasp) within 1e-6 in epsilon on {100 * float(same.mean()):.0f}% of "
-            f"grasps; the rest touch during the approach or pre-shape, as a pipeline run from a CGDB pre-grasp does.")
+            f"grasps; the rest touch during the approach or pre-shape, as a pipeline run from a CGDB pre-grasp does."
+        )
     out.append(
         f"The choices differ on {s['n_differ']} objects, {s['n_differ_beyond']} of them beyond the sampling uncertainty of the "
-        f"gain (1.96 standard errors over the evaluated poses); ties in P(fc) count as the same choice.")
+        f"gain (1.96 standard errors over the evaluated poses); ties in P(fc) count as the same choice."
+    )
     out.append(
         "The objects are procedural stand-ins for the paper's 96 Princeton Shape Benchmark tools (which cannot be "
-        "downloaded here: `pfc_rs.datasets`), so shapes and sizes differ from the paper's set.")
+        "downloaded here: `pfc_rs.datasets`), so shapes and sizes differ from the paper's set."
+    )
     out.append(
         "The built-in Barrett's convex link shapes differ from GraspIt!'s link meshes (knuckle width, proximal-link "
         "section); side by side with GraspIt! on its mug, per-pose force-closure verdicts agree on 99.3% of poses at mu = 2 "
-        "(shared/notes/peer-measurements.md).")
+        "(shared/notes/peer-measurements.md)."
+    )
     return out

@@ -193,8 +193,7 @@ def _rounded_box(size, radius, centre=(0.0, 0.0, 0.0), seg=16):
     """Box of extents ``size`` with edges rounded by ``radius`` (hull of 8 spheres)."""
     half = np.asarray(size, float) / 2.0 - radius
     c = np.asarray(centre, float)
-    return _hull(*[_sphere(radius, tuple(c + half * (2 * np.array(s) - 1)), seg)
-                   for s in np.ndindex(2, 2, 2)])
+    return _hull(*[_sphere(radius, tuple(c + half * (2 * np.array(s) - 1)), seg) for s in np.ndindex(2, 2, 2)])
 
 
 def _ccw(poly) -> np.ndarray:
@@ -249,8 +248,7 @@ def _minus(base, *cuts) -> m3d.Manifold:
     return base - _union(*cuts) if len(cuts) > 1 else base - cuts[0]
 
 
-def _dish(plate: m3d.Manifold, half_width: float, flat: float, lift: float,
-          edge: float = 0.008) -> m3d.Manifold:
+def _dish(plate: m3d.Manifold, half_width: float, flat: float, lift: float, edge: float = 0.008) -> m3d.Manifold:
     """Bend a thin plate in the xy-plane up at its sides (shovel/trowel blades).
 
     Points with ``|y| > flat/2`` rise by ``lift * ((|y|-flat/2)/(half_width-flat/2))**2``;
@@ -271,8 +269,10 @@ def _mesh_arrays(man: m3d.Manifold):
     if man.is_empty():
         raise RuntimeError("internal error: generated solid is empty")
     mesh = man.to_mesh64()
-    return (np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3].copy(),
-            np.asarray(mesh.tri_verts, dtype=np.int64).copy())
+    return (
+        np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3].copy(),
+        np.asarray(mesh.tri_verts, dtype=np.int64).copy(),
+    )
 
 
 def _centre_of_mass(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -285,6 +285,7 @@ def _centre_of_mass(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # Resting pose, canonical form
 # ---------------------------------------------------------------------------
+
 
 def _hull2d(p: np.ndarray) -> np.ndarray:
     """Convex hull (counter-clockwise, no collinear points) of 2-D points."""
@@ -355,7 +356,7 @@ def _rest_rotation(v: np.ndarray, com: np.ndarray, down=(0.0, 0.0, -1.0), neares
     align = n @ down
     order = np.argsort(-align, kind="stable")
     seen: list[np.ndarray] = []
-    best = (-np.inf, None)       # widest margin overall
+    best = (-np.inf, None)  # widest margin overall
     best_near = (-np.inf, None)  # widest margin within 45 degrees of `down`
     chosen = None
     for i in order:
@@ -415,7 +416,7 @@ def _finish(solid, subdivide: int = 0, rest: str = "nearest", min_faces: int = 0
     lo, hi = v.min(axis=0), v.max(axis=0)
     v = v - (lo + hi) / 2.0
     n_sub = 0
-    while len(f) * 4 ** n_sub < min_faces:
+    while len(f) * 4**n_sub < min_faces:
         n_sub += 1
     n_sub += int(subdivide)
     for _ in range(n_sub):
@@ -430,25 +431,26 @@ def _finish(solid, subdivide: int = 0, rest: str = "nearest", min_faces: int = 0
 # (long axis +x, natural bottom -z).  Dimensions in metres.
 # ---------------------------------------------------------------------------
 
+
 def _hammer(p, res):
     """Claw hammer lying on its side: handle along x, head along y."""
     L, hl, hs = p["length"], p["head_length"], p["head_size"]
     hw, ht, fr = p["handle_width"], p["handle_thickness"], p["face_radius"]
     xh = L - hs / 2.0
-    handle = _place(_M.cylinder(xh, 1.0, 0.82, _seg(32, res)).scale((ht / 2, hw / 2, 1.0)),
-                    _FROM_Z["x"])
+    handle = _place(_M.cylinder(xh, 1.0, 0.82, _seg(32, res)).scale((ht / 2, hw / 2, 1.0)), _FROM_Z["x"])
     knob = _sphere(1.0, (0.012, 0.0, 0.0), _seg(24, res), (0.012, hw / 2 * 1.06, ht / 2))
     eye = _box((hs * 1.05, 0.036, hs), (xh, 0.0, 0.0))
     fl = hl * 0.5
     neck = _cyl(fr * 0.8, 0.0, fl - 0.010, "y", _seg(32, res), at=(0.0, xh))
     face = _cyl(fr, fl - 0.014, fl, "y", _seg(32, res), r1=fr * 0.93, at=(0.0, xh))
     cl = hl - fl
-    claw = _hull(_box((hs, 0.004, hs), (xh, -0.016, 0.0)),
-                 _box((0.004, 0.003, hs * 0.9), (xh - hs / 2 + 0.002, -cl + 0.0015, 0.0)))
+    claw = _hull(
+        _box((hs, 0.004, hs), (xh, -0.016, 0.0)),
+        _box((0.004, 0.003, hs * 0.9), (xh - hs / 2 + 0.002, -cl + 0.0015, 0.0)),
+    )
     sw = p["claw_slot"]
     # V notch between the two claw prongs, cut along the handle direction (x).
-    slot = _prism([(-cl - 0.003, -sw / 2), (-cl - 0.003, sw / 2), (-cl + 0.036, 0.0)],
-                  xh - hs, xh + hs, "x")
+    slot = _prism([(-cl - 0.003, -sw / 2), (-cl - 0.003, sw / 2), (-cl + 0.036, 0.0)], xh - hs, xh + hs, "x")
     head = _minus(_union(eye, neck, face, claw), slot)
     return _union(handle, knob, head)
 
@@ -458,8 +460,10 @@ def _mallet(p, res):
     L, rh, lh, rg = p["length"], p["head_radius"], p["head_length"], p["handle_radius"]
     xh = L - rh
     # chamfered striking faces: full radius in the middle, 0.92 R at the ends
-    head = _union(_cyl(rh, -lh / 2 + 0.004, lh / 2 - 0.004, "y", _seg(48, res), at=(0.0, xh)),
-                  _cyl(rh * 0.92, -lh / 2, lh / 2, "y", _seg(48, res), at=(0.0, xh)))
+    head = _union(
+        _cyl(rh, -lh / 2 + 0.004, lh / 2 - 0.004, "y", _seg(48, res), at=(0.0, xh)),
+        _cyl(rh * 0.92, -lh / 2, lh / 2, "y", _seg(48, res), at=(0.0, xh)),
+    )
     handle = _cyl(rg, 0.0, xh, "x", _seg(32, res), r1=rg * 0.85)
     butt = _sphere(1.0, (0.006, 0.0, 0.0), _seg(24, res), (0.008, rg * 1.08, rg * 1.08))
     return _union(handle, butt, head)
@@ -470,17 +474,35 @@ def _screwdriver(p, res):
     R, Lh, rs, Ls = p["handle_radius"], p["handle_length"], p["shaft_radius"], p["shaft_length"]
     nfl = int(p["flutes"])
     rf = 0.24 * R
-    prof = [(0.0, 0.0), (0.72 * R, 0.0), (0.93 * R, 0.005), (R, 0.013), (R, Lh - 0.028),
-            (0.74 * R, Lh - 0.010), (2.2 * rs, Lh - 0.008), (2.2 * rs, Lh), (0.0, Lh)]
+    prof = [
+        (0.0, 0.0),
+        (0.72 * R, 0.0),
+        (0.93 * R, 0.005),
+        (R, 0.013),
+        (R, Lh - 0.028),
+        (0.74 * R, Lh - 0.010),
+        (2.2 * rs, Lh - 0.008),
+        (2.2 * rs, Lh),
+        (0.0, Lh),
+    ]
     handle = _revolve(prof, "x", _seg(48, res))
-    flutes = [_cyl(rf, -0.005, Lh - 0.012, "x", _seg(16, res),
-                   at=((R + 0.45 * rf) * math.cos(a), (R + 0.45 * rf) * math.sin(a)))
-              for a in (-math.pi / 2 + 2 * math.pi * k / nfl for k in range(nfl))]
+    flutes = [
+        _cyl(
+            rf,
+            -0.005,
+            Lh - 0.012,
+            "x",
+            _seg(16, res),
+            at=((R + 0.45 * rf) * math.cos(a), (R + 0.45 * rf) * math.sin(a)),
+        )
+        for a in (-math.pi / 2 + 2 * math.pi * k / nfl for k in range(nfl))
+    ]
     handle = _minus(handle, *flutes)
     xt = Lh + Ls
     shaft = _cyl(rs, Lh - 0.005, xt - 0.012, "x", _seg(16, res))
-    tip = _hull(_cyl(rs, xt - 0.014, xt - 0.012, "x", _seg(16, res)),
-                _box((0.001, 2.1 * rs, 0.0009), (xt - 0.0005, 0.0, 0.0)))
+    tip = _hull(
+        _cyl(rs, xt - 0.014, xt - 0.012, "x", _seg(16, res)), _box((0.001, 2.1 * rs, 0.0009), (xt - 0.0005, 0.0, 0.0))
+    )
     return _union(handle, shaft, tip)
 
 
@@ -491,14 +513,16 @@ def _wrench(p, res):
     r_ring = s2 / math.sqrt(3.0) + 0.0055
     r_head = 0.95 * s1 + 0.004
     ring = _cyl(r_ring, -t / 2, t / 2, "z", seg)
-    shaft = _hull(_cyl(w / 2, -t * 0.45, t * 0.45, "z", seg, at=(r_ring * 0.5, 0.0)),
-                  _cyl(w / 2 * 1.15, -t * 0.45, t * 0.45, "z", seg, at=(L - r_head * 0.5, 0.0)))
+    shaft = _hull(
+        _cyl(w / 2, -t * 0.45, t * 0.45, "z", seg, at=(r_ring * 0.5, 0.0)),
+        _cyl(w / 2 * 1.15, -t * 0.45, t * 0.45, "z", seg, at=(L - r_head * 0.5, 0.0)),
+    )
     head = _cyl(r_head, -t / 2, t / 2, "z", seg, at=(L, 0.0))
     slot_len = 2.5 * r_head
-    slot = _place(_box((slot_len, s1, 3 * t), (slot_len / 2 - 0.3 * s1, 0.0, 0.0)),
-                  _rot_axis("z", 15.0), (L, 0.0, 0.0))
-    throat = _cyl(s1 / 2, -t, t, "z", seg, at=(L - 0.3 * s1 * math.cos(math.radians(15)),
-                                                 -0.3 * s1 * math.sin(math.radians(15))))
+    slot = _place(_box((slot_len, s1, 3 * t), (slot_len / 2 - 0.3 * s1, 0.0, 0.0)), _rot_axis("z", 15.0), (L, 0.0, 0.0))
+    throat = _cyl(
+        s1 / 2, -t, t, "z", seg, at=(L - 0.3 * s1 * math.cos(math.radians(15)), -0.3 * s1 * math.sin(math.radians(15)))
+    )
     open_end = _minus(head, slot, throat)
     nut_hole = _cyl(s2 / math.sqrt(3.0), -t, t, "z", 6, spin_deg=30.0)  # hexagon, s2 across flats
     return _minus(_union(ring, shaft, open_end), nut_hole)
@@ -510,16 +534,20 @@ def _pliers(p, res):
     lj = 0.34 * L
     lg = L - lj
     seg = _seg(32, res)
-    jaw = _hull(_cyl(0.012, -jt / 2, jt / 2, "z", seg),
-                _cyl(0.0035, -jt / 2, jt / 2, "z", seg, at=(lj - 0.0035, 0.0)))
+    jaw = _hull(_cyl(0.012, -jt / 2, jt / 2, "z", seg), _cyl(0.0035, -jt / 2, jt / 2, "z", seg, at=(lj - 0.0035, 0.0)))
     boss = _cyl(0.0135, -jt / 2, jt / 2, "z", seg, at=(-0.002, 0.0))
     parts = [jaw, boss]
     for sgn in (1.0, -1.0):
         y0 = sgn * 0.006
-        parts.append(_hull(_cyl(0.008, -jt * 0.45, jt * 0.45, "z", seg, at=(-0.004, y0 * 0.5)),
-                           _cyl(0.006, -jt * 0.45, jt * 0.45, "z", seg, at=(-0.035, y0 * 1.3))))
-        grip = _capsule((-0.03, y0 * 1.3, 0.0), (-lg + gr, sgn * spread / 2, 0.0), gr,
-                        _seg(24, res)).scale((1.0, 1.0, 0.85))
+        parts.append(
+            _hull(
+                _cyl(0.008, -jt * 0.45, jt * 0.45, "z", seg, at=(-0.004, y0 * 0.5)),
+                _cyl(0.006, -jt * 0.45, jt * 0.45, "z", seg, at=(-0.035, y0 * 1.3)),
+            )
+        )
+        grip = _capsule((-0.03, y0 * 1.3, 0.0), (-lg + gr, sgn * spread / 2, 0.0), gr, _seg(24, res)).scale(
+            (1.0, 1.0, 0.85)
+        )
         parts.append(grip)
     return _union(*parts)
 
@@ -544,8 +572,7 @@ def _blade_outline(x0, length, width, tip="round", n=12):
 
 def _shovel(p, res):
     """Garden spade with a loop grip, lying down."""
-    Lh, rh, lb, wb, lift = p["handle_length"], p["handle_radius"], p["blade_length"], \
-        p["blade_width"], p["blade_lift"]
+    Lh, rh, lb, wb, lift = p["handle_length"], p["handle_radius"], p["blade_length"], p["blade_width"], p["blade_lift"]
     seg = _seg(32, res)
     rt, Rg = 0.012, 0.05
     loop = _CS.circle(rt, _seg(16, res)).translate((Rg, 0.0)).revolve(_seg(48, res))
@@ -561,13 +588,14 @@ def _shovel(p, res):
 
 def _trowel(p, res):
     """Hand trowel: wooden handle, cranked shank, dished pointed blade below the handle."""
-    R, Lh, lb, wb, crank = p["handle_radius"], p["handle_length"], p["blade_length"], \
-        p["blade_width"], p["crank"]
+    R, Lh, lb, wb, crank = p["handle_radius"], p["handle_length"], p["blade_length"], p["blade_width"], p["crank"]
     handle = _tool_handle(R, Lh, res, Lh)
     ferrule = _cyl(0.55 * R, Lh - 0.002, Lh + 0.014, "x", _seg(24, res))
     zb = -crank
-    shank = _union(_capsule((Lh + 0.01, 0.0, 0.0), (Lh + 0.035, 0.0, zb), 0.004, _seg(16, res)),
-                   _capsule((Lh + 0.035, 0.0, zb), (Lh + 0.06, 0.0, zb), 0.004, _seg(16, res)))
+    shank = _union(
+        _capsule((Lh + 0.01, 0.0, 0.0), (Lh + 0.035, 0.0, zb), 0.004, _seg(16, res)),
+        _capsule((Lh + 0.035, 0.0, zb), (Lh + 0.06, 0.0, zb), 0.004, _seg(16, res)),
+    )
     x0 = Lh + 0.03
     tb = 0.002
     plate = _prism(_blade_outline(x0, lb, wb, "pointed"), zb - tb / 2, zb + tb / 2, "z")
@@ -577,30 +605,41 @@ def _trowel(p, res):
 
 def _spatula(p, res):
     """Slotted kitchen turner: handle at z=0, blade cranked down."""
-    Lh, w, t, lb, wb, crank = p["handle_length"], p["handle_width"], p["handle_thickness"], \
-        p["blade_length"], p["blade_width"], p["crank"]
+    Lh, w, t, lb, wb, crank = (
+        p["handle_length"],
+        p["handle_width"],
+        p["handle_thickness"],
+        p["blade_length"],
+        p["blade_width"],
+        p["crank"],
+    )
     handle = _rounded_box((Lh, w, t), min(w, t) * 0.3, (Lh / 2, 0.0, 0.0), _seg(16, res))
     zb = -crank
     tb = 0.0018
-    neck = _hull(_box((0.012, 0.012, 0.004), (Lh - 0.006, 0.0, 0.0)),
-                 _box((0.008, 0.016, tb), (Lh + 0.035, 0.0, zb)))
+    neck = _hull(_box((0.012, 0.012, 0.004), (Lh - 0.006, 0.0, 0.0)), _box((0.008, 0.016, tb), (Lh + 0.035, 0.0, zb)))
     x0 = Lh + 0.03
     outline = [(x0, -0.009), (x0 + lb, -wb / 2), (x0 + lb, wb / 2), (x0, 0.009)]
     plate = _extrude(_rounded2d(outline, 0.006, _seg(24, res)), zb - tb / 2, zb + tb / 2, "z")
     ns = int(p["slots"])
     xs0, xs1 = x0 + 0.45 * lb, x0 + lb - 0.014
     ymax = 0.3 * wb
-    slots = [_extrude(_stadium2d((xs0, y), (xs1, y), 0.0025, _seg(16, res)),
-                      zb - 0.01, zb + 0.01, "z")
-             for y in np.linspace(-ymax, ymax, ns)]
+    slots = [
+        _extrude(_stadium2d((xs0, y), (xs1, y), 0.0025, _seg(16, res)), zb - 0.01, zb + 0.01, "z")
+        for y in np.linspace(-ymax, ymax, ns)
+    ]
     blade = _minus(plate, *slots)
     return _union(handle, neck, blade)
 
 
 def _saw(p, res):
     """Hand saw lying flat: toothed blade toward +x, closed grip handle at x<0."""
-    Lb, h0, h1, pitch, th = p["blade_length"], p["heel_height"], p["tip_height"], \
-        p["tooth_pitch"], p["handle_thickness"]
+    Lb, h0, h1, pitch, th = (
+        p["blade_length"],
+        p["heel_height"],
+        p["tip_height"],
+        p["tooth_pitch"],
+        p["handle_thickness"],
+    )
     depth, tb = 0.003, 0.0012
     n = int(Lb / pitch)
     xs = -0.03 + np.arange(n + 1) * ((Lb + 0.03) / n)
@@ -615,8 +654,7 @@ def _saw(p, res):
     outline = [(-hl, -0.012), (0.02, -0.012), (0.02, h0 + 0.012), (-hl, h0 + 0.03)]
     grip = _rounded2d(outline, 0.012, _seg(32, res))
     # finger hole (~36 mm wide), leaning back like a real saw grip
-    hole = _stadium2d((-0.5 * hl + 0.004, 0.034), (-0.5 * hl + 0.022, h0 - 0.008), 0.018,
-                      _seg(32, res))
+    hole = _stadium2d((-0.5 * hl + 0.004, 0.034), (-0.5 * hl + 0.022, h0 - 0.008), 0.018, _seg(32, res))
     handle = _extrude(grip - hole, -th / 2, th / 2, "z")
     return _union(blade, handle)
 
@@ -631,36 +669,46 @@ def _tool_handle(R, Lh, res, x_front=0.0):
     """
     seg = _seg(40, res)
     cham = min(0.005, 0.1 * Lh)
-    octo = _hull(_cyl(0.86 * R / math.cos(math.pi / 8), 0.0, 0.001, "x", 8),
-                 _cyl(R / math.cos(math.pi / 8), cham, Lh, "x", 8))
+    octo = _hull(
+        _cyl(0.86 * R / math.cos(math.pi / 8), 0.0, 0.001, "x", 8), _cyl(R / math.cos(math.pi / 8), cham, Lh, "x", 8)
+    )
     arris = _cyl(1.04 * R, -0.001, Lh + 0.001, "x", seg)
     return (octo ^ arris).translate((x_front - Lh, 0.0, 0.0))
 
 
 def _file(p, res):
     """Flat file with a wooden handle, lying down (blade raised above the table)."""
-    Lb, wb, tb, R, Lh = p["blade_length"], p["blade_width"], p["blade_thickness"], \
-        p["handle_radius"], p["handle_length"]
+    Lb, wb, tb, R, Lh = (
+        p["blade_length"],
+        p["blade_width"],
+        p["blade_thickness"],
+        p["handle_radius"],
+        p["handle_length"],
+    )
     xt = 0.6 * Lb
     body = _box((xt + 0.02, wb, tb), ((xt - 0.02) / 2, 0.0, 0.0))
-    taper = _hull(_box((0.002, wb, tb), (xt, 0.0, 0.0)),
-                  _box((0.002, 0.55 * wb, 0.6 * tb), (Lb - 0.001, 0.0, 0.0)))
+    taper = _hull(_box((0.002, wb, tb), (xt, 0.0, 0.0)), _box((0.002, 0.55 * wb, 0.6 * tb), (Lb - 0.001, 0.0, 0.0)))
     # octagonal ferrule flush with the handle flats: the file rests on the
     # whole handle length, pivoting (if at all) at the ferrule's front edge
-    ferrule = _cyl(R / math.cos(math.pi / 8), -0.014, 0.0, "x", 8) ^ \
-        _cyl(1.04 * R, -0.015, 0.001, "x", _seg(40, res))
+    ferrule = _cyl(R / math.cos(math.pi / 8), -0.014, 0.0, "x", 8) ^ _cyl(1.04 * R, -0.015, 0.001, "x", _seg(40, res))
     handle = _tool_handle(R, Lh, res, -0.012)
     return _union(body, taper, ferrule, handle)
 
 
 def _chisel(p, res):
     """Bevel-edge wood chisel lying flat on its back."""
-    Lb, wb, tb, R, Lh = p["blade_length"], p["blade_width"], p["blade_thickness"], \
-        p["handle_radius"], p["handle_length"]
+    Lb, wb, tb, R, Lh = (
+        p["blade_length"],
+        p["blade_width"],
+        p["blade_thickness"],
+        p["handle_radius"],
+        p["handle_length"],
+    )
     bevel = min(0.025, 0.4 * Lb)
     body = _box((Lb - bevel + 0.02, wb, tb), ((Lb - bevel - 0.02) / 2, 0.0, 0.0))
-    edge = _hull(_box((0.002, wb, tb), (Lb - bevel, 0.0, 0.0)),
-                 _box((0.0008, wb, 0.0006), (Lb - 0.0004, 0.0, -tb / 2 + 0.0003)))
+    edge = _hull(
+        _box((0.002, wb, tb), (Lb - bevel, 0.0, 0.0)), _box((0.0008, wb, 0.0006), (Lb - 0.0004, 0.0, -tb / 2 + 0.0003))
+    )
     neck = _cyl(0.006, -0.035, 0.005, "x", _seg(24, res), r1=min(0.0045, wb * 0.45))
     ferrule = _cyl(0.7 * R, -0.045, -0.03, "x", _seg(40, res))
     handle = _tool_handle(R, Lh, res, -0.042)
@@ -670,10 +718,16 @@ def _chisel(p, res):
 
 def _knife(p, res):
     """Kitchen knife lying on its side: blade in the xy-plane toward +x."""
-    Lb, hb, t, Lh, wh, th = p["blade_length"], p["blade_height"], p["blade_thickness"], \
-        p["handle_length"], p["handle_width"], p["handle_thickness"]
+    Lb, hb, t, Lh, wh, th = (
+        p["blade_length"],
+        p["blade_height"],
+        p["blade_thickness"],
+        p["handle_length"],
+        p["handle_width"],
+        p["handle_thickness"],
+    )
     s = np.linspace(0.0, 1.0, 25)
-    edge = [(Lb * u, 0.8 * hb * u ** 3) for u in s]
+    edge = [(Lb * u, 0.8 * hb * u**3) for u in s]
     spine = [(Lb * u, hb - 0.2 * hb * max(0.0, (u - 0.6) / 0.4) ** 2) for u in s[::-1][1:-1]]
     pts = [(-0.012, 0.0)] + edge[1:] + spine + [(0.0, hb), (-0.012, hb)]
     blade = _prism(pts, -t / 2, t / 2, "z")
@@ -686,8 +740,7 @@ def _knife(p, res):
     blade = blade.warp_batch(taper)
     yc = hb - wh / 2 + 0.002
     bolster = _rounded_box((0.012, wh * 0.95, t * 3.5), 0.002, (-0.006, yc, 0.0), _seg(12, res))
-    handle = _rounded_box((Lh, wh, th), min(wh, th) * 0.3, (-0.006 - Lh / 2, yc, 0.0),
-                          _seg(16, res))
+    handle = _rounded_box((Lh, wh, th), min(wh, th) * 0.3, (-0.006 - Lh / 2, yc, 0.0), _seg(16, res))
     return _union(blade, bolster, handle)
 
 
@@ -695,8 +748,16 @@ def _flashlight(p, res):
     """Torch with an octagonal anti-roll head, lying down, head toward +x."""
     rb, Lb, rh, lh = p["body_radius"], p["body_length"], p["head_radius"], p["head_length"]
     seg = _seg(48, res)
-    prof = [(0.0, 0.0), (rb * 0.9, 0.0), (rb + 0.0015, 0.003), (rb + 0.0015, 0.02),
-            (rb, 0.022), (rb, Lb), (0.95 * rh, Lb + 0.025), (0.0, Lb + 0.025)]
+    prof = [
+        (0.0, 0.0),
+        (rb * 0.9, 0.0),
+        (rb + 0.0015, 0.003),
+        (rb + 0.0015, 0.02),
+        (rb, 0.022),
+        (rb, Lb),
+        (0.95 * rh, Lb + 0.025),
+        (0.0, Lb + 0.025),
+    ]
     body = _revolve(prof, "x", seg)
     x0 = Lb + 0.02
     head = _cyl(rh / math.cos(math.pi / 8), x0, x0 + lh, "x", 8)  # a flat faces -z
@@ -713,17 +774,22 @@ def _drill(p, res):
     seg = _seg(48, res)
     zc = bz + hh + 0.6 * rb
     xb = 0.0  # rear of the motor housing
-    body = _union(_cyl(rb, xb, xb + Lb, "x", seg, at=(0.0, zc)),
-                  _sphere(1.0, (xb + 0.01, 0.0, zc), seg, (0.02, rb, rb)))
+    body = _union(
+        _cyl(rb, xb, xb + Lb, "x", seg, at=(0.0, zc)), _sphere(1.0, (xb + 0.01, 0.0, zc), seg, (0.02, rb, rb))
+    )
     gear = _cyl(rb * 0.85, xb + Lb - 0.002, xb + Lb + 0.03, "x", seg, r1=rb * 0.7, at=(0.0, zc))
-    chuck = _union(_cyl(0.019, xb + Lb + 0.028, xb + Lb + 0.065, "x", seg, at=(0.0, zc)),
-                   _cyl(0.019, xb + Lb + 0.065, xb + Lb + 0.078, "x", seg, r1=0.008, at=(0.0, zc)))
+    chuck = _union(
+        _cyl(0.019, xb + Lb + 0.028, xb + Lb + 0.065, "x", seg, at=(0.0, zc)),
+        _cyl(0.019, xb + Lb + 0.065, xb + Lb + 0.078, "x", seg, r1=0.008, at=(0.0, zc)),
+    )
     gx = xb + 0.35 * Lb  # grip top centre, behind the middle of the housing
-    grip = _hull(*[_place(_M.cylinder(0.004, 1.0, 1.0, _seg(32, res)).scale((hx / 2, hy / 2, 1.0)),
-                          None, (gx - dx, 0.0, z)) for dx, z in ((0.0, zc - 0.02),
-                                                                  (0.012, bz - 0.012))])
-    trigger = _rounded_box((0.02, 0.012, 0.03), 0.004, (gx + hx / 2, 0.0, zc - rb - 0.012),
-                           _seg(12, res))
+    grip = _hull(
+        *[
+            _place(_M.cylinder(0.004, 1.0, 1.0, _seg(32, res)).scale((hx / 2, hy / 2, 1.0)), None, (gx - dx, 0.0, z))
+            for dx, z in ((0.0, zc - 0.02), (0.012, bz - 0.012))
+        ]
+    )
+    trigger = _rounded_box((0.02, 0.012, 0.03), 0.004, (gx + hx / 2, 0.0, zc - rb - 0.012), _seg(12, res))
     upper = _union(body, gear, chuck, grip, trigger)
     # Centre the battery under the upper part's centre of mass (so the drill
     # stands), as far as the grip allows.
@@ -744,20 +810,24 @@ def _detergent_bottle(p, res):
     body = _hull(_extrude(inset, 0.0, 0.001, "z"), _extrude(base, 0.006, h, "z"))
     rn = p["neck_radius"]
     xn = w / 2 - rn - 0.012
-    shoulder = _hull(_extrude(base, h - 0.001, h, "z"),
-                     _cyl(rn, h + 0.035, h + 0.037, "z", seg, at=(xn, 0.0)))
+    shoulder = _hull(_extrude(base, h - 0.001, h, "z"), _cyl(rn, h + 0.035, h + 0.037, "z", seg, at=(xn, 0.0)))
     neck = _cyl(rn, h + 0.03, h + 0.045, "z", seg, at=(xn, 0.0))
     cap = _cyl(rn + 0.003, h + 0.043, h + 0.043 + p["cap_height"], "z", seg, at=(xn, 0.0))
     tb, gap = 0.024, 0.028
     z_lo, z_hi = 0.42 * h, h + 0.018
-    outer = [(-w / 2 - gap - tb, z_lo), (-w / 2 + 0.02, z_lo), (-w / 2 + 0.02, z_hi),
-             (-w / 2 - gap - tb, z_hi)]
-    inner = [(-w / 2 - gap, z_lo + tb), (-w / 2 + 0.01, z_lo + tb), (-w / 2 + 0.01, z_hi - tb),
-             (-w / 2 - gap, z_hi - tb)]
+    outer = [(-w / 2 - gap - tb, z_lo), (-w / 2 + 0.02, z_lo), (-w / 2 + 0.02, z_hi), (-w / 2 - gap - tb, z_hi)]
+    inner = [
+        (-w / 2 - gap, z_lo + tb),
+        (-w / 2 + 0.01, z_lo + tb),
+        (-w / 2 + 0.01, z_hi - tb),
+        (-w / 2 - gap, z_hi - tb),
+    ]
     ring_cs = _rounded2d(outer, 0.011, seg) - _rounded2d(inner, 0.006, seg)
     # the ring is drawn in (x, z) and extruded along y: map (u, v, w) = (x, z, y)
-    ring = _place(ring_cs.extrude(0.03).translate((0.0, 0.0, -0.015)),
-                  np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]))
+    ring = _place(
+        ring_cs.extrude(0.03).translate((0.0, 0.0, -0.015)),
+        np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
+    )
     return _union(body, shoulder, neck, cap, ring)
 
 
@@ -780,8 +850,7 @@ def _mug(p, res):
     """Coffee mug with a D-shaped handle on +x, standing."""
     R, H, wall, bot = p["radius"], p["height"], p["wall"], p["bottom"]
     seg = _seg(64, res)
-    prof = [(0.0, 0.0), (R - 0.003, 0.0), (R, 0.003), (R, H), (R - wall, H), (R - wall, bot),
-            (0.0, bot)]
+    prof = [(0.0, 0.0), (R - 0.003, 0.0), (R, 0.003), (R, H), (R - wall, H), (R - wall, bot), (0.0, bot)]
     cup = _revolve(prof, "z", seg)
     rt = p["handle_tube"]
     az, ax = 0.3 * H, p["handle_reach"]
@@ -842,6 +911,7 @@ def _sphere_solid(p, res):
 # Registry
 # ---------------------------------------------------------------------------
 
+
 @dataclasses.dataclass(frozen=True)
 class _Kind:
     name: str
@@ -859,79 +929,200 @@ def _k(name, category, build, rest="nearest", **params):
 
 _KIND_LIST = [
     # ---- tools -------------------------------------------------------------
-    _k("hammer", "tool", _hammer,
-       length=(0.30, 0.26, 0.36), head_length=(0.11, 0.095, 0.13), head_size=(0.026, 0.022, 0.03),
-       handle_width=(0.033, 0.028, 0.038), handle_thickness=(0.024, 0.021, 0.027),
-       face_radius=(0.0145, 0.012, 0.016), claw_slot=(0.009, 0.007, 0.011)),
-    _k("mallet", "tool", _mallet,
-       length=(0.30, 0.26, 0.36), head_radius=(0.035, 0.028, 0.042),
-       head_length=(0.12, 0.09, 0.14), handle_radius=(0.013, 0.011, 0.016)),
-    _k("screwdriver", "tool", _screwdriver,
-       handle_radius=(0.0145, 0.012, 0.018), handle_length=(0.10, 0.085, 0.12),
-       shaft_radius=(0.0035, 0.0025, 0.0045), shaft_length=(0.10, 0.075, 0.15),
-       flutes=(6, 5, 8)),
-    _k("wrench", "tool", _wrench,
-       length=(0.17, 0.13, 0.23), open_size=(0.017, 0.012, 0.022), ring_size=(0.017, 0.012, 0.022),
-       thickness=(0.007, 0.005, 0.009), shaft_width=(0.016, 0.013, 0.021)),
-    _k("pliers", "tool", _pliers,
-       length=(0.20, 0.16, 0.25), jaw_thickness=(0.010, 0.008, 0.012),
-       grip_radius=(0.0085, 0.0075, 0.010), grip_spread=(0.05, 0.04, 0.065)),
-    _k("shovel", "tool", _shovel,
-       handle_length=(0.62, 0.5, 0.72), handle_radius=(0.017, 0.015, 0.019),
-       blade_length=(0.27, 0.23, 0.30), blade_width=(0.19, 0.16, 0.22),
-       blade_lift=(0.025, 0.015, 0.035)),
-    _k("trowel", "tool", _trowel,
-       handle_radius=(0.0155, 0.013, 0.018), handle_length=(0.12, 0.105, 0.135),
-       blade_length=(0.15, 0.13, 0.17), blade_width=(0.08, 0.065, 0.095),
-       crank=(0.025, 0.021, 0.03), blade_lift=(0.016, 0.01, 0.022)),
-    _k("spatula", "tool", _spatula,
-       handle_length=(0.14, 0.12, 0.16), handle_width=(0.025, 0.021, 0.03),
-       handle_thickness=(0.016, 0.013, 0.02), blade_length=(0.095, 0.08, 0.11),
-       blade_width=(0.075, 0.06, 0.09), crank=(0.022, 0.016, 0.028), slots=(4, 3, 5)),
-    _k("saw", "tool", _saw,
-       blade_length=(0.36, 0.30, 0.45), heel_height=(0.10, 0.09, 0.12),
-       tip_height=(0.05, 0.04, 0.06), tooth_pitch=(0.005, 0.004, 0.006),
-       handle_length=(0.13, 0.12, 0.14), handle_thickness=(0.024, 0.022, 0.027)),
-    _k("file", "tool", _file,
-       blade_length=(0.20, 0.15, 0.25), blade_width=(0.021, 0.016, 0.025),
-       blade_thickness=(0.005, 0.004, 0.006), handle_radius=(0.0135, 0.012, 0.016),
-       handle_length=(0.10, 0.09, 0.12)),
-    _k("chisel", "tool", _chisel,
-       blade_length=(0.11, 0.08, 0.13), blade_width=(0.019, 0.008, 0.032),
-       blade_thickness=(0.005, 0.004, 0.007), handle_radius=(0.0145, 0.013, 0.017),
-       handle_length=(0.11, 0.10, 0.13)),
-    _k("knife", "tool", _knife,
-       blade_length=(0.16, 0.10, 0.21), blade_height=(0.038, 0.022, 0.048),
-       blade_thickness=(0.002, 0.0015, 0.0025), handle_length=(0.115, 0.10, 0.13),
-       handle_width=(0.024, 0.02, 0.028), handle_thickness=(0.017, 0.014, 0.02)),
-    _k("flashlight", "tool", _flashlight,
-       body_radius=(0.016, 0.013, 0.02), body_length=(0.14, 0.10, 0.18),
-       head_radius=(0.024, 0.02, 0.03), head_length=(0.04, 0.03, 0.05)),
-    _k("drill", "tool", _drill,
-       body_radius=(0.034, 0.03, 0.038), body_length=(0.17, 0.15, 0.19),
-       grip_depth=(0.05, 0.045, 0.056), grip_width=(0.034, 0.03, 0.038),
-       grip_height=(0.10, 0.09, 0.12), battery_length=(0.11, 0.10, 0.12),
-       battery_width=(0.08, 0.075, 0.085), battery_height=(0.06, 0.05, 0.075)),
+    _k(
+        "hammer",
+        "tool",
+        _hammer,
+        length=(0.30, 0.26, 0.36),
+        head_length=(0.11, 0.095, 0.13),
+        head_size=(0.026, 0.022, 0.03),
+        handle_width=(0.033, 0.028, 0.038),
+        handle_thickness=(0.024, 0.021, 0.027),
+        face_radius=(0.0145, 0.012, 0.016),
+        claw_slot=(0.009, 0.007, 0.011),
+    ),
+    _k(
+        "mallet",
+        "tool",
+        _mallet,
+        length=(0.30, 0.26, 0.36),
+        head_radius=(0.035, 0.028, 0.042),
+        head_length=(0.12, 0.09, 0.14),
+        handle_radius=(0.013, 0.011, 0.016),
+    ),
+    _k(
+        "screwdriver",
+        "tool",
+        _screwdriver,
+        handle_radius=(0.0145, 0.012, 0.018),
+        handle_length=(0.10, 0.085, 0.12),
+        shaft_radius=(0.0035, 0.0025, 0.0045),
+        shaft_length=(0.10, 0.075, 0.15),
+        flutes=(6, 5, 8),
+    ),
+    _k(
+        "wrench",
+        "tool",
+        _wrench,
+        length=(0.17, 0.13, 0.23),
+        open_size=(0.017, 0.012, 0.022),
+        ring_size=(0.017, 0.012, 0.022),
+        thickness=(0.007, 0.005, 0.009),
+        shaft_width=(0.016, 0.013, 0.021),
+    ),
+    _k(
+        "pliers",
+        "tool",
+        _pliers,
+        length=(0.20, 0.16, 0.25),
+        jaw_thickness=(0.010, 0.008, 0.012),
+        grip_radius=(0.0085, 0.0075, 0.010),
+        grip_spread=(0.05, 0.04, 0.065),
+    ),
+    _k(
+        "shovel",
+        "tool",
+        _shovel,
+        handle_length=(0.62, 0.5, 0.72),
+        handle_radius=(0.017, 0.015, 0.019),
+        blade_length=(0.27, 0.23, 0.30),
+        blade_width=(0.19, 0.16, 0.22),
+        blade_lift=(0.025, 0.015, 0.035),
+    ),
+    _k(
+        "trowel",
+        "tool",
+        _trowel,
+        handle_radius=(0.0155, 0.013, 0.018),
+        handle_length=(0.12, 0.105, 0.135),
+        blade_length=(0.15, 0.13, 0.17),
+        blade_width=(0.08, 0.065, 0.095),
+        crank=(0.025, 0.021, 0.03),
+        blade_lift=(0.016, 0.01, 0.022),
+    ),
+    _k(
+        "spatula",
+        "tool",
+        _spatula,
+        handle_length=(0.14, 0.12, 0.16),
+        handle_width=(0.025, 0.021, 0.03),
+        handle_thickness=(0.016, 0.013, 0.02),
+        blade_length=(0.095, 0.08, 0.11),
+        blade_width=(0.075, 0.06, 0.09),
+        crank=(0.022, 0.016, 0.028),
+        slots=(4, 3, 5),
+    ),
+    _k(
+        "saw",
+        "tool",
+        _saw,
+        blade_length=(0.36, 0.30, 0.45),
+        heel_height=(0.10, 0.09, 0.12),
+        tip_height=(0.05, 0.04, 0.06),
+        tooth_pitch=(0.005, 0.004, 0.006),
+        handle_length=(0.13, 0.12, 0.14),
+        handle_thickness=(0.024, 0.022, 0.027),
+    ),
+    _k(
+        "file",
+        "tool",
+        _file,
+        blade_length=(0.20, 0.15, 0.25),
+        blade_width=(0.021, 0.016, 0.025),
+        blade_thickness=(0.005, 0.004, 0.006),
+        handle_radius=(0.0135, 0.012, 0.016),
+        handle_length=(0.10, 0.09, 0.12),
+    ),
+    _k(
+        "chisel",
+        "tool",
+        _chisel,
+        blade_length=(0.11, 0.08, 0.13),
+        blade_width=(0.019, 0.008, 0.032),
+        blade_thickness=(0.005, 0.004, 0.007),
+        handle_radius=(0.0145, 0.013, 0.017),
+        handle_length=(0.11, 0.10, 0.13),
+    ),
+    _k(
+        "knife",
+        "tool",
+        _knife,
+        blade_length=(0.16, 0.10, 0.21),
+        blade_height=(0.038, 0.022, 0.048),
+        blade_thickness=(0.002, 0.0015, 0.0025),
+        handle_length=(0.115, 0.10, 0.13),
+        handle_width=(0.024, 0.02, 0.028),
+        handle_thickness=(0.017, 0.014, 0.02),
+    ),
+    _k(
+        "flashlight",
+        "tool",
+        _flashlight,
+        body_radius=(0.016, 0.013, 0.02),
+        body_length=(0.14, 0.10, 0.18),
+        head_radius=(0.024, 0.02, 0.03),
+        head_length=(0.04, 0.03, 0.05),
+    ),
+    _k(
+        "drill",
+        "tool",
+        _drill,
+        body_radius=(0.034, 0.03, 0.038),
+        body_length=(0.17, 0.15, 0.19),
+        grip_depth=(0.05, 0.045, 0.056),
+        grip_width=(0.034, 0.03, 0.038),
+        grip_height=(0.10, 0.09, 0.12),
+        battery_length=(0.11, 0.10, 0.12),
+        battery_width=(0.08, 0.075, 0.085),
+        battery_height=(0.06, 0.05, 0.075),
+    ),
     # ---- household ---------------------------------------------------------
-    _k("detergent_bottle", "household", _detergent_bottle,
-       width=(0.12, 0.10, 0.14), depth=(0.075, 0.06, 0.085), height=(0.22, 0.18, 0.26),
-       corner_radius=(0.018, 0.014, 0.024), neck_radius=(0.02, 0.018, 0.023),
-       cap_height=(0.03, 0.025, 0.04)),
-    _k("drink_carton", "household", _drink_carton,
-       width=(0.07, 0.06, 0.095), depth=(0.07, 0.06, 0.095), height=(0.195, 0.11, 0.22),
-       gable_height=(0.03, 0.022, 0.038), spout=(1, 0, 1)),
-    _k("mug", "household", _mug,
-       radius=(0.04, 0.036, 0.046), height=(0.10, 0.085, 0.115), wall=(0.005, 0.004, 0.006),
-       bottom=(0.007, 0.006, 0.009), handle_tube=(0.007, 0.006, 0.008),
-       handle_reach=(0.022, 0.02, 0.026)),
+    _k(
+        "detergent_bottle",
+        "household",
+        _detergent_bottle,
+        width=(0.12, 0.10, 0.14),
+        depth=(0.075, 0.06, 0.085),
+        height=(0.22, 0.18, 0.26),
+        corner_radius=(0.018, 0.014, 0.024),
+        neck_radius=(0.02, 0.018, 0.023),
+        cap_height=(0.03, 0.025, 0.04),
+    ),
+    _k(
+        "drink_carton",
+        "household",
+        _drink_carton,
+        width=(0.07, 0.06, 0.095),
+        depth=(0.07, 0.06, 0.095),
+        height=(0.195, 0.11, 0.22),
+        gable_height=(0.03, 0.022, 0.038),
+        spout=(1, 0, 1),
+    ),
+    _k(
+        "mug",
+        "household",
+        _mug,
+        radius=(0.04, 0.036, 0.046),
+        height=(0.10, 0.085, 0.115),
+        wall=(0.005, 0.004, 0.006),
+        bottom=(0.007, 0.006, 0.009),
+        handle_tube=(0.007, 0.006, 0.008),
+        handle_reach=(0.022, 0.02, 0.026),
+    ),
     # ---- solids ------------------------------------------------------------
-    _k("rock", "solid", _rock,
-       size_x=(0.09, 0.06, 0.12), size_y=(0.07, 0.05, 0.09), size_z=(0.05, 0.035, 0.065),
-       roughness=(0.12, 0.06, 0.18), fractures=(3, 1, 5), shape_seed=(0, 0, 2**31 - 1)),
-    _k("box", "solid", _box_solid,
-       size_x=(0.10, 0.06, 0.14), size_y=(0.07, 0.04, 0.09), size_z=(0.05, 0.03, 0.06)),
-    _k("cylinder", "solid", _cylinder_solid,
-       radius=(0.033, 0.025, 0.045), height=(0.12, 0.07, 0.16)),
+    _k(
+        "rock",
+        "solid",
+        _rock,
+        size_x=(0.09, 0.06, 0.12),
+        size_y=(0.07, 0.05, 0.09),
+        size_z=(0.05, 0.035, 0.065),
+        roughness=(0.12, 0.06, 0.18),
+        fractures=(3, 1, 5),
+        shape_seed=(0, 0, 2**31 - 1),
+    ),
+    _k("box", "solid", _box_solid, size_x=(0.10, 0.06, 0.14), size_y=(0.07, 0.04, 0.09), size_z=(0.05, 0.03, 0.06)),
+    _k("cylinder", "solid", _cylinder_solid, radius=(0.033, 0.025, 0.045), height=(0.12, 0.07, 0.16)),
     _k("sphere", "solid", _sphere_solid, rest="stable", radius=(0.04, 0.025, 0.06)),
 ]
 
@@ -941,8 +1132,7 @@ TOOL_KINDS: tuple[str, ...] = tuple(k.name for k in _KIND_LIST if k.category == 
 HOUSEHOLD_KINDS: tuple[str, ...] = tuple(k.name for k in _KIND_LIST if k.category == "household")
 SOLID_KINDS: tuple[str, ...] = tuple(k.name for k in _KIND_LIST if k.category == "solid")
 #: The quick-demo set returned by :func:`default_objects`.
-DEFAULT_OBJECTS: tuple[str, ...] = ("hammer", "screwdriver", "mug", "drill",
-                                    "detergent_bottle", "drink_carton")
+DEFAULT_OBJECTS: tuple[str, ...] = ("hammer", "screwdriver", "mug", "drill", "detergent_bottle", "drink_carton")
 
 _VARIANT_RE = re.compile(r"^(?P<kind>[a-z_]+?)_(?P<index>\d+)$")
 
@@ -970,19 +1160,24 @@ def _sample_params(kind: _Kind, seed: int | None, index: int) -> dict:
 
 
 @functools.lru_cache(maxsize=256)
-def _build_cached(kind_name: str, seed, index: int, resolution: float, subdivide: int,
-                  min_faces: int):
+def _build_cached(kind_name: str, seed, index: int, resolution: float, subdivide: int, min_faces: int):
     kind = KINDS[kind_name]
     params = _sample_params(kind, seed, index)
     mesh, tilt, margin = _finish(kind.build(params, resolution), subdivide, kind.rest, min_faces)
-    info = dict(params, kind=kind_name, seed=seed, index=index,
-                rest_tilt_deg=tilt, rest_margin_m=margin)
+    info = dict(params, kind=kind_name, seed=seed, index=index, rest_tilt_deg=tilt, rest_margin_m=margin)
     return mesh, info
 
 
-def make(kind: str, seed: int | None = None, index: int = 0, *, name: str | None = None,
-         resolution: float = 1.0, subdivide: int = 0,
-         min_faces: int = DEFAULT_MIN_FACES) -> BuiltinObject:
+def make(
+    kind: str,
+    seed: int | None = None,
+    index: int = 0,
+    *,
+    name: str | None = None,
+    resolution: float = 1.0,
+    subdivide: int = 0,
+    min_faces: int = DEFAULT_MIN_FACES,
+) -> BuiltinObject:
     """Build one object of a given kind.
 
     Parameters
@@ -1029,12 +1224,10 @@ def make(kind: str, seed: int | None = None, index: int = 0, *, name: str | None
         raise ValueError(f"min_faces must be >= 0, got {min_faces}")
     seed = None if seed is None else int(seed)
     index = 0 if seed is None else int(index)
-    mesh, info = _build_cached(k.name, seed, index, float(resolution), int(subdivide),
-                               int(min_faces))
+    mesh, info = _build_cached(k.name, seed, index, float(resolution), int(subdivide), int(min_faces))
     if name is None:
         name = k.name if seed is None else f"{k.name}_{index:03d}"
-    return BuiltinObject(name=name, mesh=mesh.copy(), up=np.array(UP), category=k.category,
-                         params=dict(info))
+    return BuiltinObject(name=name, mesh=mesh.copy(), up=np.array(UP), category=k.category, params=dict(info))
 
 
 def names(category: str | None = None) -> list[str]:
@@ -1054,8 +1247,14 @@ def names(category: str | None = None) -> list[str]:
     return [k.name for k in _KIND_LIST if category is None or k.category == category]
 
 
-def get(name: str, seed: int | None = None, *, resolution: float = 1.0,
-        subdivide: int = 0, min_faces: int = DEFAULT_MIN_FACES) -> BuiltinObject:
+def get(
+    name: str,
+    seed: int | None = None,
+    *,
+    resolution: float = 1.0,
+    subdivide: int = 0,
+    min_faces: int = DEFAULT_MIN_FACES,
+) -> BuiltinObject:
     """Look an object up by name.
 
     Parameters
@@ -1084,8 +1283,9 @@ def get(name: str, seed: int | None = None, *, resolution: float = 1.0,
         return make(name, seed, 0, **opts)
     m = _VARIANT_RE.match(name)
     if m is None or m.group("kind") not in KINDS:
-        raise ValueError(f"unknown object {name!r}; expected a kind ({', '.join(KINDS)}) "
-                         "or a variant name like 'hammer_003'")
+        raise ValueError(
+            f"unknown object {name!r}; expected a kind ({', '.join(KINDS)}) or a variant name like 'hammer_003'"
+        )
     return make(m.group("kind"), 0 if seed is None else seed, int(m.group("index")), **opts)
 
 

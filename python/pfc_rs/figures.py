@@ -58,8 +58,15 @@ def fig4(results: pl.DataFrame, path, high_epsilon: float = analysis.HIGH_EPSILO
         ax.scatter(d["planned_epsilon"], d["p_fc"], s=22, color=cmap(i % cmap.N), label=o if len(objs) <= 12 else None)
     e = df.join(best.select("object", pl.col("best_by_epsilon").alias("grasp_id")), on=["object", "grasp_id"])
     b = df.join(best.select("object", pl.col("best_by_pfc").alias("grasp_id")), on=["object", "grasp_id"])
-    ax.scatter(e["planned_epsilon"], e["p_fc"], s=90, facecolors="none", edgecolors="k", linewidths=1.0,
-               label="best by epsilon")
+    ax.scatter(
+        e["planned_epsilon"],
+        e["p_fc"],
+        s=90,
+        facecolors="none",
+        edgecolors="k",
+        linewidths=1.0,
+        label="best by epsilon",
+    )
     ax.scatter(b["planned_epsilon"], b["p_fc"], s=60, marker="*", color="k", label="best by P(fc)")
     ax.axvline(high_epsilon, color="0.6", ls="--", lw=0.8)
     ax.set_xlabel("planned epsilon (GWS, L1)")
@@ -71,7 +78,9 @@ def fig4(results: pl.DataFrame, path, high_epsilon: float = analysis.HIGH_EPSILO
     return _save(fig, path)
 
 
-def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=(-20.0, -10.0, 0.0, 10.0, 20.0)) -> Path:
+def fc_maps(
+    poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=(-20.0, -10.0, 0.0, 10.0, 20.0)
+) -> Path:
     """Force closure over (dx, dy) at the theta slices nearest ``thetas_deg`` (green: force
     closure, red: not, white: no pose evaluated there; a legend says so), and P(fc) against
     theta, for one grasp of a grid run."""
@@ -83,8 +92,13 @@ def fc_maps(poses: pl.DataFrame | pl.LazyFrame, grasp_id: Any, path, thetas_deg=
     slices = list(dict.fromkeys(float(have[np.argmin(np.abs(have - t))]) for t in thetas_deg))
     xs = np.unique(d["dx_mm"].to_numpy())
     ys = np.unique(d["dy_mm"].to_numpy())
-    fig, axes = plt.subplots(1, len(slices) + 1, figsize=(2.6 * (len(slices) + 1) + 0.6, 2.9), layout="constrained",
-                             gridspec_kw={"width_ratios": [1] * len(slices) + [1.4]})
+    fig, axes = plt.subplots(
+        1,
+        len(slices) + 1,
+        figsize=(2.6 * (len(slices) + 1) + 0.6, 2.9),
+        layout="constrained",
+        gridspec_kw={"width_ratios": [1] * len(slices) + [1.4]},
+    )
     from matplotlib.colors import ListedColormap
 
     colours = {"force closure": "#5cb85c", "not force closure": "#d9534f"}
@@ -141,15 +155,25 @@ def _shaded(mesh, rgba) -> np.ndarray:
 def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    ax.add_collection3d(Poly3DCollection(obj_mesh.vertices[obj_mesh.faces], facecolors=_shaded(obj_mesh, (0.56, 0.70, 0.85, 0.6)),
-                                         edgecolors="none"))
+    ax.add_collection3d(
+        Poly3DCollection(
+            obj_mesh.vertices[obj_mesh.faces], facecolors=_shaded(obj_mesh, (0.56, 0.70, 0.85, 0.6)), edgecolors="none"
+        )
+    )
     if hand_mesh is not None and len(hand_mesh.faces):
-        ax.add_collection3d(Poly3DCollection(hand_mesh.vertices[hand_mesh.faces], facecolors=_shaded(hand_mesh, (0.7, 0.7, 0.7, 0.9)),
-                                             edgecolors="none"))
+        ax.add_collection3d(
+            Poly3DCollection(
+                hand_mesh.vertices[hand_mesh.faces],
+                facecolors=_shaded(hand_mesh, (0.7, 0.7, 0.7, 0.9)),
+                edgecolors="none",
+            )
+        )
     pts = np.asarray(contacts, dtype=np.float64).reshape(-1, 3)
     if len(pts):
         ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], color="red", s=45, depthshade=False, zorder=10)
-    allv = np.vstack([obj_mesh.vertices] + ([hand_mesh.vertices] if hand_mesh is not None and len(hand_mesh.vertices) else []))
+    allv = np.vstack(
+        [obj_mesh.vertices] + ([hand_mesh.vertices] if hand_mesh is not None and len(hand_mesh.vertices) else [])
+    )
     c = 0.5 * (allv.min(0) + allv.max(0))
     r = 0.5 * float((allv.max(0) - allv.min(0)).max())
     ax.set_xlim(c[0] - r, c[0] + r)
@@ -160,7 +184,7 @@ def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str) -> None:
     ax.set_axis_off()
 
 
-def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.0))) -> Path:
+def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.0))) -> Path:  # noqa: B008
     """The paper's Fig. 1 for a grasp-database record: the grasp as planned (left) and after
     the object pose error ``perturbation`` = (dx_m, dy_m, dtheta_rad) (right), object frame,
     contacts in red, epsilon and force closure in the titles."""
@@ -169,7 +193,11 @@ def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.
         r = simulate(hand, obj, grasp, p)
         hm = hand.hand_mesh(joints=r.joints, palm_pose=r.palm_pose) if r.palm_pose is not None else None
         ax = fig.add_subplot(1, 2, k, projection="3d")
-        head = "planned" if k == 1 else f"dx {p[0] * 1e3:+.0f} mm, dy {p[1] * 1e3:+.0f} mm, theta {np.degrees(p[2]):+.0f} deg"
+        head = (
+            "planned"
+            if k == 1
+            else f"dx {p[0] * 1e3:+.0f} mm, dy {p[1] * 1e3:+.0f} mm, theta {np.degrees(p[2]):+.0f} deg"
+        )
         verdict = "force closure" if r.force_closure else "NOT force closure"
         eps = "" if not np.isfinite(r.epsilon) else f", eps {r.epsilon:.3f}"
         _draw_scene(ax, obj.mesh, hm, r.contacts["points"], f"{head}\n{r.status}: {verdict}{eps}")
@@ -236,25 +264,40 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
     renderer: no network access needed to open it."""
     r = simulate(hand, obj, grasp, perturbation)
     om = obj.mesh
-    meshes = [{"v": np.round(om.vertices, 5).ravel().tolist(), "f": om.faces.ravel().tolist(), "color": [120, 160, 210, 0.9]}]
+    meshes = [
+        {"v": np.round(om.vertices, 5).ravel().tolist(), "f": om.faces.ravel().tolist(), "color": [120, 160, 210, 0.9]}
+    ]
     allv = [om.vertices]
     if r.palm_pose is not None:
         hm = hand.hand_mesh(joints=r.joints, palm_pose=r.palm_pose)
-        meshes.append({"v": np.round(hm.vertices, 5).ravel().tolist(), "f": hm.faces.ravel().tolist(), "color": [170, 170, 170, 1.0]})
+        meshes.append(
+            {
+                "v": np.round(hm.vertices, 5).ravel().tolist(),
+                "f": hm.faces.ravel().tolist(),
+                "color": [170, 170, 170, 1.0],
+            }
+        )
         allv.append(hm.vertices)
     allv = np.vstack(allv)
     c = 0.5 * (allv.min(0) + allv.max(0))
     rad = 0.5 * float(np.linalg.norm(allv.max(0) - allv.min(0)))
     pts = np.asarray(r.contacts["points"], dtype=np.float64).reshape(-1, 3)
     nrm = np.asarray(r.contacts["normals"], dtype=np.float64).reshape(-1, 3)
-    data = {"meshes": meshes, "c": c.tolist(), "r": rad, "points": pts.tolist(),
-            "lines": _cone_lines(pts, nrm, mu, 0.015)}
+    data = {
+        "meshes": meshes,
+        "c": c.tolist(),
+        "r": rad,
+        "points": pts.tolist(),
+        "lines": _cone_lines(pts, nrm, mu, 0.015),
+    }
     title = f"{grasp.grasp_id}: {r.status}, {'force closure' if r.force_closure else 'not force closure'}"
-    html = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title></head><body style='font-family:sans-serif'>"
-            f"<h3>{title}</h3><p>Object blue, hand grey, contacts red, friction cones orange (mu {mu:g}). "
-            "Drag to rotate, mouse wheel to zoom.</p><canvas id='view' width='800' height='600' style='border:1px solid #ccc'></canvas>"
-            f"<script type='application/json' id='scene-data'>{json.dumps(data, separators=(',', ':'))}</script>"
-            f"<script>{_VIEWER_JS}</script></body></html>")
+    html = (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title></head><body style='font-family:sans-serif'>"
+        f"<h3>{title}</h3><p>Object blue, hand grey, contacts red, friction cones orange (mu {mu:g}). "
+        "Drag to rotate, mouse wheel to zoom.</p><canvas id='view' width='800' height='600' style='border:1px solid #ccc'></canvas>"
+        f"<script type='application/json' id='scene-data'>{json.dumps(data, separators=(',', ':'))}</script>"
+        f"<script>{_VIEWER_JS}</script></body></html>"
+    )
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(p.name + ".tmp")
@@ -274,7 +317,9 @@ def study_distributions(results: pl.DataFrame, path, high_epsilon: float = analy
     ax.hist(eps[np.isfinite(eps)], bins=30, color="#4c72b0")
     ax.axvline(high_epsilon, color="k", ls="--", lw=1)
     share = float(np.mean(eps < high_epsilon))
-    ax.set(xlabel="planned epsilon", ylabel="grasps", title=f"planned epsilon ({100 * share:.0f}% below {high_epsilon:g})")
+    ax.set(
+        xlabel="planned epsilon", ylabel="grasps", title=f"planned epsilon ({100 * share:.0f}% below {high_epsilon:g})"
+    )
     ax = axes[0, 1]
     ax.hist(df["p_fc"].to_numpy(), bins=np.linspace(0, 1, 21), color="#55a868")
     ax.set(xlabel="P(fc)", ylabel="grasps", title="P(fc)")
@@ -288,7 +333,10 @@ def study_distributions(results: pl.DataFrame, path, high_epsilon: float = analy
         ax.axis("off")
     ax = axes[1, 1]
     if "fingertip" in df.columns:
-        groups = [(lbl, df.filter(pl.col("fingertip") == t)["p_fc"].to_numpy()) for t, lbl in ((True, "fingertip"), (False, "non-fingertip"))]
+        groups = [
+            (lbl, df.filter(pl.col("fingertip") == t)["p_fc"].to_numpy())
+            for t, lbl in ((True, "fingertip"), (False, "non-fingertip"))
+        ]
         groups = [(lbl, v) for lbl, v in groups if len(v)]
         ax.boxplot([v for _, v in groups])
         ax.set_xticks(range(1, len(groups) + 1), [f"{lbl}\n(n={len(v)})" for lbl, v in groups])

@@ -145,11 +145,10 @@ FIELDS = (
     "energy",
     "metadata",
 )
-_REQUIRED = ("grasp_id", "object_id", "hand", "pregrasp_position_m",
-             "pregrasp_quaternion_wxyz", "pregrasp_dofs")
+_REQUIRED = ("grasp_id", "object_id", "hand", "pregrasp_position_m", "pregrasp_quaternion_wxyz", "pregrasp_dofs")
 
 
-def support_plane(grasp: "Grasp") -> tuple[np.ndarray, float] | None:
+def support_plane(grasp: Grasp) -> tuple[np.ndarray, float] | None:
     """The table a grasp was planned on: ``(up (3,) unit, offset_m)`` from its metadata
     (:data:`SUPPORT_PLANE_KEY`), or None when it was planned without one. Raises ValueError
     for a malformed entry."""
@@ -160,16 +159,20 @@ def support_plane(grasp: "Grasp") -> tuple[np.ndarray, float] | None:
         up = np.asarray(d["up"], dtype=np.float64).reshape(3)
         off = float(d["offset_m"])
     except (KeyError, TypeError, ValueError):
-        raise ValueError(f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] must be "
-                         f'{{"up": [x, y, z], "offset_m": h}}, got {d!r}') from None
+        raise ValueError(
+            f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] must be "
+            f'{{"up": [x, y, z], "offset_m": h}}, got {d!r}'
+        ) from None
     n = float(np.linalg.norm(up))
     if not (np.isfinite(up).all() and math.isfinite(off) and abs(n - 1.0) < 1e-9):
-        raise ValueError(f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] needs a unit up and a finite "
-                         f"offset_m, got {d!r}")
+        raise ValueError(
+            f"grasp {grasp.grasp_id!r}: metadata[{SUPPORT_PLANE_KEY!r}] needs a unit up and a finite "
+            f"offset_m, got {d!r}"
+        )
     return up, off
 
 
-def common_support_plane(grasps: Iterable["Grasp"], up=None) -> np.ndarray | None:
+def common_support_plane(grasps: Iterable[Grasp], up=None) -> np.ndarray | None:
     """The table normal shared by ``grasps`` (None when none of them records one); a
     ValueError when some record one and others not, when they differ, or when it is not
     ``up`` (the object's resting normal, when given): one object rests one way on one table."""
@@ -179,34 +182,44 @@ def common_support_plane(grasps: Iterable["Grasp"], up=None) -> np.ndarray | Non
         return None
     if len(have) != len(planes):
         without = next(gid for gid, p in planes if p is None)
-        raise ValueError(f"grasps {have[0][0]!r} and {without!r} of one object were planned with and without a table: "
-                         "evaluate them separately")
+        raise ValueError(
+            f"grasps {have[0][0]!r} and {without!r} of one object were planned with and without a table: "
+            "evaluate them separately"
+        )
     u0 = have[0][1][0]
     for gid, (u, _) in have[1:]:
         if not np.allclose(u, u0, rtol=0, atol=1e-9):
-            raise ValueError(f"grasps {have[0][0]!r} and {gid!r} of one object were planned on different tables "
-                             f"(up {u0.tolist()} and {u.tolist()})")
+            raise ValueError(
+                f"grasps {have[0][0]!r} and {gid!r} of one object were planned on different tables "
+                f"(up {u0.tolist()} and {u.tolist()})"
+            )
     if up is not None:
         w = np.asarray(up, dtype=np.float64).reshape(3)
         w = w / np.linalg.norm(w)
         if not np.allclose(w, u0, rtol=0, atol=1e-9):
-            raise ValueError(f"grasp {have[0][0]!r} was planned on a table with up {u0.tolist()}, but the object rests "
-                             f"with up {w.tolist()} here (give the same --up as when planning)")
+            raise ValueError(
+                f"grasp {have[0][0]!r} was planned on a table with up {u0.tolist()}, but the object rests "
+                f"with up {w.tolist()} here (give the same --up as when planning)"
+            )
     return u0
 
 
-def hand_mismatch(grasp: "Grasp", hand) -> str | None:
+def hand_mismatch(grasp: Grasp, hand) -> str | None:
     """Why ``grasp`` was not planned with ``hand`` (a ``pipeline.Hand``), or None: its
     ``hand`` name differs from the hand's record name, or its stored hand SHA-256 differs
     from the hand model's. Records without a hash (older databases, imports) are checked by
     name only."""
     if grasp.hand != hand.record_name:
-        return (f"grasp {grasp.grasp_id!r} was planned with hand {grasp.hand!r}, not {hand.record_name!r} "
-                "(give its hand file with --hand / hand=)")
+        return (
+            f"grasp {grasp.grasp_id!r} was planned with hand {grasp.hand!r}, not {hand.record_name!r} "
+            "(give its hand file with --hand / hand=)"
+        )
     sha = grasp.metadata.get(HAND_SHA256_KEY)
     if sha is not None and sha != hand.sha256:
-        return (f"grasp {grasp.grasp_id!r} was planned with another model of hand {grasp.hand!r} "
-                f"(SHA-256 {str(sha)[:12]}..., this one {hand.sha256[:12]}...)")
+        return (
+            f"grasp {grasp.grasp_id!r} was planned with another model of hand {grasp.hand!r} "
+            f"(SHA-256 {str(sha)[:12]}..., this one {hand.sha256[:12]}...)"
+        )
     return None
 
 
@@ -232,8 +245,9 @@ def _float(v: Any, field: str, where: str, label: str = "") -> float:
     return f
 
 
-def _floats(v: Any, field: str, where: str, n: int | None = None,
-            min_len: int = 0, label: str = "") -> tuple[float, ...]:
+def _floats(
+    v: Any, field: str, where: str, n: int | None = None, min_len: int = 0, label: str = ""
+) -> tuple[float, ...]:
     if isinstance(v, (str, bytes, Mapping)) or not isinstance(v, (Sequence, np.ndarray)):
         raise _err(field, f"{label}expected a list of numbers, got {type(v).__name__}", where)
     arr = list(v)
@@ -294,7 +308,7 @@ class Grasp:
     def __post_init__(self) -> None:
         self.validate()
 
-    def validate(self, row: int | None = None) -> "Grasp":
+    def validate(self, row: int | None = None) -> Grasp:
         """Check and normalise every field in place; return self.
 
         ``row`` only labels error messages (the Parquet row being read).
@@ -307,21 +321,20 @@ class Grasp:
         self.hand = _str(self.hand, "hand", w)
         self.source = _str(self.source, "source", w, allow_empty=True)
         self.pregrasp_position_m = _floats(self.pregrasp_position_m, "pregrasp_position_m", w, n=3)
-        self.pregrasp_quaternion_wxyz = _quat(self.pregrasp_quaternion_wxyz,
-                                              "pregrasp_quaternion_wxyz", w)
+        self.pregrasp_quaternion_wxyz = _quat(self.pregrasp_quaternion_wxyz, "pregrasp_quaternion_wxyz", w)
         ndof = _BARRETT_NDOF if self.hand == BARRETT else None
         self.pregrasp_dofs = _floats(self.pregrasp_dofs, "pregrasp_dofs", w, n=ndof, min_len=1)
         if self.final_dofs is not None:
-            self.final_dofs = _floats(self.final_dofs, "final_dofs", w,
-                                      n=len(self.pregrasp_dofs))
+            self.final_dofs = _floats(self.final_dofs, "final_dofs", w, n=len(self.pregrasp_dofs))
         if (self.final_position_m is None) != (self.final_quaternion_wxyz is None):
-            raise _err("final_position_m" if self.final_position_m is None
-                       else "final_quaternion_wxyz",
-                       "final_position_m and final_quaternion_wxyz must be given together", w)
+            raise _err(
+                "final_position_m" if self.final_position_m is None else "final_quaternion_wxyz",
+                "final_position_m and final_quaternion_wxyz must be given together",
+                w,
+            )
         if self.final_position_m is not None:
             self.final_position_m = _floats(self.final_position_m, "final_position_m", w, n=3)
-            self.final_quaternion_wxyz = _quat(self.final_quaternion_wxyz,
-                                               "final_quaternion_wxyz", w)
+            self.final_quaternion_wxyz = _quat(self.final_quaternion_wxyz, "final_quaternion_wxyz", w)
         if self.planned_contacts_m is not None:
             c = self.planned_contacts_m
             if isinstance(c, np.ndarray):
@@ -329,24 +342,25 @@ class Grasp:
             if isinstance(c, (str, bytes, Mapping)) or not isinstance(c, Sequence):
                 raise _err("planned_contacts_m", "expected a list of [x, y, z] points", w)
             self.planned_contacts_m = tuple(
-                _floats(p, "planned_contacts_m", w, n=3, label=f"contact {i}: ")
-                for i, p in enumerate(c))
+                _floats(p, "planned_contacts_m", w, n=3, label=f"contact {i}: ") for i, p in enumerate(c)
+            )
         if self.planned_contact_links is not None:
             links = self.planned_contact_links
-            if isinstance(links, (str, bytes, Mapping)) or not isinstance(
-                    links, (Sequence, np.ndarray)):
+            if isinstance(links, (str, bytes, Mapping)) or not isinstance(links, (Sequence, np.ndarray)):
                 raise _err("planned_contact_links", "expected a list of integers", w)
             out = []
             for i, k in enumerate(links):
                 if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
-                    raise _err("planned_contact_links",
-                               f"entry {i}: expected an integer, got {k!r}", w)
+                    raise _err("planned_contact_links", f"entry {i}: expected an integer, got {k!r}", w)
                 out.append(int(k))
             self.planned_contact_links = tuple(out)
             nc = None if self.planned_contacts_m is None else len(self.planned_contacts_m)
             if nc != len(out):
-                raise _err("planned_contact_links", "needs planned_contacts_m of the same "
-                           f"length ({len(out)} links, {nc} contacts)", w)
+                raise _err(
+                    "planned_contact_links",
+                    f"needs planned_contacts_m of the same length ({len(out)} links, {nc} contacts)",
+                    w,
+                )
         for f in ("planned_epsilon", "volume", "energy"):
             v = getattr(self, f)
             if v is not None:
@@ -354,8 +368,7 @@ class Grasp:
         if self.metadata is None:
             self.metadata = {}
         if not isinstance(self.metadata, Mapping):
-            raise _err("metadata", "expected a JSON object (dict), got "
-                       f"{type(self.metadata).__name__}", w)
+            raise _err("metadata", f"expected a JSON object (dict), got {type(self.metadata).__name__}", w)
         if any(not isinstance(k, str) for k in self.metadata):
             raise _err("metadata", "keys must be strings", w)
         try:
@@ -367,10 +380,21 @@ class Grasp:
 
     # -- the one grasp every call takes ------------------------------------------------
     @classmethod
-    def from_pose(cls, pose: Any = None, dofs: Any = (0.0, 0.0, 0.0, 0.0), *, position_m: Any = None,
-                  quaternion_wxyz: Any = None, hand: Any = BARRETT, grasp_id: str = "grasp",
-                  object_id: str = "object", final_dofs: Any = None, contacts_m: Any = None,
-                  contact_links: Any = None, **fields: Any) -> "Grasp":
+    def from_pose(
+        cls,
+        pose: Any = None,
+        dofs: Any = (0.0, 0.0, 0.0, 0.0),
+        *,
+        position_m: Any = None,
+        quaternion_wxyz: Any = None,
+        hand: Any = BARRETT,
+        grasp_id: str = "grasp",
+        object_id: str = "object",
+        final_dofs: Any = None,
+        contacts_m: Any = None,
+        contact_links: Any = None,
+        **fields: Any,
+    ) -> Grasp:
         """A grasp from a pre-grasp palm pose: ``pose`` (4x4, object frame, metres) or
         ``position_m`` (3,) + ``quaternion_wxyz`` (4,); ``dofs`` the pre-grasp DOFs (radians);
         ``hand`` a hand's record name or a :class:`pfc_rs.pipeline.Hand` (its
@@ -381,7 +405,9 @@ class Grasp:
                 raise ValueError("give pose (4x4) or position_m + quaternion_wxyz, not both")
             m = np.asarray(pose, dtype=np.float64)
             if m.shape != (4, 4) or not np.isfinite(m).all() or not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
-                raise ValueError(f"pose must be a finite 4x4 homogeneous matrix (last row 0 0 0 1), got shape {m.shape}")
+                raise ValueError(
+                    f"pose must be a finite 4x4 homogeneous matrix (last row 0 0 0 1), got shape {m.shape}"
+                )
             from pfc_rs.pipeline import quaternion_wxyz as rotation_quaternion
 
             try:
@@ -391,16 +417,24 @@ class Grasp:
             position_m = m[:3, 3]
         elif position_m is None or quaternion_wxyz is None:
             raise ValueError("a grasp needs pose (4x4) or position_m (3,) + quaternion_wxyz (w, x, y, z)")
+
         def listed(v: Any) -> Any:  # arrays as nested lists, shapes kept: validation names a wrong one
             return None if v is None else (v.tolist() if isinstance(v, np.ndarray) else v)
 
         if contacts_m is not None and np.size(contacts_m) == 0 and contact_links is None:
             contacts_m = None
-        return cls(grasp_id=grasp_id, object_id=object_id,
-                   hand=hand if isinstance(hand, str) else hand.record_name,
-                   pregrasp_position_m=listed(position_m), pregrasp_quaternion_wxyz=listed(quaternion_wxyz),
-                   pregrasp_dofs=listed(dofs), final_dofs=listed(final_dofs),
-                   planned_contacts_m=listed(contacts_m), planned_contact_links=listed(contact_links), **fields)
+        return cls(
+            grasp_id=grasp_id,
+            object_id=object_id,
+            hand=hand if isinstance(hand, str) else hand.record_name,
+            pregrasp_position_m=listed(position_m),
+            pregrasp_quaternion_wxyz=listed(quaternion_wxyz),
+            pregrasp_dofs=listed(dofs),
+            final_dofs=listed(final_dofs),
+            planned_contacts_m=listed(contacts_m),
+            planned_contact_links=listed(contact_links),
+            **fields,
+        )
 
     @property
     def pregrasp_pose(self) -> np.ndarray:
@@ -411,9 +445,11 @@ class Grasp:
 
     def to_core(self) -> dict[str, Any]:
         """The grasp as the Rust core reads it (every binding takes this one dict)."""
-        d: dict[str, Any] = {"position_m": list(self.pregrasp_position_m),
-                             "quaternion_wxyz": list(self.pregrasp_quaternion_wxyz),
-                             "pregrasp_dofs": list(self.pregrasp_dofs)}
+        d: dict[str, Any] = {
+            "position_m": list(self.pregrasp_position_m),
+            "quaternion_wxyz": list(self.pregrasp_quaternion_wxyz),
+            "pregrasp_dofs": list(self.pregrasp_dofs),
+        }
         if self.final_dofs is not None:
             d["final_dofs"] = list(self.final_dofs)
         if self.planned_contacts_m:
@@ -422,15 +458,17 @@ class Grasp:
                 d["contact_links"] = list(self.planned_contact_links)
         return d
 
-    def replace(self, **fields: Any) -> "Grasp":
+    def replace(self, **fields: Any) -> Grasp:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **fields)
 
     # -- conversions -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict of every field (lists for sequences, ``None`` for missing)."""
+
         def lst(v):
             return None if v is None else list(v)
+
         return {
             "grasp_id": self.grasp_id,
             "object_id": self.object_id,
@@ -442,7 +480,8 @@ class Grasp:
             "final_dofs": lst(self.final_dofs),
             "final_position_m": lst(self.final_position_m),
             "final_quaternion_wxyz": lst(self.final_quaternion_wxyz),
-            "planned_contacts_m": None if self.planned_contacts_m is None
+            "planned_contacts_m": None
+            if self.planned_contacts_m is None
             else [list(p) for p in self.planned_contacts_m],
             "planned_contact_links": lst(self.planned_contact_links),
             "planned_epsilon": self.planned_epsilon,
@@ -452,23 +491,23 @@ class Grasp:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], row: int | None = None) -> "Grasp":
+    def from_dict(cls, d: Mapping[str, Any], row: int | None = None) -> Grasp:
         """Build from a dict with the schema's keys; missing optional keys mean absent.
 
         Unknown keys are an error (a misspelt optional field would otherwise vanish), except
         ``schema_version`` which is checked. Raises ``ValueError`` naming the field.
         """
         if not isinstance(d, Mapping):
-            raise ValueError(f"grasp record{_where(None, row)}: expected a dict, "
-                             f"got {type(d).__name__}")
+            raise ValueError(f"grasp record{_where(None, row)}: expected a dict, got {type(d).__name__}")
         gid = d.get("grasp_id")
         w = _where(gid if isinstance(gid, str) else None, row)
         if "schema_version" in d:
             _check_version(d["schema_version"], f"grasp record{w}")
         unknown = sorted(set(d) - set(FIELDS) - {"schema_version"})
         if unknown:
-            raise ValueError(f"grasp record{w}: unknown field(s) {unknown}; "
-                             f"schema v{SCHEMA_VERSION} fields are {list(FIELDS)}")
+            raise ValueError(
+                f"grasp record{w}: unknown field(s) {unknown}; schema v{SCHEMA_VERSION} fields are {list(FIELDS)}"
+            )
         for f in _REQUIRED:
             if d.get(f) is None:
                 raise _err(f, "missing (required)", w)
@@ -494,8 +533,7 @@ def _check_version(v: Any, what: str) -> None:
     except (TypeError, ValueError):
         raise ValueError(f"{what}: schema_version {v!r} is not an integer") from None
     if iv != SCHEMA_VERSION:
-        raise ValueError(f"{what}: schema_version {iv} is not supported "
-                         f"(this pfc_rs reads version {SCHEMA_VERSION})")
+        raise ValueError(f"{what}: schema_version {iv} is not supported (this pfc_rs reads version {SCHEMA_VERSION})")
 
 
 # -- JSON -------------------------------------------------------------------------------
@@ -578,8 +616,7 @@ def write_database(path: str | os.PathLike, grasps: Iterable[Grasp]) -> None:
             raise ValueError(f"write_database: item {i} is {type(g).__name__}, not a Grasp")
         g.validate(row=i)
         if g.grasp_id in seen:
-            raise ValueError(f"write_database: duplicate grasp_id {g.grasp_id!r} "
-                             f"(rows {seen[g.grasp_id]} and {i})")
+            raise ValueError(f"write_database: duplicate grasp_id {g.grasp_id!r} (rows {seen[g.grasp_id]} and {i})")
         seen[g.grasp_id] = i
     df = _rows_to_frame(gs)
     kw: dict[str, Any] = {}
@@ -607,9 +644,13 @@ def read_database_frame(path: str | os.PathLike) -> pl.DataFrame:
     except OSError as e:
         raise ValueError(f"not a valid grasp database: {p}: {e.strerror or e}") from None
     if size < 12 or head != b"PAR1" or tail != b"PAR1":
-        why = ("empty file" if size == 0 else
-               "no Parquet header (not a Parquet file)" if head != b"PAR1" else
-               "no Parquet footer (truncated file?)")
+        why = (
+            "empty file"
+            if size == 0
+            else "no Parquet header (not a Parquet file)"
+            if head != b"PAR1"
+            else "no Parquet footer (truncated file?)"
+        )
         raise ValueError(f"not a valid grasp database: {p}: {why}")
     try:
         kv = pl.read_parquet_metadata(p) if hasattr(pl, "read_parquet_metadata") else {}
@@ -623,8 +664,7 @@ def read_database_frame(path: str | os.PathLike) -> pl.DataFrame:
         if name not in df.columns:
             raise ValueError(f"grasp database {p}: column {name!r} missing")
         if df.schema[name] != dtype:
-            raise ValueError(f"grasp database {p}: column {name!r} has type {df.schema[name]}, "
-                             f"expected {dtype}")
+            raise ValueError(f"grasp database {p}: column {name!r} has type {df.schema[name]}, expected {dtype}")
     extra = [c for c in df.columns if c not in schema]
     if extra:
         raise ValueError(f"grasp database {p}: unknown column(s) {extra}")
@@ -662,12 +702,12 @@ def frame_to_grasps(df: pl.DataFrame, what: str = "grasp database") -> list[Gras
             try:
                 r["metadata"] = json.loads(meta)
             except json.JSONDecodeError as e:
-                raise _err("metadata", f"column {_META_COL!r} is not valid JSON: {e}",
-                           _where(r.get("grasp_id"), i)) from None
+                raise _err(
+                    "metadata", f"column {_META_COL!r} is not valid JSON: {e}", _where(r.get("grasp_id"), i)
+                ) from None
         g = Grasp.from_dict(r, row=i)
         if g.grasp_id in seen:
-            raise ValueError(f"{what}: duplicate grasp_id "
-                             f"{g.grasp_id!r} (rows {seen[g.grasp_id]} and {i})")
+            raise ValueError(f"{what}: duplicate grasp_id {g.grasp_id!r} (rows {seen[g.grasp_id]} and {i})")
         seen[g.grasp_id] = i
         out.append(g)
     return out
@@ -703,8 +743,10 @@ def object_fingerprints(grasps: Iterable[Grasp]) -> dict[str, dict | None]:
         if g.object_id not in out:
             out[g.object_id], first[g.object_id] = fp, g.grasp_id
         elif (out[g.object_id] or {}).get("sha256") != (fp or {}).get("sha256"):
-            raise ValueError(f"object {g.object_id!r}: grasps {first[g.object_id]!r} and {g.grasp_id!r} were planned on "
-                             "different meshes (their object fingerprints differ); split the database by mesh")
+            raise ValueError(
+                f"object {g.object_id!r}: grasps {first[g.object_id]!r} and {g.grasp_id!r} were planned on "
+                "different meshes (their object fingerprints differ); split the database by mesh"
+            )
     return out
 
 

@@ -97,8 +97,7 @@ else:  # loaded by file path (tests without the compiled extension): load the si
     _gdb = sys.modules.get(GRASPDB_MODULE_NAME)
     if _gdb is None:
         _here = os.path.dirname(os.path.abspath(__file__))
-        _spec = importlib.util.spec_from_file_location(
-            GRASPDB_MODULE_NAME, os.path.join(_here, "graspdb.py"))
+        _spec = importlib.util.spec_from_file_location(GRASPDB_MODULE_NAME, os.path.join(_here, "graspdb.py"))
         _gdb = importlib.util.module_from_spec(_spec)
         sys.modules[GRASPDB_MODULE_NAME] = _gdb
         _spec.loader.exec_module(_gdb)  # type: ignore[union-attr]
@@ -142,17 +141,22 @@ _MM_PER_M = 1000.0
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _FULL_RE = re.compile(
     rf"^\s*\(\s*({_NUM})[\s,]+({_NUM})[\s,]+({_NUM})[\s,]+({_NUM})\s*\)"
-    rf"\s*\[\s*({_NUM})[\s,]+({_NUM})[\s,]+({_NUM})\s*\]\s*$")
+    rf"\s*\[\s*({_NUM})[\s,]+({_NUM})[\s,]+({_NUM})\s*\]\s*$"
+)
 
 
 # -- quaternion helpers (w, x, y, z) ---------------------------------------------------
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw])
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
 
 
 def _qconj(q: np.ndarray) -> np.ndarray:
@@ -167,8 +171,7 @@ def _unit(q: Sequence[float], what: str, tol: float = _EXT_QUAT_TOL) -> np.ndarr
     q = np.asarray(q, dtype=float)
     n = float(np.linalg.norm(q))
     if not np.all(np.isfinite(q)) or abs(n - 1.0) > tol:
-        raise ValueError(f"{what}: quaternion {q.tolist()} is not unit "
-                         f"(norm {n!r}, tolerance {tol})")
+        raise ValueError(f"{what}: quaternion {q.tolist()} is not unit (norm {n!r}, tolerance {tol})")
     return _renorm(q)
 
 
@@ -211,8 +214,7 @@ def _fmt(x: float) -> str:
 
 def format_full_transform(q_wxyz: Sequence[float], t: Sequence[float]) -> str:
     """Format ``(qw qx qy qz)[x y z]`` with explicit signs and round-trip precision."""
-    return ("(" + " ".join(_fmt(v) for v in q_wxyz) + ")["
-            + " ".join(_fmt(v) for v in t) + "]")
+    return "(" + " ".join(_fmt(v) for v in q_wxyz) + ")[" + " ".join(_fmt(v) for v in t) + "]"
 
 
 # -- world files -----------------------------------------------------------------------
@@ -232,8 +234,9 @@ def _element_pose(parent: ET.Element, what: str) -> tuple[np.ndarray, np.ndarray
         return np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
     kids = list(tr)
     if len(kids) != 1 or kids[0].tag != "fullTransform":
-        raise ValueError(f"{what}/transform: only a single <fullTransform> is supported "
-                         f"(found {[k.tag for k in kids]})")
+        raise ValueError(
+            f"{what}/transform: only a single <fullTransform> is supported (found {[k.tag for k in kids]})"
+        )
     q, t = parse_full_transform(_text(kids[0]) or "", f"{what}/transform/fullTransform")
     return _unit(q, f"{what}/transform/fullTransform"), t
 
@@ -257,8 +260,9 @@ def _parse_barrett_dofs(text: str, what: str) -> tuple[list[float], list[list[fl
         joints: list[float | None] = []
         for j in range(nj):
             if i >= len(tok) or tok[i] not in (0.0, 1.0):
-                raise ValueError(f"{what}: DOF {d} joint {j}: expected a break-away flag "
-                                 f"0 or 1 at position {i} in {text!r}")
+                raise ValueError(
+                    f"{what}: DOF {d} joint {j}: expected a break-away flag 0 or 1 at position {i} in {text!r}"
+                )
             flag = tok[i]
             i += 1
             if flag == 1.0:
@@ -270,14 +274,20 @@ def _parse_barrett_dofs(text: str, what: str) -> tuple[list[float], list[list[fl
                 joints.append(None)
         bway.append(joints)
     if i != len(tok):
-        raise ValueError(f"{what}: {len(tok) - i} unexpected trailing number(s) in {text!r} "
-                         "(a Barrett has 4 DOFs)")
+        raise ValueError(f"{what}: {len(tok) - i} unexpected trailing number(s) in {text!r} (a Barrett has 4 DOFs)")
     return vals, bway
 
 
-def read_world(path: str | os.PathLike, *, allow_other_hands: bool = False,
-               grasp_id: str | None = None, object_id: str | None = None,
-               source: str | None = None, body: int = 0, robot: int = 0) -> Grasp:
+def read_world(
+    path: str | os.PathLike,
+    *,
+    allow_other_hands: bool = False,
+    grasp_id: str | None = None,
+    object_id: str | None = None,
+    source: str | None = None,
+    body: int = 0,
+    robot: int = 0,
+) -> Grasp:
     """Read a GraspIt! world file into a :class:`Grasp` (pre-grasp = the saved hand state).
 
     The hand pose is taken relative to graspable body number ``body`` (GraspIt!'s hand
@@ -297,13 +307,11 @@ def read_world(path: str | os.PathLike, *, allow_other_hands: bool = False,
     except (ET.ParseError, OSError) as e:
         raise ValueError(f"not a valid GraspIt! world file: {p}: {e}") from None
     if root.tag != "world":
-        raise ValueError(f"not a valid GraspIt! world file: {p}: root element is "
-                         f"<{root.tag}>, expected <world>")
+        raise ValueError(f"not a valid GraspIt! world file: {p}: root element is <{root.tag}>, expected <world>")
     bodies = root.findall("graspableBody")
     robots = root.findall("robot")
     if len(bodies) <= body:
-        raise ValueError(f"{p}: <graspableBody> number {body} missing "
-                         f"(the world has {len(bodies)})")
+        raise ValueError(f"{p}: <graspableBody> number {body} missing (the world has {len(bodies)})")
     if len(robots) <= robot:
         raise ValueError(f"{p}: <robot> number {robot} missing (the world has {len(robots)})")
     b, r = bodies[body], robots[robot]
@@ -316,16 +324,20 @@ def read_world(path: str | os.PathLike, *, allow_other_hands: bool = False,
         raise ValueError(f"{rwhat}: <filename> missing or empty")
     barrett = is_barrett_robot_file(robot_file)
     if not barrett and not allow_other_hands:
-        raise ValueError(f"{rwhat}: robot file {robot_file!r} is not a Barrett hand "
-                         "(pfc_rs models the Barrett BH8-280; pass allow_other_hands=True, or "
-                         "--allow-other-hands to pfc import-graspit, to read it anyway)")
+        raise ValueError(
+            f"{rwhat}: robot file {robot_file!r} is not a Barrett hand "
+            "(pfc_rs models the Barrett BH8-280; pass allow_other_hands=True, or "
+            "--allow-other-hands to pfc import-graspit, to read it anyway)"
+        )
     dof_text = _text(r.find("dofValues"))
     if dof_text is None:
         raise ValueError(f"{rwhat}: <dofValues> missing")
-    meta: dict[str, Any] = {"graspit_world_file": os.path.basename(p),
-                            "graspit_object_file": obj_file,
-                            "graspit_robot_file": robot_file,
-                            "graspit_dof_values": dof_text}
+    meta: dict[str, Any] = {
+        "graspit_world_file": os.path.basename(p),
+        "graspit_object_file": obj_file,
+        "graspit_robot_file": robot_file,
+        "graspit_dof_values": dof_text,
+    }
     if barrett:
         dofs, bway = _parse_barrett_dofs(dof_text, f"{rwhat}/dofValues")
         if any(v is not None for js in bway for v in js):
@@ -366,8 +378,9 @@ def _dof_values_text(dofs: Sequence[float], barrett: bool) -> str:
     return " ".join(parts) + " "
 
 
-def graspit_dof_state(joints: Sequence[float], dofs: Sequence[float], hand_joints=None,
-                      breakaway_dofs=None) -> list[tuple[float, list[float | None]]]:
+def graspit_dof_state(
+    joints: Sequence[float], dofs: Sequence[float], hand_joints=None, breakaway_dofs=None
+) -> list[tuple[float, list[float | None]]]:
     """GraspIt!'s saved state of every DOF from final joint values (our core's, radians,
     global joint order): ``(value, [break-away value or None per joint of the DOF])``.
 
@@ -403,7 +416,9 @@ def _dof_state_text(state: list[tuple[float, list[float | None]]], breakaway_dof
     return " ".join(parts) + " "
 
 
-def graspit_joint_values(dofs: Sequence[float], breakaway: Sequence[Sequence[float | None]], hand_joints=None) -> list[float]:
+def graspit_joint_values(
+    dofs: Sequence[float], breakaway: Sequence[Sequence[float | None]], hand_joints=None
+) -> list[float]:
     """Joint values (radians, global order) of GraspIt!'s saved DOF state: a joint in
     break-away sits at ``ratio * its break-away value``, the others at ``ratio * DOF``
     (GraspIt!'s ``BreakAwayDOF::getJointValues``). The inverse of :func:`graspit_dof_state`."""
@@ -426,39 +441,53 @@ def _prismatic_dofs(hand: Any, n: int) -> list[bool]:
     return [("min_m" in d) for d in hand.to_dict()["dofs"]][:n] + [False] * max(0, n - len(hand.to_dict()["dofs"]))
 
 
-def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FILE, *,
-              state: str = "pregrasp",
-              object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
-              allow_other_hands: bool = False, camera: bool = True, hand: Any = None) -> str:
+def world_xml(
+    grasp: Grasp,
+    object_file: str,
+    robot_file: str = BARRETT_ROBOT_FILE,
+    *,
+    state: str = "pregrasp",
+    object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
+    allow_other_hands: bool = False,
+    camera: bool = True,
+    hand: Any = None,
+) -> str:
     """The GraspIt! world file text for one grasp (see :func:`write_world`)."""
     if state not in ("pregrasp", "final"):
         raise ValueError(f"state must be 'pregrasp' or 'final', got {state!r}")
     barrett = grasp.hand == BARRETT
     if not barrett and not allow_other_hands:
-        raise ValueError(f"grasp {grasp.grasp_id!r}: hand {grasp.hand!r} is not "
-                         f"{BARRETT!r}; pass allow_other_hands=True")
+        raise ValueError(
+            f"grasp {grasp.grasp_id!r}: hand {grasp.hand!r} is not {BARRETT!r}; pass allow_other_hands=True"
+        )
     if barrett and not is_barrett_robot_file(robot_file):
-        raise ValueError(f"robot_file {robot_file!r} is not a Barrett model, but grasp "
-                         f"{grasp.grasp_id!r} is for {BARRETT!r}")
+        raise ValueError(
+            f"robot_file {robot_file!r} is not a Barrett model, but grasp {grasp.grasp_id!r} is for {BARRETT!r}"
+        )
     dof_text = None
     if state == "final":
         if grasp.final_position_m is None or grasp.final_dofs is None:
-            raise ValueError(f"grasp {grasp.grasp_id!r}: state='final' needs final_dofs, "
-                             "final_position_m and final_quaternion_wxyz")
+            raise ValueError(
+                f"grasp {grasp.grasp_id!r}: state='final' needs final_dofs, final_position_m and final_quaternion_wxyz"
+            )
         pos, quat, dofs = grasp.final_position_m, grasp.final_quaternion_wxyz, grasp.final_dofs
         fj = grasp.metadata.get("final_joints")
         if fj is not None and (barrett or hand is not None):
             hj = None if hand is None else [(d, r) for d, r, *_ in hand._core.joints]
-            bd = None if hand is None else [any(b for dd, _, b, *_ in hand._core.joints if dd == d)
-                                            for d in range(len(dofs))]
+            bd = (
+                None
+                if hand is None
+                else [any(b for dd, _, b, *_ in hand._core.joints if dd == d) for d in range(len(dofs))]
+            )
             st = graspit_dof_state(fj, dofs, hj, bd)
             mm = _prismatic_dofs(hand, len(dofs))
-            st = [(q * _MM_PER_M, [None if v is None else v * _MM_PER_M for v in bw]) if mm[k] else (q, bw)
-                  for k, (q, bw) in enumerate(st)]
+            st = [
+                (q * _MM_PER_M, [None if v is None else v * _MM_PER_M for v in bw]) if mm[k] else (q, bw)
+                for k, (q, bw) in enumerate(st)
+            ]
             dof_text = _dof_state_text(st, _BARRETT_BREAKAWAY_DOFS if bd is None else bd)
     else:
-        pos, quat, dofs = (grasp.pregrasp_position_m, grasp.pregrasp_quaternion_wxyz,
-                           grasp.pregrasp_dofs)
+        pos, quat, dofs = (grasp.pregrasp_position_m, grasp.pregrasp_quaternion_wxyz, grasp.pregrasp_dofs)
     # GraspIt! keeps a prismatic DOF in millimetres (its unit of length); ours are metres.
     mm = _prismatic_dofs(hand, len(dofs))
     dofs = [v * _MM_PER_M if mm[k] else v for k, v in enumerate(dofs)]
@@ -475,28 +504,33 @@ def world_xml(grasp: Grasp, object_file: str, robot_file: str = BARRETT_ROBOT_FI
     if not np.any(to) and np.array_equal(qo, [1.0, 0.0, 0.0, 0.0]):  # identity: the stored numbers untouched
         qr, tr = qh, th
     i1, i2, i3 = "\t", "\t\t", "\t\t\t"
-    lines = ['<?xml version="1.0" ?>', "<world>",
-             f"{i1}<graspableBody>",
-             f"{i2}<filename>{_xml_escape(object_file)}</filename>",
-             f"{i2}<transform>",
-             f"{i3}<fullTransform>{format_full_transform(qo, to)}</fullTransform>",
-             f"{i2}</transform>",
-             f"{i1}</graspableBody>",
-             f"{i1}<robot>",
-             f"{i2}<filename>{_xml_escape(robot_file)}</filename>",
-             f"{i2}<dofValues>{dof_text or _dof_values_text(dofs, barrett)}</dofValues>",
-             f"{i2}<transform>",
-             f"{i3}<fullTransform>{format_full_transform(qr, tr)}</fullTransform>",
-             f"{i2}</transform>",
-             f"{i1}</robot>"]
+    lines = [
+        '<?xml version="1.0" ?>',
+        "<world>",
+        f"{i1}<graspableBody>",
+        f"{i2}<filename>{_xml_escape(object_file)}</filename>",
+        f"{i2}<transform>",
+        f"{i3}<fullTransform>{format_full_transform(qo, to)}</fullTransform>",
+        f"{i2}</transform>",
+        f"{i1}</graspableBody>",
+        f"{i1}<robot>",
+        f"{i2}<filename>{_xml_escape(robot_file)}</filename>",
+        f"{i2}<dofValues>{dof_text or _dof_values_text(dofs, barrett)}</dofValues>",
+        f"{i2}<transform>",
+        f"{i3}<fullTransform>{format_full_transform(qr, tr)}</fullTransform>",
+        f"{i2}</transform>",
+        f"{i1}</robot>",
+    ]
     if camera:
         # Look down -z at the object from 600 mm above it (Inventor cameras view along -z).
         cx, cy, cz = to
-        lines += [f"{i1}<camera>",
-                  f"{i2}<position>{_fmt(cx)} {_fmt(cy)} {_fmt(cz + 600.0)}</position>",
-                  f"{i2}<orientation>+0 +0 +0 +1</orientation>",
-                  f"{i2}<focalDistance>+600</focalDistance>",
-                  f"{i1}</camera>"]
+        lines += [
+            f"{i1}<camera>",
+            f"{i2}<position>{_fmt(cx)} {_fmt(cy)} {_fmt(cz + 600.0)}</position>",
+            f"{i2}<orientation>+0 +0 +0 +1</orientation>",
+            f"{i2}<focalDistance>+600</focalDistance>",
+            f"{i1}</camera>",
+        ]
     lines.append("</world>")
     return "\n".join(lines) + "\n"
 
@@ -505,10 +539,18 @@ def _xml_escape(s: str) -> str:
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
-def write_world(path: str | os.PathLike, grasp: Grasp, object_file: str,
-                robot_file: str = BARRETT_ROBOT_FILE, *, state: str = "pregrasp",
-                object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
-                allow_other_hands: bool = False, camera: bool = True, hand: Any = None) -> None:
+def write_world(
+    path: str | os.PathLike,
+    grasp: Grasp,
+    object_file: str,
+    robot_file: str = BARRETT_ROBOT_FILE,
+    *,
+    state: str = "pregrasp",
+    object_pose_mm: tuple[Sequence[float], Sequence[float]] | None = None,
+    allow_other_hands: bool = False,
+    camera: bool = True,
+    hand: Any = None,
+) -> None:
     """Write one grasp as a GraspIt! world file that GraspIt! can open.
 
     ``object_file`` and ``robot_file`` are paths relative to ``$GRASPIT`` as GraspIt!
@@ -530,19 +572,38 @@ def write_world(path: str | os.PathLike, grasp: Grasp, object_file: str,
     ``camera=False``. Raises ``ValueError`` for a non-Barrett grasp unless
     ``allow_other_hands`` (DOFs then written as plain values unless ``hand`` is given).
     """
-    text = world_xml(grasp, object_file, robot_file, state=state,
-                     object_pose_mm=object_pose_mm, allow_other_hands=allow_other_hands,
-                     camera=camera, hand=hand)
+    text = world_xml(
+        grasp,
+        object_file,
+        robot_file,
+        state=state,
+        object_pose_mm=object_pose_mm,
+        allow_other_hands=allow_other_hands,
+        camera=camera,
+        hand=hand,
+    )
     with open(os.fspath(path), "w", encoding="utf-8") as fh:
         fh.write(text)
 
 
 # -- CGDB records ----------------------------------------------------------------------
-_CGDB_KEYS = ("grasp_id", "hand_name", "grasp_pregrasp_joints", "grasp_grasp_joints",
-              "grasp_pregrasp_position", "grasp_grasp_position", "grasp_epsilon_quality",
-              "grasp_volume_quality", "grasp_contacts", "grasp_source_name", "grasp_energy",
-              "grasp_pregrasp_clearance", "grasp_grasp_clearance", "scaled_model_id",
-              "object_id")
+_CGDB_KEYS = (
+    "grasp_id",
+    "hand_name",
+    "grasp_pregrasp_joints",
+    "grasp_grasp_joints",
+    "grasp_pregrasp_position",
+    "grasp_grasp_position",
+    "grasp_epsilon_quality",
+    "grasp_volume_quality",
+    "grasp_contacts",
+    "grasp_source_name",
+    "grasp_energy",
+    "grasp_pregrasp_clearance",
+    "grasp_grasp_clearance",
+    "scaled_model_id",
+    "object_id",
+)
 _CGDB_REQUIRED = ("grasp_id", "hand_name", "grasp_pregrasp_joints", "grasp_pregrasp_position")
 
 
@@ -553,18 +614,15 @@ def _cgdb_array(v: Any, key: str, where: str) -> list[float]:
         try:
             return [float(x) for x in items]
         except ValueError:
-            raise ValueError(f"CGDB record{where}: field {key!r}: "
-                             f"non-numeric entry in {v!r}") from None
+            raise ValueError(f"CGDB record{where}: field {key!r}: non-numeric entry in {v!r}") from None
     if isinstance(v, (Sequence, np.ndarray)) and not isinstance(v, (bytes, Mapping)):
         out = []
         for i, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-                raise ValueError(f"CGDB record{where}: field {key!r}: "
-                                 f"entry {i} is not a number: {x!r}")
+                raise ValueError(f"CGDB record{where}: field {key!r}: entry {i} is not a number: {x!r}")
             out.append(float(x))
         return out
-    raise ValueError(f"CGDB record{where}: field {key!r}: expected an array, "
-                     f"got {type(v).__name__}")
+    raise ValueError(f"CGDB record{where}: field {key!r}: expected an array, got {type(v).__name__}")
 
 
 def _cgdb_scalar(v: Any, key: str, where: str) -> float | None:
@@ -584,9 +642,15 @@ def _present(rec: Mapping[str, Any], k: str) -> bool:
     return v is not None and not (isinstance(v, str) and v.strip() in ("", "NULL", "null"))
 
 
-def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = None,
-                         sql_arrays: bool = False, length_unit: str = "mm",
-                         allow_other_hands: bool = False, row: int | None = None) -> Grasp:
+def cgdb_record_to_grasp(
+    record: Mapping[str, Any],
+    *,
+    object_id: str | None = None,
+    sql_arrays: bool = False,
+    length_unit: str = "mm",
+    allow_other_hands: bool = False,
+    row: int | None = None,
+) -> Grasp:
     """Convert one CGDB-style grasp record (dict; keys in the module docstring) to a Grasp.
 
     Positions and contacts are divided by 1000 (``length_unit="mm"``, the CGDB's unit;
@@ -603,15 +667,19 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
         raise ValueError(f"length_unit must be 'mm' or 'm', got {length_unit!r}")
     div = _MM_PER_M if length_unit == "mm" else 1.0
     gid_raw = record.get("grasp_id")
-    where = (f" (row {row}, grasp_id {gid_raw!r})" if row is not None else
-             f" (grasp_id {gid_raw!r})" if gid_raw is not None else "")
+    where = (
+        f" (row {row}, grasp_id {gid_raw!r})"
+        if row is not None
+        else f" (grasp_id {gid_raw!r})"
+        if gid_raw is not None
+        else ""
+    )
     for k in _CGDB_REQUIRED:
         if not _present(record, k):
             raise ValueError(f"CGDB record{where}: field {k!r} missing (required)")
     unknown = sorted(set(record) - set(_CGDB_KEYS))
     if unknown:
-        raise ValueError(f"CGDB record{where}: unknown field(s) {unknown}; "
-                         f"known: {list(_CGDB_KEYS)}")
+        raise ValueError(f"CGDB record{where}: unknown field(s) {unknown}; known: {list(_CGDB_KEYS)}")
     gid = gid_raw
     if isinstance(gid, float) and gid.is_integer():
         gid = int(gid)
@@ -622,9 +690,11 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
     elif allow_other_hands:
         hand = hand_name.lower()
     else:
-        raise ValueError(f"CGDB record{where}: field 'hand_name' is {hand_name!r}, not a Barrett "
-                         "hand (pass allow_other_hands=True, or --allow-other-hands to pfc import-graspit, "
-                         "to convert it anyway)")
+        raise ValueError(
+            f"CGDB record{where}: field 'hand_name' is {hand_name!r}, not a Barrett "
+            "hand (pass allow_other_hands=True, or --allow-other-hands to pfc import-graspit, "
+            "to convert it anyway)"
+        )
 
     def arr(k: str) -> list[float]:
         a = _cgdb_array(record[k], k, where)
@@ -637,8 +707,9 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
     def pose(k: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
         a = arr(k)
         if len(a) != 7:
-            raise ValueError(f"CGDB record{where}: field {k!r}: expected 7 numbers "
-                             f"[Tx, Ty, Tz, Qw, Qx, Qy, Qz], got {len(a)}")
+            raise ValueError(
+                f"CGDB record{where}: field {k!r}: expected 7 numbers [Tx, Ty, Tz, Qw, Qx, Qy, Qz], got {len(a)}"
+            )
         q = _unit(a[3:], f"CGDB record{where}: field {k!r}")
         return tuple(x / div for x in a[:3]), tuple(float(x) for x in q)
 
@@ -651,12 +722,16 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
     if _present(record, "grasp_contacts"):
         c = arr("grasp_contacts")
         if len(c) % 3:
-            raise ValueError(f"CGDB record{where}: field 'grasp_contacts': {len(c)} numbers, "
-                             "not a multiple of 3 (flat x y z triples)")
-        kw["planned_contacts_m"] = tuple(tuple(x / div for x in c[i:i + 3])
-                                         for i in range(0, len(c), 3))
-    for src, dst in (("grasp_epsilon_quality", "planned_epsilon"),
-                     ("grasp_volume_quality", "volume"), ("grasp_energy", "energy")):
+            raise ValueError(
+                f"CGDB record{where}: field 'grasp_contacts': {len(c)} numbers, "
+                "not a multiple of 3 (flat x y z triples)"
+            )
+        kw["planned_contacts_m"] = tuple(tuple(x / div for x in c[i : i + 3]) for i in range(0, len(c), 3))
+    for src, dst in (
+        ("grasp_epsilon_quality", "planned_epsilon"),
+        ("grasp_volume_quality", "volume"),
+        ("grasp_energy", "energy"),
+    ):
         v = _cgdb_scalar(record.get(src), src, where)
         if v is not None:
             kw[dst] = v
@@ -664,7 +739,7 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
     for k in ("grasp_pregrasp_clearance", "grasp_grasp_clearance"):
         v = _cgdb_scalar(record.get(k), k, where)
         if v is not None:
-            meta["cgdb_" + k[len("grasp_"):]] = v
+            meta["cgdb_" + k[len("grasp_") :]] = v
     oid = object_id
     if oid is None:
         for k in ("object_id", "scaled_model_id"):
@@ -673,20 +748,30 @@ def cgdb_record_to_grasp(record: Mapping[str, Any], *, object_id: str | None = N
                 oid = str(int(v)) if isinstance(v, float) and v.is_integer() else str(v).strip()
                 break
     if oid is None:
-        raise ValueError(f"CGDB record{where}: no object: give 'scaled_model_id' / "
-                         "'object_id' in the record or the object_id argument")
+        raise ValueError(
+            f"CGDB record{where}: no object: give 'scaled_model_id' / "
+            "'object_id' in the record or the object_id argument"
+        )
     src = record.get("grasp_source_name")
-    return Grasp(grasp_id=gid, object_id=oid, hand=hand, pregrasp_position_m=pre_t,
-                 pregrasp_quaternion_wxyz=pre_q,
-                 pregrasp_dofs=tuple(arr("grasp_pregrasp_joints")),
-                 source=str(src).strip() if _present(record, "grasp_source_name") else "cgdb",
-                 metadata=meta, **kw)
+    return Grasp(
+        grasp_id=gid,
+        object_id=oid,
+        hand=hand,
+        pregrasp_position_m=pre_t,
+        pregrasp_quaternion_wxyz=pre_q,
+        pregrasp_dofs=tuple(arr("grasp_pregrasp_joints")),
+        source=str(src).strip() if _present(record, "grasp_source_name") else "cgdb",
+        metadata=meta,
+        **kw,
+    )
 
 
 def grasp_to_cgdb_record(grasp: Grasp, hand_name: str = "BARRETT") -> dict[str, Any]:
     """The inverse of :func:`cgdb_record_to_grasp` (mm, clean arrays, lists of floats)."""
+
     def pose(t, q):
         return [x * _MM_PER_M for x in t] + list(q)
+
     rec: dict[str, Any] = {
         "grasp_id": grasp.grasp_id,
         "object_id": grasp.object_id,
@@ -701,8 +786,11 @@ def grasp_to_cgdb_record(grasp: Grasp, hand_name: str = "BARRETT") -> dict[str, 
         rec["grasp_grasp_position"] = pose(grasp.final_position_m, grasp.final_quaternion_wxyz)
     if grasp.planned_contacts_m is not None:
         rec["grasp_contacts"] = [x * _MM_PER_M for p in grasp.planned_contacts_m for x in p]
-    for src, dst in (("planned_epsilon", "grasp_epsilon_quality"),
-                     ("volume", "grasp_volume_quality"), ("energy", "grasp_energy")):
+    for src, dst in (
+        ("planned_epsilon", "grasp_epsilon_quality"),
+        ("volume", "grasp_volume_quality"),
+        ("energy", "grasp_energy"),
+    ):
         if getattr(grasp, src) is not None:
             rec[dst] = getattr(grasp, src)
     for k in ("pregrasp_clearance", "grasp_clearance"):

@@ -64,11 +64,41 @@ class GeometryError(ValueError):
 
 # Appearance and other nodes that carry no geometry: skipped with their content.
 _SKIPPED = {
-    "Material", "ShapeHints", "MaterialBinding", "NormalBinding", "Normal", "Info", "Texture2", "Texture2Transform",
-    "TextureCoordinate2", "TextureCoordinateBinding", "DrawStyle", "LightModel", "Complexity", "Font",
-    "PerspectiveCamera", "OrthographicCamera", "DirectionalLight", "PointLight", "SpotLight", "Environment",
-    "BaseColor", "PickStyle", "Label", "Appearance", "ImageTexture", "TextureTransform", "TextureCoordinate",
-    "Color", "NavigationInfo", "Viewpoint", "Background", "WorldInfo", "Fog", "PackedColor", "Units",
+    "Material",
+    "ShapeHints",
+    "MaterialBinding",
+    "NormalBinding",
+    "Normal",
+    "Info",
+    "Texture2",
+    "Texture2Transform",
+    "TextureCoordinate2",
+    "TextureCoordinateBinding",
+    "DrawStyle",
+    "LightModel",
+    "Complexity",
+    "Font",
+    "PerspectiveCamera",
+    "OrthographicCamera",
+    "DirectionalLight",
+    "PointLight",
+    "SpotLight",
+    "Environment",
+    "BaseColor",
+    "PickStyle",
+    "Label",
+    "Appearance",
+    "ImageTexture",
+    "TextureTransform",
+    "TextureCoordinate",
+    "Color",
+    "NavigationInfo",
+    "Viewpoint",
+    "Background",
+    "WorldInfo",
+    "Fog",
+    "PackedColor",
+    "Units",
 }
 
 
@@ -209,9 +239,11 @@ def _axis_angle(axis, angle: float) -> np.ndarray:
         return m
     x, y, z = axis / n
     c, s, C = math.cos(angle), math.sin(angle), 1 - math.cos(angle)
-    m[:3, :3] = [[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                 [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                 [z * x * C - y * s, z * y * C + x * s, c + z * z * C]]
+    m[:3, :3] = [
+        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+        [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+        [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+    ]
     return m
 
 
@@ -323,8 +355,9 @@ def _walk(n: _Node, m: np.ndarray, coords: list, out: _Mesh, where: str, vrml2: 
     (Inventor transforms accumulate along a group's children)."""
     t, f = n.type, n.fields
     w = f"{where}: node {t}"
-    if t in ("Separator", "TransformSeparator", "Selection", "Anchor", "Collision", "Billboard") or \
-            (vrml2 and t in ("Group", "Transform", "Shape")):
+    if t in ("Separator", "TransformSeparator", "Selection", "Anchor", "Collision", "Billboard") or (
+        vrml2 and t in ("Group", "Transform", "Shape")
+    ):
         local = m
         if vrml2 and t == "Transform":
             local = m @ _vrml2_transform(f, w)
@@ -347,7 +380,16 @@ def _walk(n: _Node, m: np.ndarray, coords: list, out: _Mesh, where: str, vrml2: 
         so = _floats(f.get("scaleOrientation", ["0", "0", "1", "0"]), f"{w}: scaleOrientation", 4)
         ce = _floats(f.get("center", ["0", "0", "0"]), f"{w}: center", 3)
         SO = _axis_angle(so[:3], so[3])
-        return m @ _translate(tr) @ _translate(ce) @ _axis_angle(rot[:3], rot[3]) @ SO @ _scale(sc) @ SO.T @ _translate(-ce)
+        return (
+            m
+            @ _translate(tr)
+            @ _translate(ce)
+            @ _axis_angle(rot[:3], rot[3])
+            @ SO
+            @ _scale(sc)
+            @ SO.T
+            @ _translate(-ce)
+        )
     if t == "Translation":
         return m @ _translate(_floats(f.get("translation", ["0", "0", "0"]), f"{w}: translation", 3))
     if t == "Rotation":
@@ -416,9 +458,11 @@ def _walk(n: _Node, m: np.ndarray, coords: list, out: _Mesh, where: str, vrml2: 
     if t == "Sphere":
         out.add(*_sphere(_num(f, "radius", 1.0, w)), m)
         return m
-    raise GeometryError(f"{w}: not supported (supported: Separator, Group, Transform, Translation, Rotation, "
-                        "RotationXYZ, Scale, MatrixTransform, Coordinate3, IndexedFaceSet, FaceSet, Cube, Cylinder, "
-                        "Sphere, Cone; appearance nodes are skipped)")
+    raise GeometryError(
+        f"{w}: not supported (supported: Separator, Group, Transform, Translation, Rotation, "
+        "RotationXYZ, Scale, MatrixTransform, Coordinate3, IndexedFaceSet, FaceSet, Cube, Cylinder, "
+        "Sphere, Cone; appearance nodes are skipped)"
+    )
 
 
 def _nodes(v) -> list:
@@ -610,9 +654,14 @@ def load_body(path: str | Path) -> Body:
         raise ValueError(f"{path}: <material> {mat!r} is not one of GraspIt!'s ({', '.join(hands.MATERIALS)})")
     cog = _text(root.find("cog"))
     mass = _text(root.find("mass"))
-    return Body(v, f, None if mat is None else mat.lower(),
-                None if cog is None else np.asarray(_numbers(cog, f"{path}: <cog>", 3)) * MM,
-                None if mass is None else _numbers(mass, f"{path}: <mass>", 1)[0], gfile)
+    return Body(
+        v,
+        f,
+        None if mat is None else mat.lower(),
+        None if cog is None else np.asarray(_numbers(cog, f"{path}: <cog>", 3)) * MM,
+        None if mass is None else _numbers(mass, f"{path}: <mass>", 1)[0],
+        gfile,
+    )
 
 
 def load_object_xml(path: str | Path) -> Body:
@@ -668,9 +717,14 @@ def _eigengrasps(path: Path, n_dofs: int) -> dict:
     for i, eg in enumerate(root.findall("EG")):
         directions.append(vals(eg, f"{path}: EG {i}"))
         lim = eg.find("Limits")
-        limits.append(EIGEN_AMPLITUDE_LIMITS if lim is None else
-                      (_numbers(lim.get("min"), f"{path}: EG {i} Limits min", 1)[0],
-                       _numbers(lim.get("max"), f"{path}: EG {i} Limits max", 1)[0]))
+        limits.append(
+            EIGEN_AMPLITUDE_LIMITS
+            if lim is None
+            else (
+                _numbers(lim.get("min"), f"{path}: EG {i} Limits min", 1)[0],
+                _numbers(lim.get("max"), f"{path}: EG {i} Limits max", 1)[0],
+            )
+        )
     if not directions:
         raise ValueError(f"{path}: no <EG> eigengrasp")
     origin = vals(root.find("ORIGIN"), f"{path}: ORIGIN")
@@ -716,7 +770,9 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
             raise ValueError(f"{path}: <dof> {i} type {dof_type[i]!r} is not supported (r: rigid, b: breakaway)")
         vel = _numbers(_text(d.find("defaultVelocity")) or "0", f"{path}: <dof> {i} <defaultVelocity>", 1)[0]
         if vel < 0:
-            raise ValueError(f"{path}: <dof> {i}: closing toward the DOF minimum (defaultVelocity < 0) is not supported")
+            raise ValueError(
+                f"{path}: <dof> {i}: closing toward the DOF minimum (defaultVelocity < 0) is not supported"
+            )
         closes.append(vel > 0)
     lo, hi = [-math.inf] * n_dofs, [math.inf] * n_dofs
     kinds: list[set] = [set() for _ in range(n_dofs)]
@@ -737,7 +793,7 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
                 raise ValueError(f"{jw}: <theta> names DOF d{dof}; the robot has {n_dofs}")
             if ratio == 0:
                 raise ValueError(f"{jw}: coupling ratio 0")
-            get = lambda tag: _numbers(_text(j.find(tag)), f"{jw} <{tag}>", 1)[0]  # noqa: E731
+            get = lambda tag: _numbers(_text(j.find(tag)), f"{jw} <{tag}>", 1)[0]  # noqa: E731, B023 - used in this iteration
             if jtype == "Prismatic":
                 jmin, jmax = get("minValue") * MM, get("maxValue") * MM
             else:
@@ -746,19 +802,37 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
             lo[dof], hi[dof] = max(lo[dof], a), min(hi[dof], b)
             kinds[dof].add(jtype)
             if jtype == "Prismatic":
-                joints.append(hands.prismatic(dof, a_m=get("a") * MM, d_m=off * MM, alpha_rad=math.radians(get("alpha")),
-                                              theta_offset_rad=math.radians(get("theta")), ratio=ratio,
-                                              limits_m=(jmin, jmax), breakaway=dof_type[dof] == "b" and dof in seen))
+                joints.append(
+                    hands.prismatic(
+                        dof,
+                        a_m=get("a") * MM,
+                        d_m=off * MM,
+                        alpha_rad=math.radians(get("alpha")),
+                        theta_offset_rad=math.radians(get("theta")),
+                        ratio=ratio,
+                        limits_m=(jmin, jmax),
+                        breakaway=dof_type[dof] == "b" and dof in seen,
+                    )
+                )
             else:
-                joints.append(hands.revolute(dof, a_m=get("a") * MM, d_m=get("d") * MM,
-                                             alpha_rad=math.radians(get("alpha")), theta_offset_rad=math.radians(off),
-                                             ratio=ratio, limits_rad=(jmin, jmax),
-                                             breakaway=dof_type[dof] == "b" and dof in seen))
+                joints.append(
+                    hands.revolute(
+                        dof,
+                        a_m=get("a") * MM,
+                        d_m=get("d") * MM,
+                        alpha_rad=math.radians(get("alpha")),
+                        theta_offset_rad=math.radians(off),
+                        ratio=ratio,
+                        limits_rad=(jmin, jmax),
+                        breakaway=dof_type[dof] == "b" and dof in seen,
+                    )
+                )
             seen.add(dof)
         link_els = ch.findall("link")
         if len(link_els) != len(joints):
-            raise ValueError(f"{w}: {len(joints)} joints but {len(link_els)} links (GraspIt!'s multi-joint links are "
-                             "not supported)")
+            raise ValueError(
+                f"{w}: {len(joints)} joints but {len(link_els)} links (GraspIt!'s multi-joint links are not supported)"
+            )
         links = []
         for k, le in enumerate(link_els):
             jt = (le.get("dynamicJointType") or "").strip()
@@ -774,8 +848,9 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
             raise ValueError(f"{path}: <dof> {i}: its joints' limits do not overlap")
     for i in range(n_dofs):
         if len(kinds[i]) > 1:
-            raise ValueError(f"{path}: <dof> {i} drives both revolute and prismatic joints (its unit is one of radians "
-                             "or metres)")
+            raise ValueError(
+                f"{path}: <dof> {i} drives both revolute and prismatic joints (its unit is one of radians or metres)"
+            )
     dofs = [hands.dof(f"d{i}", lo[i], hi[i], closes[i], metres=kinds[i] == {"Prismatic"}) for i in range(n_dofs)]
     approach = [0.0, 0.0, 1.0]
     ad = root.find("approachDirection")
@@ -797,5 +872,14 @@ def load_robot(path: str | Path, *, mu: float = _core.MU) -> dict:
     eg_file = _text(root.find("eigenGrasps"))
     if eg_file:
         eg = _eigengrasps(path.parent / eg_file, n_dofs)
-    return hands.description(name, palm, chains, dofs, approach=approach, mu=mu, virtual_contacts=vcs,
-                             eigengrasps=eg, source=f"GraspIt! robot {path}")
+    return hands.description(
+        name,
+        palm,
+        chains,
+        dofs,
+        approach=approach,
+        mu=mu,
+        virtual_contacts=vcs,
+        eigengrasps=eg,
+        source=f"GraspIt! robot {path}",
+    )

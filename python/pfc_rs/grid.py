@@ -57,7 +57,6 @@ import numpy as np
 import polars as pl
 
 from pfc_rs import _core
-from pfc_rs.pipeline import quaternion_wxyz as _quaternion_wxyz, rows3 as _rows3, vector as _vector
 from pfc_rs.progress import Progress
 
 #: Simulation outcomes, in the order of the core's status codes.
@@ -86,8 +85,16 @@ class ErrorModel:
     Defaults come from the Rust core (``pfc_rs._core.GRID_*``).
     """
 
-    x_mm: tuple[float, float, float] = (-_core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_STEP_MM)
-    y_mm: tuple[float, float, float] = (-_core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_HALF_RANGE_MM, _core.GRID_XY_STEP_MM)
+    x_mm: tuple[float, float, float] = (
+        -_core.GRID_XY_HALF_RANGE_MM,
+        _core.GRID_XY_HALF_RANGE_MM,
+        _core.GRID_XY_STEP_MM,
+    )
+    y_mm: tuple[float, float, float] = (
+        -_core.GRID_XY_HALF_RANGE_MM,
+        _core.GRID_XY_HALF_RANGE_MM,
+        _core.GRID_XY_STEP_MM,
+    )
     theta_deg: tuple[float, float, float] = (
         -_core.GRID_THETA_HALF_RANGE_DEG,
         _core.GRID_THETA_HALF_RANGE_DEG,
@@ -100,31 +107,40 @@ class ErrorModel:
     sigma_theta_deg: float = _core.GAUSSIAN_SIGMA_THETA_DEG
 
     @classmethod
-    def grid(cls, xy_half_mm: float, xy_step_mm: float, theta_half_deg: float, theta_step_deg: float) -> "ErrorModel":
+    def grid(cls, xy_half_mm: float, xy_step_mm: float, theta_half_deg: float, theta_step_deg: float) -> ErrorModel:
         """A symmetric grid: x, y in [-xy_half_mm, xy_half_mm], theta in [-theta_half_deg, theta_half_deg].
 
         Each step must divide its half-range (so both ends are grid values); otherwise a
         ``ValueError`` says which values the grid would have stopped at."""
-        for what, half, step, unit in (("xy", xy_half_mm, xy_step_mm, "mm"), ("theta", theta_half_deg, theta_step_deg, "deg")):
+        for what, half, step, unit in (
+            ("xy", xy_half_mm, xy_step_mm, "mm"),
+            ("theta", theta_half_deg, theta_step_deg, "deg"),
+        ):
             half, step = float(half), float(step)
             if not (np.isfinite(half) and np.isfinite(step) and half >= 0 and step > 0):
-                raise ValueError(f"grid: {what} half-range must be >= 0 and step > 0 (finite), got {half:g} and {step:g}")
+                raise ValueError(
+                    f"grid: {what} half-range must be >= 0 and step > 0 (finite), got {half:g} and {step:g}"
+                )
             q = half / step
             if abs(q - round(q)) > _LATTICE_SLACK * max(1.0, q):
                 below, above = np.floor(q) * step, np.ceil(q) * step
-                raise ValueError(f"grid: the {what} step {step:g} {unit} does not divide the half-range {half:g} {unit} "
-                                 f"(the grid would stop at +-{below:g} {unit}); use a half-range of {below:g} or {above:g}, "
-                                 f"or a step that divides {half:g}")
+                raise ValueError(
+                    f"grid: the {what} step {step:g} {unit} does not divide the half-range {half:g} {unit} "
+                    f"(the grid would stop at +-{below:g} {unit}); use a half-range of {below:g} or {above:g}, "
+                    f"or a step that divides {half:g}"
+                )
         xy = (-float(xy_half_mm), float(xy_half_mm), float(xy_step_mm))
         return cls(x_mm=xy, y_mm=xy, theta_deg=(-float(theta_half_deg), float(theta_half_deg), float(theta_step_deg)))
 
     @classmethod
-    def uniform(cls, n: int, seed: int = 0) -> "ErrorModel":
+    def uniform(cls, n: int, seed: int = 0) -> ErrorModel:
         """``n`` poses uniform in the paper's box."""
         return cls(sampling="uniform", n=int(n), seed=int(seed))
 
     @classmethod
-    def gaussian(cls, n: int, seed: int = 0, sigma_xy_mm: float | None = None, sigma_theta_deg: float | None = None) -> "ErrorModel":
+    def gaussian(
+        cls, n: int, seed: int = 0, sigma_xy_mm: float | None = None, sigma_theta_deg: float | None = None
+    ) -> ErrorModel:
         """``n`` Gaussian poses (defaults: sigma = half the paper's half-ranges, 5 mm and 10 deg)."""
         d = cls()
         return cls(
@@ -154,7 +170,7 @@ class ErrorModel:
 # inputs
 
 
-def scene(hand: Any = "barrett", obj: Any = None) -> "_core.GridScene":
+def scene(hand: Any = "barrett", obj: Any = None) -> _core.GridScene:
     """A hand + object ready for simulation (the object's BVH is built once).
 
     ``obj``: a ``trimesh.Trimesh``, a :class:`pfc_rs.datasets.BuiltinObject`, a
@@ -181,7 +197,7 @@ def _core_hand(hand: Any):
         return core
     if isinstance(hand, str):
         return hand
-    raise ValueError(f"hand: expected a pipeline.Hand or \"barrett\", got {type(hand).__name__}")
+    raise ValueError(f'hand: expected a pipeline.Hand or "barrett", got {type(hand).__name__}')
 
 
 def _hand_identity(hand: Any) -> tuple[str, dict | None]:
@@ -193,7 +209,7 @@ def _hand_identity(hand: Any) -> tuple[str, dict | None]:
     core = _core_hand(hand)
     if isinstance(core, str):
         if "barrett" not in core.lower():
-            raise ValueError(f"hand: unknown hand {core!r} (built-in: \"barrett\"; give a pipeline.Hand for others)")
+            raise ValueError(f'hand: unknown hand {core!r} (built-in: "barrett"; give a pipeline.Hand for others)')
         return "barrett", None
     if hands.is_builtin_barrett(core):
         return "barrett", None
@@ -224,7 +240,9 @@ def _mesh_arrays(obj: Any) -> tuple[np.ndarray, np.ndarray]:
     elif isinstance(obj, (tuple, list)) and len(obj) == 2:
         v, f = obj
     else:
-        raise ValueError(f"obj: expected a trimesh.Trimesh, BuiltinObject or (vertices, faces), got {type(obj).__name__}")
+        raise ValueError(
+            f"obj: expected a trimesh.Trimesh, BuiltinObject or (vertices, faces), got {type(obj).__name__}"
+        )
     v = np.ascontiguousarray(np.asarray(v, dtype=np.float64))
     f = np.ascontiguousarray(np.asarray(f, dtype=np.int64))
     if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
@@ -255,8 +273,10 @@ def _grasp_list(grasps: Any) -> list[tuple[str, dict]]:
     out = []
     for i, g in enumerate(grasps):
         if not isinstance(g, Grasp):
-            raise TypeError(f"grasps[{i}] must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), "
-                            f"Grasp.from_dict(...), a planner's or a database's record), got {type(g).__name__}")
+            raise TypeError(
+                f"grasps[{i}] must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), "
+                f"Grasp.from_dict(...), a planner's or a database's record), got {type(g).__name__}"
+            )
         out.append((g.grasp_id, g.to_core()))
     ids = [gid for gid, _ in out]
     if len(set(ids)) != len(ids):
@@ -307,9 +327,19 @@ def _pose_frame(gid: Any, cols: dict) -> pl.DataFrame:
 
 
 #: Per-pose detail columns (``evaluate(..., detail=True)``), after the per-pose columns.
-DETAIL_COLUMNS = ("contact_points_m", "contact_normals", "contact_links", "links_touched", "phase2b_ran",
-                  "phase2b_travel_mm", "approach_contact_link", "pregrasp_shortfall_mm", "joints_rad",
-                  "breakaway_rad", "finger_stops")
+DETAIL_COLUMNS = (
+    "contact_points_m",
+    "contact_normals",
+    "contact_links",
+    "links_touched",
+    "phase2b_ran",
+    "phase2b_travel_mm",
+    "approach_contact_link",
+    "pregrasp_shortfall_mm",
+    "joints_rad",
+    "breakaway_rad",
+    "finger_stops",
+)
 
 
 def _detail_frame(details: list[dict]) -> pl.DataFrame:
@@ -371,7 +401,12 @@ def _summary_row(gid: Any, mode: str, s: dict, sampling: str = "grid") -> dict:
 
 def _summary_frame(rows: list[dict]) -> pl.DataFrame:
     df = pl.DataFrame(rows, infer_schema_length=None)
-    casts = {c: pl.Float64 for c in df.columns if c.startswith(("epsilon_q", "share_")) or c in ("mean_epsilon", "p_fc", "planned_epsilon", "p_fc_ci95_low", "p_fc_ci95_high")}
+    casts = {
+        c: pl.Float64
+        for c in df.columns
+        if c.startswith(("epsilon_q", "share_"))
+        or c in ("mean_epsilon", "p_fc", "planned_epsilon", "p_fc_ci95_low", "p_fc_ci95_high")
+    }
     return df.with_columns([pl.col(c).cast(t) for c, t in casts.items()])
 
 
@@ -445,15 +480,20 @@ def run_lock(out_dir: str | os.PathLike):
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except ImportError:  # no flock (not POSIX): trust the recorded pid
             if old.isdigit() and int(old) != os.getpid() and _pid_alive(int(old)):
-                raise RunInUseError(f"{out}: in use by another pfc process (pid {old}); wait for it or use another "
-                                    "directory") from None
+                raise RunInUseError(
+                    f"{out}: in use by another pfc process (pid {old}); wait for it or use another directory"
+                ) from None
         except OSError:
             fh.seek(0)
             holder = fh.read().strip() or "unknown"
-            raise RunInUseError(f"{out}: in use by another pfc process (pid {holder}, lock {path}); wait for it to "
-                                "finish or use another directory") from None
+            raise RunInUseError(
+                f"{out}: in use by another pfc process (pid {holder}, lock {path}); wait for it to "
+                "finish or use another directory"
+            ) from None
         if old and old != str(os.getpid()):
-            warnings.warn(f"pfc_rs.grid: {out}: took over the stale lock of pid {old} (no longer running)", stacklevel=3)
+            warnings.warn(
+                f"pfc_rs.grid: {out}: took over the stale lock of pid {old} (no longer running)", stacklevel=3
+            )
         fh.seek(0)
         fh.truncate()
         fh.write(str(os.getpid()))
@@ -486,23 +526,32 @@ def _load_manifest(out: Path) -> dict[str, dict]:
             e = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line cut by a kill mid-write
-        if not (isinstance(e, dict) and all(isinstance(e.get(k), t) for k, t in _ENTRY_KEYS.items())
-                and Path(e["file"]).name == e["file"]):
+        if not (
+            isinstance(e, dict)
+            and all(isinstance(e.get(k), t) for k, t in _ENTRY_KEYS.items())
+            and Path(e["file"]).name == e["file"]
+        ):
             warnings.warn(f"pfc_rs.grid: {path}: a line that is not a manifest entry is ignored", stacklevel=3)
             continue
         part = out / _PARTS / e["file"]
         ok = part.exists() and _sha256(part) == e["sha256"]
         if ok:
             try:
-                ok = pl.read_parquet_schema(part) is not None and pl.scan_parquet(part).select(pl.len()).collect().item() == e["rows"]
+                ok = (
+                    pl.read_parquet_schema(part) is not None
+                    and pl.scan_parquet(part).select(pl.len()).collect().item() == e["rows"]
+                )
             except Exception:  # noqa: BLE001 - any read failure means "not trusted"
                 ok = False
         if ok:
             done[e["key"]] = e
         else:
             done.pop(e["key"], None)
-            warnings.warn(f"pfc_rs.grid: part file {part.name} is missing or corrupted; its grasp is not used "
-                          "(a resumed run recomputes it)", stacklevel=3)
+            warnings.warn(
+                f"pfc_rs.grid: part file {part.name} is missing or corrupted; its grasp is not used "
+                "(a resumed run recomputes it)",
+                stacklevel=3,
+            )
     return done
 
 
@@ -604,7 +653,7 @@ class _Job:
         """Grasps without a verified result, in input order."""
         return [(gid, g) for gid, g in self.grasps if repr(gid) not in self.summaries]
 
-    def scene(self) -> "_core.GridScene":
+    def scene(self) -> _core.GridScene:
         if self._scene is None:
             self._scene = scene(self.hand, self.obj)
         return self._scene
@@ -614,7 +663,9 @@ class _Job:
         scene in other processes: ``_core.GridScene(vertices, faces, hand, **overrides)``."""
         if self._mesh is None:
             if isinstance(self.obj, _core.GridScene):
-                raise ValueError("obj: a cluster run needs the mesh (trimesh.Trimesh, BuiltinObject or (vertices, faces)), not a GridScene")
+                raise ValueError(
+                    "obj: a cluster run needs the mesh (trimesh.Trimesh, BuiltinObject or (vertices, faces)), not a GridScene"
+                )
             self._mesh = (*_mesh_arrays(self.obj), _overrides(self.obj))
         return self._mesh
 
@@ -718,7 +769,9 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
     return job
 
 
-def _run_local(jobs: list[_Job], advance: Callable[[int], None], *, threads: int | None, chunk: int, **_cluster) -> None:
+def _run_local(
+    jobs: list[_Job], advance: Callable[[int], None], *, threads: int | None, chunk: int, **_cluster
+) -> None:
     """Every job in this process, grasp after grasp, each grid on rayon threads."""
     for job in jobs:
         sc, model_d = job.scene(), job.model_dict
@@ -764,7 +817,10 @@ def evaluate_many(
         for _, _, out_dir in jobs:
             if out_dir is not None:
                 locks.enter_context(run_lock(out_dir))
-        run = [_job(hand, obj, grasps, model, mode, per_pose, out_dir, None, None, sim_options) for obj, grasps, out_dir in jobs]
+        run = [
+            _job(hand, obj, grasps, model, mode, per_pose, out_dir, None, None, sim_options)
+            for obj, grasps, out_dir in jobs
+        ]
         _note_resume(run)
         _execute(run, progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
         return [j.finish() for j in run]
@@ -802,8 +858,15 @@ def _execute(jobs: list[_Job], progress, threads, executor, address, cpus_per_ta
             if callback is not None:
                 callback(done[0], total)
 
-        EXECUTORS[executor](jobs, advance, threads=threads, chunk=chunk, address=address,
-                            cpus_per_task=cpus_per_task, poses_per_task=poses_per_task)
+        EXECUTORS[executor](
+            jobs,
+            advance,
+            threads=threads,
+            chunk=chunk,
+            address=address,
+            cpus_per_task=cpus_per_task,
+            poses_per_task=poses_per_task,
+        )
 
 
 def evaluate(
@@ -892,8 +955,9 @@ def evaluate(
     """
     _check_executor(threads, executor)
     with run_lock(out_dir) if out_dir is not None else contextlib.nullcontext():
-        job = _job(hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options,
-                   detail)
+        job = _job(
+            hand, obj, grasps, error_model or ErrorModel(), mode, per_pose, out_dir, up, center, sim_options, detail
+        )
         _note_resume([job])
         _execute([job], progress, threads, executor, address, cpus_per_task, poses_per_task, chunk)
         return job.finish()
@@ -948,14 +1012,16 @@ def robustness_radius(
     return pl.DataFrame(rows, infer_schema_length=None)
 
 
-def rotation_center(hand: Any, obj: Any, grasp: Any, *, up=None, center=None, sim_options: Mapping | None = None) -> dict:
+def rotation_center(
+    hand: Any, obj: Any, grasp: Any, *, up=None, center=None, sim_options: Mapping | None = None
+) -> dict:
     """The error model's rotation centre of one grasp (object frame, metres), as
     :func:`evaluate` uses it: ``{"center_m": (3,), "source": ..., "up": (3,)}`` with source
     ``"option"`` (``center`` given), ``"planned_contacts"`` (their centroid, the paper's),
     ``"simulated_contacts"`` (the unperturbed simulation's contacts) or
     ``"center_of_gravity"`` (no contacts at all)."""
     opts = _options("fc", _up_of(obj, up), center, sim_options, obj)
-    (_, g), = _grasp_list([grasp])
+    ((_, g),) = _grasp_list([grasp])
     r = _core.grid_center(scene(hand, obj), g, opts)
     return {"center_m": np.asarray(r["center_m"]), "source": r["source"], "up": np.asarray(r["up"])}
 

@@ -104,14 +104,23 @@ def box(half_extents_m, pose_: dict | None = None) -> dict:
 
 def capsule(a_m, b_m, radius_m: float, pose_: dict | None = None) -> dict:
     """All points within ``radius_m`` of the segment a-b."""
-    return {"shape": "capsule", "a_m": [float(v) for v in a_m], "b_m": [float(v) for v in b_m],
-            "radius_m": float(radius_m), "pose": pose_ or pose()}
+    return {
+        "shape": "capsule",
+        "a_m": [float(v) for v in a_m],
+        "b_m": [float(v) for v in b_m],
+        "radius_m": float(radius_m),
+        "pose": pose_ or pose(),
+    }
 
 
 def cylinder(half_height_m: float, radius_m: float, pose_: dict | None = None) -> dict:
     """A solid cylinder along its pose's z axis."""
-    return {"shape": "cylinder", "half_height_m": float(half_height_m), "radius_m": float(radius_m),
-            "pose": pose_ or pose()}
+    return {
+        "shape": "cylinder",
+        "half_height_m": float(half_height_m),
+        "radius_m": float(radius_m),
+        "pose": pose_ or pose(),
+    }
 
 
 def convex_hull(points_m, pose_: dict | None = None) -> dict:
@@ -132,22 +141,58 @@ def link(name: str, parts: list[dict], material: str | None = None) -> dict:
     return {"name": str(name), "material": material, "parts": list(parts)}
 
 
-def revolute(dof: int, *, a_m: float = 0.0, d_m: float = 0.0, alpha_rad: float = 0.0, theta_offset_rad: float = 0.0,
-             ratio: float = 1.0, limits_rad=(0.0, np.pi), breakaway: bool = False) -> dict:
+def revolute(
+    dof: int,
+    *,
+    a_m: float = 0.0,
+    d_m: float = 0.0,
+    alpha_rad: float = 0.0,
+    theta_offset_rad: float = 0.0,
+    ratio: float = 1.0,
+    limits_rad=(0.0, np.pi),
+    breakaway: bool = False,
+) -> dict:
     """A JOINT: revolute, GraspIt!'s DH parameters, driven by ``ratio * dofs[dof]``."""
-    return {"type": "revolute", "dh": {"d_m": float(d_m), "a_m": float(a_m), "alpha_rad": float(alpha_rad),
-                                       "theta_offset_rad": float(theta_offset_rad)},
-            "dof": int(dof), "ratio": float(ratio), "limits_rad": [float(limits_rad[0]), float(limits_rad[1])],
-            "breakaway": bool(breakaway)}
+    return {
+        "type": "revolute",
+        "dh": {
+            "d_m": float(d_m),
+            "a_m": float(a_m),
+            "alpha_rad": float(alpha_rad),
+            "theta_offset_rad": float(theta_offset_rad),
+        },
+        "dof": int(dof),
+        "ratio": float(ratio),
+        "limits_rad": [float(limits_rad[0]), float(limits_rad[1])],
+        "breakaway": bool(breakaway),
+    }
 
 
-def prismatic(dof: int, *, a_m: float = 0.0, d_m: float = 0.0, alpha_rad: float = 0.0, theta_offset_rad: float = 0.0,
-              ratio: float = 1.0, limits_m=(0.0, 0.04), breakaway: bool = False) -> dict:
+def prismatic(
+    dof: int,
+    *,
+    a_m: float = 0.0,
+    d_m: float = 0.0,
+    alpha_rad: float = 0.0,
+    theta_offset_rad: float = 0.0,
+    ratio: float = 1.0,
+    limits_m=(0.0, 0.04),
+    breakaway: bool = False,
+) -> dict:
     """A JOINT: prismatic, sliding ``d_m + ratio * dofs[dof]`` metres along its DH z axis."""
-    return {"type": "prismatic", "dh": {"d_m": float(d_m), "a_m": float(a_m), "alpha_rad": float(alpha_rad),
-                                        "theta_offset_rad": float(theta_offset_rad)},
-            "dof": int(dof), "ratio": float(ratio), "limits_m": [float(limits_m[0]), float(limits_m[1])],
-            "breakaway": bool(breakaway)}
+    return {
+        "type": "prismatic",
+        "dh": {
+            "d_m": float(d_m),
+            "a_m": float(a_m),
+            "alpha_rad": float(alpha_rad),
+            "theta_offset_rad": float(theta_offset_rad),
+        },
+        "dof": int(dof),
+        "ratio": float(ratio),
+        "limits_m": [float(limits_m[0]), float(limits_m[1])],
+        "breakaway": bool(breakaway),
+    }
 
 
 def chain(name: str, joints: list[dict], links: list[dict], base: dict | None = None) -> dict:
@@ -162,13 +207,31 @@ def dof(name: str, min_rad: float, max_rad: float, closes: bool = True, *, metre
     return {"name": str(name), lo: float(min_rad), hi: float(max_rad), "closes": bool(closes)}
 
 
-def description(name: str, palm: dict, chains: list[dict], dofs: list[dict], *, approach=(0.0, 0.0, 1.0),
-                mu: float = _core.MU, virtual_contacts: list[dict] | None = None,
-                eigengrasps: dict | None = None, source: str | None = None) -> dict:
+def description(
+    name: str,
+    palm: dict,
+    chains: list[dict],
+    dofs: list[dict],
+    *,
+    approach=(0.0, 0.0, 1.0),
+    mu: float = _core.MU,
+    virtual_contacts: list[dict] | None = None,
+    eigengrasps: dict | None = None,
+    source: str | None = None,
+) -> dict:
     """A whole hand description (the file's content)."""
-    d = {"format": FORMAT, "version": VERSION, "name": str(name), "mu": float(mu),
-         "approach": [float(v) for v in approach], "palm": palm, "chains": list(chains), "dofs": list(dofs),
-         "virtual_contacts": list(virtual_contacts or []), "eigengrasps": eigengrasps}
+    d = {
+        "format": FORMAT,
+        "version": VERSION,
+        "name": str(name),
+        "mu": float(mu),
+        "approach": [float(v) for v in approach],
+        "palm": palm,
+        "chains": list(chains),
+        "dofs": list(dofs),
+        "virtual_contacts": list(virtual_contacts or []),
+        "eigengrasps": eigengrasps,
+    }
     if source:
         d["source"] = str(source)
     return d
@@ -190,8 +253,9 @@ def _normalise(d: Any, where: str) -> dict:
     try:
         d = json.loads(json.dumps(d, allow_nan=False))  # a deep copy of plain values
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{where}: not plain JSON values (lists, numbers, strings; no numpy arrays, NaN or Inf): {e}") \
-            from None
+        raise ValueError(
+            f"{where}: not plain JSON values (lists, numbers, strings; no numpy arrays, NaN or Inf): {e}"
+        ) from None
 
     def fix_link(lk, path):
         for i, p in enumerate(lk.get("parts") or []) if isinstance(lk, dict) else []:
@@ -230,8 +294,12 @@ def hand_sha256(hand) -> str:
 
 def barrett_description() -> dict:
     """The built-in Barrett BH8-280 as a description (file content)."""
-    return {"format": FORMAT, "version": VERSION, **_core.Hand.barrett().to_dict(),
-            "source": "pfc_rs built-in Barrett BH8-280 (rust/src/hand/barrett.rs)"}
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        **_core.Hand.barrett().to_dict(),
+        "source": "pfc_rs built-in Barrett BH8-280 (rust/src/hand/barrett.rs)",
+    }
 
 
 def save_hand(hand, path: str | os.PathLike) -> Path:

@@ -40,8 +40,24 @@ import numpy as np
 
 from pfc_rs import _core, urdf
 
-_IGNORED_TOP = {"option", "size", "visual", "statistic", "actuator", "sensor", "contact", "keyframe", "custom",
-                "extension", "compiler", "default", "asset", "worldbody", "equality", "tendon"}
+_IGNORED_TOP = {
+    "option",
+    "size",
+    "visual",
+    "statistic",
+    "actuator",
+    "sensor",
+    "contact",
+    "keyframe",
+    "custom",
+    "extension",
+    "compiler",
+    "default",
+    "asset",
+    "worldbody",
+    "equality",
+    "tendon",
+}
 _IGNORED_IN_BODY = {"inertial", "site", "camera", "light", "composite", "plugin", "attach", "frame"}
 
 
@@ -68,9 +84,13 @@ def _num(text: str | None, n: int | None, where: str) -> np.ndarray:
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     x, y, z = axis / np.linalg.norm(axis)
     c, s, C = math.cos(angle), math.sin(angle), 1 - math.cos(angle)
-    return np.array([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                     [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                     [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
+    return np.array(
+        [
+            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+        ]
+    )
 
 
 def _quat(q: np.ndarray, where: str) -> np.ndarray:
@@ -78,9 +98,13 @@ def _quat(q: np.ndarray, where: str) -> np.ndarray:
     if n < 1e-12:
         raise ValueError(f"{where}: zero quaternion")
     w, x, y, z = q / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 class _Model:
@@ -236,7 +260,9 @@ def _geoms(model: _Model, body: ET.Element, cls: str | None, link: ET.Element, s
                 raise ValueError(f"{gw}: mesh {name!r} is not in <asset>")
             file, scale = model.meshes[name]
             _origin(col, m)
-            ET.SubElement(geo, "mesh", {"filename": str(file.resolve()), "scale": " ".join(repr(float(s)) for s in scale)})
+            ET.SubElement(
+                geo, "mesh", {"filename": str(file.resolve()), "scale": " ".join(repr(float(s)) for s in scale)}
+            )
         else:
             raise ValueError(f"{gw}: geom type {t!r} is not supported (box, sphere, capsule, cylinder, mesh)")
         col.append(geo)

@@ -29,9 +29,11 @@ UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 #: mistake is far more likely than such an object (:func:`check_size`).
 HAND_OBJECT_SIZE_M = (0.010, 0.350)
 #: What an open (non-watertight) mesh affects, for warnings and errors.
-OPEN_MESH_EFFECTS = ("inside/outside tests are off (a link that passes through a hole or ends up inside the object "
-                     "is not detected), and the centre of gravity and torque radius (GraspIt!'s surface centroid) "
-                     "describe only the faces present")
+OPEN_MESH_EFFECTS = (
+    "inside/outside tests are off (a link that passes through a hole or ends up inside the object "
+    "is not detected), and the centre of gravity and torque radius (GraspIt!'s surface centroid) "
+    "describe only the faces present"
+)
 
 
 @dataclass
@@ -78,8 +80,10 @@ def stable_up(mesh, seed: int = 0) -> np.ndarray:
     sv = np.linalg.svd(v - v.mean(axis=0), compute_uv=False) if len(v) >= 4 else np.zeros(3)
     if sv[2] <= 1e-9 * max(sv[0], 1e-300):
         # trimesh's stable-pose search needs a solid hull (it never returns on a flat one).
-        raise ValueError("the mesh is flat (its vertices span no volume), so it has no stable pose: give its support "
-                         "normal (up=[x, y, z]; on the command line --up X Y Z)")
+        raise ValueError(
+            "the mesh is flat (its vertices span no volume), so it has no stable pose: give its support "
+            "normal (up=[x, y, z]; on the command line --up X Y Z)"
+        )
     transforms, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1, seed=seed)
     if len(transforms) == 0:
         return np.array([0.0, 0.0, 1.0])
@@ -193,8 +197,15 @@ def prepare(
         if up_v.shape != (3,) or not np.isfinite(up_v).all() or np.linalg.norm(up_v) < 1e-12:
             raise ValueError(f"up must be a non-zero 3-vector, got {up!r}")
         up_v = up_v / np.linalg.norm(up_v)
-    return LoadedObject(name, np.ascontiguousarray(m.vertices), np.ascontiguousarray(m.faces, dtype=np.int64),
-                        np.asarray(cog, dtype=np.float64), float(radius), up_v, repairs)
+    return LoadedObject(
+        name,
+        np.ascontiguousarray(m.vertices),
+        np.ascontiguousarray(m.faces, dtype=np.int64),
+        np.asarray(cog, dtype=np.float64),
+        float(radius),
+        up_v,
+        repairs,
+    )
 
 
 def load_object(path, *, units: str = "m", scale: float | None = None, up=None, **overrides) -> LoadedObject:
@@ -238,8 +249,9 @@ def load_object(path, *, units: str = "m", scale: float | None = None, up=None, 
         from pfc_rs import graspit_models
 
         v, f = graspit_models.read_geometry(p)
-        return prepare(trimesh.Trimesh(v, f, process=False), p.stem, units=units, scale=scale, up=up, source=str(p),
-                       **overrides)
+        return prepare(
+            trimesh.Trimesh(v, f, process=False), p.stem, units=units, scale=scale, up=up, source=str(p), **overrides
+        )
     try:
         mesh = trimesh.load(str(p), process=False)
     except Exception as e:  # trimesh raises many types for unreadable files
@@ -258,8 +270,9 @@ def _load_graspit_object(p: Path, *, up=None, **overrides) -> LoadedObject:
     b = graspit_models.load_object_xml(p)
     if b.cog_m is not None and "center_of_gravity" not in overrides:
         overrides["center_of_gravity"] = b.cog_m
-    obj = prepare(trimesh.Trimesh(b.vertices, b.faces, process=False), p.stem, units="m", up=up, source=str(p),
-                  **overrides)
+    obj = prepare(
+        trimesh.Trimesh(b.vertices, b.faces, process=False), p.stem, units="m", up=up, source=str(p), **overrides
+    )
     obj.repairs["units"] = "mm"  # GraspIt!'s unit (the scaling is in the file)
     obj.repairs["scale_to_m"] = 1e-3
     obj.repairs["material"] = b.material
@@ -283,10 +296,12 @@ def repair_summary(obj) -> str:
     r = lo.repairs
     units = r.get("units") or f"scale {r.get('scale_to_m', 1.0):g}"
     ext = np.ptp(lo.vertices, axis=0) * 1e3
-    parts = [f"{r.get('source', lo.name)} ({units}): {len(lo.vertices)} vertices, {len(lo.faces)} faces, "
-             f"{ext[0]:.4g} x {ext[1]:.4g} x {ext[2]:.4g} mm",
-             f"merged {r.get('merged_vertices', 0)} vertices",
-             f"dropped {r.get('degenerate_faces_dropped', 0)} degenerate and {r.get('duplicate_faces_dropped', 0)} duplicate faces"]
+    parts = [
+        f"{r.get('source', lo.name)} ({units}): {len(lo.vertices)} vertices, {len(lo.faces)} faces, "
+        f"{ext[0]:.4g} x {ext[1]:.4g} x {ext[2]:.4g} mm",
+        f"merged {r.get('merged_vertices', 0)} vertices",
+        f"dropped {r.get('degenerate_faces_dropped', 0)} degenerate and {r.get('duplicate_faces_dropped', 0)} duplicate faces",
+    ]
     if r.get("slivers_kept"):
         parts.append(f"kept {r['slivers_kept']} sliver faces that close it")
     if r.get("inverted"):
@@ -313,11 +328,14 @@ def check_size(obj, size_m=HAND_OBJECT_SIZE_M) -> None:
     fits = [u for u, f in UNIT_SCALE.items() if lo_m <= raw * f <= hi_m]
     given = r.get("units") or f"scale {s:g}"
     mid = (lo_m * hi_m) ** 0.5
-    hint = ((f"if the file is in {' or '.join(fits)}, give --units {fits[0]}; else " if fits else "give ")
-            + f"--scale FACTOR (metres per file unit: {mid / raw:.3g} would make it {mid * 1e3:.0f} mm)")
-    raise ValueError(f"{r.get('source', lo.name)}: the object is {_size(ext)} across (largest extent, read as {given}); "
-                     f"the Barrett hand grasps objects of about {lo_m * 1e3:g}-{hi_m * 1e3:g} mm: {hint}, "
-                     "or pass --allow-any-size if it really is that size")
+    hint = (
+        f"if the file is in {' or '.join(fits)}, give --units {fits[0]}; else " if fits else "give "
+    ) + f"--scale FACTOR (metres per file unit: {mid / raw:.3g} would make it {mid * 1e3:.0f} mm)"
+    raise ValueError(
+        f"{r.get('source', lo.name)}: the object is {_size(ext)} across (largest extent, read as {given}); "
+        f"the Barrett hand grasps objects of about {lo_m * 1e3:g}-{hi_m * 1e3:g} mm: {hint}, "
+        "or pass --allow-any-size if it really is that size"
+    )
 
 
 def _size(m: float) -> str:
@@ -400,12 +418,16 @@ def fingerprint_mismatch(stored: dict, current: dict) -> str | None:
         if (stored.get("units"), stored.get("scale_to_m")) != (current.get("units"), current.get("scale_to_m")):
             why.append(f"read as {_units(current)}, planned as {_units(stored)}")
         if (stored["n_vertices"], stored["n_faces"]) != (current["n_vertices"], current["n_faces"]):
-            why.append(f"{current['n_vertices']} vertices / {current['n_faces']} faces vs "
-                       f"{stored['n_vertices']} / {stored['n_faces']} planned")
+            why.append(
+                f"{current['n_vertices']} vertices / {current['n_faces']} faces vs "
+                f"{stored['n_vertices']} / {stored['n_faces']} planned"
+            )
         if not why:
             d = max(float(np.abs(b - a).max()), float(np.abs(np.subtract(stored["cog_m"], current["cog_m"])).max()))
-            why.append(f"the same size and centre of gravity to {d * 1e3:.2g} mm, but not the same triangles "
-                       "(re-exported, rounded or reordered?)")
+            why.append(
+                f"the same size and centre of gravity to {d * 1e3:.2g} mm, but not the same triangles "
+                "(re-exported, rounded or reordered?)"
+            )
     except (KeyError, TypeError, ValueError):
         pass
     return "; ".join(why) or "another geometry"

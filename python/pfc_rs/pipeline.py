@@ -65,16 +65,17 @@ def quaternion_wxyz(m: np.ndarray) -> list[float]:
     return [float(x) for x in q]
 
 
-
 def pose_matrix(position, quaternion_wxyz) -> np.ndarray:
     """4x4 pose from a position (metres) and a unit quaternion (w, x, y, z)."""
     w, x, y, z = (float(v) for v in np.asarray(quaternion_wxyz, dtype=np.float64).reshape(4))
     n = np.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
     m = np.eye(4)
-    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    m[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
     m[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
     return m
 
@@ -89,12 +90,12 @@ class Hand:
         self._sha: str | None = None
 
     @classmethod
-    def barrett(cls) -> "Hand":
+    def barrett(cls) -> Hand:
         """The built-in Barrett BH8-280 (4 DOFs, mu = 2.0)."""
         return cls(_core.Hand.barrett(), "pfc_rs built-in Barrett BH8-280 (rust/src/hand/barrett.rs)")
 
     @classmethod
-    def from_description(cls, description: dict) -> "Hand":
+    def from_description(cls, description: dict) -> Hand:
         """A hand from a description (the ``pfc_rs.hand`` format, see :mod:`pfc_rs.hands`);
         ValueError naming the field on any problem."""
         from pfc_rs import hands
@@ -103,7 +104,7 @@ class Hand:
         return cls(_core.Hand.from_dict(d), d.get("source"))
 
     @classmethod
-    def load(cls, path) -> "Hand":
+    def load(cls, path) -> Hand:
         """A hand from a file: ``pfc_rs.hand`` JSON, a GraspIt! robot XML, a URDF or an MJCF
         (see :func:`pfc_rs.hands.load_description`)."""
         from pfc_rs import hands
@@ -220,13 +221,18 @@ class GraspObject:
         # The core computes GraspIt!'s CoG and radius itself unless they were given, so every
         # path (simulate, grid, planner) sees bit-identical torque scales.
         r = loaded.repairs
-        cog = np.ascontiguousarray(loaded.center_of_gravity, dtype=np.float64) if r.get("center_of_gravity_given") else None
+        cog = (
+            np.ascontiguousarray(loaded.center_of_gravity, dtype=np.float64)
+            if r.get("center_of_gravity_given")
+            else None
+        )
         radius = float(loaded.max_radius_m) if (r.get("max_radius_given") or r.get("center_of_gravity_given")) else None
-        self._core = _core.Object(loaded.vertices, np.ascontiguousarray(loaded.faces, dtype=np.int64), cog=cog,
-                                  max_radius_m=radius)
+        self._core = _core.Object(
+            loaded.vertices, np.ascontiguousarray(loaded.faces, dtype=np.int64), cog=cog, max_radius_m=radius
+        )
 
     @classmethod
-    def from_mesh(cls, mesh, name: str = "object", **kw) -> "GraspObject":
+    def from_mesh(cls, mesh, name: str = "object", **kw) -> GraspObject:
         """From a trimesh mesh (see :func:`pfc_rs.objects.prepare` for ``units``, ``up``, ...)."""
         return cls(prepare(mesh, name, **kw))
 
@@ -279,24 +285,35 @@ def core_options(options: dict | None, obj) -> dict | None:
         return options
     mat = getattr(obj, "material", None)
     if mat is None:
-        raise ValueError('options: friction="materials" needs the object\'s material (a GraspIt! object XML\'s '
-                         '<material>, or GraspObject(..., material=...)); or use friction="materials:<name>"')
+        raise ValueError(
+            "options: friction=\"materials\" needs the object's material (a GraspIt! object XML's "
+            '<material>, or GraspObject(..., material=...)); or use friction="materials:<name>"'
+        )
     return dict(options, friction=f"materials:{mat}")
 
 
 def _grasp_core(hand: Hand, grasp: Grasp) -> dict:
     """The core's dict of ``grasp``, a :class:`pfc_rs.graspdb.Grasp` planned with ``hand``."""
     if not isinstance(grasp, Grasp):
-        raise TypeError(f"grasp must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), a planner's "
-                        f"or a database's record), got {type(grasp).__name__}")
+        raise TypeError(
+            f"grasp must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), a planner's "
+            f"or a database's record), got {type(grasp).__name__}"
+        )
     why = hand_mismatch(grasp, hand)
     if why is not None:
         raise ValueError(why)
     return grasp.to_core()
 
 
-def simulate(hand: Hand, obj: GraspObject, grasp: Grasp, perturbation=(0.0, 0.0, 0.0), *,
-             center=None, options: dict | None = None) -> SimResult:
+def simulate(
+    hand: Hand,
+    obj: GraspObject,
+    grasp: Grasp,
+    perturbation=(0.0, 0.0, 0.0),
+    *,
+    center=None,
+    options: dict | None = None,
+) -> SimResult:
     """Run the grasping pipeline once.
 
     Parameters
@@ -316,20 +333,44 @@ def simulate(hand: Hand, obj: GraspObject, grasp: Grasp, perturbation=(0.0, 0.0,
     if len(p) != 3 or not np.isfinite(p).all():
         raise ValueError(f"perturbation must be 3 finite numbers (dx_m, dy_m, dtheta_rad), got {perturbation!r}")
     c = None if center is None else vector(center, "center", 3)
-    r = _core.simulate(hand._core, obj._core, _grasp_core(hand, grasp), p, up=[float(u) for u in obj.up], center=c,
-                       options=core_options(options, obj))
-    return SimResult(r["status"], r["epsilon"], r["force_closure"], r["palm_pose"], r["dofs"], r["joints"],
-                     r["fingers"], r["contacts"], r)
+    r = _core.simulate(
+        hand._core,
+        obj._core,
+        _grasp_core(hand, grasp),
+        p,
+        up=[float(u) for u in obj.up],
+        center=c,
+        options=core_options(options, obj),
+    )
+    return SimResult(
+        r["status"],
+        r["epsilon"],
+        r["force_closure"],
+        r["palm_pose"],
+        r["dofs"],
+        r["joints"],
+        r["fingers"],
+        r["contacts"],
+        r,
+    )
 
 
-def simulate_many(hand: Hand, obj: GraspObject, grasp: Grasp, perturbations, *, center=None,
-                  options: dict | None = None) -> dict:
+def simulate_many(
+    hand: Hand, obj: GraspObject, grasp: Grasp, perturbations, *, center=None, options: dict | None = None
+) -> dict:
     """Many perturbations ((n, 3): dx_m, dy_m, dtheta_rad) in parallel (rayon, GIL released).
     Returns arrays ``epsilon``, ``force_closure``, ``n_contacts`` and a list ``status``."""
     ps = rows3(perturbations, "perturbations")
     c = None if center is None else vector(center, "center", 3)
-    return _core.simulate_many(hand._core, obj._core, _grasp_core(hand, grasp), ps, up=[float(u) for u in obj.up],
-                               center=c, options=core_options(options, obj))
+    return _core.simulate_many(
+        hand._core,
+        obj._core,
+        _grasp_core(hand, grasp),
+        ps,
+        up=[float(u) for u in obj.up],
+        center=c,
+        options=core_options(options, obj),
+    )
 
 
 def look_at_pose(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0) -> np.ndarray:
@@ -352,9 +393,18 @@ def look_at_pose(target, direction, roll_rad: float = 0.0, standoff_m: float = 0
     return pose
 
 
-def look_at_grasp(target, direction, roll_rad: float = 0.0, standoff_m: float = 0.0, dofs=(0.0, 0.0, 0.0, 0.0),
-                  grasp_id: str = "grasp", hand=BARRETT, **fields) -> Grasp:
+def look_at_grasp(
+    target,
+    direction,
+    roll_rad: float = 0.0,
+    standoff_m: float = 0.0,
+    dofs=(0.0, 0.0, 0.0, 0.0),
+    grasp_id: str = "grasp",
+    hand=BARRETT,
+    **fields,
+) -> Grasp:
     """A pre-grasp at :func:`look_at_pose`, as a grasp record of ``hand`` (a record name or a
     :class:`Hand`; other record fields by name)."""
-    return Grasp.from_pose(look_at_pose(target, direction, roll_rad, standoff_m), dofs, grasp_id=grasp_id,
-                           hand=hand, **fields)
+    return Grasp.from_pose(
+        look_at_pose(target, direction, roll_rad, standoff_m), dofs, grasp_id=grasp_id, hand=hand, **fields
+    )

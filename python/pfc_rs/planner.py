@@ -52,7 +52,6 @@ from pfc_rs.graspdb import support_plane as record_support_plane
 from pfc_rs.pipeline import GraspObject, Hand, look_at_grasp, look_at_pose, pose_matrix, quaternion_wxyz
 from pfc_rs.progress import Progress
 
-
 #: The planners, ``plan(..., method=...)``; the first is the default.
 METHODS = ("eigengrasp", "sampling")
 #: How an Eigengrasp record's final grasp was made (its ``metadata["final"]``).
@@ -137,18 +136,28 @@ def _neighbour(c: dict, rng: np.random.Generator, opts: PlannerOptions, hand: Ha
     d = c["direction"] + rng.normal(scale=opts.step_rad, size=3)
     d /= np.linalg.norm(d)
     lim = np.asarray(hand.dof_limits)
-    held = [float(np.clip(v + rng.normal(scale=opts.step_rad), lim[i, 0], lim[i, 1]))
-            for i, v in zip(_held_dofs(hand), c["spread"])]
-    return dict(target=c["target"] + rng.normal(scale=opts.step_m, size=3), direction=d,
-                roll=c["roll"] + float(rng.normal(scale=opts.step_rad)), spread=held, reach=c["reach"],
-                dofs=_dofs_of(hand, held))
+    held = [
+        float(np.clip(v + rng.normal(scale=opts.step_rad), lim[i, 0], lim[i, 1]))
+        for i, v in zip(_held_dofs(hand), c["spread"])
+    ]
+    return dict(
+        target=c["target"] + rng.normal(scale=opts.step_m, size=3),
+        direction=d,
+        roll=c["roll"] + float(rng.normal(scale=opts.step_rad)),
+        spread=held,
+        reach=c["reach"],
+        dofs=_dofs_of(hand, held),
+    )
 
 
 def _distinct(a: dict, b: dict, opts: PlannerOptions) -> bool:
     pa, pb = _pose_of(a), _pose_of(b)
     ang = np.arccos(np.clip((np.trace(pa[:3, :3].T @ pb[:3, :3]) - 1) / 2, -1, 1))
-    return (np.linalg.norm(pa[:3, 3] - pb[:3, 3]) > opts.min_separation_m or ang > opts.min_separation_rad
-            or any(abs(x - y) > opts.min_separation_rad for x, y in zip(a["spread"], b["spread"])))
+    return (
+        np.linalg.norm(pa[:3, 3] - pb[:3, 3]) > opts.min_separation_m
+        or ang > opts.min_separation_rad
+        or any(abs(x - y) > opts.min_separation_rad for x, y in zip(a["spread"], b["spread"]))
+    )
 
 
 def table_up(obj: GraspObject, support_plane) -> list[float] | None:
@@ -161,8 +170,10 @@ def table_up(obj: GraspObject, support_plane) -> list[float] | None:
     except (TypeError, ValueError):
         u = np.zeros(0)
     if u.shape != (3,) or not np.isfinite(u).all() or not np.linalg.norm(u) > 0:
-        raise ValueError(f"support_plane must be True, False or a non-zero finite 3-vector (the table's normal), "
-                         f"got {support_plane!r}")
+        raise ValueError(
+            f"support_plane must be True, False or a non-zero finite 3-vector (the table's normal), "
+            f"got {support_plane!r}"
+        )
     return [float(x) for x in u / np.linalg.norm(u)]
 
 
@@ -178,9 +189,18 @@ def _table_options(up: list[float] | None, **kw) -> dict | None:
     return d or None
 
 
-def plan(hand: Hand, obj: GraspObject, n_grasps: int = 5, *, seed: int = 0, method: str = METHODS[0],
-         options: EigengraspOptions | PlannerOptions | None = None, object_id: str | None = None,
-         quiet: bool | None = None, support_plane=None) -> list[Grasp]:
+def plan(
+    hand: Hand,
+    obj: GraspObject,
+    n_grasps: int = 5,
+    *,
+    seed: int = 0,
+    method: str = METHODS[0],
+    options: EigengraspOptions | PlannerOptions | None = None,
+    object_id: str | None = None,
+    quiet: bool | None = None,
+    support_plane=None,
+) -> list[Grasp]:
     """Plan ``n_grasps`` distinct force-closure grasps of ``obj``, best epsilon first.
 
     ``method``: ``"eigengrasp"`` (default; ``options``: :class:`EigengraspOptions`) or
@@ -224,21 +244,35 @@ def is_fingertip_grasp(hand: Hand, contact_links) -> bool:
     return bool(links) and all(k in tips for k in links)
 
 
-def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: EigengraspOptions,
-                     object_id: str | None, quiet: bool | None, up: list[float] | None = None) -> list[Grasp]:
+def _plan_eigengrasp(
+    hand: Hand,
+    obj: GraspObject,
+    n_grasps: int,
+    seed: int,
+    opts: EigengraspOptions,
+    object_id: str | None,
+    quiet: bool | None,
+    up: list[float] | None = None,
+) -> list[Grasp]:
     if not (isinstance(opts.runs, int) and opts.runs >= 1):
         raise ValueError(f"EigengraspOptions.runs must be an integer >= 1, got {opts.runs!r}")
     d = hand.to_dict()
-    missing = [what for what, key in (("eigengrasps", "eigengrasps"), ("virtual contacts", "virtual_contacts"))
-               if not d.get(key)]
+    missing = [
+        what
+        for what, key in (("eigengrasps", "eigengrasps"), ("virtual contacts", "virtual_contacts"))
+        if not d.get(key)
+    ]
     if missing:
         # URDF and MJCF hands (grippers among them) carry neither; GraspIt! robots and the Barrett do.
-        raise ValueError(f"hand {hand.name!r} has no {' and no '.join(missing)}: the Eigengrasp planner searches "
-                         "eigengrasp amplitudes scored at virtual contacts; give them in the hand description "
-                         "(pfc_rs.hands) or plan with method='sampling' (pfc plan --planner sampling)")
+        raise ValueError(
+            f"hand {hand.name!r} has no {' and no '.join(missing)}: the Eigengrasp planner searches "
+            "eigengrasp amplitudes scored at virtual contacts; give them in the hand description "
+            "(pfc_rs.hands) or plan with method='sampling' (pfc plan --planner sampling)"
+        )
     with Progress(1, "eigengrasp planner", quiet=quiet) as bar:
-        out = _core.plan_eigengrasp(hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy,
-                                    None, up)
+        out = _core.plan_eigengrasp(
+            hand._core, obj._core, int(opts.max_steps), int(opts.runs), int(seed), opts.energy, None, up
+        )
         bar.update()
     oid = object_id or obj.name
     # Close from the stored representation (position + unit quaternion): what the database
@@ -247,14 +281,23 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
     for s in out["solutions"]:
         pre = np.asarray(s["palm_pose"])
         pos, q = [float(x) for x in pre[:3, 3]], quaternion_wxyz(pre[:3, :3])
-        recs.append((s, pos, q, {"position_m": pos, "quaternion_wxyz": q, "pregrasp_dofs": [float(x) for x in s["dofs"]]}))
+        recs.append(
+            (s, pos, q, {"position_m": pos, "quaternion_wxyz": q, "pregrasp_dofs": [float(x) for x in s["dofs"]]})
+        )
     grasps = [r[3] for r in recs]
-    finals = _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up, from_pregrasp=True), up) if recs else []
+    finals = (
+        _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up, from_pregrasp=True), up) if recs else []
+    )
     # On a table: the whole pipeline must be able to start the grasp (phase 1a's initial pose
     # clears the table; see the module doc).
-    starts = ([r["status"] != "initial_pose_in_collision"
-               for r in _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up), up)]
-              if recs and up is not None else [True] * len(recs))
+    starts = (
+        [
+            r["status"] != "initial_pose_in_collision"
+            for r in _core.simulate_grasps(hand._core, obj._core, grasps, _table_options(up), up)
+        ]
+        if recs and up is not None
+        else [True] * len(recs)
+    )
     cands = []
     for i, (rec, f) in enumerate(zip(recs, finals)):
         if f["status"] != "ok" or not f["force_closure"] or len(f["contacts"]["links"]) == 0 or not starts[i]:
@@ -265,7 +308,10 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
     kept: list[tuple] = []
     for *_, rec, f in cands:
         pose = np.asarray(rec[0]["palm_pose"])
-        if all(_state_distance(pose, np.asarray(k[0]["palm_pose"]), radius) >= _core.PLANNER_UNIQUE_DISTANCE for k, _ in kept):
+        if all(
+            _state_distance(pose, np.asarray(k[0]["palm_pose"]), radius) >= _core.PLANNER_UNIQUE_DISTANCE
+            for k, _ in kept
+        ):
             kept.append((rec, f))
         if len(kept) == n_grasps:
             break
@@ -274,33 +320,52 @@ def _plan_eigengrasp(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opt
     for (s, pos, q, _), f in kept:
         fin = np.asarray(f["palm_pose"])
         links = [int(k) for k in f["contacts"]["links"]]
-        records.append(Grasp(
-            grasp_id=f"{oid}_{len(records):03d}",
-            object_id=oid,
-            hand=hand.record_name,
-            pregrasp_position_m=pos,
-            pregrasp_quaternion_wxyz=q,
-            pregrasp_dofs=[float(x) for x in s["dofs"]],
-            final_dofs=[float(x) for x in f["dofs"]],
-            final_position_m=[float(x) for x in fin[:3, 3]],
-            final_quaternion_wxyz=quaternion_wxyz(fin[:3, :3]),
-            planned_contacts_m=[[float(v) for v in p] for p in f["contacts"]["points"]],
-            planned_contact_links=links,
-            planned_epsilon=float(f["epsilon"]),
-            energy=float(s["energy"]),
-            source=f"pfc_rs.plan(method=eigengrasp, seed={seed})",
-            metadata={"planner": "eigengrasp", "final": FINAL_FROM_PREGRASP, "energy_type": out["energy"],
-                      "max_steps": int(opts.max_steps), "runs": int(opts.runs), "seed": int(seed),
-                      "annealing_step": int(s["step"]), "run": int(s["run"]),
-                      "amplitudes": [float(a) for a in s["amplitudes"]],
-                      "fingertip": is_fingertip_grasp(hand, links), HAND_SHA256_KEY: hand.sha256,
-                      "final_joints": [float(x) for x in f["joints"]], **table},
-        ))
+        records.append(
+            Grasp(
+                grasp_id=f"{oid}_{len(records):03d}",
+                object_id=oid,
+                hand=hand.record_name,
+                pregrasp_position_m=pos,
+                pregrasp_quaternion_wxyz=q,
+                pregrasp_dofs=[float(x) for x in s["dofs"]],
+                final_dofs=[float(x) for x in f["dofs"]],
+                final_position_m=[float(x) for x in fin[:3, 3]],
+                final_quaternion_wxyz=quaternion_wxyz(fin[:3, :3]),
+                planned_contacts_m=[[float(v) for v in p] for p in f["contacts"]["points"]],
+                planned_contact_links=links,
+                planned_epsilon=float(f["epsilon"]),
+                energy=float(s["energy"]),
+                source=f"pfc_rs.plan(method=eigengrasp, seed={seed})",
+                metadata={
+                    "planner": "eigengrasp",
+                    "final": FINAL_FROM_PREGRASP,
+                    "energy_type": out["energy"],
+                    "max_steps": int(opts.max_steps),
+                    "runs": int(opts.runs),
+                    "seed": int(seed),
+                    "annealing_step": int(s["step"]),
+                    "run": int(s["run"]),
+                    "amplitudes": [float(a) for a in s["amplitudes"]],
+                    "fingertip": is_fingertip_grasp(hand, links),
+                    HAND_SHA256_KEY: hand.sha256,
+                    "final_joints": [float(x) for x in f["joints"]],
+                    **table,
+                },
+            )
+        )
     return records
 
 
-def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts: PlannerOptions,
-                   object_id: str | None, quiet: bool | None, up: list[float] | None = None) -> list[Grasp]:
+def _plan_sampling(
+    hand: Hand,
+    obj: GraspObject,
+    n_grasps: int,
+    seed: int,
+    opts: PlannerOptions,
+    object_id: str | None,
+    quiet: bool | None,
+    up: list[float] | None = None,
+) -> list[Grasp]:
     rng = np.random.default_rng(seed)
     core_hand, core_obj = hand._core, obj._core
     sim_opts, table = _table_options(up), _table_meta(obj, up)
@@ -332,8 +397,10 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
             ps = _score(simulate_all([_record_dict(c, hand)[0] for c in props]))
             elite = [(float(s), p) if s > e else (e, c) for (e, c), p, s in zip(elite, props, ps)]
             bar.update()
-        pool = sorted(elite + [(float(scores[i]), cands[i]) for i in range(len(cands)) if np.isfinite(scores[i])],
-                      key=lambda t: -t[0])
+        pool = sorted(
+            elite + [(float(scores[i]), cands[i]) for i in range(len(cands)) if np.isfinite(scores[i])],
+            key=lambda t: -t[0],
+        )
         kept: list[dict] = []
         for _, c in pool:
             if all(_distinct(c, k, opts) for k in kept):
@@ -353,23 +420,30 @@ def _plan_sampling(hand: Hand, obj: GraspObject, n_grasps: int, seed: int, opts:
     for (d, pos, q), r in ranked:
         if r["status"] != "ok" or not r["force_closure"] or len(d["contact_links"]) == 0 or len(out) >= n_grasps:
             continue
-        out.append(Grasp(
-            grasp_id=f"{object_id or obj.name}_{len(out):03d}",
-            object_id=object_id or obj.name,
-            hand=hand.record_name,
-            pregrasp_position_m=pos,
-            pregrasp_quaternion_wxyz=q,
-            pregrasp_dofs=[float(x) for x in d["pregrasp_dofs"]],
-            final_dofs=[float(x) for x in r["dofs"]],
-            final_position_m=[float(x) for x in np.asarray(r["palm_pose"])[:3, 3]],
-            final_quaternion_wxyz=quaternion_wxyz(np.asarray(r["palm_pose"])[:3, :3]),
-            planned_contacts_m=d["contact_points_m"],
-            planned_contact_links=list(d["contact_links"]),
-            planned_epsilon=float(r["epsilon"]),
-            source=f"pfc_rs.plan(method=sampling, seed={seed})",
-            metadata={"planner": "sampling", "fingertip": is_fingertip_grasp(hand, d["contact_links"]),
-                      HAND_SHA256_KEY: hand.sha256, "final_joints": [float(x) for x in r["joints"]], **table},
-        ))
+        out.append(
+            Grasp(
+                grasp_id=f"{object_id or obj.name}_{len(out):03d}",
+                object_id=object_id or obj.name,
+                hand=hand.record_name,
+                pregrasp_position_m=pos,
+                pregrasp_quaternion_wxyz=q,
+                pregrasp_dofs=[float(x) for x in d["pregrasp_dofs"]],
+                final_dofs=[float(x) for x in r["dofs"]],
+                final_position_m=[float(x) for x in np.asarray(r["palm_pose"])[:3, 3]],
+                final_quaternion_wxyz=quaternion_wxyz(np.asarray(r["palm_pose"])[:3, :3]),
+                planned_contacts_m=d["contact_points_m"],
+                planned_contact_links=list(d["contact_links"]),
+                planned_epsilon=float(r["epsilon"]),
+                source=f"pfc_rs.plan(method=sampling, seed={seed})",
+                metadata={
+                    "planner": "sampling",
+                    "fingertip": is_fingertip_grasp(hand, d["contact_links"]),
+                    HAND_SHA256_KEY: hand.sha256,
+                    "final_joints": [float(x) for x in r["joints"]],
+                    **table,
+                },
+            )
+        )
     return out
 
 

@@ -20,8 +20,9 @@ arrays are accepted); wrong shapes, NaN or Inf raise ``ValueError`` naming the a
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Literal, Sequence
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -113,7 +114,7 @@ class Quality:
     graspit_epsilon: float
 
 
-def torque_scale(mesh: "trimesh.Trimesh") -> tuple[np.ndarray, float]:
+def torque_scale(mesh: trimesh.Trimesh) -> tuple[np.ndarray, float]:
     """GraspIt!'s torque scale of an object mesh.
 
     Returns
@@ -139,7 +140,9 @@ def _scale(center, radius, mesh) -> tuple[np.ndarray, float]:
         center = c if center is None else center
         radius = r if radius is None else radius
     if radius is None:
-        raise ValueError("radius is required (GraspIt! uses the object's max vertex radius: pass mesh= or see torque_scale)")
+        raise ValueError(
+            "radius is required (GraspIt! uses the object's max vertex radius: pass mesh= or see torque_scale)"
+        )
     center = np.zeros(3) if center is None else _vec3(center, "center")
     radius = float(radius)
     if not (np.isfinite(radius) and radius > 0):
@@ -154,7 +157,7 @@ def contact_wrenches(
     cone_edges: int = CONE_EDGES,
     center=None,
     radius: float | None = None,
-    mesh: "trimesh.Trimesh | None" = None,
+    mesh: trimesh.Trimesh | None = None,
 ) -> np.ndarray:
     """Primitive contact wrenches of point contacts with friction, as GraspIt! builds them.
 
@@ -259,7 +262,7 @@ def contact_quality(
     cone_edges: int = CONE_EDGES,
     center=None,
     radius: float | None = None,
-    mesh: "trimesh.Trimesh | None" = None,
+    mesh: trimesh.Trimesh | None = None,
     max_iterations: int = 4096,
 ) -> Quality:
     """Epsilon of a set of frictional point contacts.

@@ -76,8 +76,16 @@ def _scene(mesh_key: str, hand: tuple[str, dict | None], mesh_box: list) -> tupl
     return sc, built
 
 
-def _grid_task(mesh_key: str, hand: tuple[str, dict | None], mesh_box: list, grasp: dict, model: dict, options: dict,
-               pose_range: tuple[int, int], detail: bool = False) -> tuple[dict, dict, dict]:
+def _grid_task(
+    mesh_key: str,
+    hand: tuple[str, dict | None],
+    mesh_box: list,
+    grasp: dict,
+    model: dict,
+    options: dict,
+    pose_range: tuple[int, int],
+    detail: bool = False,
+) -> tuple[dict, dict, dict]:
     """One Ray task: the poses ``pose_range`` of one grasp, on the task's CPUs. Returns the
     columns, the summary and facts about the worker (pfc_rs version, pid, BVH built)."""
     import ray
@@ -98,8 +106,10 @@ def _merge(parts: list[tuple[dict, dict]]) -> tuple[dict, dict]:
     pose statistics recomputed by the core, so the values are those of a single task."""
     if len(parts) == 1:
         return parts[0]
-    cols = {k: ([x for c, _ in parts for x in c[k]] if k == "detail" else np.concatenate([c[k] for c, _ in parts]))
-            for k in parts[0][0]}
+    cols = {
+        k: ([x for c, _ in parts for x in c[k]] if k == "detail" else np.concatenate([c[k] for c, _ in parts]))
+        for k in parts[0][0]
+    }
     stats = _core.grid_summarize({k: v for k, v in cols.items() if k != "detail"})
     return cols, dict(parts[0][1], **stats)
 
@@ -142,9 +152,11 @@ def run(
         except ConnectionError:
             # Ray's own message speaks of its `--address` flag, which pfc does not have.
             where = f"at {address!r}" if address not in (None, "auto") else "running on this machine"
-            raise ConnectionError(f"no Ray cluster {where}: start one (`ray start --head`), give its address "
-                                  "(--ray HOST:PORT, executor address=), or give --ray without an address "
-                                  "to start a local one") from None
+            raise ConnectionError(
+                f"no Ray cluster {where}: start one (`ray start --head`), give its address "
+                "(--ray HOST:PORT, executor address=), or give --ray without an address "
+                "to start a local one"
+            ) from None
     try:
         _drive(ray, jobs, units, advance, int(cpus_per_task), per_task)
     finally:
@@ -188,8 +200,10 @@ def _drive(ray, jobs, units, advance, cpus_per_task: int, per_task: int) -> None
                     cause = getattr(e, "cause", None)
                     raise (cause if isinstance(cause, Exception) else e) from None
                 if worker["version"] != _core.__version__:
-                    raise RuntimeError(f"a Ray worker runs pfc_rs {worker['version']}, this driver {_core.__version__}:"
-                                       " install the same version on every node")
+                    raise RuntimeError(
+                        f"a Ray worker runs pfc_rs {worker['version']}, this driver {_core.__version__}:"
+                        " install the same version on every node"
+                    )
                 last_run["tasks"] += 1
                 last_run["worker_pids"].add(worker["pid"])
                 last_run["scene_builds"] += worker["built"]

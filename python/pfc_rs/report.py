@@ -53,16 +53,37 @@ def _md_table(df: pl.DataFrame) -> str:
 
 def _html_table(df: pl.DataFrame) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in df.columns)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in df.iter_rows())
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in df.iter_rows()
+    )
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-_TABLE_COLS = ("object", "rank", "grasp_id", "p_fc", "planned_epsilon", "radius", "n_poses", "planned_n_contacts", "replay_ok")
+_TABLE_COLS = (
+    "object",
+    "rank",
+    "grasp_id",
+    "p_fc",
+    "planned_epsilon",
+    "radius",
+    "n_poses",
+    "planned_n_contacts",
+    "replay_ok",
+)
 
 
-def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None = None, scenes: dict | None = None,
-                 parameters: dict | None = None, max_maps: int = 12, title: str = "P(fc) study",
-                 study: bool = False, lift=None) -> dict[str, Path]:
+def write_report(
+    results: pl.DataFrame,
+    out_dir,
+    *,
+    poses: pl.LazyFrame | None = None,
+    scenes: dict | None = None,
+    parameters: dict | None = None,
+    max_maps: int = 12,
+    title: str = "P(fc) study",
+    study: bool = False,
+    lift=None,
+) -> dict[str, Path]:
     """Write ``report.html`` (self-contained) and ``report.md`` (+ ``figures/``) to ``out_dir``.
 
     ``results``: the results table (see :mod:`pfc_rs.analysis`). ``poses``: the per-pose
@@ -89,25 +110,42 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
     try:
         figdir = work / "figures"
         figs: list[tuple[str, str, Path]] = []  # (section, caption, png)
-        figs.append(("Fig. 4", "Planned epsilon against P(fc), every grasp (paper's Fig. 4).",
-                     figures.fig4(results, figdir / "fig4_epsilon_vs_pfc.png")))
+        figs.append(
+            (
+                "Fig. 4",
+                "Planned epsilon against P(fc), every grasp (paper's Fig. 4).",
+                figures.fig4(results, figdir / "fig4_epsilon_vs_pfc.png"),
+            )
+        )
         study_md: list[str] = []
         study_html: list[str] = []
         if study:
             sst = analysis.study_statistics(results, poses)
             best = analysis.choice_uncertainty(results, poses)
-            figs.append(("Distributions", "Planned epsilon, P(fc), contacts per grasp and P(fc) by grasp type.",
-                         figures.study_distributions(results, figdir / "study_distributions.png")))
+            figs.append(
+                (
+                    "Distributions",
+                    "Planned epsilon, P(fc), contacts per grasp and P(fc) by grasp type.",
+                    figures.study_distributions(results, figdir / "study_distributions.png"),
+                )
+            )
             stext = analysis.format_study(sst)
             why = analysis.why_they_differ(results, sst)
             study_md = ["## The paper's experiment: our statistics beside the paper's", "", "```", stext, "```", ""]
-            study_html = ["<h2>The paper's experiment: our statistics beside the paper's</h2>", f"<pre>{html.escape(stext)}</pre>"]
+            study_html = [
+                "<h2>The paper's experiment: our statistics beside the paper's</h2>",
+                f"<pre>{html.escape(stext)}</pre>",
+            ]
             if "fingertip" in results.columns:
                 types = analysis.grasp_types(results)
                 study_md += ["### By grasp type", "", _md_table(types), ""]
                 study_html += ["<h3>By grasp type</h3>", _html_table(types)]
             study_md += ["### Why they differ (computed from the data)", ""] + [f"- {w}" for w in why] + [""]
-            study_html += ["<h3>Why they differ (computed from the data)</h3><ul>"] + [f"<li>{html.escape(w)}</li>" for w in why] + ["</ul>"]
+            study_html += (
+                ["<h3>Why they differ (computed from the data)</h3><ul>"]
+                + [f"<li>{html.escape(w)}</li>" for w in why]
+                + ["</ul>"]
+            )
         lift_md: list[str] = []
         lift_html: list[str] = []
         if lift is not None:
@@ -132,8 +170,13 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         if poses is not None:
             for obj_name, gid in chosen[:max_maps]:
                 safe = _safe(f"{gid}")
-                figs.append(("Force-closure maps", f"{obj_name} / {gid}: force closure over (dx, dy) at theta slices (green: force closure, red: not), P(fc) vs theta.",
-                             figures.fc_maps(poses, gid, figdir / f"fcmap_{safe}.png")))
+                figs.append(
+                    (
+                        "Force-closure maps",
+                        f"{obj_name} / {gid}: force closure over (dx, dy) at theta slices (green: force closure, red: not), P(fc) vs theta.",
+                        figures.fc_maps(poses, gid, figdir / f"fcmap_{safe}.png"),
+                    )
+                )
         views: list[tuple[str, str]] = []
         for obj_name, gid in chosen[:max_maps]:
             if not scenes or obj_name not in scenes:
@@ -143,8 +186,13 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
             if g is None:
                 continue
             safe = _safe(f"{gid}")
-            figs.append(("Grasp renderings", f"{obj_name} / {gid}: planned (left) and after a 10 mm, 20 deg pose error (right); contacts red.",
-                         figures.render_grasp(hand, obj, g, figdir / f"grasp_{safe}.png")))
+            figs.append(
+                (
+                    "Grasp renderings",
+                    f"{obj_name} / {gid}: planned (left) and after a 10 mm, 20 deg pose error (right); contacts red.",
+                    figures.render_grasp(hand, obj, g, figdir / f"grasp_{safe}.png"),
+                )
+            )
             figures.grasp_html(hand, obj, g, work / "views" / f"{safe}.html")
             views.append((gid, f"views/{safe}.html"))
 
@@ -154,9 +202,23 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
         stat_text = analysis.format_statistics(stats)
 
         note = analysis.RADIUS_DEFINITION if "radius" in table.columns else ""
-        md = [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", ""] + study_md + lift_md + [
-              "## Best grasp per object: by planned epsilon vs by P(fc)", "", _md_table(best), "",
-              "## Every grasp, ranked by P(fc) within its object", "", _md_table(table), "", note, ""]
+        md = (
+            [f"# {title}", "", "## Statistics (Weisz & Allen 2012, Sec. III)", "", "```", stat_text, "```", ""]
+            + study_md
+            + lift_md
+            + [
+                "## Best grasp per object: by planned epsilon vs by P(fc)",
+                "",
+                _md_table(best),
+                "",
+                "## Every grasp, ranked by P(fc) within its object",
+                "",
+                _md_table(table),
+                "",
+                note,
+                "",
+            ]
+        )
         sections: dict[str, list] = {}
         for sec, cap, png in figs:
             sections.setdefault(sec, []).append((cap, png))
@@ -166,31 +228,61 @@ def write_report(results: pl.DataFrame, out_dir, *, poses: pl.LazyFrame | None =
                 md += [f"![{cap}](figures/{png.name})", "", cap, ""]
         if views:
             md += ["## Interactive 3-D views (self-contained HTML)", ""] + [f"- [{g}]({p})" for g, p in views] + [""]
-        md += ["## Parameters", "", "```json", json.dumps(params, indent=2, default=str), "```", "",
-               "## Software", "", _md_table(pl.DataFrame({"package": list(vers), "version": list(vers.values())})), ""]
+        md += [
+            "## Parameters",
+            "",
+            "```json",
+            json.dumps(params, indent=2, default=str),
+            "```",
+            "",
+            "## Software",
+            "",
+            _md_table(pl.DataFrame({"package": list(vers), "version": list(vers.values())})),
+            "",
+        ]
         (work / "report.md").write_text("\n".join(md))
 
-        h = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}table{border-collapse:collapse;"
-             "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-             "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>", "<h2>Statistics (Weisz &amp; Allen 2012, Sec. III)</h2>",
-             f"<pre>{html.escape(stat_text)}</pre>"] + study_html + lift_html + ["<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
-             _html_table(best), "<h2>Every grasp, ranked by P(fc) within its object</h2>", _html_table(table),
-             f"<p>{html.escape(note)}</p>"]
+        h = (
+            [
+                f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
+                "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}table{border-collapse:collapse;"
+                "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
+                "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em}</style></head><body>",
+                f"<h1>{html.escape(title)}</h1>",
+                "<h2>Statistics (Weisz &amp; Allen 2012, Sec. III)</h2>",
+                f"<pre>{html.escape(stat_text)}</pre>",
+            ]
+            + study_html
+            + lift_html
+            + [
+                "<h2>Best grasp per object: by planned epsilon vs by P(fc)</h2>",
+                _html_table(best),
+                "<h2>Every grasp, ranked by P(fc) within its object</h2>",
+                _html_table(table),
+                f"<p>{html.escape(note)}</p>",
+            ]
+        )
         for sec, items in sections.items():
             h.append(f"<h2>{html.escape(sec)}</h2>")
             for cap, png in items:
                 b64 = base64.b64encode(png.read_bytes()).decode("ascii")
-                h.append(f"<figure><img alt='{html.escape(cap)}' src='data:image/png;base64,{b64}'>"
-                         f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+                h.append(
+                    f"<figure><img alt='{html.escape(cap)}' src='data:image/png;base64,{b64}'>"
+                    f"<figcaption>{html.escape(cap)}</figcaption></figure>"
+                )
         if views:
-            h.append("<h2>Interactive 3-D views</h2><p>Self-contained HTML files next to this report (no network needed):</p><ul>")
+            h.append(
+                "<h2>Interactive 3-D views</h2><p>Self-contained HTML files next to this report (no network needed):</p><ul>"
+            )
             h += [f"<li><a href='{html.escape(p)}'>{html.escape(str(g))}</a></li>" for g, p in views]
             h.append("</ul>")
-        h += ["<h2>Parameters</h2>", f"<pre>{html.escape(json.dumps(params, indent=2, default=str))}</pre>",
-              "<h2>Software</h2>", _html_table(pl.DataFrame({"package": list(vers), "version": list(vers.values())})),
-              "</body></html>"]
+        h += [
+            "<h2>Parameters</h2>",
+            f"<pre>{html.escape(json.dumps(params, indent=2, default=str))}</pre>",
+            "<h2>Software</h2>",
+            _html_table(pl.DataFrame({"package": list(vers), "version": list(vers.values())})),
+            "</body></html>",
+        ]
         (work / "report.html").write_text("\n".join(h))
 
         # Move into place: figures and views first, the two reports last.

@@ -50,9 +50,13 @@ def _floats(text: str | None, n: int, where: str, default=None) -> np.ndarray:
 
 def _rpy(r: float, p: float, y: float) -> np.ndarray:
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 #: Internal ``<origin>`` attribute holding an exact 4x4 (row-major), written by the MJCF
@@ -82,14 +86,14 @@ def _pose(m: np.ndarray) -> dict:
 
 def _mesh_file(name: str, base: Path, where: str) -> Path:
     if name.startswith("package://"):
-        rest = name[len("package://"):]
+        rest = name[len("package://") :]
         parts = Path(rest).parts
         for cand in (base / Path(*parts[1:]), base / rest, base.parent / rest):
             if cand.is_file():
                 return cand
         raise FileNotFoundError(f"{where}: mesh {name}: not found beside {base} (package paths are looked up there)")
     if name.startswith("file://"):
-        name = name[len("file://"):]
+        name = name[len("file://") :]
     p = Path(name) if Path(name).is_absolute() else base / name
     if not p.is_file():
         raise FileNotFoundError(f"{where}: mesh {p}: no such file")
@@ -112,8 +116,13 @@ def _parts(link: ET.Element, base: Path, pre: np.ndarray) -> list[dict]:
             s = _floats(shape.get("size"), 3, f"{where} box size")
             out.append(hands.box(s / 2, _pose(m)))
         elif shape.tag == "cylinder":
-            out.append(hands.cylinder(float(_floats(shape.get("length"), 1, f"{where} length")[0]) / 2,
-                                      float(_floats(shape.get("radius"), 1, f"{where} radius")[0]), _pose(m)))
+            out.append(
+                hands.cylinder(
+                    float(_floats(shape.get("length"), 1, f"{where} length")[0]) / 2,
+                    float(_floats(shape.get("radius"), 1, f"{where} radius")[0]),
+                    _pose(m),
+                )
+            )
         elif shape.tag == "sphere":
             r = float(_floats(shape.get("radius"), 1, f"{where} radius")[0])
             out.append(hands.capsule([0, 0, 0], [0, 0, 0], r, _pose(m)))
@@ -202,8 +211,15 @@ def _mimic_order(starts: list, by_parent: dict) -> list:
     return [starts[i] for i in order]
 
 
-def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0), mu: float = _core.MU,
-              material: str | None = None, close_toward: dict[str, str] | None = None) -> dict:
+def load_urdf(
+    path: str | Path,
+    *,
+    held: tuple[str, ...] = (),
+    approach=(0.0, 0.0, 1.0),
+    mu: float = _core.MU,
+    material: str | None = None,
+    close_toward: dict[str, str] | None = None,
+) -> dict:
     """A URDF hand (see the module doc) as a hand description. ``held``: names of joints
     whose DOF does not close; ``approach``: in the root (palm) link's frame; ``material``:
     every link's (URDF has none); ``close_toward``: joint name -> ``"upper"``/``"lower"``,
@@ -216,8 +232,16 @@ def load_urdf(path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.
     return load_urdf_tree(root, path, held=held, approach=approach, mu=mu, material=material, close_toward=close_toward)
 
 
-def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] = (), approach=(0.0, 0.0, 1.0),
-                   mu: float = _core.MU, material: str | None = None, close_toward: dict[str, str] | None = None) -> dict:
+def load_urdf_tree(
+    root: ET.Element,
+    path: str | Path,
+    *,
+    held: tuple[str, ...] = (),
+    approach=(0.0, 0.0, 1.0),
+    mu: float = _core.MU,
+    material: str | None = None,
+    close_toward: dict[str, str] | None = None,
+) -> dict:
     """:func:`load_urdf` of an already parsed ``<robot>`` element (``path``: for messages and
     relative mesh files)."""
     path = Path(path)
@@ -248,8 +272,10 @@ def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] 
             elif t in ("revolute", "continuous", "prismatic"):
                 out.append((j, T))
             else:
-                raise ValueError(f"{path}: joint {j.get('name')!r}: type {t!r} is not supported (revolute, continuous, "
-                                 "prismatic, fixed)")
+                raise ValueError(
+                    f"{path}: joint {j.get('name')!r}: type {t!r} is not supported (revolute, continuous, "
+                    "prismatic, fixed)"
+                )
         return out
 
     close_toward = dict(close_toward or {})
@@ -284,11 +310,12 @@ def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] 
             T = T @ Tn  # child frame (q = 0) is the joint frame
         F = None
         djoints, dlinks = [], []
-        for k, (j, T, parts) in enumerate(seq):
+        for _k, (j, T, parts) in enumerate(seq):
             name = j.get("name")
             where = f"{path}: joint {name!r}"
-            ax = _floats((j.find("axis").get("xyz") if j.find("axis") is not None else None), 3, f"{where} axis",
-                         (1, 0, 0))
+            ax = _floats(
+                (j.find("axis").get("xyz") if j.find("axis") is not None else None), 3, f"{where} axis", (1, 0, 0)
+            )
             if np.linalg.norm(ax) < 1e-12:
                 raise ValueError(f"{where}: zero axis")
             u = T[:3, :3] @ (ax / np.linalg.norm(ax))
@@ -334,25 +361,43 @@ def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] 
             dof_of[name] = d
             if kind == "prismatic":
                 # closing sense: how the finger's geometry moves relative to the approach axis
-                cs = [np.asarray(p["pose"]["position_m"]) if p["shape"] != "convex_hull"
-                      else np.mean(np.asarray(p["points_m"]), axis=0) for p in parts]
+                cs = [
+                    np.asarray(p["pose"]["position_m"])
+                    if p["shape"] != "convex_hull"
+                    else np.mean(np.asarray(p["points_m"]), axis=0)
+                    for p in parts
+                ]
                 c = (T @ np.r_[np.mean(cs, axis=0) if cs else np.zeros(3), 1.0])[:3]
                 r = c - (c @ a_axis) * a_axis
                 slide_dirs.setdefault(d, []).append(float(ratio * (r @ u)))
-            djoints.append({"type": kind, "dh": {"d_m": 0.0, "a_m": 0.0, "alpha_rad": 0.0, "theta_offset_rad": 0.0},
-                            "dof": d, "ratio": ratio, "limits_m" if kind == "prismatic" else "limits_rad":
-                            [lo - off, hi - off], "breakaway": False, "_offset": off})
+            djoints.append(
+                {
+                    "type": kind,
+                    "dh": {"d_m": 0.0, "a_m": 0.0, "alpha_rad": 0.0, "theta_offset_rad": 0.0},
+                    "dof": d,
+                    "ratio": ratio,
+                    "limits_m" if kind == "prismatic" else "limits_rad": [lo - off, hi - off],
+                    "breakaway": False,
+                    "_offset": off,
+                }
+            )
             # the link's frame: the next joint decides the DH frame; provisional until then
             dlinks.append((j.find("child").get("link"), T, parts))
         # the last joint: its DH frame keeps the axis (a = d = alpha = 0)
         frames = []
         G = base_frame
-        for k, jd in enumerate(djoints):
+        for _k, jd in enumerate(djoints):
             dh = jd["dh"]
             ct, st = math.cos(dh["theta_offset_rad"]), math.sin(dh["theta_offset_rad"])
             ca, sa = math.cos(dh["alpha_rad"]), math.sin(dh["alpha_rad"])
-            G = G @ np.array([[ct, -st * ca, st * sa, dh["a_m"] * ct], [st, ct * ca, -ct * sa, dh["a_m"] * st],
-                              [0, sa, ca, dh["d_m"]], [0, 0, 0, 1]])
+            G = G @ np.array(
+                [
+                    [ct, -st * ca, st * sa, dh["a_m"] * ct],
+                    [st, ct * ca, -ct * sa, dh["a_m"] * st],
+                    [0, sa, ca, dh["d_m"]],
+                    [0, 0, 0, 1],
+                ]
+            )
             frames.append(G)
             off = jd.pop("_offset")
             # the mimic offset: an angle (revolute) or a slide along the axis (prismatic)
@@ -405,5 +450,6 @@ def load_urdf_tree(root: ET.Element, path: str | Path, *, held: tuple[str, ...] 
         else:
             d["min_rad"], d["max_rad"] = float(lo), float(hi)
     palm = hands.link(roots[0], palm_parts, material)
-    return hands.description(root.get("name") or path.stem, palm, chains, dofs, approach=approach, mu=mu,
-                             source=f"URDF {path}")
+    return hands.description(
+        root.get("name") or path.stem, palm, chains, dofs, approach=approach, mu=mu, source=f"URDF {path}"
+    )

@@ -20,19 +20,35 @@ fn main() {
     let hand = barrett_bh8_280();
     let (v, t) = pfc_rs::shapes::tool_handle(100, 50);
     let obj = GraspObject::new(v, t).expect("valid handle mesh");
-    let pose = Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.065), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.01, 0.0, 0.065),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    );
     let grasp = Grasp {
         pregrasp_pose: pose,
         pregrasp_dofs: vec![0.0, 0.3, 0.3, 0.3],
         final_dofs: None,
         planned_contacts: vec![
-            PlannedContact { point: Point3::new(0.01, 0.0, 0.025), link: Some(0) },
-            PlannedContact { point: Point3::new(0.035, -0.018, 0.0), link: Some(3) },
-            PlannedContact { point: Point3::new(-0.015, -0.018, 0.0), link: Some(6) },
-            PlannedContact { point: Point3::new(0.01, 0.018, 0.0), link: Some(8) },
+            PlannedContact {
+                point: Point3::new(0.01, 0.0, 0.025),
+                link: Some(0),
+            },
+            PlannedContact {
+                point: Point3::new(0.035, -0.018, 0.0),
+                link: Some(3),
+            },
+            PlannedContact {
+                point: Point3::new(-0.015, -0.018, 0.0),
+                link: Some(6),
+            },
+            PlannedContact {
+                point: Point3::new(0.01, 0.018, 0.0),
+                link: Some(8),
+            },
         ],
     };
-    let frame = ErrorFrame::for_grasp(&grasp, Vector3::z(), obj.center_of_gravity()).expect("valid frame");
+    let frame =
+        ErrorFrame::for_grasp(&grasp, Vector3::z(), obj.center_of_gravity()).expect("valid frame");
     let ps: Vec<Perturbation> = (0..64)
         .map(|k| {
             let (i, j, l) = (k % 4, (k / 4) % 4, k / 16);
@@ -40,14 +56,23 @@ fn main() {
             Perturbation::new(frame, 0.01 * f(i), 0.01 * f(j), 20f64.to_radians() * f(l))
         })
         .collect();
-    let opts = SimOptions { compute_quality: !fc_mode, ..Default::default() };
+    let opts = SimOptions {
+        compute_quality: !fc_mode,
+        ..Default::default()
+    };
     let (mut fc, mut nc, mut sum) = (0usize, 0usize, 0.0f64);
     for _ in 0..reps {
         for p in &ps {
             let r = simulate(&hand, &obj, &grasp, p, &opts);
             let ok = if fc_mode {
-                let cs: Vec<Contact> =
-                    r.contacts.iter().map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() }).collect();
+                let cs: Vec<Contact> = r
+                    .contacts
+                    .iter()
+                    .map(|c| Contact {
+                        point: c.point.coords.into(),
+                        normal: c.normal.into_inner().into(),
+                    })
+                    .collect();
                 contact_wrenches(&cs, hand.mu(), opts.cone_edges, &obj.torque_scale())
                     .and_then(|w| force_closure(&w, opts.fc_delta))
                     .unwrap_or(false)
@@ -55,8 +80,17 @@ fn main() {
                 r.force_closure
             };
             if detail {
-                let stops: Vec<_> = r.fingers.iter().map(|f| (f.stop.as_str(), f.contact_links.clone())).collect();
-                println!("{} contacts, eps {:.6}, fingers {stops:?}, joints {:.5?}", r.contacts.len(), r.epsilon, r.joints);
+                let stops: Vec<_> = r
+                    .fingers
+                    .iter()
+                    .map(|f| (f.stop.as_str(), f.contact_links.clone()))
+                    .collect();
+                println!(
+                    "{} contacts, eps {:.6}, fingers {stops:?}, joints {:.5?}",
+                    r.contacts.len(),
+                    r.epsilon,
+                    r.joints
+                );
             }
             fc += ok as usize;
             nc += r.contacts.len();

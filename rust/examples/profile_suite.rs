@@ -13,7 +13,9 @@ use nalgebra::{Point3, Vector3};
 use pfc_rs::hand::barrett_bh8_280;
 use pfc_rs::object::GraspObject;
 use pfc_rs::pipeline::grasp::pose_from_position_quaternion;
-use pfc_rs::pipeline::{link_friction, simulate, ErrorFrame, Grasp, Perturbation, PlannedContact, SimOptions, SimStatus};
+use pfc_rs::pipeline::{
+    link_friction, simulate, ErrorFrame, Grasp, Perturbation, PlannedContact, SimOptions, SimStatus,
+};
 use pfc_rs::quality::{contact_wrenches_each, force_closure, Contact};
 use std::time::Instant;
 
@@ -25,18 +27,37 @@ struct Case {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let file = args.first().expect("usage: profile_suite FILE [poses=N] [only=SUBSTR] [eps] [detail] [reps=R]");
-    let kv = |k: &str| args.iter().find_map(|a| a.strip_prefix(&format!("{k}=")).map(str::to_string));
+    let file = args
+        .first()
+        .expect("usage: profile_suite FILE [poses=N] [only=SUBSTR] [eps] [detail] [reps=R]");
+    let kv = |k: &str| {
+        args.iter()
+            .find_map(|a| a.strip_prefix(&format!("{k}=")).map(str::to_string))
+    };
     let eps_mode = args.iter().any(|a| a == "eps");
     let detail = args.iter().any(|a| a == "detail");
     let reps: usize = kv("reps").and_then(|s| s.parse().ok()).unwrap_or(1);
     let only = kv("only");
     let text = std::fs::read_to_string(file).expect("read the case file");
     let mut lines = text.lines();
-    let nums = |l: &str| -> Vec<f64> { l.split_whitespace().map(|s| s.parse().expect("number")).collect() };
-    let head: Vec<String> = lines.next().unwrap().split_whitespace().map(str::to_string).collect();
+    let nums = |l: &str| -> Vec<f64> {
+        l.split_whitespace()
+            .map(|s| s.parse().expect("number"))
+            .collect()
+    };
+    let head: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(str::to_string)
+        .collect();
     let n_poses: usize = head[1].parse().unwrap();
-    let mut poses: Vec<[f64; 3]> = (0..n_poses).map(|_| { let v = nums(lines.next().unwrap()); [v[0], v[1], v[2]] }).collect();
+    let mut poses: Vec<[f64; 3]> = (0..n_poses)
+        .map(|_| {
+            let v = nums(lines.next().unwrap());
+            [v[0], v[1], v[2]]
+        })
+        .collect();
     if let Some(n) = kv("poses").and_then(|s| s.parse::<usize>().ok()) {
         poses.truncate(n);
     }
@@ -48,12 +69,22 @@ fn main() {
             "object" => {
                 let (nv, nt): (usize, usize) = (w[2].parse().unwrap(), w[3].parse().unwrap());
                 let up = nums(lines.next().unwrap());
-                let v: Vec<[f64; 3]> = (0..nv).map(|_| { let p = nums(lines.next().unwrap()); [p[0], p[1], p[2]] }).collect();
+                let v: Vec<[f64; 3]> = (0..nv)
+                    .map(|_| {
+                        let p = nums(lines.next().unwrap());
+                        [p[0], p[1], p[2]]
+                    })
+                    .collect();
                 let t: Vec<[u32; 3]> = (0..nt)
-                    .map(|_| { let p = nums(lines.next().unwrap()); [p[0] as u32, p[1] as u32, p[2] as u32] })
+                    .map(|_| {
+                        let p = nums(lines.next().unwrap());
+                        [p[0] as u32, p[1] as u32, p[2] as u32]
+                    })
                     .collect();
                 // Built only when a case of it runs (the hull and BVH of a big mesh take a while).
-                let keep = only.as_ref().map_or(true, |o| w[1].contains(o.split(':').next().unwrap_or("")));
+                let keep = only
+                    .as_ref()
+                    .map_or(true, |o| w[1].contains(o.split(':').next().unwrap_or("")));
                 let obj = keep.then(|| GraspObject::new(v, t).expect("valid mesh"));
                 objects.push((w[1].to_string(), obj, Vector3::new(up[0], up[1], up[2])));
             }
@@ -63,30 +94,75 @@ fn main() {
                 let q = nums(lines.next().unwrap());
                 let dofs = nums(lines.next().unwrap());
                 let planned = (0..nc)
-                    .map(|_| { let c = nums(lines.next().unwrap()); PlannedContact { point: Point3::new(c[0], c[1], c[2]), link: Some(c[3] as usize) } })
+                    .map(|_| {
+                        let c = nums(lines.next().unwrap());
+                        PlannedContact {
+                            point: Point3::new(c[0], c[1], c[2]),
+                            link: Some(c[3] as usize),
+                        }
+                    })
                     .collect();
-                let pose = pose_from_position_quaternion([pos[0], pos[1], pos[2]], [q[0], q[1], q[2], q[3]]).unwrap();
-                let grasp = Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs, final_dofs: None, planned_contacts: planned };
-                cases.push(Case { object: objects.len() - 1, kind: w[1].to_string(), grasp });
+                let pose = pose_from_position_quaternion(
+                    [pos[0], pos[1], pos[2]],
+                    [q[0], q[1], q[2], q[3]],
+                )
+                .unwrap();
+                let grasp = Grasp {
+                    pregrasp_pose: pose,
+                    pregrasp_dofs: dofs,
+                    final_dofs: None,
+                    planned_contacts: planned,
+                };
+                cases.push(Case {
+                    object: objects.len() - 1,
+                    kind: w[1].to_string(),
+                    grasp,
+                });
             }
             _ => panic!("bad line {l}"),
         }
     }
     let hand = barrett_bh8_280();
-    let opts = SimOptions { compute_quality: eps_mode, timing: true, ..Default::default() };
+    let opts = SimOptions {
+        compute_quality: eps_mode,
+        timing: true,
+        ..Default::default()
+    };
     let link_mu = link_friction(&hand, &opts).unwrap();
-    let med = |v: &mut Vec<f64>| { v.sort_by(f64::total_cmp); v[v.len() / 2] };
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     let mut all: [Vec<f64>; 4] = Default::default();
     let mut worst: [(f64, String); 4] = Default::default();
     let (mut tot_fc, mut tot_nc, mut tot_sum) = (0usize, 0usize, 0.0f64);
     for case in &cases {
         let (name, obj, up) = &objects[case.object];
         let label = format!("{name}:{}", case.kind);
-        let Some(obj) = obj.as_ref().filter(|_| only.as_ref().map_or(true, |o| label.contains(o.as_str()))) else { continue };
+        let Some(obj) = obj
+            .as_ref()
+            .filter(|_| only.as_ref().map_or(true, |o| label.contains(o.as_str())))
+        else {
+            continue;
+        };
         obj.convex_hull(); // built once per object, outside the per-case counts
-        let (mut t, nfc, nc, sum) = run_case(&hand, obj, &case.grasp, *up, &poses, reps, &opts, &link_mu, eps_mode, detail, &label);
+        let (mut t, nfc, nc, sum) = run_case(
+            &hand,
+            obj,
+            &case.grasp,
+            *up,
+            &poses,
+            reps,
+            &opts,
+            &link_mu,
+            eps_mode,
+            detail,
+            &label,
+        );
         let meds: Vec<f64> = (0..4).map(|k| med(&mut t[k])).collect();
-        let maxs: Vec<f64> = (0..4).map(|k| t[k].iter().cloned().fold(0.0, f64::max)).collect();
+        let maxs: Vec<f64> = (0..4)
+            .map(|k| t[k].iter().cloned().fold(0.0, f64::max))
+            .collect();
         println!(
             "{label:28} tris {:6} closing {:7.0} contacts {:6.0} quality {:6.0} total {:7.0} us (pose max {:7.0}) fc {nfc} contacts {nc} sum {sum:.12e}",
             obj.triangles().len(), meds[0], meds[1], meds[2], meds[3], maxs[3]
@@ -102,8 +178,16 @@ fn main() {
         tot_sum += sum;
     }
     if !all[0].is_empty() {
-        for (k, n) in ["closing", "contacts", "quality", "total"].iter().enumerate() {
-            println!("{n}: median {:.0} us, worst {:.0} us ({})", med(&mut all[k].clone()), worst[k].0, worst[k].1);
+        for (k, n) in ["closing", "contacts", "quality", "total"]
+            .iter()
+            .enumerate()
+        {
+            println!(
+                "{n}: median {:.0} us, worst {:.0} us ({})",
+                med(&mut all[k].clone()),
+                worst[k].0,
+                worst[k].1
+            );
         }
     }
     println!("fc {tot_fc}, contacts {tot_nc}, checksum {tot_sum:.12e}");
@@ -126,37 +210,63 @@ fn run_case(
     detail: bool,
     label: &str,
 ) -> ([Vec<f64>; 4], usize, usize, f64) {
-        let frame = ErrorFrame::for_grasp(grasp, up, obj.center_of_gravity()).expect("frame");
-        let mut t: [Vec<f64>; 4] = Default::default();
-        let (mut nfc, mut nc, mut sum) = (0usize, 0usize, 0.0f64);
-        for _ in 0..reps {
-            for p in poses {
-                let pert = Perturbation::new(frame, p[0], p[1], p[2]);
-                let r = simulate(hand, obj, grasp, &pert, &opts);
-                let ts = r.times.unwrap_or_default();
-                let t0 = Instant::now();
-                let fc = if eps_mode {
-                    r.force_closure
-                } else if r.status == SimStatus::Ok {
-                    let cs: Vec<Contact> = r.contacts.iter().map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() }).collect();
-                    let mus: Vec<f64> = r.contacts.iter().map(|c| link_mu[c.link]).collect();
-                    contact_wrenches_each(&cs, &mus, opts.cone_edges, &obj.torque_scale()).and_then(|w| force_closure(&w, opts.fc_delta)).unwrap_or(false)
-                } else {
-                    false
-                };
-                let q_ns = if eps_mode { ts.quality_ns as f64 } else { t0.elapsed().as_nanos() as f64 };
-                let closing = (ts.phase1a_ns + ts.phase1b_ns + ts.phase2a_ns + ts.phase2b_ns + ts.phase3_ns) as f64;
-                let row = [closing / 1e3, ts.contacts_ns as f64 / 1e3, q_ns / 1e3, (closing + ts.contacts_ns as f64 + q_ns) / 1e3];
-                for k in 0..4 {
-                    t[k].push(row[k]);
-                }
-                if detail {
-                    println!("{label} {:?} {} contacts fc {fc} eps {:.9} joints {:.6?}", p, r.contacts.len(), r.epsilon, r.joints);
-                }
-                nfc += fc as usize;
-                nc += r.contacts.len();
-                sum += r.contacts.iter().map(|c| c.point.coords.sum()).sum::<f64>();
+    let frame = ErrorFrame::for_grasp(grasp, up, obj.center_of_gravity()).expect("frame");
+    let mut t: [Vec<f64>; 4] = Default::default();
+    let (mut nfc, mut nc, mut sum) = (0usize, 0usize, 0.0f64);
+    for _ in 0..reps {
+        for p in poses {
+            let pert = Perturbation::new(frame, p[0], p[1], p[2]);
+            let r = simulate(hand, obj, grasp, &pert, &opts);
+            let ts = r.times.unwrap_or_default();
+            let t0 = Instant::now();
+            let fc = if eps_mode {
+                r.force_closure
+            } else if r.status == SimStatus::Ok {
+                let cs: Vec<Contact> = r
+                    .contacts
+                    .iter()
+                    .map(|c| Contact {
+                        point: c.point.coords.into(),
+                        normal: c.normal.into_inner().into(),
+                    })
+                    .collect();
+                let mus: Vec<f64> = r.contacts.iter().map(|c| link_mu[c.link]).collect();
+                contact_wrenches_each(&cs, &mus, opts.cone_edges, &obj.torque_scale())
+                    .and_then(|w| force_closure(&w, opts.fc_delta))
+                    .unwrap_or(false)
+            } else {
+                false
+            };
+            let q_ns = if eps_mode {
+                ts.quality_ns as f64
+            } else {
+                t0.elapsed().as_nanos() as f64
+            };
+            let closing =
+                (ts.phase1a_ns + ts.phase1b_ns + ts.phase2a_ns + ts.phase2b_ns + ts.phase3_ns)
+                    as f64;
+            let row = [
+                closing / 1e3,
+                ts.contacts_ns as f64 / 1e3,
+                q_ns / 1e3,
+                (closing + ts.contacts_ns as f64 + q_ns) / 1e3,
+            ];
+            for k in 0..4 {
+                t[k].push(row[k]);
             }
+            if detail {
+                println!(
+                    "{label} {:?} {} contacts fc {fc} eps {:.9} joints {:.6?}",
+                    p,
+                    r.contacts.len(),
+                    r.epsilon,
+                    r.joints
+                );
+            }
+            nfc += fc as usize;
+            nc += r.contacts.len();
+            sum += r.contacts.iter().map(|c| c.point.coords.sum()).sum::<f64>();
         }
+    }
     (t, nfc, nc, sum)
 }

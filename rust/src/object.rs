@@ -21,7 +21,11 @@ pub enum ObjectError {
     /// A vertex has a NaN or infinite coordinate.
     NonFiniteVertex { vertex: usize },
     /// A triangle refers to a vertex that does not exist.
-    IndexOutOfRange { triangle: usize, index: u32, n_vertices: usize },
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        n_vertices: usize,
+    },
     /// Every triangle was degenerate (zero area or repeated vertices): nothing left to grasp.
     AllTrianglesDegenerate { n_triangles: usize },
     /// An option (override or tolerance) is invalid.
@@ -166,7 +170,10 @@ impl ConvexHull {
         if is_nearly_flat(points) {
             return None;
         }
-        let (hp, tris) = std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points)).ok()?.ok()?;
+        let (hp, tris) =
+            std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points))
+                .ok()?
+                .ok()?;
         if hp.is_empty() || tris.is_empty() || hp.len() > u32::MAX as usize {
             return None;
         }
@@ -189,13 +196,21 @@ impl ConvexHull {
             adj.extend(n);
         }
         adj_start.push(adj.len() as u32);
-        let mut hull = ConvexHull { points: hp, adj_start, adj, start: Vec::new() };
+        let mut hull = ConvexHull {
+            points: hp,
+            adj_start,
+            adj,
+            start: Vec::new(),
+        };
         let n = HULL_MAP_N;
         let mut start = vec![0u32; 6 * n * n];
         let mut at = 0u32;
         for (cell, slot) in start.iter_mut().enumerate() {
             let (face, i, j) = (cell / (n * n), (cell / n) % n, cell % n);
-            let (u, v) = ((2.0 * i as f64 + 1.0) / n as f64 - 1.0, (2.0 * j as f64 + 1.0) / n as f64 - 1.0);
+            let (u, v) = (
+                (2.0 * i as f64 + 1.0) / n as f64 - 1.0,
+                (2.0 * j as f64 + 1.0) / n as f64 - 1.0,
+            );
             let sgn = if face % 2 == 0 { 1.0 } else { -1.0 };
             let dir = match face / 2 {
                 0 => nalgebra::Vector3::new(sgn, u, v),
@@ -215,7 +230,10 @@ impl ConvexHull {
             let r = (1.0 - z * z).max(0.0).sqrt();
             let (sn, cs) = (golden * i as f64).sin_cos();
             let dir = nalgebra::Vector3::new(r * cs, r * sn, z);
-            let true_max = points.iter().map(|p| p.coords.dot(&dir)).fold(f64::NEG_INFINITY, f64::max);
+            let true_max = points
+                .iter()
+                .map(|p| p.coords.dot(&dir))
+                .fold(f64::NEG_INFINITY, f64::max);
             let v = hull.support(&dir);
             if hull.points[v as usize].coords.dot(&dir) < true_max - HULL_SLACK_M {
                 return None;
@@ -237,7 +255,10 @@ impl ConvexHull {
         let mut v = from;
         let mut best = self.points[v as usize].coords.dot(dir);
         loop {
-            let (s, e) = (self.adj_start[v as usize] as usize, self.adj_start[v as usize + 1] as usize);
+            let (s, e) = (
+                self.adj_start[v as usize] as usize,
+                self.adj_start[v as usize + 1] as usize,
+            );
             let mut next = v;
             for &n in &self.adj[s..e] {
                 let d = self.points[n as usize].coords.dot(dir);
@@ -265,7 +286,10 @@ fn is_nearly_flat(points: &[Point<Real>]) -> bool {
         return true;
     }
     let n = points.len() as f64;
-    let c = points.iter().fold(nalgebra::Vector3::zeros(), |a, p| a + p.coords) / n;
+    let c = points
+        .iter()
+        .fold(nalgebra::Vector3::zeros(), |a, p| a + p.coords)
+        / n;
     let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |a, p| {
         let d = p.coords - c;
         a + d * d.transpose()
@@ -303,7 +327,9 @@ impl GraspObject {
         }
         if let Some(c) = opts.cog_override {
             if c.iter().any(|v| !v.is_finite()) {
-                return Err(ObjectError::InvalidOption(format!("cog_override has a non-finite coordinate: {c:?}")));
+                return Err(ObjectError::InvalidOption(format!(
+                    "cog_override has a non-finite coordinate: {c:?}"
+                )));
             }
         }
         if let Some(r) = opts.max_radius_override_m {
@@ -332,8 +358,11 @@ impl GraspObject {
         let cog = match opts.cog_override {
             Some(c) => Point::new(c[0], c[1], c[2]),
             // Non-empty after repair, all triangles with positive area: the centroid exists.
-            None => surface_centroid(&points, &tris)
-                .ok_or(ObjectError::AllTrianglesDegenerate { n_triangles: triangles.len() })?,
+            None => {
+                surface_centroid(&points, &tris).ok_or(ObjectError::AllTrianglesDegenerate {
+                    n_triangles: triangles.len(),
+                })?
+            }
         };
         let max_radius_m = match opts.max_radius_override_m {
             Some(r) => r,
@@ -354,11 +383,24 @@ impl GraspObject {
 
         // Repair already merged and filtered, so parry is asked only for the BVH and,
         // for closed meshes, the pseudo-normals behind inside/outside tests.
-        let flags = if watertight { TriMeshFlags::ORIENTED } else { TriMeshFlags::empty() };
-        let mesh = TriMesh::with_flags(points, tris, flags)
-            .map_err(|e| ObjectError::InvalidOption(format!("parry rejected the repaired mesh: {e}")))?;
+        let flags = if watertight {
+            TriMeshFlags::ORIENTED
+        } else {
+            TriMeshFlags::empty()
+        };
+        let mesh = TriMesh::with_flags(points, tris, flags).map_err(|e| {
+            ObjectError::InvalidOption(format!("parry rejected the repaired mesh: {e}"))
+        })?;
 
-        Ok(Self { mesh, cog, max_radius_m, surface_area_m2, watertight, report, hull: std::sync::OnceLock::new() })
+        Ok(Self {
+            mesh,
+            cog,
+            max_radius_m,
+            surface_area_m2,
+            watertight,
+            report,
+            hull: std::sync::OnceLock::new(),
+        })
     }
 
     /// The parry mesh (object frame, metres) with its BVH.
@@ -370,7 +412,9 @@ impl GraspObject {
     /// first call (`None` when parry cannot build one, e.g. from collinear points; a flat
     /// mesh gives a flat hull, still sound).
     pub fn convex_hull(&self) -> Option<&ConvexHull> {
-        self.hull.get_or_init(|| ConvexHull::new(self.mesh.vertices())).as_ref()
+        self.hull
+            .get_or_init(|| ConvexHull::new(self.mesh.vertices()))
+            .as_ref()
     }
 
     /// Repaired vertices (object frame, metres).
@@ -396,7 +440,10 @@ impl GraspObject {
 
     /// The torque normalisation of the quality engine for this object (CoG, max radius).
     pub fn torque_scale(&self) -> TorqueScale {
-        TorqueScale { center: [self.cog.x, self.cog.y, self.cog.z], radius_m: self.max_radius_m }
+        TorqueScale {
+            center: [self.cog.x, self.cog.y, self.cog.z],
+            radius_m: self.max_radius_m,
+        }
     }
 
     /// Total surface area (square metres).
@@ -424,13 +471,20 @@ fn validate(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<(), ObjectE
     if triangles.is_empty() {
         return Err(ObjectError::NoTriangles);
     }
-    if let Some(vertex) = vertices.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+    if let Some(vertex) = vertices
+        .iter()
+        .position(|v| v.iter().any(|c| !c.is_finite()))
+    {
         return Err(ObjectError::NonFiniteVertex { vertex });
     }
     let n = vertices.len();
     for (ti, t) in triangles.iter().enumerate() {
         if let Some(&index) = t.iter().find(|&&i| i as usize >= n) {
-            return Err(ObjectError::IndexOutOfRange { triangle: ti, index, n_vertices: n });
+            return Err(ObjectError::IndexOutOfRange {
+                triangle: ti,
+                index,
+                n_vertices: n,
+            });
         }
     }
     Ok(())
@@ -439,17 +493,33 @@ fn validate(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<(), ObjectE
 type Repaired = (Vec<Point<Real>>, Vec<[u32; 3]>, RepairReport);
 
 /// Merge duplicate vertices, drop degenerate triangles and unreferenced vertices.
-fn repair(vertices: &[[f64; 3]], triangles: &[[u32; 3]], tol: f64) -> Result<Repaired, ObjectError> {
-    let mut report = RepairReport { vertices_in: vertices.len(), triangles_in: triangles.len(), ..Default::default() };
+fn repair(
+    vertices: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    tol: f64,
+) -> Result<Repaired, ObjectError> {
+    let mut report = RepairReport {
+        vertices_in: vertices.len(),
+        triangles_in: triangles.len(),
+        ..Default::default()
+    };
 
     // 1. Merge: representative index for every input vertex.
     let remap = merge_vertices(vertices, tol);
-    report.merged_vertices = remap.iter().enumerate().filter(|(i, &r)| r as usize != *i).count();
+    report.merged_vertices = remap
+        .iter()
+        .enumerate()
+        .filter(|(i, &r)| r as usize != *i)
+        .count();
 
     // 2. Drop degenerate triangles.
     let mut kept: Vec<[u32; 3]> = Vec::with_capacity(triangles.len());
     for t in triangles {
-        let m = [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]];
+        let m = [
+            remap[t[0] as usize],
+            remap[t[1] as usize],
+            remap[t[2] as usize],
+        ];
         if m[0] == m[1] || m[1] == m[2] || m[0] == m[2] {
             report.dropped_repeated_index_triangles += 1;
             continue;
@@ -457,7 +527,10 @@ fn repair(vertices: &[[f64; 3]], triangles: &[[u32; 3]], tol: f64) -> Result<Rep
         let p = |i: u32| Point::from(vertices[i as usize]);
         let (a, b, c) = (p(m[0]), p(m[1]), p(m[2]));
         let cross = (b - a).cross(&(c - a)).norm();
-        let longest2 = (b - a).norm_squared().max((c - b).norm_squared()).max((a - c).norm_squared());
+        let longest2 = (b - a)
+            .norm_squared()
+            .max((c - b).norm_squared())
+            .max((a - c).norm_squared());
         // Collinear up to rounding: the area is noise relative to the triangle's own size.
         if cross.is_nan() || cross <= 1e-12 * longest2 {
             report.dropped_zero_area_triangles += 1;
@@ -466,7 +539,9 @@ fn repair(vertices: &[[f64; 3]], triangles: &[[u32; 3]], tol: f64) -> Result<Rep
         kept.push(m);
     }
     if kept.is_empty() {
-        return Err(ObjectError::AllTrianglesDegenerate { n_triangles: triangles.len() });
+        return Err(ObjectError::AllTrianglesDegenerate {
+            n_triangles: triangles.len(),
+        });
     }
 
     // 3. Compact to referenced vertices (first-use order is deterministic).
@@ -482,7 +557,11 @@ fn repair(vertices: &[[f64; 3]], triangles: &[[u32; 3]], tol: f64) -> Result<Rep
             *i = new_index[old];
         }
     }
-    let representatives = remap.iter().enumerate().filter(|(i, &r)| r as usize == *i).count();
+    let representatives = remap
+        .iter()
+        .enumerate()
+        .filter(|(i, &r)| r as usize == *i)
+        .count();
     report.dropped_unreferenced_vertices = representatives - points.len();
 
     // 4. Count (but keep) duplicate triangles.
@@ -521,7 +600,11 @@ fn merge_vertices(vertices: &[[f64; 3]], tol: f64) -> Vec<u32> {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     // Saturating: coordinates / tol beyond i64 clamp to the edge cells (still sound).
-                    if let Some(list) = grid.get(&[c[0].saturating_add(dx), c[1].saturating_add(dy), c[2].saturating_add(dz)]) {
+                    if let Some(list) = grid.get(&[
+                        c[0].saturating_add(dx),
+                        c[1].saturating_add(dy),
+                        c[2].saturating_add(dz),
+                    ]) {
                         for &j in list {
                             let w = &vertices[j as usize];
                             let d2 = (0..3).map(|k| (v[k] - w[k]).powi(2)).sum::<f64>();
@@ -564,7 +647,10 @@ fn edge_topology(tris: &[[u32; 3]]) -> EdgeTopology {
             }
         }
     }
-    let mut topo = EdgeTopology { boundary_edges: 0, non_manifold_edges: 0 };
+    let mut topo = EdgeTopology {
+        boundary_edges: 0,
+        non_manifold_edges: 0,
+    };
     for &(f, b) in edges.values() {
         match (f, b) {
             (1, 1) => {}
@@ -578,7 +664,11 @@ fn edge_topology(tris: &[[u32; 3]]) -> EdgeTopology {
 fn signed_volume(points: &[Point<Real>], tris: &[[u32; 3]]) -> f64 {
     tris.iter()
         .map(|t| {
-            let (a, b, c) = (points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]);
+            let (a, b, c) = (
+                points[t[0] as usize],
+                points[t[1] as usize],
+                points[t[2] as usize],
+            );
             a.coords.dot(&b.coords.cross(&c.coords))
         })
         .sum::<f64>()
@@ -586,7 +676,11 @@ fn signed_volume(points: &[Point<Real>], tris: &[[u32; 3]]) -> f64 {
 }
 
 fn tri_area(points: &[Point<Real>], t: &[u32; 3]) -> f64 {
-    let (a, b, c) = (points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]);
+    let (a, b, c) = (
+        points[t[0] as usize],
+        points[t[1] as usize],
+        points[t[2] as usize],
+    );
     0.5 * (b - a).cross(&(c - a)).norm()
 }
 
@@ -601,7 +695,11 @@ pub fn surface_centroid(vertices: &[Point<Real>], triangles: &[[u32; 3]]) -> Opt
             return None;
         }
         let a = tri_area(vertices, t);
-        let (p, q, r) = (vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
+        let (p, q, r) = (
+            vertices[t[0] as usize],
+            vertices[t[1] as usize],
+            vertices[t[2] as usize],
+        );
         acc += (p.coords + q.coords + r.coords) * (a / 3.0);
         area += a;
     }
@@ -611,7 +709,10 @@ pub fn surface_centroid(vertices: &[Point<Real>], triangles: &[[u32; 3]]) -> Opt
 /// GraspIt!'s max radius: the largest distance (metres) from `center` to any vertex.
 /// Pass only the vertices triangles use (as [`GraspObject`] does); 0 for an empty slice.
 pub fn max_radius(vertices: &[Point<Real>], center: &Point<Real>) -> f64 {
-    vertices.iter().map(|v| (v - center).norm()).fold(0.0, f64::max)
+    vertices
+        .iter()
+        .map(|v| (v - center).norm())
+        .fold(0.0, f64::max)
 }
 
 /// Small closed meshes for tests: outward counter-clockwise triangles, metres.
@@ -622,7 +723,11 @@ pub(crate) mod test_meshes {
         let mut v = Vec::with_capacity(8);
         for i in 0..8u32 {
             let s = |bit: u32| if i & bit != 0 { 1.0 } else { -1.0 };
-            v.push([center[0] + s(1) * half[0], center[1] + s(2) * half[1], center[2] + s(4) * half[2]]);
+            v.push([
+                center[0] + s(1) * half[0],
+                center[1] + s(2) * half[1],
+                center[2] + s(4) * half[2],
+            ]);
         }
         // Vertex i: bit0 = +x, bit1 = +y, bit2 = +z.
         let quads = [
@@ -647,7 +752,11 @@ pub(crate) mod test_meshes {
     }
 
     /// Thin plate: a box of the given thickness normal to x, centred at `center`.
-    pub fn thin_plate_x(center: [f64; 3], thickness: f64, half_yz: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    pub fn thin_plate_x(
+        center: [f64; 3],
+        thickness: f64,
+        half_yz: f64,
+    ) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         cuboid(center, [thickness / 2.0, half_yz, half_yz])
     }
 
@@ -680,7 +789,11 @@ pub(crate) mod test_meshes {
             let mut midpoint = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| -> u32 {
                 *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
                     let (p, q) = (v[a as usize], v[b as usize]);
-                    v.push(norm([(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0, (p[2] + q[2]) / 2.0]));
+                    v.push(norm([
+                        (p[0] + q[0]) / 2.0,
+                        (p[1] + q[1]) / 2.0,
+                        (p[2] + q[2]) / 2.0,
+                    ]));
                     (v.len() - 1) as u32
                 })
             };
@@ -694,7 +807,13 @@ pub(crate) mod test_meshes {
         }
         let v = v
             .into_iter()
-            .map(|p| [center[0] + radius * p[0], center[1] + radius * p[1], center[2] + radius * p[2]])
+            .map(|p| {
+                [
+                    center[0] + radius * p[0],
+                    center[1] + radius * p[1],
+                    center[2] + radius * p[2],
+                ]
+            })
             .collect();
         (v, f)
     }
@@ -788,7 +907,10 @@ mod tests {
                 }
             }
         }
-        let opts = ObjectOptions { merge_tolerance_m: 1e-6, ..Default::default() };
+        let opts = ObjectOptions {
+            merge_tolerance_m: 1e-6,
+            ..Default::default()
+        };
         let o = GraspObject::with_options(v.clone(), t.clone(), &opts).unwrap();
         assert_eq!(o.repair_report().merged_vertices, 1);
         assert!(o.is_watertight());
@@ -826,25 +948,53 @@ mod tests {
     #[test]
     fn bad_input_errors() {
         let (v, t) = cube([0.0; 3], 1.0);
-        assert_eq!(GraspObject::new(vec![], t.clone()).unwrap_err(), ObjectError::NoVertices);
-        assert_eq!(GraspObject::new(v.clone(), vec![]).unwrap_err(), ObjectError::NoTriangles);
+        assert_eq!(
+            GraspObject::new(vec![], t.clone()).unwrap_err(),
+            ObjectError::NoVertices
+        );
+        assert_eq!(
+            GraspObject::new(v.clone(), vec![]).unwrap_err(),
+            ObjectError::NoTriangles
+        );
         let mut bad = v.clone();
         bad[3][1] = f64::NAN;
-        assert_eq!(GraspObject::new(bad, t.clone()).unwrap_err(), ObjectError::NonFiniteVertex { vertex: 3 });
+        assert_eq!(
+            GraspObject::new(bad, t.clone()).unwrap_err(),
+            ObjectError::NonFiniteVertex { vertex: 3 }
+        );
         let mut bt = t.clone();
         bt[5][2] = 8;
         let e = GraspObject::new(v.clone(), bt).unwrap_err();
-        assert_eq!(e, ObjectError::IndexOutOfRange { triangle: 5, index: 8, n_vertices: 8 });
+        assert_eq!(
+            e,
+            ObjectError::IndexOutOfRange {
+                triangle: 5,
+                index: 8,
+                n_vertices: 8
+            }
+        );
         assert!(e.to_string().contains("triangle 5"));
         let flat = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
         assert_eq!(
             GraspObject::new(flat, vec![[0, 1, 2], [0, 0, 1]]).unwrap_err(),
             ObjectError::AllTrianglesDegenerate { n_triangles: 2 }
         );
-        let opts = ObjectOptions { max_radius_override_m: Some(-1.0), ..Default::default() };
-        assert!(matches!(GraspObject::with_options(v.clone(), t.clone(), &opts), Err(ObjectError::InvalidOption(_))));
-        let opts = ObjectOptions { merge_tolerance_m: f64::NAN, ..Default::default() };
-        assert!(matches!(GraspObject::with_options(v, t, &opts), Err(ObjectError::InvalidOption(_))));
+        let opts = ObjectOptions {
+            max_radius_override_m: Some(-1.0),
+            ..Default::default()
+        };
+        assert!(matches!(
+            GraspObject::with_options(v.clone(), t.clone(), &opts),
+            Err(ObjectError::InvalidOption(_))
+        ));
+        let opts = ObjectOptions {
+            merge_tolerance_m: f64::NAN,
+            ..Default::default()
+        };
+        assert!(matches!(
+            GraspObject::with_options(v, t, &opts),
+            Err(ObjectError::InvalidOption(_))
+        ));
     }
 
     #[test]

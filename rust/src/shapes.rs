@@ -18,7 +18,11 @@ pub fn tool_handle(nu: usize, nv: usize) -> MeshData {
         for i in 0..nu {
             let ph = 2.0 * PI * i as f64 / nu as f64;
             let r = se(th.sin(), 0.6);
-            v.push([-a * se(th.cos(), 0.8), b * r * se(ph.cos(), 0.6), c * r * se(ph.sin(), 0.6)]);
+            v.push([
+                -a * se(th.cos(), 0.8),
+                b * r * se(ph.cos(), 0.6),
+                c * r * se(ph.sin(), 0.6),
+            ]);
         }
     }
     v.push([a, 0.0, 0.0]);
@@ -53,7 +57,9 @@ mod tests {
             }
         }
         // closed and consistently wound: every directed edge once, its reverse once
-        assert!(edges.iter().all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
+        assert!(edges
+            .iter()
+            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
         let xmax = v.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
         assert!((xmax - 0.12).abs() < 1e-12);
     }

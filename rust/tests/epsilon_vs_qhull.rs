@@ -4,19 +4,36 @@
 use pfc_rs::quality::{self, synthetic, QualityOptions};
 
 fn qhull_epsilon(w: &[[f64; 6]]) -> Option<f64> {
-    let qh = qhull::Qh::builder().compute(true).triangulate(true).build_from_iter(w.iter().copied()).ok()?;
-    Some(qh.facets().map(|f| -f.offset()).fold(f64::INFINITY, f64::min))
+    let qh = qhull::Qh::builder()
+        .compute(true)
+        .triangulate(true)
+        .build_from_iter(w.iter().copied())
+        .ok()?;
+    Some(
+        qh.facets()
+            .map(|f| -f.offset())
+            .fold(f64::INFINITY, f64::min),
+    )
 }
 
 #[test]
 fn matches_qhull_on_synthetic_barrett_grasps() {
     let mut checked = 0;
     for contacts in 3..=8 {
-        for (i, w) in synthetic::wrench_sets(60, contacts, 2.0, 8, 17 + contacts as u64).iter().enumerate() {
-            let Some(reference) = qhull_epsilon(w) else { continue };
+        for (i, w) in synthetic::wrench_sets(60, contacts, 2.0, 8, 17 + contacts as u64)
+            .iter()
+            .enumerate()
+        {
+            let Some(reference) = qhull_epsilon(w) else {
+                continue;
+            };
             let q = quality::grasp_quality(w, &QualityOptions::default()).unwrap();
             if reference > 1e-9 {
-                assert!((q.epsilon - reference).abs() <= 1e-9, "{contacts} contacts, set {i}: {} vs qhull {reference}", q.epsilon);
+                assert!(
+                    (q.epsilon - reference).abs() <= 1e-9,
+                    "{contacts} contacts, set {i}: {} vs qhull {reference}",
+                    q.epsilon
+                );
                 checked += 1;
             } else {
                 assert!(!q.force_closure, "qhull says the origin is outside: {q:?}");

@@ -18,7 +18,12 @@ const DEFAULT_CORPUS_SAMPLE: usize = 60;
 
 fn files_in(dir: &Path) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.is_file()).collect())
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.is_file())
+                .collect()
+        })
         .unwrap_or_default();
     files.sort();
     files
@@ -42,8 +47,15 @@ fn replay(target: &str, run: fn(&[u8])) {
     for f in &files {
         let data = std::fs::read(f).unwrap();
         if let Err(e) = std::panic::catch_unwind(|| run(&data)) {
-            let msg = e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
-            panic!("fuzz target {target} fails on {}: {}", f.display(), msg.unwrap_or_default());
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
+            panic!(
+                "fuzz target {target} fails on {}: {}",
+                f.display(),
+                msg.unwrap_or_default()
+            );
         }
     }
 }

@@ -70,12 +70,12 @@ function of (hand, object, grasp, pose error, options): deterministic for a seed
 
 from __future__ import annotations
 
-from pfc_rs.lift.options import LiftOptions, LIFT_OPTIONS_VERSION
-from pfc_rs.lift.scene import Scene, build_scene, decompose
-from pfc_rs.lift.trial import drop_test, run_trial
-from pfc_rs.lift.study import lift_grasps, run_lift, perturbations, read_lift
 from pfc_rs.lift.analysis import figure, prediction, report_section, summarize, table_one, write_report
+from pfc_rs.lift.options import LIFT_OPTIONS_VERSION, LiftOptions
 from pfc_rs.lift.render import render_examples, render_trial
+from pfc_rs.lift.scene import Scene, build_scene, decompose
+from pfc_rs.lift.study import lift_grasps, perturbations, read_lift, run_lift
+from pfc_rs.lift.trial import drop_test, run_trial
 
 __all__ = [
     "LiftOptions",

@@ -36,18 +36,24 @@ def summarize(trials: pl.DataFrame, results: pl.DataFrame | None = None, roles: 
     ""), ``n_trials, successes, success_rate, ci_low, ci_high`` (Wilson 95 %), ``mean_slip_m,
     mean_contacts, kinematic_fc_rate`` (the kinematic pipeline's force closure at the same
     poses), statuses, and from ``results`` ``planned_epsilon, p_fc`` when given."""
-    g = (trials.group_by(["object", "grasp_id"], maintain_order=True)
-         .agg(pl.len().alias("n_trials"), pl.col("success").sum().cast(pl.Int64).alias("successes"),
-              pl.col("slip_m").mean().alias("mean_slip_m"), pl.col("n_contacts").mean().alias("mean_contacts"),
-              pl.col("kinematic_fc").cast(pl.Float64).mean().alias("kinematic_fc_rate"),
-              (pl.col("status") == "not_held").sum().alias("n_not_held"),
-              (pl.col("status") == "slipped").sum().alias("n_slipped"),
-              pl.col("status").is_in(["initial_collision", "unstable"]).sum().alias("n_other"),
-              pl.col("wall_s").sum().alias("wall_s")))
+    g = trials.group_by(["object", "grasp_id"], maintain_order=True).agg(
+        pl.len().alias("n_trials"),
+        pl.col("success").sum().cast(pl.Int64).alias("successes"),
+        pl.col("slip_m").mean().alias("mean_slip_m"),
+        pl.col("n_contacts").mean().alias("mean_contacts"),
+        pl.col("kinematic_fc").cast(pl.Float64).mean().alias("kinematic_fc_rate"),
+        (pl.col("status") == "not_held").sum().alias("n_not_held"),
+        (pl.col("status") == "slipped").sum().alias("n_slipped"),
+        pl.col("status").is_in(["initial_collision", "unstable"]).sum().alias("n_other"),
+        pl.col("wall_s").sum().alias("wall_s"),
+    )
     lo, hi = zip(*[_wilson(k, n) for k, n in zip(g["successes"], g["n_trials"])]) if g.height else ((), ())
-    g = g.with_columns((pl.col("successes") / pl.col("n_trials")).alias("success_rate"),
-                       pl.Series("ci_low", list(lo), dtype=pl.Float64), pl.Series("ci_high", list(hi), dtype=pl.Float64),
-                       pl.Series("role", [(roles or {}).get(x, "") for x in g["grasp_id"]], dtype=pl.String))
+    g = g.with_columns(
+        (pl.col("successes") / pl.col("n_trials")).alias("success_rate"),
+        pl.Series("ci_low", list(lo), dtype=pl.Float64),
+        pl.Series("ci_high", list(hi), dtype=pl.Float64),
+        pl.Series("role", [(roles or {}).get(x, "") for x in g["grasp_id"]], dtype=pl.String),
+    )
     if results is not None:
         cols = [c for c in ("planned_epsilon", "p_fc") if c in results.columns]
         g = g.join(results.select(["grasp_id"] + cols), on="grasp_id", how="left")
@@ -98,20 +104,36 @@ def table_one(summary: pl.DataFrame, trials: pl.DataFrame) -> tuple[pl.DataFrame
         pooled_a.append(a)
         pooled_b.append(b)
         e, p = pick["eps"], pick["pfc"]
-        rows.append({
-            "object": obj, "eps_grasp": e["grasp_id"], "eps_planned_epsilon": e.get("planned_epsilon"),
-            "eps_p_fc": e.get("p_fc"), "eps_lift": f"{int(a.sum())}/{n}", "pfc_grasp": p["grasp_id"],
-            "pfc_planned_epsilon": p.get("planned_epsilon"), "pfc_p_fc": p.get("p_fc"), "pfc_lift": f"{int(b.sum())}/{n}",
-            "same_grasp": e["grasp_id"] == p["grasp_id"], "mcnemar_p": mcnemar(a, b)["p"],
-        })
+        rows.append(
+            {
+                "object": obj,
+                "eps_grasp": e["grasp_id"],
+                "eps_planned_epsilon": e.get("planned_epsilon"),
+                "eps_p_fc": e.get("p_fc"),
+                "eps_lift": f"{int(a.sum())}/{n}",
+                "pfc_grasp": p["grasp_id"],
+                "pfc_planned_epsilon": p.get("planned_epsilon"),
+                "pfc_p_fc": p.get("p_fc"),
+                "pfc_lift": f"{int(b.sum())}/{n}",
+                "same_grasp": e["grasp_id"] == p["grasp_id"],
+                "mcnemar_p": mcnemar(a, b)["p"],
+            }
+        )
     table = pl.DataFrame(rows) if rows else pl.DataFrame()
     totals: dict = {"n_objects": len(rows)}
     if rows:
         a, b = np.concatenate(pooled_a), np.concatenate(pooled_b)
-        totals.update({"eps_successes": int(a.sum()), "pfc_successes": int(b.sum()), "n_trials": int(len(a)),
-                       "eps_ci": _wilson(a.sum(), len(a)), "pfc_ci": _wilson(b.sum(), len(b)),
-                       "mcnemar": mcnemar(a, b),
-                       "n_objects_differ": int((~table["same_grasp"]).sum())})
+        totals.update(
+            {
+                "eps_successes": int(a.sum()),
+                "pfc_successes": int(b.sum()),
+                "n_trials": int(len(a)),
+                "eps_ci": _wilson(a.sum(), len(a)),
+                "pfc_ci": _wilson(b.sum(), len(b)),
+                "mcnemar": mcnemar(a, b),
+                "n_objects_differ": int((~table["same_grasp"]).sum()),
+            }
+        )
     return table, totals
 
 
@@ -138,8 +160,11 @@ def prediction(summary: pl.DataFrame, trials: pl.DataFrame) -> dict:
     from pfc_rs.analysis import spearman
 
     out: dict = {"n_grasps": summary.height, "n_trials": trials.height}
-    t = trials.join(summary.select(["grasp_id"] + [c for c in ("planned_epsilon", "p_fc") if c in summary.columns]),
-                    on="grasp_id", how="left")
+    t = trials.join(
+        summary.select(["grasp_id"] + [c for c in ("planned_epsilon", "p_fc") if c in summary.columns]),
+        on="grasp_id",
+        how="left",
+    )
     for col, name in (("planned_epsilon", "epsilon"), ("p_fc", "pfc")):
         if col in summary.columns:
             rho, p = spearman(summary[col], summary["success_rate"])
@@ -160,8 +185,10 @@ def figure(summary: pl.DataFrame, path) -> Path:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.6, 1]})
     objs = summary["object"].unique(maintain_order=True).to_list()
     x = np.arange(len(objs))
-    for off, roles, label, colour in ((-0.2, ("epsilon_best", "both"), "epsilon-best", "#d95f02"),
-                                      (0.2, ("pfc_best", "both"), "P(fc)-best", "#1b9e77")):
+    for off, roles, label, colour in (
+        (-0.2, ("epsilon_best", "both"), "epsilon-best", "#d95f02"),
+        (0.2, ("pfc_best", "both"), "P(fc)-best", "#1b9e77"),
+    ):
         rate, lo, hi = [], [], []
         for o in objs:
             r = summary.filter((pl.col("object") == o) & pl.col("role").is_in(list(roles)))
@@ -180,8 +207,14 @@ def figure(summary: pl.DataFrame, path) -> Path:
     if "p_fc" in summary.columns:
         bx.scatter(summary["p_fc"], summary["success_rate"], s=18, label="P(fc)", color="#1b9e77")
     if "planned_epsilon" in summary.columns:
-        bx.scatter(summary["planned_epsilon"], summary["success_rate"], s=18, marker="x", label="planned epsilon",
-                   color="#d95f02")
+        bx.scatter(
+            summary["planned_epsilon"],
+            summary["success_rate"],
+            s=18,
+            marker="x",
+            label="planned epsilon",
+            color="#d95f02",
+        )
     bx.set_xlabel("P(fc) or planned epsilon")
     bx.set_ylabel("lift success rate")
     bx.set_ylim(-0.05, 1.05)
@@ -211,9 +244,20 @@ def _html(df: pl.DataFrame) -> str:
 
 def paper_table() -> pl.DataFrame:
     """The paper's Fig. 5 values as a table (for side-by-side display)."""
-    return pl.DataFrame([{"object": o, "eps_planned_epsilon": e1, "eps_p_fc": p1, "eps_lift": f"{k1}/{n1}",
-                          "pfc_planned_epsilon": e2, "pfc_p_fc": p2, "pfc_lift": f"{k2}/{n2}"}
-                         for o, e1, p1, k1, n1, e2, p2, k2, n2 in PAPER_TABLE])
+    return pl.DataFrame(
+        [
+            {
+                "object": o,
+                "eps_planned_epsilon": e1,
+                "eps_p_fc": p1,
+                "eps_lift": f"{k1}/{n1}",
+                "pfc_planned_epsilon": e2,
+                "pfc_p_fc": p2,
+                "pfc_lift": f"{k2}/{n2}",
+            }
+            for o, e1, p1, k1, n1, e2, p2, k2, n2 in PAPER_TABLE
+        ]
+    )
 
 
 def report_section(lift, figdir, *, renders: list | None = None, level: int = 2) -> dict:
@@ -238,42 +282,66 @@ def report_section(lift, figdir, *, renders: list | None = None, level: int = 2)
     fig = figure(summary, figdir / "lift.png")
     h = "#" * level
     opts = config.get("options", {})
-    setup = (f"{config.get('n_trials', '?')} trials per grasp under pose errors drawn uniformly from the paper's box "
-             f"(seed {config.get('seed', '?')}; the same errors for both grasps of an object); success = held "
-             f"{_f(opts.get('lift_height_m'), 'g')} m above the table after a {_f(opts.get('hold_s'), 'g')} s hold, slip at "
-             f"most {_f(opts.get('max_slip_m'), 'g')} m; mu {_f(opts.get('mu'), 'g')}, density "
-             f"{_f(opts.get('density_kg_m3'), 'g')} kg/m^3. Physics model: `pfc_rs.lift` (README).")
+    setup = (
+        f"{config.get('n_trials', '?')} trials per grasp under pose errors drawn uniformly from the paper's box "
+        f"(seed {config.get('seed', '?')}; the same errors for both grasps of an object); success = held "
+        f"{_f(opts.get('lift_height_m'), 'g')} m above the table after a {_f(opts.get('hold_s'), 'g')} s hold, slip at "
+        f"most {_f(opts.get('max_slip_m'), 'g')} m; mu {_f(opts.get('mu'), 'g')}, density "
+        f"{_f(opts.get('density_kg_m3'), 'g')} kg/m^3. Physics model: `pfc_rs.lift` (README)."
+    )
     if config.get("n_grasps_checked"):
         on_table = config.get("objects_planned_on_table") or []
-        why = (f"the grasps of {len(on_table)} objects were planned on this table, plan --table" if on_table
-               else "the planner knew no table: plan without --table")
-        setup += (f" {config['n_grasps_unreachable']} of {config['n_grasps_checked']} planned grasps would put the hand "
-                  f"through the table ({why}); with --grasps best the two choices are made among "
-                  f"the others, and {len(config.get('objects_without_reachable_grasp', []))} objects have none.")
+        why = (
+            f"the grasps of {len(on_table)} objects were planned on this table, plan --table"
+            if on_table
+            else "the planner knew no table: plan without --table"
+        )
+        setup += (
+            f" {config['n_grasps_unreachable']} of {config['n_grasps_checked']} planned grasps would put the hand "
+            f"through the table ({why}); with --grasps best the two choices are made among "
+            f"the others, and {len(config.get('objects_without_reachable_grasp', []))} objects have none."
+        )
     lines = []
     if totals.get("n_objects"):
         mc = totals["mcnemar"]
         n = totals["n_trials"]
-        lines.append(f"P(fc)-best grasps held the object in {totals['pfc_successes']} of {n} trials "
-                     f"({100 * totals['pfc_successes'] / n:.0f}%, 95% interval {100 * totals['pfc_ci'][0]:.0f}-"
-                     f"{100 * totals['pfc_ci'][1]:.0f}%), epsilon-best grasps in {totals['eps_successes']} of {n} "
-                     f"({100 * totals['eps_successes'] / n:.0f}%, {100 * totals['eps_ci'][0]:.0f}-"
-                     f"{100 * totals['eps_ci'][1]:.0f}%) on {totals['n_objects']} objects ({totals['n_objects_differ']} "
-                     f"with two different choices); paper: 85 of 93 against 63 of 93 (35/43 against 16/43 on its five "
-                     f"larger objects).")
-        lines.append(f"Paired (McNemar, exact): {mc['b01']} pose errors held only by the P(fc)-best grasp, {mc['b10']} only "
-                     f"by the epsilon-best; p = {mc['p']:.3g}.")
-    lines.append(f"Prediction over {pred['n_grasps']} lifted grasps ({pred['n_trials']} trials): Spearman rho of success "
-                 f"rate with P(fc) {_f(pred['spearman_pfc'])} (p {_f(pred['spearman_pfc_p'], '.3g')}), with planned "
-                 f"epsilon {_f(pred['spearman_epsilon'])} (p {_f(pred['spearman_epsilon_p'], '.3g')}); ROC AUC for trial "
-                 f"success: P(fc) {_f(pred['auc_pfc'])}, planned epsilon {_f(pred['auc_epsilon'])}, the kinematic "
-                 f"pipeline's force closure at the trial's own pose {_f(pred['auc_kinematic_fc'])}.")
+        lines.append(
+            f"P(fc)-best grasps held the object in {totals['pfc_successes']} of {n} trials "
+            f"({100 * totals['pfc_successes'] / n:.0f}%, 95% interval {100 * totals['pfc_ci'][0]:.0f}-"
+            f"{100 * totals['pfc_ci'][1]:.0f}%), epsilon-best grasps in {totals['eps_successes']} of {n} "
+            f"({100 * totals['eps_successes'] / n:.0f}%, {100 * totals['eps_ci'][0]:.0f}-"
+            f"{100 * totals['eps_ci'][1]:.0f}%) on {totals['n_objects']} objects ({totals['n_objects_differ']} "
+            f"with two different choices); paper: 85 of 93 against 63 of 93 (35/43 against 16/43 on its five "
+            f"larger objects)."
+        )
+        lines.append(
+            f"Paired (McNemar, exact): {mc['b01']} pose errors held only by the P(fc)-best grasp, {mc['b10']} only "
+            f"by the epsilon-best; p = {mc['p']:.3g}."
+        )
+    lines.append(
+        f"Prediction over {pred['n_grasps']} lifted grasps ({pred['n_trials']} trials): Spearman rho of success "
+        f"rate with P(fc) {_f(pred['spearman_pfc'])} (p {_f(pred['spearman_pfc_p'], '.3g')}), with planned "
+        f"epsilon {_f(pred['spearman_epsilon'])} (p {_f(pred['spearman_epsilon_p'], '.3g')}); ROC AUC for trial "
+        f"success: P(fc) {_f(pred['auc_pfc'])}, planned epsilon {_f(pred['auc_epsilon'])}, the kinematic "
+        f"pipeline's force closure at the trial's own pose {_f(pred['auc_kinematic_fc'])}."
+    )
     md = [f"{h} Lift test in physics (MuJoCo): the paper's Table I", "", setup, ""] + [f"- {x}" for x in lines] + [""]
-    ht = [f"<h{level}>Lift test in physics (MuJoCo): the paper's Table I</h{level}>", f"<p>{html.escape(setup)}</p><ul>"]
+    ht = [
+        f"<h{level}>Lift test in physics (MuJoCo): the paper's Table I</h{level}>",
+        f"<p>{html.escape(setup)}</p><ul>",
+    ]
     ht += [f"<li>{html.escape(x)}</li>" for x in lines] + ["</ul>"]
     if table.height:
-        md += ["Per object (eps_: the epsilon-best grasp, pfc_: the P(fc)-best; lift: held / trials):", "", _md(table), ""]
-        ht += ["<p>Per object (eps_: the epsilon-best grasp, pfc_: the P(fc)-best; lift: held / trials):</p>", _html(table)]
+        md += [
+            "Per object (eps_: the epsilon-best grasp, pfc_: the P(fc)-best; lift: held / trials):",
+            "",
+            _md(table),
+            "",
+        ]
+        ht += [
+            "<p>Per object (eps_: the epsilon-best grasp, pfc_: the P(fc)-best; lift: held / trials):</p>",
+            _html(table),
+        ]
     pt = paper_table()
     md += ["The paper's Fig. 5 (real Barrett hand, 3 cm lift):", "", _md(pt), ""]
     ht += ["<p>The paper's Fig. 5 (real Barrett hand, 3 cm lift):</p>", _html(pt)]
@@ -283,10 +351,19 @@ def report_section(lift, figdir, *, renders: list | None = None, level: int = 2)
         md += [f"![{p.stem}]({rel})", ""]
         data = base64.b64encode(p.read_bytes()).decode()
         mime = "image/gif" if p.suffix.lower() == ".gif" else "image/png"
-        ht.append(f'<figure><img src="data:{mime};base64,{data}" style="max-width:100%"><figcaption>'
-                  f"{html.escape(p.stem)}</figcaption></figure>")
-    return {"markdown": "\n".join(md), "html": "\n".join(ht), "figures": figs, "totals": totals, "prediction": pred,
-            "lines": lines, "table": table}
+        ht.append(
+            f'<figure><img src="data:{mime};base64,{data}" style="max-width:100%"><figcaption>'
+            f"{html.escape(p.stem)}</figcaption></figure>"
+        )
+    return {
+        "markdown": "\n".join(md),
+        "html": "\n".join(ht),
+        "figures": figs,
+        "totals": totals,
+        "prediction": pred,
+        "lines": lines,
+        "table": table,
+    }
 
 
 def write_report(lift_dir, renders: list | None = None) -> dict:
@@ -295,8 +372,11 @@ def write_report(lift_dir, renders: list | None = None) -> dict:
     d = Path(lift_dir)
     sec = report_section(d, d / "figures", renders=renders, level=1)
     (d / "report.md").write_text(sec["markdown"] + "\n")
-    (d / "report.html").write_text("<!doctype html><html><head><meta charset='utf-8'><title>Lift test</title>"
-                                   "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
-                                   "collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 5px}</style></head><body>"
-                                   + sec["html"] + "</body></html>\n")
+    (d / "report.html").write_text(
+        "<!doctype html><html><head><meta charset='utf-8'><title>Lift test</title>"
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
+        "collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 5px}</style></head><body>"
+        + sec["html"]
+        + "</body></html>\n"
+    )
     return dict(sec, md_path=d / "report.md", html_path=d / "report.html")

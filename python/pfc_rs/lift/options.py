@@ -110,9 +110,13 @@ class LiftOptions:
                 if x <= 0 and f.name not in ("joint_damping",):
                     raise ValueError(f"LiftOptions.{f.name} must be > 0, got {v!r}")
         if self.stall_lag_rad >= self.servo_lag_rad:
-            raise ValueError("LiftOptions.stall_lag_rad must be below servo_lag_rad (a stall is detected before saturation)")
+            raise ValueError(
+                "LiftOptions.stall_lag_rad must be below servo_lag_rad (a stall is detected before saturation)"
+            )
         if self.contact_solref[0] < 2 * self.timestep_s or self.weld_solref[0] < 2 * self.timestep_s:
-            raise ValueError("LiftOptions: solref time constants must be at least 2 x timestep_s (MuJoCo's stability limit)")
+            raise ValueError(
+                "LiftOptions: solref time constants must be at least 2 x timestep_s (MuJoCo's stability limit)"
+            )
 
     def to_dict(self) -> dict:
         return dict(dataclasses.asdict(self), version=LIFT_OPTIONS_VERSION)

@@ -22,8 +22,9 @@ BACKENDS = ("egl", "osmesa")
 FPS = 10
 
 
-def render_trial(loaded, grasp, perturbation, png, gif=None, *, options=None, cache=None, title: str = "",
-                 timeout_s: float = 900.0) -> dict:
+def render_trial(
+    loaded, grasp, perturbation, png, gif=None, *, options=None, cache=None, title: str = "", timeout_s: float = 900.0
+) -> dict:
     """Render one trial of ``grasp`` on the object ``loaded`` (a
     :class:`pfc_rs.objects.LoadedObject`) at ``perturbation`` = (dx_m, dy_m, dtheta_rad) to a
     4-frame strip ``png`` (end of approach, closed, mid-lift, end of hold) and, optionally,
@@ -31,9 +32,16 @@ def render_trial(loaded, grasp, perturbation, png, gif=None, *, options=None, ca
     when no OpenGL backend works (then nothing is written)."""
     from pfc_rs.lift.options import LiftOptions
 
-    job = {"loaded": loaded, "grasp": grasp, "perturbation": tuple(float(x) for x in perturbation),
-           "png": str(png), "gif": None if gif is None else str(gif), "options": options or LiftOptions(),
-           "cache": None if cache is None else str(cache), "title": title}
+    job = {
+        "loaded": loaded,
+        "grasp": grasp,
+        "perturbation": tuple(float(x) for x in perturbation),
+        "png": str(png),
+        "gif": None if gif is None else str(gif),
+        "options": options or LiftOptions(),
+        "cache": None if cache is None else str(cache),
+        "title": title,
+    }
     backends = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else list(BACKENDS)
     errors = []
     with tempfile.TemporaryDirectory(prefix="pfc-render-") as tmp:
@@ -42,8 +50,13 @@ def render_trial(loaded, grasp, perturbation, png, gif=None, *, options=None, ca
         for b in backends:
             env = dict(os.environ, MUJOCO_GL=b, PYOPENGL_PLATFORM=b)
             try:
-                p = subprocess.run([sys.executable, "-m", "pfc_rs.lift.render", str(jf), str(rf)], env=env,
-                                   capture_output=True, text=True, timeout=timeout_s)
+                p = subprocess.run(
+                    [sys.executable, "-m", "pfc_rs.lift.render", str(jf), str(rf)],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    timeout=timeout_s,
+                )
             except subprocess.TimeoutExpired:
                 errors.append(f"{b}: timed out")
                 continue
@@ -53,8 +66,10 @@ def render_trial(loaded, grasp, perturbation, png, gif=None, *, options=None, ca
                 return out
             last = (p.stderr.strip().splitlines() or ["failed"])[-1]
             errors.append(f"{b}: {last}")
-    return {"error": "no OpenGL backend for headless rendering worked (" + "; ".join(errors) + "); install one "
-                     "(Debian: apt-get install libegl1 or libosmesa6) or set MUJOCO_GL; renders skipped"}
+    return {
+        "error": "no OpenGL backend for headless rendering worked (" + "; ".join(errors) + "); install one "
+        "(Debian: apt-get install libegl1 or libosmesa6) or set MUJOCO_GL; renders skipped"
+    }
 
 
 def render_examples(trials, objects: dict, grasps: list, out_dir, *, options=None, cache=None) -> tuple[list, str]:
@@ -75,10 +90,16 @@ def render_examples(trials, objects: dict, grasps: list, out_dir, *, options=Non
             said.append(f"no {name} to render")
             continue
         r = rows.row(0, named=True)
-        res = render_trial(objects[r["object"]].loaded, by_id[r["grasp_id"]],
-                           (r["dx_mm"] * 1e-3, r["dy_mm"] * 1e-3, math.radians(r["dtheta_deg"])),
-                           Path(out_dir) / f"lift_{name}.png", Path(out_dir) / f"lift_{name}.gif", options=options,
-                           cache=cache, title=f"{r['object']} / {r['grasp_id']} trial {r['trial']}")
+        res = render_trial(
+            objects[r["object"]].loaded,
+            by_id[r["grasp_id"]],
+            (r["dx_mm"] * 1e-3, r["dy_mm"] * 1e-3, math.radians(r["dtheta_deg"])),
+            Path(out_dir) / f"lift_{name}.png",
+            Path(out_dir) / f"lift_{name}.gif",
+            options=options,
+            cache=cache,
+            title=f"{r['object']} / {r['grasp_id']} trial {r['trial']}",
+        )
         if "error" in res:
             return out, res["error"]
         out += [res["png"], res["gif"]]
@@ -126,11 +147,18 @@ def _job(job: dict) -> dict:
         return idx[-1] if idx else None
 
     lift = [i for i, f in enumerate(frames) if f[0] == "lift"]
-    picks = [last({"init", "approach", "preshape", "approach2b"}), last({"close", "settle"}),
-             lift[len(lift) // 2] if lift else None, len(frames) - 1]
+    picks = [
+        last({"init", "approach", "preshape", "approach2b"}),
+        last({"close", "settle"}),
+        lift[len(lift) // 2] if lift else None,
+        len(frames) - 1,
+    ]
     names = ["approach", "closed", "lifting", "end"]
-    imgs = [_label(Image.fromarray(frames[i][2]), f"{n}  t = {frames[i][1]:.1f} s")
-            for i, n in zip(picks, names) if i is not None]
+    imgs = [
+        _label(Image.fromarray(frames[i][2]), f"{n}  t = {frames[i][1]:.1f} s")
+        for i, n in zip(picks, names)
+        if i is not None
+    ]
     strip = Image.new("RGB", (sum(i.width for i in imgs), imgs[0].height), "white")
     x = 0
     for im in imgs:

@@ -58,9 +58,17 @@ def decompose(mesh, options: LiftOptions | None = None, cache: str | os.PathLike
     try:
         version = importlib.metadata.version("coacd")
     except importlib.metadata.PackageNotFoundError:
-        raise ImportError("the lift test needs CoACD for non-convex objects: pip install \"pfc_rs[lift]\"") from None
-    key = hashlib.sha256(json.dumps({"mesh": mesh_digest(v, f), "threshold": o.coacd_threshold,
-                                     "max_hulls": o.coacd_max_hulls, "coacd": version}).encode()).hexdigest()
+        raise ImportError('the lift test needs CoACD for non-convex objects: pip install "pfc_rs[lift]"') from None
+    key = hashlib.sha256(
+        json.dumps(
+            {
+                "mesh": mesh_digest(v, f),
+                "threshold": o.coacd_threshold,
+                "max_hulls": o.coacd_max_hulls,
+                "coacd": version,
+            }
+        ).encode()
+    ).hexdigest()
     path = cache_dir(cache) / "coacd" / f"{key}.npz"
     if path.exists():
         try:
@@ -146,8 +154,10 @@ def _mass_properties(parts: list[np.ndarray], mass: float) -> tuple[np.ndarray, 
 
 def _inertial(com, inertia, mass) -> str:
     i = inertia
-    return (f'<inertial pos="{_f(com)}" mass="{mass!r}" '
-            f'fullinertia="{_f([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])}"/>')
+    return (
+        f'<inertial pos="{_f(com)}" mass="{mass!r}" '
+        f'fullinertia="{_f([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])}"/>'
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -196,13 +206,18 @@ def hand_xml(desc: dict, o: LiftOptions) -> tuple[str, str, list, list]:
         for k, v in enumerate(vs):
             assets.append(f'<mesh name="hand_l{index}_p{k}" vertex="{_f(v)}"/>')
             geoms.append(f'<geom class="hand" name="hand_l{index}_p{k}" mesh="hand_l{index}_p{k}"/>')
-        inertial = _inertial(*_mass_properties(vs, mass), mass) if vs else \
-            f'<inertial pos="0 0 0" mass="{mass!r}" diaginertia="1e-5 1e-5 1e-5"/>'
+        inertial = (
+            _inertial(*_mass_properties(vs, mass), mass)
+            if vs
+            else f'<inertial pos="0 0 0" mass="{mass!r}" diaginertia="1e-5 1e-5 1e-5"/>'
+        )
         return inertial + "".join(geoms)
 
     palm = desc["palm"]
-    body = ['<body name="palm" gravcomp="1"><freejoint name="hand_root"/>',
-            link_body("palm", 0, palm["parts"], np.eye(4), m_palm)]
+    body = [
+        '<body name="palm" gravcomp="1"><freejoint name="hand_root"/>',
+        link_body("palm", 0, palm["parts"], np.eye(4), m_palm),
+    ]
     closers = {i for i, d in enumerate(desc["dofs"]) if d["closes"]}
     for ch in desc["chains"]:
         prev_after = np.asarray(ch["base"], dtype=np.float64)
@@ -216,9 +231,11 @@ def hand_xml(desc: dict, o: LiftOptions) -> tuple[str, str, list, list]:
             else:
                 torque, mass = o.proximal_stall_torque_nm, m_prox
             joints.append((f"hand_j{j['index']}", torque, (j["min"], j["max"])))
-            body.append(f'<body name="hand_b{ln["index"]}" pos="{_f(rel[:3, 3])}" quat="{_f(_quat(rel))}" gravcomp="1">'
-                        f'<joint name="hand_j{j["index"]}" type="hinge" axis="0 0 1" range="{_f([j["min"], j["max"]])}" '
-                        f'armature="{o.joint_armature!r}" damping="{o.joint_damping!r}"/>')
+            body.append(
+                f'<body name="hand_b{ln["index"]}" pos="{_f(rel[:3, 3])}" quat="{_f(_quat(rel))}" gravcomp="1">'
+                f'<joint name="hand_j{j["index"]}" type="hinge" axis="0 0 1" range="{_f([j["min"], j["max"]])}" '
+                f'armature="{o.joint_armature!r}" damping="{o.joint_damping!r}"/>'
+            )
             body.append(link_body(ln["name"], ln["index"], ln["parts"], _dh_after(j), mass))
             prev_after = _dh_after(j)
             opened += 1
@@ -231,10 +248,14 @@ def scene_xml(desc: dict, object_parts: list, mass: float, com, inertia, o: Lift
     """The whole MJCF document (object frame = world here; poses are set per trial)."""
     hand_assets, hand_body, joints, _ = hand_xml(desc, o)
     obj_assets = "".join(f'<mesh name="object_p{k}" vertex="{_f(p)}"/>' for k, p in enumerate(object_parts))
-    obj_geoms = "".join(f'<geom class="object" name="object_p{k}" mesh="object_p{k}"/>' for k in range(len(object_parts)))
+    obj_geoms = "".join(
+        f'<geom class="object" name="object_p{k}" mesh="object_p{k}"/>' for k in range(len(object_parts))
+    )
     acts = "".join(
-        f'<position name="act_{n[len("hand_"):]}" joint="{n}" kp="{t / o.servo_lag_rad!r}" ctrlrange="{_f(lim)}" '
-        f'forcerange="{_f([-t, t])}"/>' for n, t, lim in joints)
+        f'<position name="act_{n[len("hand_") :]}" joint="{n}" kp="{t / o.servo_lag_rad!r}" ctrlrange="{_f(lim)}" '
+        f'forcerange="{_f([-t, t])}"/>'
+        for n, t, lim in joints
+    )
     sr, wr = _f(o.contact_solref), _f(o.weld_solref)
     return f"""<mujoco model="pfc_rs lift">
 <compiler angle="radian" autolimits="true"/>
@@ -265,8 +286,9 @@ def scene_xml(desc: dict, object_parts: list, mass: float, com, inertia, o: Lift
 </mujoco>"""
 
 
-def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hull_only: bool = False,
-                parts: list | None = None) -> Scene:
+def build_scene(
+    hand, obj, options: LiftOptions | None = None, *, cache=None, hull_only: bool = False, parts: list | None = None
+) -> Scene:
     """The scene for ``hand`` (a :class:`pfc_rs.pipeline.Hand`) and ``obj`` (a
     :class:`pfc_rs.pipeline.GraspObject`: its repaired, watertight mesh in metres, resting on
     the table with its ``up`` axis), the same pair the kinematic pipeline simulates.
@@ -282,7 +304,9 @@ def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hu
     o = options or LiftOptions()
     mesh, up = obj.loaded.mesh, obj.up
     if not mesh.is_volume:
-        raise ValueError("the lift test needs a watertight mesh with positive volume (its mass and inertia come from it)")
+        raise ValueError(
+            "the lift test needs a watertight mesh with positive volume (its mass and inertia come from it)"
+        )
     if parts is not None:
         parts = [np.asarray(p, dtype=np.float64) for p in parts]
     elif hull_only:
@@ -327,19 +351,37 @@ def build_scene(hand, obj, options: LiftOptions | None = None, *, cache=None, hu
     chains = []
     for ch in desc["chains"]:
         js = ch["joints"]
-        chains.append({
-            "name": ch["name"],
-            "joints": [j["index"] for j in js],
-            "links": [ln["index"] for ln in ch["links"]],
-            "dof": [j["dof"] for j in js],
-            "ratio": [j["ratio"] for j in js],
-            "limits": [(j["min"], j["max"]) for j in js],
-            "breakaway": [bool(j["breakaway"]) for j in js],
-            "closes": [j["dof"] in closers for j in js],
-        })
-    return Scene(model=model, data=data, options=o, hand_desc=desc, world_from_object=w, object_parts=parts,
-                 object_mass_kg=mass, object_com=np.asarray(mp["center_mass"], dtype=np.float64), geom_kind=kind,
-                 palm_body=bid("palm"), object_body=obj_body,
-                 mocap=int(model.body_mocapid[bid("hand_target")]),
-                 palm_qpos=int(model.jnt_qposadr[jid("hand_root")]), object_qpos=int(model.jnt_qposadr[jid("object_root")]),
-                 joint_qpos=jq, joint_dof=jd, actuator=act, chains=chains, link_body=link_body, xml=xml)
+        chains.append(
+            {
+                "name": ch["name"],
+                "joints": [j["index"] for j in js],
+                "links": [ln["index"] for ln in ch["links"]],
+                "dof": [j["dof"] for j in js],
+                "ratio": [j["ratio"] for j in js],
+                "limits": [(j["min"], j["max"]) for j in js],
+                "breakaway": [bool(j["breakaway"]) for j in js],
+                "closes": [j["dof"] in closers for j in js],
+            }
+        )
+    return Scene(
+        model=model,
+        data=data,
+        options=o,
+        hand_desc=desc,
+        world_from_object=w,
+        object_parts=parts,
+        object_mass_kg=mass,
+        object_com=np.asarray(mp["center_mass"], dtype=np.float64),
+        geom_kind=kind,
+        palm_body=bid("palm"),
+        object_body=obj_body,
+        mocap=int(model.body_mocapid[bid("hand_target")]),
+        palm_qpos=int(model.jnt_qposadr[jid("hand_root")]),
+        object_qpos=int(model.jnt_qposadr[jid("object_root")]),
+        joint_qpos=jq,
+        joint_dof=jd,
+        actuator=act,
+        chains=chains,
+        link_body=link_body,
+        xml=xml,
+    )

@@ -28,12 +28,30 @@ from pfc_rs.lift.options import LiftOptions
 TRIALS_FILE, GRASPS_FILE, CONFIG_FILE = "trials.parquet", "grasps.parquet", "lift.json"
 
 _SCHEMA = {
-    "object": pl.String, "grasp_id": pl.String, "trial": pl.Int64, "dx_mm": pl.Float64, "dy_mm": pl.Float64,
-    "dtheta_deg": pl.Float64, "status": pl.String, "success": pl.Boolean, "slip_m": pl.Float64,
-    "height_gain_m": pl.Float64, "n_contacts": pl.Int64, "n_contact_links": pl.Int64, "n_contacts_closed": pl.Int64,
-    "t_loss_s": pl.Float64, "max_penetration_m": pl.Float64, "approach_contact": pl.Boolean, "phase2b_ran": pl.Boolean,
-    "close_time_s": pl.Float64, "sim_time_s": pl.Float64, "steps": pl.Int64, "wall_s": pl.Float64,
-    "kinematic_fc": pl.Boolean, "kinematic_epsilon": pl.Float64, "kinematic_status": pl.String,
+    "object": pl.String,
+    "grasp_id": pl.String,
+    "trial": pl.Int64,
+    "dx_mm": pl.Float64,
+    "dy_mm": pl.Float64,
+    "dtheta_deg": pl.Float64,
+    "status": pl.String,
+    "success": pl.Boolean,
+    "slip_m": pl.Float64,
+    "height_gain_m": pl.Float64,
+    "n_contacts": pl.Int64,
+    "n_contact_links": pl.Int64,
+    "n_contacts_closed": pl.Int64,
+    "t_loss_s": pl.Float64,
+    "max_penetration_m": pl.Float64,
+    "approach_contact": pl.Boolean,
+    "phase2b_ran": pl.Boolean,
+    "close_time_s": pl.Float64,
+    "sim_time_s": pl.Float64,
+    "steps": pl.Int64,
+    "wall_s": pl.Float64,
+    "kinematic_fc": pl.Boolean,
+    "kinematic_epsilon": pl.Float64,
+    "kinematic_status": pl.String,
 }
 
 
@@ -90,8 +108,17 @@ def _run_task(loaded, object_id: str, grasp, errors: np.ndarray, options: LiftOp
     rows = []
     for i, (dx, dy, dt) in enumerate(errors):
         r = run_trial(scene, hand, obj, grasp, (dx * 1e-3, dy * 1e-3, np.radians(dt)))
-        rows.append(dict(r, object=object_id, grasp_id=grasp.grasp_id, trial=i, dx_mm=float(dx), dy_mm=float(dy),
-                         dtheta_deg=float(dt)))
+        rows.append(
+            dict(
+                r,
+                object=object_id,
+                grasp_id=grasp.grasp_id,
+                trial=i,
+                dx_mm=float(dx),
+                dy_mm=float(dy),
+                dtheta_deg=float(dt),
+            )
+        )
     return rows
 
 
@@ -131,8 +158,10 @@ def _run_ray(todo: list, o: LiftOptions, cache, parts: dict, address: str | None
             ray.init(address=address, logging_level=logging.WARNING)
         except ConnectionError:
             where = f"at {address!r}" if address not in (None, "auto") else "running on this machine"
-            raise ConnectionError(f"no Ray cluster {where}: start one (`ray start --head`), give its address "
-                                  "(--ray HOST:PORT), or give --ray without an address to start a local one") from None
+            raise ConnectionError(
+                f"no Ray cluster {where}: start one (`ray start --head`), give its address "
+                "(--ray HOST:PORT), or give --ray without an address to start a local one"
+            ) from None
     try:
         task = ray.remote(_run_task).options(num_cpus=1, max_retries=5, retry_exceptions=False)
         refs: dict[int, tuple] = {}
@@ -160,9 +189,19 @@ def _run_ray(todo: list, o: LiftOptions, cache, parts: dict, address: str | None
             ray.shutdown()
 
 
-def lift_grasps(items, options: LiftOptions | None = None, *, n_trials: int = 10, seed: int = 0, out_dir=None,
-                workers: int | None = None, progress: bool | None = None, cache=None, executor: str = "local",
-                address: str | None = None) -> pl.DataFrame:
+def lift_grasps(
+    items,
+    options: LiftOptions | None = None,
+    *,
+    n_trials: int = 10,
+    seed: int = 0,
+    out_dir=None,
+    workers: int | None = None,
+    progress: bool | None = None,
+    cache=None,
+    executor: str = "local",
+    address: str | None = None,
+) -> pl.DataFrame:
     """Lift trials of many grasps; returns one row per trial (columns: object, grasp_id,
     trial, dx_mm, dy_mm, dtheta_deg, then :func:`pfc_rs.lift.run_trial`'s record).
 
@@ -247,8 +286,9 @@ def reachability(grasps: list, objects: dict, options: LiftOptions | None = None
     return out
 
 
-def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best",
-                  reachable: dict | None = None) -> tuple[list, dict]:
+def select_grasps(
+    grasps: list, results: pl.DataFrame | None, which: str = "best", reachable: dict | None = None
+) -> tuple[list, dict]:
     """The grasps to lift and each one's role: ``which="best"`` (needs P(fc) results): per
     object the epsilon-best and the P(fc)-best grasp (:func:`pfc_rs.analysis.best_choices`)
     among the grasps whose motion clears the table (``reachable``, when given: as the
@@ -268,7 +308,9 @@ def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best
                 role[e], role[p] = "epsilon_best", "pfc_best"
     if which == "best":
         if results is None:
-            raise ValueError("lifting the epsilon-best and P(fc)-best grasps needs a P(fc) run (results); use which='all'")
+            raise ValueError(
+                "lifting the epsilon-best and P(fc)-best grasps needs a P(fc) run (results); use which='all'"
+            )
         chosen = [g for g in grasps if role.get(g.grasp_id)]
     elif which == "all":
         chosen = list(grasps)
@@ -277,10 +319,23 @@ def select_grasps(grasps: list, results: pl.DataFrame | None, which: str = "best
     return chosen, role
 
 
-def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | None = None, which: str = "best",
-             options: LiftOptions | None = None, n_trials: int = 10, seed: int = 0, workers: int | None = None,
-             progress: bool | None = None, cache=None, meta: dict | None = None, executor: str = "local",
-             address: str | None = None) -> tuple[pl.DataFrame, pl.DataFrame]:
+def run_lift(
+    grasps: list,
+    objects: dict,
+    out_dir,
+    *,
+    results: pl.DataFrame | None = None,
+    which: str = "best",
+    options: LiftOptions | None = None,
+    n_trials: int = 10,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool | None = None,
+    cache=None,
+    meta: dict | None = None,
+    executor: str = "local",
+    address: str | None = None,
+) -> tuple[pl.DataFrame, pl.DataFrame]:
     """The lift study of a grasp database (``grasps``, records) on ``objects``
     (``{object_id: GraspObject}``), optionally with its P(fc) ``results``: selects the grasps
     (:func:`select_grasps`), runs :func:`lift_grasps` into ``out_dir`` and writes
@@ -306,23 +361,47 @@ def run_lift(grasps: list, objects: dict, out_dir, *, results: pl.DataFrame | No
         # MuJoCo's table is the object's support plane (normal obj.up): a grasp planned on
         # a table must have been planned on that one.
         planned_on_table[oid] = graspdb.common_support_plane(gs, objects[oid].up) is not None
-    config = {"options": o.to_dict(), "n_trials": n_trials, "seed": seed, "which": which,
-              "n_grasps": len(chosen), "objects": sorted(by_obj),
-              "n_grasps_unreachable": sum(not v for v in reach.values()), "n_grasps_checked": len(reach),
-              "objects_planned_on_table": sorted(k for k, v in planned_on_table.items() if v),
-              "objects_without_reachable_grasp": sorted({g.object_id for g in grasps if g.object_id in objects}
-                                                        - set(by_obj)), **(meta or {})}
+    config = {
+        "options": o.to_dict(),
+        "n_trials": n_trials,
+        "seed": seed,
+        "which": which,
+        "n_grasps": len(chosen),
+        "objects": sorted(by_obj),
+        "n_grasps_unreachable": sum(not v for v in reach.values()),
+        "n_grasps_checked": len(reach),
+        "objects_planned_on_table": sorted(k for k, v in planned_on_table.items() if v),
+        "objects_without_reachable_grasp": sorted(
+            {g.object_id for g in grasps if g.object_id in objects} - set(by_obj)
+        ),
+        **(meta or {}),
+    }
     _write_json(out / CONFIG_FILE, dict(config, status="partial"))
-    trials = lift_grasps([(oid, objects[oid], gs) for oid, gs in by_obj.items()], o, n_trials=n_trials, seed=seed,
-                         out_dir=out, workers=workers, progress=progress, cache=cache, executor=executor,
-                         address=address)
+    trials = lift_grasps(
+        [(oid, objects[oid], gs) for oid, gs in by_obj.items()],
+        o,
+        n_trials=n_trials,
+        seed=seed,
+        out_dir=out,
+        workers=workers,
+        progress=progress,
+        cache=cache,
+        executor=executor,
+        address=address,
+    )
     # Without a P(fc) run the database's planned epsilon still goes beside each grasp.
-    known = results if results is not None else pl.DataFrame(
-        {"grasp_id": [g.grasp_id for g in chosen], "planned_epsilon": [g.planned_epsilon for g in chosen]},
-        schema={"grasp_id": pl.String, "planned_epsilon": pl.Float64})
+    known = (
+        results
+        if results is not None
+        else pl.DataFrame(
+            {"grasp_id": [g.grasp_id for g in chosen], "planned_epsilon": [g.planned_epsilon for g in chosen]},
+            schema={"grasp_id": pl.String, "planned_epsilon": pl.Float64},
+        )
+    )
     summary = summarize(trials, known, role)
-    summary = summary.with_columns(pl.Series("table_reachable", [reach.get(g) for g in summary["grasp_id"]],
-                                             dtype=pl.Boolean))
+    summary = summary.with_columns(
+        pl.Series("table_reachable", [reach.get(g) for g in summary["grasp_id"]], dtype=pl.Boolean)
+    )
     _write(out / GRASPS_FILE, summary)
     _write_json(out / CONFIG_FILE, dict(config, status="complete"))
     return trials, summary

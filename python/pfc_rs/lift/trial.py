@@ -27,9 +27,12 @@ def grasp_parts(grasp) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list 
     or None, their links or None) of a grasp record (``pfc_rs.graspdb.Grasp``)."""
     c = grasp.planned_contacts_m
     links = grasp.planned_contact_links
-    return grasp.pregrasp_pose, np.asarray(grasp.pregrasp_dofs, dtype=np.float64), \
-        (np.asarray(c, dtype=np.float64).reshape(-1, 3) if c else None), (list(links) if links else None)
-
+    return (
+        grasp.pregrasp_pose,
+        np.asarray(grasp.pregrasp_dofs, dtype=np.float64),
+        (np.asarray(c, dtype=np.float64).reshape(-1, 3) if c else None),
+        (list(links) if links else None),
+    )
 
 
 def object_motion(obj, grasp, perturbation) -> np.ndarray:
@@ -102,8 +105,7 @@ class _Sim:
         hand = k.max(axis=1)  # the link index when one side is the hand
         on_obj = obj & (hand >= 0)
         on_table = table & (hand >= 0)
-        return (set(hand[on_obj].tolist()), set(hand[on_table].tolist()), int(on_obj.sum()),
-                bool((obj & table).any()))
+        return (set(hand[on_obj].tolist()), set(hand[on_table].tolist()), int(on_obj.sum()), bool((obj & table).any()))
 
     def step(self, n: int = 1) -> None:
         mj, m, d = self.mj, self.m, self.d
@@ -135,21 +137,38 @@ class _Sim:
 def _set_free(d, adr: int, pose: np.ndarray) -> None:
     from pfc_rs.pipeline import quaternion_wxyz
 
-    d.qpos[adr:adr + 3] = pose[:3, 3]
-    d.qpos[adr + 3:adr + 7] = quaternion_wxyz(pose[:3, :3])
+    d.qpos[adr : adr + 3] = pose[:3, 3]
+    d.qpos[adr + 3 : adr + 7] = quaternion_wxyz(pose[:3, :3])
 
 
 def _record(**kw) -> dict:
-    base = {"status": "", "success": False, "slip_m": float("nan"), "height_gain_m": float("nan"), "n_contacts": 0,
-            "n_contact_links": 0, "n_contacts_closed": 0, "t_loss_s": None, "max_penetration_m": 0.0,
-            "approach_contact": False, "phase2b_ran": False, "close_time_s": float("nan"), "sim_time_s": 0.0,
-            "steps": 0, "wall_s": 0.0, "kinematic_fc": None, "kinematic_epsilon": None, "kinematic_status": ""}
+    base = {
+        "status": "",
+        "success": False,
+        "slip_m": float("nan"),
+        "height_gain_m": float("nan"),
+        "n_contacts": 0,
+        "n_contact_links": 0,
+        "n_contacts_closed": 0,
+        "t_loss_s": None,
+        "max_penetration_m": 0.0,
+        "approach_contact": False,
+        "phase2b_ran": False,
+        "close_time_s": float("nan"),
+        "sim_time_s": 0.0,
+        "steps": 0,
+        "wall_s": 0.0,
+        "kinematic_fc": None,
+        "kinematic_epsilon": None,
+        "kinematic_status": "",
+    }
     base.update(kw)
     return base
 
 
-def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, frame_callback=None,
-              frame_every: int = 0) -> dict:
+def run_trial(
+    scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, frame_callback=None, frame_every: int = 0
+) -> dict:
     """One lift trial of ``grasp`` (a grasp record, ``pfc_rs.graspdb.Grasp``, object frame)
     on ``obj`` (the :class:`pfc_rs.pipeline.GraspObject` the scene was built from) with the
     object moved by ``perturbation`` = (dx_m, dy_m, dtheta_rad) (the error model's sample).
@@ -177,8 +196,11 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
     kin0 = simulate(hand, obj, planned)  # phase 1a of the kinematic pipeline: backoff, posture
     # The kinematic verdict on the grasp's own table, when it was planned on one.
     kin = simulate(hand, obj, planned, perturbation, options=_table_options(grasp))
-    kin_fields = {"kinematic_fc": bool(kin.force_closure), "kinematic_epsilon": float(kin.epsilon),
-                  "kinematic_status": kin.status}
+    kin_fields = {
+        "kinematic_fc": bool(kin.force_closure),
+        "kinematic_epsilon": float(kin.epsilon),
+        "kinematic_status": kin.status,
+    }
     init_dofs = np.asarray(kin0.raw["initial_dofs"], dtype=np.float64)
     backoff = float(kin0.raw["backoff_m"])
     if not np.isfinite(backoff):
@@ -191,7 +213,7 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
     _set_free(d, scene.object_qpos, w @ object_motion(obj, grasp, perturbation))
     _set_free(d, scene.palm_qpos, init)
     d.mocap_pos[scene.mocap] = init[:3, 3]
-    d.mocap_quat[scene.mocap] = d.qpos[scene.palm_qpos + 3:scene.palm_qpos + 7]
+    d.mocap_quat[scene.mocap] = d.qpos[scene.palm_qpos + 3 : scene.palm_qpos + 7]
     q_init = np.asarray(hand._core.joint_values(init_dofs))
     q_pre = np.asarray(hand._core.joint_values(pre_dofs))
     d.qpos[scene.joint_qpos] = q_init
@@ -199,8 +221,15 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
     mujoco.mj_forward(m, d)
 
     def done(status, **kw):
-        return _record(status=status, max_penetration_m=sim.max_pen, sim_time_s=sim.t, steps=sim.steps,
-                       wall_s=time.perf_counter() - wall0, **kin_fields, **kw)
+        return _record(
+            status=status,
+            max_penetration_m=sim.max_pen,
+            sim_time_s=sim.t,
+            steps=sim.steps,
+            wall_s=time.perf_counter() - wall0,
+            **kin_fields,
+            **kw,
+        )
 
     if frame_callback is not None:
         frame_callback(scene, "init", 0.0)
@@ -346,9 +375,19 @@ def run_trial(scene: Scene, hand, obj, grasp, perturbation=(0.0, 0.0, 0.0), *, f
         status = "slipped"
     else:
         status = "held"
-    return done(status, success=status == "held", slip_m=slip, height_gain_m=gain, n_contacts=n_end,
-                n_contact_links=len(on_obj), n_contacts_closed=n_closed, t_loss_s=t_loss,
-                approach_contact=approach_contact, phase2b_ran=ran_2b, close_time_s=close_time)
+    return done(
+        status,
+        success=status == "held",
+        slip_m=slip,
+        height_gain_m=gain,
+        n_contacts=n_end,
+        n_contact_links=len(on_obj),
+        n_contacts_closed=n_closed,
+        t_loss_s=t_loss,
+        approach_contact=approach_contact,
+        phase2b_ran=ran_2b,
+        close_time_s=close_time,
+    )
 
 
 def table_reachable(scene: Scene, hand, obj, grasp) -> bool:
@@ -413,11 +452,17 @@ def drop_test(scene: Scene, height_m: float = 0.03, duration_s: float = 1.5) -> 
         sim.step()
         if i >= n - tail:
             ke = max(ke, float(d.energy[1]))
-    v = d.qvel[m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "object_root")]:][:3]
+    v = d.qvel[m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "object_root")] :][:3]
     xo, ro = d.xpos[scene.object_body], d.xmat[scene.object_body].reshape(3, 3)
     zmin = float(min((p @ ro.T + xo)[:, 2].min() for p in scene.object_parts))
     pen = float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0
-    return {"rest_offset_m": float(sim.object_com()[2] - com_rest[2]), "speed_m_s": float(np.linalg.norm(v)),
-            "final_penetration_m": pen,
-            "kinetic_j": ke, "max_penetration_m": sim.max_pen, "energy": (e0, float(d.energy[0] + d.energy[1])),
-            "min_z_m": zmin, "unstable": sim.unstable()}
+    return {
+        "rest_offset_m": float(sim.object_com()[2] - com_rest[2]),
+        "speed_m_s": float(np.linalg.norm(v)),
+        "final_penetration_m": pen,
+        "kinetic_j": ke,
+        "max_penetration_m": sim.max_pen,
+        "energy": (e0, float(d.energy[0] + d.energy[1])),
+        "min_z_m": zmin,
+        "unstable": sim.unstable(),
+    }

@@ -11,7 +11,8 @@ use pyo3::types::{PyAny, PyDict};
 use nalgebra::{Point3, Vector3};
 use pfc_rs::defaults;
 use pfc_rs::grid::{
-    self, EvalMode, EvalOptions, ErrorModel, GridAxis, PoseRecord, RobustnessOptions, Sampling, STATUSES,
+    self, ErrorModel, EvalMode, EvalOptions, GridAxis, PoseRecord, RobustnessOptions, Sampling,
+    STATUSES,
 };
 use pfc_rs::hand::{barrett_bh8_280, HandModel};
 use pfc_rs::object::{GraspObject, ObjectOptions};
@@ -35,10 +36,14 @@ fn hand_of(hand: &Bound<'_, PyAny>) -> PyResult<HandModel> {
     if let Ok(h) = hand.downcast::<Hand>() {
         return Ok((*h.get().inner).clone());
     }
-    let name: String = hand.extract().map_err(|_| PyValueError::new_err("hand: expected a Hand or a built-in hand's name"))?;
+    let name: String = hand
+        .extract()
+        .map_err(|_| PyValueError::new_err("hand: expected a Hand or a built-in hand's name"))?;
     match name.to_ascii_lowercase().as_str() {
         "barrett" | "barrett_bh8_280" | "bh8-280" => Ok(barrett_bh8_280()),
-        other => Err(PyValueError::new_err(format!("hand: unknown hand {other:?} (known: \"barrett\"; give a Hand for others)"))),
+        other => Err(PyValueError::new_err(format!(
+            "hand: unknown hand {other:?} (known: \"barrett\"; give a Hand for others)"
+        ))),
     }
 }
 
@@ -68,17 +73,32 @@ impl GridScene {
                 triangles.shape()
             )));
         }
-        let v: Vec<[f64; 3]> = vertices.as_array().outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        let v: Vec<[f64; 3]> = vertices
+            .as_array()
+            .outer_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect();
         let mut t = Vec::with_capacity(triangles.shape()[0]);
         for r in triangles.as_array().outer_iter() {
             if r.iter().any(|&i| i < 0 || i > u32::MAX as i64) {
-                return Err(PyValueError::new_err(format!("triangles: index out of range in row {r:?}")));
+                return Err(PyValueError::new_err(format!(
+                    "triangles: index out of range in row {r:?}"
+                )));
             }
             t.push([r[0] as u32, r[1] as u32, r[2] as u32]);
         }
-        let opts = ObjectOptions { cog_override: cog, max_radius_override_m: max_radius_m, ..Default::default() };
-        let obj = py.allow_threads(|| GraspObject::with_options(v, t, &opts)).map_err(err)?;
-        Ok(GridScene { hand, obj: Arc::new(obj) })
+        let opts = ObjectOptions {
+            cog_override: cog,
+            max_radius_override_m: max_radius_m,
+            ..Default::default()
+        };
+        let obj = py
+            .allow_threads(|| GraspObject::with_options(v, t, &opts))
+            .map_err(err)?;
+        Ok(GridScene {
+            hand,
+            obj: Arc::new(obj),
+        })
     }
 
     /// A scene on a pipeline `Object`: shares its mesh, BVH, centre of gravity and torque
@@ -90,7 +110,10 @@ impl GridScene {
             Some(h) => hand_of(h)?,
             None => barrett_bh8_280(),
         };
-        Ok(GridScene { hand, obj: object.get().shared() })
+        Ok(GridScene {
+            hand,
+            obj: object.get().shared(),
+        })
     }
 
     /// The scene's hand name.
@@ -122,9 +145,16 @@ impl GridScene {
     }
 }
 
-fn get<'py, T: FromPyObject<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Option<T>> {
+fn get<'py, T: FromPyObject<'py>>(
+    d: &Bound<'py, PyDict>,
+    key: &str,
+    what: &str,
+) -> PyResult<Option<T>> {
     match d.get_item(key)? {
-        Some(v) if !v.is_none() => v.extract().map(Some).map_err(|e| PyValueError::new_err(format!("{what}[{key:?}]: {e}"))),
+        Some(v) if !v.is_none() => v
+            .extract()
+            .map(Some)
+            .map_err(|e| PyValueError::new_err(format!("{what}[{key:?}]: {e}"))),
         _ => Ok(None),
     }
 }
@@ -140,17 +170,25 @@ pub(crate) fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
     let pos: [f64; 3] = need(d, "position_m", "grasp")?;
     let q: [f64; 4] = need(d, "quaternion_wxyz", "grasp")?;
     let dofs: Vec<f64> = need(d, "pregrasp_dofs", "grasp")?;
-    let mut g = Grasp::from_position_quaternion(pos, q, dofs).map_err(|e| PyValueError::new_err(format!("grasp: {e}")))?;
+    let mut g = Grasp::from_position_quaternion(pos, q, dofs)
+        .map_err(|e| PyValueError::new_err(format!("grasp: {e}")))?;
     g.final_dofs = get(d, "final_dofs", "grasp")?;
     let pts: Vec<[f64; 3]> = get(d, "contact_points_m", "grasp")?.unwrap_or_default();
     let links: Vec<i64> = get(d, "contact_links", "grasp")?.unwrap_or_else(|| vec![-1; pts.len()]);
     if links.len() != pts.len() {
-        return Err(PyValueError::new_err(format!("grasp: {} contact_points_m but {} contact_links", pts.len(), links.len())));
+        return Err(PyValueError::new_err(format!(
+            "grasp: {} contact_points_m but {} contact_links",
+            pts.len(),
+            links.len()
+        )));
     }
     g.planned_contacts = pts
         .iter()
         .zip(&links)
-        .map(|(p, &l)| PlannedContact { point: Point3::new(p[0], p[1], p[2]), link: (l >= 0).then_some(l as usize) })
+        .map(|(p, &l)| PlannedContact {
+            point: Point3::new(p[0], p[1], p[2]),
+            link: (l >= 0).then_some(l as usize),
+        })
         .collect();
     Ok(g)
 }
@@ -160,20 +198,30 @@ pub(crate) fn grasp_of(d: &Bound<'_, PyDict>) -> PyResult<Grasp> {
 fn model_of(d: &Bound<'_, PyDict>) -> PyResult<ErrorModel> {
     let def = ErrorModel::default();
     let axis = |key: &str, dflt: GridAxis| -> PyResult<GridAxis> {
-        Ok(get::<(f64, f64, f64)>(d, key, "error_model")?.map_or(dflt, |(min, max, step)| GridAxis { min, max, step }))
+        Ok(get::<(f64, f64, f64)>(d, key, "error_model")?
+            .map_or(dflt, |(min, max, step)| GridAxis { min, max, step }))
     };
     let n: usize = get(d, "n", "error_model")?.unwrap_or(0);
     let seed: u64 = get(d, "seed", "error_model")?.unwrap_or(0);
-    let sampling = match get::<String>(d, "sampling", "error_model")?.as_deref().unwrap_or("grid") {
+    let sampling = match get::<String>(d, "sampling", "error_model")?
+        .as_deref()
+        .unwrap_or("grid")
+    {
         "grid" => Sampling::Grid,
         "uniform" => Sampling::Uniform { n, seed },
         "gaussian" => Sampling::Gaussian {
             n,
             seed,
-            sigma_xy_mm: get(d, "sigma_xy_mm", "error_model")?.unwrap_or(defaults::GAUSSIAN_SIGMA_XY_MM),
-            sigma_theta_deg: get(d, "sigma_theta_deg", "error_model")?.unwrap_or(defaults::GAUSSIAN_SIGMA_THETA_DEG),
+            sigma_xy_mm: get(d, "sigma_xy_mm", "error_model")?
+                .unwrap_or(defaults::GAUSSIAN_SIGMA_XY_MM),
+            sigma_theta_deg: get(d, "sigma_theta_deg", "error_model")?
+                .unwrap_or(defaults::GAUSSIAN_SIGMA_THETA_DEG),
         },
-        s => return Err(PyValueError::new_err(format!("error_model: sampling must be grid, uniform or gaussian, got {s:?}"))),
+        s => {
+            return Err(PyValueError::new_err(format!(
+                "error_model: sampling must be grid, uniform or gaussian, got {s:?}"
+            )))
+        }
     };
     let m = ErrorModel {
         x_mm: axis("x_mm", def.x_mm)?,
@@ -181,19 +229,30 @@ fn model_of(d: &Bound<'_, PyDict>) -> PyResult<ErrorModel> {
         theta_deg: axis("theta_deg", def.theta_deg)?,
         sampling,
     };
-    m.validate().map_err(|e| PyValueError::new_err(format!("error_model: {e}")))?;
+    m.validate()
+        .map_err(|e| PyValueError::new_err(format!("error_model: {e}")))?;
     Ok(m)
 }
 
 /// Options from a dict: mode ("fc" | "epsilon"), up (3), center (3 or None), mu, fc_delta,
 /// cone_edges, threshold_m, support_plane, phase2b ("auto" | "always" | "never").
 fn options_of(d: &Bound<'_, PyDict>) -> PyResult<EvalOptions> {
-    let mode = match get::<String>(d, "mode", "options")?.as_deref().unwrap_or("fc") {
+    let mode = match get::<String>(d, "mode", "options")?
+        .as_deref()
+        .unwrap_or("fc")
+    {
         "fc" => EvalMode::Fc,
         "epsilon" => EvalMode::Epsilon,
-        m => return Err(PyValueError::new_err(format!("mode must be \"fc\" or \"epsilon\", got {m:?}"))),
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "mode must be \"fc\" or \"epsilon\", got {m:?}"
+            )))
+        }
     };
-    let mut o = EvalOptions { mode, ..Default::default() };
+    let mut o = EvalOptions {
+        mode,
+        ..Default::default()
+    };
     if let Some(u) = get::<[f64; 3]>(d, "up", "options")? {
         o.up = Vector3::from(u);
     }
@@ -214,14 +273,24 @@ fn options_of(d: &Bound<'_, PyDict>) -> PyResult<EvalOptions> {
     if let Some(x) = get(d, "support_plane", "options")? {
         o.sim.support_plane = x;
     }
-    o.sim.phase2b = match get::<String>(d, "phase2b", "options")?.as_deref().unwrap_or("auto") {
+    o.sim.phase2b = match get::<String>(d, "phase2b", "options")?
+        .as_deref()
+        .unwrap_or("auto")
+    {
         "auto" => Phase2b::Auto,
         "always" => Phase2b::Always,
         "never" => Phase2b::Never,
-        p => return Err(PyValueError::new_err(format!("phase2b must be auto, always or never, got {p:?}"))),
+        p => {
+            return Err(PyValueError::new_err(format!(
+                "phase2b must be auto, always or never, got {p:?}"
+            )))
+        }
     };
     if !o.sim.fc_delta.is_finite() {
-        return Err(PyValueError::new_err(format!("fc_delta must be finite, got {}", o.sim.fc_delta)));
+        return Err(PyValueError::new_err(format!(
+            "fc_delta must be finite, got {}",
+            o.sim.fc_delta
+        )));
     }
     Ok(o)
 }
@@ -229,8 +298,14 @@ fn options_of(d: &Bound<'_, PyDict>) -> PyResult<EvalOptions> {
 fn thread_pool(threads: Option<usize>) -> PyResult<Option<rayon::ThreadPool>> {
     match threads {
         None => Ok(None),
-        Some(0) => Err(PyValueError::new_err("threads must be >= 1 (or None for all cores)")),
-        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build().map(Some).map_err(err),
+        Some(0) => Err(PyValueError::new_err(
+            "threads must be >= 1 (or None for all cores)",
+        )),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map(Some)
+            .map_err(err),
     }
 }
 
@@ -246,11 +321,28 @@ fn records_dict<'py>(py: Python<'py>, recs: &[PoseRecord]) -> PyResult<Bound<'py
     let col = |f: &dyn Fn(&PoseRecord) -> f64| recs.iter().map(f).collect::<Vec<f64>>();
     d.set_item("dx_mm", PyArray1::from_vec(py, col(&|r| r.pose.dx_mm)))?;
     d.set_item("dy_mm", PyArray1::from_vec(py, col(&|r| r.pose.dy_mm)))?;
-    d.set_item("dtheta_deg", PyArray1::from_vec(py, col(&|r| r.pose.dtheta_deg)))?;
+    d.set_item(
+        "dtheta_deg",
+        PyArray1::from_vec(py, col(&|r| r.pose.dtheta_deg)),
+    )?;
     d.set_item("epsilon", PyArray1::from_vec(py, col(&|r| r.epsilon)))?;
-    d.set_item("fc", PyArray1::from_vec(py, recs.iter().map(|r| r.fc).collect::<Vec<bool>>()))?;
-    d.set_item("n_contacts", PyArray1::from_vec(py, recs.iter().map(|r| r.n_contacts).collect::<Vec<u32>>()))?;
-    d.set_item("status", PyArray1::from_vec(py, recs.iter().map(|r| grid::status_code(r.status)).collect::<Vec<u8>>()))?;
+    d.set_item(
+        "fc",
+        PyArray1::from_vec(py, recs.iter().map(|r| r.fc).collect::<Vec<bool>>()),
+    )?;
+    d.set_item(
+        "n_contacts",
+        PyArray1::from_vec(py, recs.iter().map(|r| r.n_contacts).collect::<Vec<u32>>()),
+    )?;
+    d.set_item(
+        "status",
+        PyArray1::from_vec(
+            py,
+            recs.iter()
+                .map(|r| grid::status_code(r.status))
+                .collect::<Vec<u8>>(),
+        ),
+    )?;
     Ok(d)
 }
 
@@ -267,7 +359,10 @@ fn statistics_into(d: &Bound<'_, PyDict>, s: &grid::PoseStatistics) -> PyResult<
     }
     let n = s.n_poses;
     for (st, c) in STATUSES.iter().zip(s.status_counts) {
-        d.set_item(format!("share_{}", st.as_str()), if n > 0 { c as f64 / n as f64 } else { f64::NAN })?;
+        d.set_item(
+            format!("share_{}", st.as_str()),
+            if n > 0 { c as f64 / n as f64 } else { f64::NAN },
+        )?;
     }
     Ok(())
 }
@@ -308,7 +403,11 @@ fn grid_evaluate<'py>(
         )));
     }
     let (planned, frame) = py
-        .allow_threads(|| run(&pool, || grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)))
+        .allow_threads(|| {
+            run(&pool, || {
+                grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)
+            })
+        })
         .map_err(err)?;
     let mut recs: Vec<PoseRecord> = Vec::with_capacity(end - start);
     let mut sims: Vec<SimResult> = Vec::new();
@@ -318,14 +417,28 @@ fn grid_evaluate<'py>(
         let hi = (lo + step).min(end);
         if detail {
             let part = py.allow_threads(|| {
-                run(&pool, || grid::evaluate_indices_detailed(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts))
+                run(&pool, || {
+                    grid::evaluate_indices_detailed(
+                        &sc.hand,
+                        &sc.obj,
+                        &g,
+                        frame,
+                        &model,
+                        lo..hi,
+                        &opts,
+                    )
+                })
             });
             for (r, s) in part {
                 recs.push(r);
                 sims.push(s);
             }
         } else {
-            let part = py.allow_threads(|| run(&pool, || grid::evaluate_indices(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts)));
+            let part = py.allow_threads(|| {
+                run(&pool, || {
+                    grid::evaluate_indices(&sc.hand, &sc.obj, &g, frame, &model, lo..hi, &opts)
+                })
+            });
             recs.extend(part);
         }
         lo = hi;
@@ -350,7 +463,12 @@ fn grid_evaluate<'py>(
     d.set_item("center_m", [c.x, c.y, c.z])?;
     let cols = records_dict(py, &recs)?;
     if detail {
-        cols.set_item("detail", sims.iter().map(|s| result_dict(py, s, &sc.hand)).collect::<PyResult<Vec<_>>>()?)?;
+        cols.set_item(
+            "detail",
+            sims.iter()
+                .map(|s| result_dict(py, s, &sc.hand))
+                .collect::<PyResult<Vec<_>>>()?,
+        )?;
     }
     Ok((cols, d))
 }
@@ -369,7 +487,9 @@ fn grid_center<'py>(
     let opts = options_of(options)?;
     let sc = scene.get();
     check_friction(&sc.hand, &opts.sim)?;
-    let (planned, frame) = py.allow_threads(|| grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts)).map_err(err)?;
+    let (planned, frame) = py
+        .allow_threads(|| grid::planned_simulation(&sc.hand, &sc.obj, &g, &opts))
+        .map_err(err)?;
     let source = if opts.center.is_some() {
         "option"
     } else if g.contact_centroid().is_some() {
@@ -391,7 +511,10 @@ fn grid_center<'py>(
 /// columns as returned by `grid_evaluate`, e.g. of chunks concatenated in pose order: the
 /// same values, bit for bit, as one evaluation of all the poses.
 #[pyfunction]
-fn grid_summarize<'py>(py: Python<'py>, columns: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
+fn grid_summarize<'py>(
+    py: Python<'py>,
+    columns: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyDict>> {
     let recs = records_of(columns)?;
     let d = PyDict::new(py);
     statistics_into(&d, &grid::pose_statistics(&recs))?;
@@ -401,26 +524,56 @@ fn grid_summarize<'py>(py: Python<'py>, columns: &Bound<'py, PyDict>) -> PyResul
 /// Per-pose records from the columns of `records_dict` (the inverse).
 fn records_of(columns: &Bound<'_, PyDict>) -> PyResult<Vec<PoseRecord>> {
     fn col<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Vec<T>> {
-        let v = d.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("columns: missing {key:?}")))?;
+        let v = d
+            .get_item(key)?
+            .ok_or_else(|| PyValueError::new_err(format!("columns: missing {key:?}")))?;
         let a: numpy::PyReadonlyArray1<T> = v.extract().map_err(|_| {
-            PyValueError::new_err(format!("columns[{key:?}]: expected a 1-D numpy array of {}", std::any::type_name::<T>()))
+            PyValueError::new_err(format!(
+                "columns[{key:?}]: expected a 1-D numpy array of {}",
+                std::any::type_name::<T>()
+            ))
         })?;
         Ok(a.as_array().to_vec())
     }
-    let (dx, dy, dt) = (col::<f64>(columns, "dx_mm")?, col::<f64>(columns, "dy_mm")?, col::<f64>(columns, "dtheta_deg")?);
+    let (dx, dy, dt) = (
+        col::<f64>(columns, "dx_mm")?,
+        col::<f64>(columns, "dy_mm")?,
+        col::<f64>(columns, "dtheta_deg")?,
+    );
     let (eps, fc) = (col::<f64>(columns, "epsilon")?, col::<bool>(columns, "fc")?);
-    let (nc, st) = (col::<u32>(columns, "n_contacts")?, col::<u8>(columns, "status")?);
+    let (nc, st) = (
+        col::<u32>(columns, "n_contacts")?,
+        col::<u8>(columns, "status")?,
+    );
     let n = dx.len();
-    if [dy.len(), dt.len(), eps.len(), fc.len(), nc.len(), st.len()].iter().any(|&k| k != n) {
-        return Err(PyValueError::new_err("columns: all columns must have the same length"));
+    if [dy.len(), dt.len(), eps.len(), fc.len(), nc.len(), st.len()]
+        .iter()
+        .any(|&k| k != n)
+    {
+        return Err(PyValueError::new_err(
+            "columns: all columns must have the same length",
+        ));
     }
     (0..n)
         .map(|i| {
-            let status = *STATUSES
-                .get(st[i] as usize)
-                .ok_or_else(|| PyValueError::new_err(format!("columns[\"status\"][{i}]: unknown status code {}", st[i])))?;
-            let pose = grid::PoseError { dx_mm: dx[i], dy_mm: dy[i], dtheta_deg: dt[i] };
-            Ok(PoseRecord { pose, epsilon: eps[i], fc: fc[i], n_contacts: nc[i], status })
+            let status = *STATUSES.get(st[i] as usize).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "columns[\"status\"][{i}]: unknown status code {}",
+                    st[i]
+                ))
+            })?;
+            let pose = grid::PoseError {
+                dx_mm: dx[i],
+                dy_mm: dy[i],
+                dtheta_deg: dt[i],
+            };
+            Ok(PoseRecord {
+                pose,
+                epsilon: eps[i],
+                fc: fc[i],
+                n_contacts: nc[i],
+                status,
+            })
         })
         .collect()
 }
@@ -453,7 +606,11 @@ fn grid_robustness<'py>(
     let sc = scene.get();
     check_friction(&sc.hand, &opts.sim)?;
     let r = py
-        .allow_threads(|| run(&pool, || grid::robustness_radius(&sc.hand, &sc.obj, &g, &model, &opts, &ro)))
+        .allow_threads(|| {
+            run(&pool, || {
+                grid::robustness_radius(&sc.hand, &sc.obj, &g, &model, &opts, &ro)
+            })
+        })
         .map_err(err)?;
     let d = PyDict::new(py);
     d.set_item("radius", r.radius)?;
@@ -476,14 +633,15 @@ fn grid_robustness<'py>(
     Ok(d)
 }
 
-type Columns3<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+type Columns3<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
 
 /// The poses of an error model as numpy columns `(dx_mm, dy_mm, dtheta_deg)` (model order).
 #[pyfunction]
-fn grid_poses<'py>(
-    py: Python<'py>,
-    error_model: &Bound<'py, PyDict>,
-) -> PyResult<Columns3<'py>> {
+fn grid_poses<'py>(py: Python<'py>, error_model: &Bound<'py, PyDict>) -> PyResult<Columns3<'py>> {
     let m = model_of(error_model)?;
     let p = m.poses();
     Ok((
@@ -508,9 +666,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(grid_len, m)?)?;
     m.add_function(wrap_pyfunction!(grid_summarize, m)?)?;
     m.add_function(wrap_pyfunction!(grid_center, m)?)?;
-    m.add("STATUS_NAMES", STATUSES.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
+    m.add(
+        "STATUS_NAMES",
+        STATUSES.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+    )?;
     m.add("GAUSSIAN_SIGMA_XY_MM", defaults::GAUSSIAN_SIGMA_XY_MM)?;
-    m.add("GAUSSIAN_SIGMA_THETA_DEG", defaults::GAUSSIAN_SIGMA_THETA_DEG)?;
+    m.add(
+        "GAUSSIAN_SIGMA_THETA_DEG",
+        defaults::GAUSSIAN_SIGMA_THETA_DEG,
+    )?;
     m.add("ROBUSTNESS_BATCH", defaults::ROBUSTNESS_BATCH)?;
     Ok(())
 }

@@ -7,7 +7,10 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use pfc_rs::hand::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, Material, VirtualContact};
+use pfc_rs::hand::{
+    Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, Material,
+    VirtualContact,
+};
 
 /// A field of the description, for messages: `hand.chains[1].joints[0].dh.a_m`.
 fn at(path: &str, key: &str) -> String {
@@ -19,15 +22,27 @@ fn bad(path: &str, msg: impl std::fmt::Display) -> PyErr {
 }
 
 fn dict<'py>(v: &Bound<'py, PyAny>, path: &str) -> PyResult<Bound<'py, PyDict>> {
-    v.downcast::<PyDict>().cloned().map_err(|_| bad(path, format!("expected an object (dict), got {}", type_name(v))))
+    v.downcast::<PyDict>().cloned().map_err(|_| {
+        bad(
+            path,
+            format!("expected an object (dict), got {}", type_name(v)),
+        )
+    })
 }
 
 fn type_name(v: &Bound<'_, PyAny>) -> String {
-    v.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+    v.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into())
 }
 
 /// `d[key]`, `None` when absent or null (`path` names `d` for the caller's messages).
-fn field<'py>(d: &Bound<'py, PyDict>, key: &str, _path: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
+fn field<'py>(
+    d: &Bound<'py, PyDict>,
+    key: &str,
+    _path: &str,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
     Ok(d.get_item(key)?.filter(|v| !v.is_none()))
 }
 
@@ -39,7 +54,9 @@ fn num(v: &Bound<'_, PyAny>, path: &str) -> PyResult<f64> {
     if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(bad(path, "expected a number, got a boolean"));
     }
-    let x: f64 = v.extract().map_err(|_| bad(path, format!("expected a number, got {}", type_name(v))))?;
+    let x: f64 = v
+        .extract()
+        .map_err(|_| bad(path, format!("expected a number, got {}", type_name(v))))?;
     if !x.is_finite() {
         return Err(bad(path, format!("must be finite, got {x}")));
     }
@@ -50,17 +67,26 @@ fn nums(v: &Bound<'_, PyAny>, path: &str, n: Option<usize>) -> PyResult<Vec<f64>
     let items = list(v, path)?;
     if let Some(n) = n {
         if items.len() != n {
-            return Err(bad(path, format!("expected {n} numbers, got {}", items.len())));
+            return Err(bad(
+                path,
+                format!("expected {n} numbers, got {}", items.len()),
+            ));
         }
     }
-    items.iter().enumerate().map(|(i, x)| num(x, &format!("{path}[{i}]"))).collect()
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, x)| num(x, &format!("{path}[{i}]")))
+        .collect()
 }
 
 fn list<'py>(v: &Bound<'py, PyAny>, path: &str) -> PyResult<Vec<Bound<'py, PyAny>>> {
     if v.is_instance_of::<pyo3::types::PyString>() || v.is_instance_of::<PyDict>() {
         return Err(bad(path, format!("expected a list, got {}", type_name(v))));
     }
-    v.try_iter().map_err(|_| bad(path, format!("expected a list, got {}", type_name(v))))?.collect()
+    v.try_iter()
+        .map_err(|_| bad(path, format!("expected a list, got {}", type_name(v))))?
+        .collect()
 }
 
 fn vec3(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Vector3<f64>> {
@@ -69,18 +95,34 @@ fn vec3(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Vector3<f64>> {
 }
 
 fn string(v: &Bound<'_, PyAny>, path: &str) -> PyResult<String> {
-    v.extract().map_err(|_| bad(path, format!("expected a string, got {}", type_name(v))))
+    v.extract()
+        .map_err(|_| bad(path, format!("expected a string, got {}", type_name(v))))
 }
 
 fn integer(v: &Bound<'_, PyAny>, path: &str) -> PyResult<usize> {
     if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(bad(path, "expected an integer >= 0, got a boolean"));
     }
-    v.extract().map_err(|_| bad(path, format!("expected an integer >= 0, got {}", v.repr().map_or("?".into(), |r| r.to_string()))))
+    v.extract().map_err(|_| {
+        bad(
+            path,
+            format!(
+                "expected an integer >= 0, got {}",
+                v.repr().map_or("?".into(), |r| r.to_string())
+            ),
+        )
+    })
 }
 
 fn boolean(v: &Bound<'_, PyAny>, path: &str) -> PyResult<bool> {
-    v.downcast::<pyo3::types::PyBool>().map(|b| b.is_true()).map_err(|_| bad(path, format!("expected true or false, got {}", type_name(v))))
+    v.downcast::<pyo3::types::PyBool>()
+        .map(|b| b.is_true())
+        .map_err(|_| {
+            bad(
+                path,
+                format!("expected true or false, got {}", type_name(v)),
+            )
+        })
 }
 
 /// A unit quaternion (w, x, y, z): kept bit for bit when it is unit to rounding (so a saved
@@ -90,18 +132,30 @@ fn quaternion(v: &Bound<'_, PyAny>, path: &str) -> PyResult<UnitQuaternion<f64>>
     let q = Quaternion::new(q[0], q[1], q[2], q[3]);
     let n = q.norm();
     if (n - 1.0).abs() > 1e-6 {
-        return Err(bad(path, format!("not a unit quaternion (w, x, y, z): norm {n}")));
+        return Err(bad(
+            path,
+            format!("not a unit quaternion (w, x, y, z): norm {n}"),
+        ));
     }
-    Ok(if (n - 1.0).abs() <= 4.0 * f64::EPSILON { Unit::new_unchecked(q) } else { Unit::new_normalize(q) })
+    Ok(if (n - 1.0).abs() <= 4.0 * f64::EPSILON {
+        Unit::new_unchecked(q)
+    } else {
+        Unit::new_normalize(q)
+    })
 }
 
 fn pose(v: Option<Bound<'_, PyAny>>, path: &str) -> PyResult<Isometry3<f64>> {
-    let Some(v) = v else { return Ok(Isometry3::identity()) };
+    let Some(v) = v else {
+        return Ok(Isometry3::identity());
+    };
     let d = dict(&v, path)?;
     for k in d.keys() {
         let k = string(&k, path)?;
         if !["position_m", "quaternion_wxyz"].contains(&k.as_str()) {
-            return Err(bad(path, format!("unknown field {k:?} (a pose has position_m and quaternion_wxyz)")));
+            return Err(bad(
+                path,
+                format!("unknown field {k:?} (a pose has position_m and quaternion_wxyz)"),
+            ));
         }
     }
     let t = match field(&d, "position_m", path)? {
@@ -119,7 +173,10 @@ fn check_keys(d: &Bound<'_, PyDict>, path: &str, allowed: &[&str]) -> PyResult<(
     for k in d.keys() {
         let k = string(&k, path)?;
         if !allowed.contains(&k.as_str()) {
-            return Err(bad(path, format!("unknown field {k:?} (expected one of {allowed:?})")));
+            return Err(bad(
+                path,
+                format!("unknown field {k:?} (expected one of {allowed:?})"),
+            ));
         }
     }
     Ok(())
@@ -132,7 +189,12 @@ fn part(v: &Bound<'_, PyAny>, path: &str) -> PyResult<(Isometry3<f64>, LinkShape
     let shape = match kind.as_str() {
         "box" => {
             check_keys(&d, path, &["shape", "pose", "half_extents_m"])?;
-            LinkShape::Box { half_extents: vec3(&need(&d, "half_extents_m", path)?, &at(path, "half_extents_m"))? }
+            LinkShape::Box {
+                half_extents: vec3(
+                    &need(&d, "half_extents_m", path)?,
+                    &at(path, "half_extents_m"),
+                )?,
+            }
         }
         "capsule" => {
             check_keys(&d, path, &["shape", "pose", "a_m", "b_m", "radius_m"])?;
@@ -145,7 +207,10 @@ fn part(v: &Bound<'_, PyAny>, path: &str) -> PyResult<(Isometry3<f64>, LinkShape
         "cylinder" => {
             check_keys(&d, path, &["shape", "pose", "half_height_m", "radius_m"])?;
             LinkShape::Cylinder {
-                half_height: num(&need(&d, "half_height_m", path)?, &at(path, "half_height_m"))?,
+                half_height: num(
+                    &need(&d, "half_height_m", path)?,
+                    &at(path, "half_height_m"),
+                )?,
                 radius: num(&need(&d, "radius_m", path)?, &at(path, "radius_m"))?,
             }
         }
@@ -159,7 +224,12 @@ fn part(v: &Bound<'_, PyAny>, path: &str) -> PyResult<(Isometry3<f64>, LinkShape
                 .collect::<PyResult<Vec<_>>>()?;
             LinkShape::ConvexHull { points }
         }
-        s => return Err(bad(&at(path, "shape"), format!("unknown shape {s:?} (box, capsule, cylinder or convex_hull)"))),
+        s => {
+            return Err(bad(
+                &at(path, "shape"),
+                format!("unknown shape {s:?} (box, capsule, cylinder or convex_hull)"),
+            ))
+        }
     };
     Ok((p, shape))
 }
@@ -169,7 +239,13 @@ fn material(v: Option<Bound<'_, PyAny>>, path: &str) -> PyResult<Option<Material
     let name = string(&v, path)?;
     Material::from_name(&name).map(Some).ok_or_else(|| {
         let known: Vec<&str> = Material::ALL.iter().map(|m| m.as_str()).collect();
-        bad(path, format!("unknown material {name:?} (GraspIt!'s: {})", known.join(", ")))
+        bad(
+            path,
+            format!(
+                "unknown material {name:?} (GraspIt!'s: {})",
+                known.join(", ")
+            ),
+        )
     })
 }
 
@@ -179,22 +255,45 @@ fn link(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Link> {
     let name = string(&need(&d, "name", path)?, &at(path, "name"))?;
     let pp = at(path, "parts");
     let parts = match field(&d, "parts", path)? {
-        Some(ps) => list(&ps, &pp)?.iter().enumerate().map(|(i, p)| part(p, &format!("{pp}[{i}]"))).collect::<PyResult<Vec<_>>>()?,
+        Some(ps) => list(&ps, &pp)?
+            .iter()
+            .enumerate()
+            .map(|(i, p)| part(p, &format!("{pp}[{i}]")))
+            .collect::<PyResult<Vec<_>>>()?,
         None => Vec::new(),
     };
     let m = material(field(&d, "material", path)?, &at(path, "material"))?;
-    Ok(Link::new(name, parts).map_err(|e| bad(path, e))?.with_material(m))
+    Ok(Link::new(name, parts)
+        .map_err(|e| bad(path, e))?
+        .with_material(m))
 }
 
 fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
     let d = dict(v, path)?;
-    check_keys(&d, path, &["type", "dh", "dof", "ratio", "limits_rad", "limits_m", "breakaway"])?;
+    check_keys(
+        &d,
+        path,
+        &[
+            "type",
+            "dh",
+            "dof",
+            "ratio",
+            "limits_rad",
+            "limits_m",
+            "breakaway",
+        ],
+    )?;
     let kind = match field(&d, "type", path)? {
         None => JointKind::Revolute,
         Some(t) => match string(&t, &at(path, "type"))?.as_str() {
             "revolute" => JointKind::Revolute,
             "prismatic" => JointKind::Prismatic,
-            t => return Err(bad(&at(path, "type"), format!("\"revolute\" or \"prismatic\" (DH) joints, got {t:?}"))),
+            t => {
+                return Err(bad(
+                    &at(path, "type"),
+                    format!("\"revolute\" or \"prismatic\" (DH) joints, got {t:?}"),
+                ))
+            }
         },
     };
     // Limits in the joint's unit: radians (revolute) or metres (prismatic).
@@ -203,7 +302,10 @@ fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
         JointKind::Prismatic => ("limits_m", "limits_rad", "prismatic"),
     };
     if field(&d, other, path)?.is_some() {
-        return Err(bad(&at(path, other), format!("a {kind_name} joint gives its limits as {lim_key}")));
+        return Err(bad(
+            &at(path, other),
+            format!("a {kind_name} joint gives its limits as {lim_key}"),
+        ));
     }
     let dp = at(path, "dh");
     let dh = dict(&need(&d, "dh", path)?, &dp)?;
@@ -217,7 +319,12 @@ fn joint(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Joint> {
     let limits = nums(&need(&d, lim_key, path)?, &at(path, lim_key), Some(2))?;
     Ok(Joint {
         kind,
-        dh: Dh { d: get("d_m")?, a: get("a_m")?, alpha: get("alpha_rad")?, theta_offset: get("theta_offset_rad")? },
+        dh: Dh {
+            d: get("d_m")?,
+            a: get("a_m")?,
+            alpha: get("alpha_rad")?,
+            theta_offset: get("theta_offset_rad")?,
+        },
         dof: integer(&need(&d, "dof", path)?, &at(path, "dof"))?,
         ratio: match field(&d, "ratio", path)? {
             Some(r) => num(&r, &at(path, "ratio"))?,
@@ -239,7 +346,19 @@ pub(crate) fn hand_from_dict(v: &Bound<'_, PyAny>) -> PyResult<HandModel> {
     check_keys(
         &d,
         p,
-        &["format", "version", "name", "mu", "approach", "palm", "chains", "dofs", "virtual_contacts", "eigengrasps", "source"],
+        &[
+            "format",
+            "version",
+            "name",
+            "mu",
+            "approach",
+            "palm",
+            "chains",
+            "dofs",
+            "virtual_contacts",
+            "eigengrasps",
+            "source",
+        ],
     )?;
     let name = string(&need(&d, "name", p)?, "hand.name")?;
     let mu = num(&need(&d, "mu", p)?, "hand.mu")?;
@@ -275,12 +394,25 @@ pub(crate) fn hand_from_dict(v: &Bound<'_, PyAny>) -> PyResult<HandModel> {
     for (i, dv) in list(&need(&d, "dofs", p)?, "hand.dofs")?.iter().enumerate() {
         let dp = format!("hand.dofs[{i}]");
         let dd = dict(dv, &dp)?;
-        check_keys(&dd, &dp, &["name", "min_rad", "max_rad", "min_m", "max_m", "closes"])?;
+        check_keys(
+            &dd,
+            &dp,
+            &["name", "min_rad", "max_rad", "min_m", "max_m", "closes"],
+        )?;
         // A DOF driving prismatic joints gives its range in metres (min_m, max_m).
         let metres = field(&dd, "min_m", &dp)?.is_some() || field(&dd, "max_m", &dp)?.is_some();
-        let (lo, hi, other) = if metres { ("min_m", "max_m", "min_rad") } else { ("min_rad", "max_rad", "min_m") };
-        if field(&dd, other, &dp)?.is_some() || field(&dd, if metres { "max_rad" } else { "max_m" }, &dp)?.is_some() {
-            return Err(bad(&dp, "give the range as min_rad/max_rad or as min_m/max_m (prismatic), not both"));
+        let (lo, hi, other) = if metres {
+            ("min_m", "max_m", "min_rad")
+        } else {
+            ("min_rad", "max_rad", "min_m")
+        };
+        if field(&dd, other, &dp)?.is_some()
+            || field(&dd, if metres { "max_rad" } else { "max_m" }, &dp)?.is_some()
+        {
+            return Err(bad(
+                &dp,
+                "give the range as min_rad/max_rad or as min_m/max_m (prismatic), not both",
+            ));
         }
         dofs.push(Dof {
             name: string(&need(&dd, "name", &dp)?, &at(&dp, "name"))?,
@@ -303,11 +435,17 @@ pub(crate) fn hand_from_dict(v: &Bound<'_, PyAny>) -> PyResult<HandModel> {
             out.push(VirtualContact {
                 link: integer(&need(&vd, "link", &vp)?, &at(&vp, "link"))?,
                 point: Point3::from(vec3(&need(&vd, "point_m", &vp)?, &at(&vp, "point_m"))?),
-                normal: if (n.norm() - 1.0).abs() <= 4.0 * f64::EPSILON { Unit::new_unchecked(n) } else { Unit::new_normalize(n) },
+                normal: if (n.norm() - 1.0).abs() <= 4.0 * f64::EPSILON {
+                    Unit::new_unchecked(n)
+                } else {
+                    Unit::new_normalize(n)
+                },
                 mu: num(&need(&vd, "mu", &vp)?, &at(&vp, "mu"))?,
             });
         }
-        hand = hand.with_virtual_contacts(out).map_err(|e| bad("hand.virtual_contacts", e))?;
+        hand = hand
+            .with_virtual_contacts(out)
+            .map_err(|e| bad("hand.virtual_contacts", e))?;
     }
     if let Some(eg) = field(&d, "eigengrasps", p)? {
         let ep = "hand.eigengrasps";
@@ -319,12 +457,28 @@ pub(crate) fn hand_from_dict(v: &Bound<'_, PyAny>) -> PyResult<HandModel> {
             .enumerate()
             .map(|(i, x)| nums(x, &format!("hand.eigengrasps.directions[{i}]"), None))
             .collect::<PyResult<Vec<_>>>()?;
-        let amplitude_limits = list(&need(&ed, "amplitude_limits", ep)?, "hand.eigengrasps.amplitude_limits")?
-            .iter()
-            .enumerate()
-            .map(|(i, x)| nums(x, &format!("hand.eigengrasps.amplitude_limits[{i}]"), Some(2)).map(|v| (v[0], v[1])))
-            .collect::<PyResult<Vec<_>>>()?;
-        hand = hand.with_eigengrasps(EigenGrasps { origin, directions, amplitude_limits }).map_err(|e| bad(ep, e))?;
+        let amplitude_limits = list(
+            &need(&ed, "amplitude_limits", ep)?,
+            "hand.eigengrasps.amplitude_limits",
+        )?
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            nums(
+                x,
+                &format!("hand.eigengrasps.amplitude_limits[{i}]"),
+                Some(2),
+            )
+            .map(|v| (v[0], v[1]))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+        hand = hand
+            .with_eigengrasps(EigenGrasps {
+                origin,
+                directions,
+                amplitude_limits,
+            })
+            .map_err(|e| bad(ep, e))?;
     }
     Ok(hand)
 }
@@ -361,7 +515,10 @@ fn link_dict<'py>(py: Python<'py>, l: &Link) -> PyResult<Bound<'py, PyDict>> {
                 pd.set_item("b_m", xyz(b))?;
                 pd.set_item("radius_m", *radius)?;
             }
-            LinkShape::Cylinder { half_height, radius } => {
+            LinkShape::Cylinder {
+                half_height,
+                radius,
+            } => {
                 pd.set_item("shape", "cylinder")?;
                 pd.set_item("half_height_m", *half_height)?;
                 pd.set_item("radius_m", *radius)?;
@@ -403,7 +560,10 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
             jd.set_item("dh", dh)?;
             jd.set_item("dof", j.dof)?;
             jd.set_item("ratio", j.ratio)?;
-            jd.set_item(if prismatic { "limits_m" } else { "limits_rad" }, vec![j.limits.0, j.limits.1])?;
+            jd.set_item(
+                if prismatic { "limits_m" } else { "limits_rad" },
+                vec![j.limits.0, j.limits.1],
+            )?;
             jd.set_item("breakaway", j.breakaway)?;
             joints.append(jd)?;
         }
@@ -421,7 +581,10 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
         let dd = PyDict::new(py);
         dd.set_item("name", &dof.name)?;
         let js = h.dof_joints(i);
-        let metres = !js.is_empty() && js.iter().all(|&g| h.joint(g).is_some_and(|j| j.kind == JointKind::Prismatic));
+        let metres = !js.is_empty()
+            && js
+                .iter()
+                .all(|&g| h.joint(g).is_some_and(|j| j.kind == JointKind::Prismatic));
         dd.set_item(if metres { "min_m" } else { "min_rad" }, dof.min)?;
         dd.set_item(if metres { "max_m" } else { "max_rad" }, dof.max)?;
         dd.set_item("closes", dof.closes)?;
@@ -443,7 +606,13 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
             let ed = PyDict::new(py);
             ed.set_item("origin", eg.origin.clone())?;
             ed.set_item("directions", eg.directions.clone())?;
-            ed.set_item("amplitude_limits", eg.amplitude_limits.iter().map(|&(a, b)| vec![a, b]).collect::<Vec<_>>())?;
+            ed.set_item(
+                "amplitude_limits",
+                eg.amplitude_limits
+                    .iter()
+                    .map(|&(a, b)| vec![a, b])
+                    .collect::<Vec<_>>(),
+            )?;
             d.set_item("eigengrasps", ed)?;
         }
         None => d.set_item("eigengrasps", py.None())?,
@@ -455,13 +624,25 @@ pub(crate) fn hand_to_dict<'py>(py: Python<'py>, h: &HandModel) -> PyResult<Boun
 #[pyfunction]
 fn friction_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("materials", Material::ALL.iter().map(|m| m.as_str()).collect::<Vec<_>>())?;
-    d.set_item("static", pfc_rs::hand::STATIC_FRICTION.iter().map(|r| r.to_vec()).collect::<Vec<_>>())?;
+    d.set_item(
+        "materials",
+        Material::ALL.iter().map(|m| m.as_str()).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "static",
+        pfc_rs::hand::STATIC_FRICTION
+            .iter()
+            .map(|r| r.to_vec())
+            .collect::<Vec<_>>(),
+    )?;
     Ok(d)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(friction_table, m)?)?;
-    m.add("GRASPIT_CONTACT_THRESHOLD_M", pfc_rs::defaults::GRASPIT_CONTACT_THRESHOLD_M)?;
+    m.add(
+        "GRASPIT_CONTACT_THRESHOLD_M",
+        pfc_rs::defaults::GRASPIT_CONTACT_THRESHOLD_M,
+    )?;
     Ok(())
 }

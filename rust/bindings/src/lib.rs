@@ -21,30 +21,51 @@ pub(crate) fn value_error<E: std::fmt::Display>(e: E) -> PyErr {
 }
 
 /// Rows of an (n, N) float64 array, or a ValueError naming the argument.
-pub(crate) fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Vec<[f64; N]>> {
+pub(crate) fn rows<const N: usize>(
+    a: &PyReadonlyArray2<f64>,
+    name: &str,
+) -> PyResult<Vec<[f64; N]>> {
     let shape = a.shape();
     if shape[1] != N {
-        return Err(PyValueError::new_err(format!("{name} must have shape (n, {N}), got {shape:?}")));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (n, {N}), got {shape:?}"
+        )));
     }
     let view = a.as_array();
-    Ok(view.outer_iter().map(|r| std::array::from_fn(|k| r[k])).collect())
+    Ok(view
+        .outer_iter()
+        .map(|r| std::array::from_fn(|k| r[k]))
+        .collect())
 }
 
 fn vec3(a: &PyReadonlyArray1<f64>, name: &str) -> PyResult<[f64; 3]> {
     let v = a.as_array();
     if v.len() != 3 {
-        return Err(PyValueError::new_err(format!("{name} must have shape (3,), got ({},)", v.len())));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (3,), got ({},)",
+            v.len()
+        )));
     }
     Ok([v[0], v[1], v[2]])
 }
 
-fn contacts_of(points: &PyReadonlyArray2<f64>, normals: &PyReadonlyArray2<f64>) -> PyResult<Vec<Contact>> {
+fn contacts_of(
+    points: &PyReadonlyArray2<f64>,
+    normals: &PyReadonlyArray2<f64>,
+) -> PyResult<Vec<Contact>> {
     let p = rows::<3>(points, "points")?;
     let n = rows::<3>(normals, "normals")?;
     if p.len() != n.len() {
-        return Err(PyValueError::new_err(format!("points has {} rows but normals has {}", p.len(), n.len())));
+        return Err(PyValueError::new_err(format!(
+            "points has {} rows but normals has {}",
+            p.len(),
+            n.len()
+        )));
     }
-    Ok(p.into_iter().zip(n).map(|(point, normal)| Contact { point, normal }).collect())
+    Ok(p.into_iter()
+        .zip(n)
+        .map(|(point, normal)| Contact { point, normal })
+        .collect())
 }
 
 fn quality_dict<'py>(py: Python<'py>, q: &Quality) -> PyResult<Bound<'py, PyDict>> {
@@ -75,7 +96,10 @@ fn contact_wrenches<'py>(
     radius: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let contacts = contacts_of(&points, &normals)?;
-    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
+    let scale = TorqueScale {
+        center: vec3(&center, "center")?,
+        radius_m: radius,
+    };
     let w = quality::contact_wrenches(&contacts, mu, cone_edges, &scale).map_err(value_error)?;
     let flat: Vec<Vec<f64>> = w.iter().map(|r| r.to_vec()).collect();
     if flat.is_empty() {
@@ -85,41 +109,69 @@ fn contact_wrenches<'py>(
 }
 
 #[pyfunction]
-fn grasp_quality<'py>(py: Python<'py>, wrenches: PyReadonlyArray2<f64>) -> PyResult<Bound<'py, PyDict>> {
+fn grasp_quality<'py>(
+    py: Python<'py>,
+    wrenches: PyReadonlyArray2<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let w = rows::<6>(&wrenches, "wrenches")?;
-    let q = py.allow_threads(|| quality::grasp_quality(&w, &QualityOptions::default())).map_err(value_error)?;
+    let q = py
+        .allow_threads(|| quality::grasp_quality(&w, &QualityOptions::default()))
+        .map_err(value_error)?;
     quality_dict(py, &q)
 }
 
 #[pyfunction]
 fn epsilon(py: Python<'_>, wrenches: PyReadonlyArray2<f64>) -> PyResult<f64> {
     let w = rows::<6>(&wrenches, "wrenches")?;
-    py.allow_threads(|| quality::epsilon(&w)).map_err(value_error)
+    py.allow_threads(|| quality::epsilon(&w))
+        .map_err(value_error)
 }
 
 #[pyfunction]
 fn force_closure(py: Python<'_>, wrenches: PyReadonlyArray2<f64>, delta: f64) -> PyResult<bool> {
     let w = rows::<6>(&wrenches, "wrenches")?;
-    py.allow_threads(|| quality::force_closure(&w, delta)).map_err(value_error)
+    py.allow_threads(|| quality::force_closure(&w, delta))
+        .map_err(value_error)
 }
 
 fn batch_rows(sets: Vec<PyReadonlyArray2<f64>>) -> PyResult<Vec<Vec<Wrench>>> {
-    sets.iter().enumerate().map(|(i, a)| rows::<6>(a, &format!("wrench set {i}"))).collect()
+    sets.iter()
+        .enumerate()
+        .map(|(i, a)| rows::<6>(a, &format!("wrench set {i}")))
+        .collect()
 }
 
 #[pyfunction]
-fn epsilon_batch<'py>(py: Python<'py>, sets: Vec<PyReadonlyArray2<f64>>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn epsilon_batch<'py>(
+    py: Python<'py>,
+    sets: Vec<PyReadonlyArray2<f64>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let sets = batch_rows(sets)?;
     let out = py.allow_threads(|| quality::epsilon_batch(&sets));
-    let eps: Vec<f64> = out.into_iter().enumerate().map(|(i, r)| r.map(|q| q.epsilon).map_err(|e| value_error(format!("wrench set {i}: {e}")))).collect::<PyResult<_>>()?;
+    let eps: Vec<f64> = out
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            r.map(|q| q.epsilon)
+                .map_err(|e| value_error(format!("wrench set {i}: {e}")))
+        })
+        .collect::<PyResult<_>>()?;
     Ok(PyArray1::from_vec(py, eps))
 }
 
 #[pyfunction]
-fn force_closure_batch<'py>(py: Python<'py>, sets: Vec<PyReadonlyArray2<f64>>, delta: f64) -> PyResult<Bound<'py, PyArray1<bool>>> {
+fn force_closure_batch<'py>(
+    py: Python<'py>,
+    sets: Vec<PyReadonlyArray2<f64>>,
+    delta: f64,
+) -> PyResult<Bound<'py, PyArray1<bool>>> {
     let sets = batch_rows(sets)?;
     let out = py.allow_threads(|| quality::force_closure_batch(&sets, delta));
-    let fc: Vec<bool> = out.into_iter().enumerate().map(|(i, r)| r.map_err(|e| value_error(format!("wrench set {i}: {e}")))).collect::<PyResult<_>>()?;
+    let fc: Vec<bool> = out
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| r.map_err(|e| value_error(format!("wrench set {i}: {e}"))))
+        .collect::<PyResult<_>>()?;
     Ok(PyArray1::from_vec(py, fc))
 }
 
@@ -136,10 +188,15 @@ fn exact_cone_quality<'py>(
     max_iterations: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let contacts = contacts_of(&points, &normals)?;
-    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
+    let scale = TorqueScale {
+        center: vec3(&center, "center")?,
+        radius_m: radius,
+    };
     let mut opts = QualityOptions::default();
     opts.tolerances.max_iterations = max_iterations;
-    let q = py.allow_threads(|| quality::epsilon::exact_cone_quality(&contacts, mu, &scale, &opts)).map_err(value_error)?;
+    let q = py
+        .allow_threads(|| quality::epsilon::exact_cone_quality(&contacts, mu, &scale, &opts))
+        .map_err(value_error)?;
     quality_dict(py, &q)
 }
 
@@ -163,9 +220,14 @@ fn conic_status(s: &conic::ConicStatus) -> String {
 
 /// Clarabel SOCP: distance from the origin to conv(W) (an independent reference).
 #[pyfunction]
-fn conic_distance<'py>(py: Python<'py>, wrenches: PyReadonlyArray2<f64>) -> PyResult<Bound<'py, PyDict>> {
+fn conic_distance<'py>(
+    py: Python<'py>,
+    wrenches: PyReadonlyArray2<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let w = rows::<6>(&wrenches, "wrenches")?;
-    let d = py.allow_threads(|| conic::min_norm_distance(&w)).map_err(value_error)?;
+    let d = py
+        .allow_threads(|| conic::min_norm_distance(&w))
+        .map_err(value_error)?;
     conic_dict(py, &d)
 }
 
@@ -180,8 +242,13 @@ fn exact_cone_distance<'py>(
     radius: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let contacts = contacts_of(&points, &normals)?;
-    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
-    let d = py.allow_threads(|| conic::exact_cone_distance(&contacts, mu, &scale)).map_err(value_error)?;
+    let scale = TorqueScale {
+        center: vec3(&center, "center")?,
+        radius_m: radius,
+    };
+    let d = py
+        .allow_threads(|| conic::exact_cone_distance(&contacts, mu, &scale))
+        .map_err(value_error)?;
     conic_dict(py, &d)
 }
 
@@ -196,8 +263,13 @@ fn exact_cone_force_closure<'py>(
     radius: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let contacts = contacts_of(&points, &normals)?;
-    let scale = TorqueScale { center: vec3(&center, "center")?, radius_m: radius };
-    let r = py.allow_threads(|| conic::exact_cone_force_closure(&contacts, mu, &scale)).map_err(value_error)?;
+    let scale = TorqueScale {
+        center: vec3(&center, "center")?,
+        radius_m: radius,
+    };
+    let r = py
+        .allow_threads(|| conic::exact_cone_force_closure(&contacts, mu, &scale))
+        .map_err(value_error)?;
     let out = PyDict::new(py);
     out.set_item("force_closure", r.force_closure)?;
     out.set_item("margin", r.margin)?;
@@ -213,7 +285,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CONTACT_THRESHOLD_M", defaults::CONTACT_THRESHOLD_M)?;
     m.add("GRID_XY_HALF_RANGE_MM", defaults::GRID_XY_HALF_RANGE_MM)?;
     m.add("GRID_XY_STEP_MM", defaults::GRID_XY_STEP_MM)?;
-    m.add("GRID_THETA_HALF_RANGE_DEG", defaults::GRID_THETA_HALF_RANGE_DEG)?;
+    m.add(
+        "GRID_THETA_HALF_RANGE_DEG",
+        defaults::GRID_THETA_HALF_RANGE_DEG,
+    )?;
     m.add("GRID_THETA_STEP_DEG", defaults::GRID_THETA_STEP_DEG)?;
     m.add("MAX_CONE_EDGES", defaults::MAX_CONE_EDGES)?;
     m.add("MAX_POSES", defaults::MAX_POSES)?;

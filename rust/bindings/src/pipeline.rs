@@ -5,7 +5,10 @@
 use std::sync::Arc;
 
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -16,11 +19,13 @@ use pfc_rs::hand::{barrett_bh8_280, HandModel, Material};
 use pfc_rs::object::{GraspObject, ObjectOptions};
 use pfc_rs::pipeline::grasp::{check_pose, pose_from_position_quaternion};
 use pfc_rs::pipeline::{
-    approach, link_friction, simulate as core_simulate, ErrorFrame, Friction, Grasp, Perturbation, Phase2b, PlannedContact,
-    SimOptions, SimResult,
+    approach, link_friction, simulate as core_simulate, ErrorFrame, Friction, Grasp, Perturbation,
+    Phase2b, PlannedContact, SimOptions, SimResult,
 };
 
-use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
 
 use crate::grid::grasp_of;
 use crate::{rows, value_error};
@@ -33,10 +38,14 @@ fn vec_f64(a: &PyReadonlyArray1<f64>) -> Vec<f64> {
 fn faces_of(faces: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
     let np = faces.py().import("numpy")?;
     let arr = np.call_method1("asarray", (faces, "int64"))?;
-    let a: PyReadonlyArray2<i64> = arr.extract().map_err(|_| PyValueError::new_err("faces must be an (m, 3) integer array"))?;
+    let a: PyReadonlyArray2<i64> = arr
+        .extract()
+        .map_err(|_| PyValueError::new_err("faces must be an (m, 3) integer array"))?;
     let shape = a.shape();
     if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!("faces must have shape (m, 3), got {shape:?}")));
+        return Err(PyValueError::new_err(format!(
+            "faces must have shape (m, 3), got {shape:?}"
+        )));
     }
     a.as_array()
         .outer_iter()
@@ -44,8 +53,9 @@ fn faces_of(faces: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
         .map(|(i, r)| {
             let mut t = [0u32; 3];
             for k in 0..3 {
-                t[k] = u32::try_from(r[k])
-                    .map_err(|_| PyValueError::new_err(format!("faces[{i}] has an invalid index {}", r[k])))?;
+                t[k] = u32::try_from(r[k]).map_err(|_| {
+                    PyValueError::new_err(format!("faces[{i}] has an invalid index {}", r[k]))
+                })?;
             }
             Ok(t)
         })
@@ -57,19 +67,28 @@ fn faces_of(faces: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
 pub(crate) fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<Isometry3<f64>> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
-        return Err(PyValueError::new_err(format!("{name} must have shape (4, 4), got {:?}", a.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (4, 4), got {:?}",
+            a.shape()
+        )));
     }
     if a.iter().any(|v| !v.is_finite()) {
-        return Err(PyValueError::new_err(format!("{name} has a non-finite entry")));
+        return Err(PyValueError::new_err(format!(
+            "{name} has a non-finite entry"
+        )));
     }
     let r = Matrix3::from_fn(|i, j| a[[i, j]]);
-    if (r.transpose() * r - Matrix3::identity()).abs().max() > ROTATION_TOLERANCE || r.determinant() < 0.0 {
+    if (r.transpose() * r - Matrix3::identity()).abs().max() > ROTATION_TOLERANCE
+        || r.determinant() < 0.0
+    {
         return Err(PyValueError::new_err(format!(
             "{name}: the 3x3 block is not a rotation (within {ROTATION_TOLERANCE:e})"
         )));
     }
     if (0..3).any(|j| a[[3, j]] != 0.0) || a[[3, 3]] != 1.0 {
-        return Err(PyValueError::new_err(format!("{name}: the last row must be (0, 0, 0, 1)")));
+        return Err(PyValueError::new_err(format!(
+            "{name}: the last row must be (0, 0, 0, 1)"
+        )));
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let pose = Isometry3::from_parts(Translation3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]), rot);
@@ -77,12 +96,18 @@ pub(crate) fn pose_of_matrix(m: &PyReadonlyArray2<f64>, name: &str) -> PyResult<
     Ok(pose)
 }
 
-pub(crate) fn matrix_of_pose<'py>(py: Python<'py>, p: &Isometry3<f64>) -> Bound<'py, PyArray2<f64>> {
+pub(crate) fn matrix_of_pose<'py>(
+    py: Python<'py>,
+    p: &Isometry3<f64>,
+) -> Bound<'py, PyArray2<f64>> {
     let m: Matrix4<f64> = p.to_homogeneous();
     Array2::from_shape_fn((4, 4), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
-fn points_array<'py>(py: Python<'py>, pts: impl Iterator<Item = [f64; 3]>) -> Bound<'py, PyArray2<f64>> {
+fn points_array<'py>(
+    py: Python<'py>,
+    pts: impl Iterator<Item = [f64; 3]>,
+) -> Bound<'py, PyArray2<f64>> {
     let v: Vec<[f64; 3]> = pts.collect();
     Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k]).into_pyarray(py)
 }
@@ -98,14 +123,18 @@ impl Hand {
     /// The built-in Barrett BH8-280 (4 DOFs: spread, fingers 1-3; mu = 2.0).
     #[staticmethod]
     fn barrett() -> Self {
-        Hand { inner: Arc::new(barrett_bh8_280()) }
+        Hand {
+            inner: Arc::new(barrett_bh8_280()),
+        }
     }
 
     /// A hand from its description (plain dicts and lists; the format of `pfc_rs.hands`).
     /// Raises ValueError naming the field on any problem.
     #[staticmethod]
     fn from_dict(description: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(Hand { inner: Arc::new(crate::hand::hand_from_dict(description)?) })
+        Ok(Hand {
+            inner: Arc::new(crate::hand::hand_from_dict(description)?),
+        })
     }
 
     /// The description of this hand (reloads with `from_dict` to the identical model).
@@ -121,7 +150,14 @@ impl Hand {
     /// Link materials (global link order; None where not given).
     #[getter]
     fn link_materials(&self) -> Vec<Option<&'static str>> {
-        (0..self.inner.num_links()).map(|i| self.inner.link(i).and_then(|l| l.material()).map(|m| m.as_str())).collect()
+        (0..self.inner.num_links())
+            .map(|i| {
+                self.inner
+                    .link(i)
+                    .and_then(|l| l.material())
+                    .map(|m| m.as_str())
+            })
+            .collect()
     }
 
     /// Number of joints (global order: every chain's joints in turn).
@@ -157,13 +193,23 @@ impl Hand {
     #[getter]
     fn dof_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let d = self.inner.dofs();
-        Array2::from_shape_fn((d.len(), 2), |(i, k)| if k == 0 { d[i].min } else { d[i].max }).into_pyarray(py)
+        Array2::from_shape_fn(
+            (d.len(), 2),
+            |(i, k)| if k == 0 { d[i].min } else { d[i].max },
+        )
+        .into_pyarray(py)
     }
 
     /// Link names (global order: palm, then every chain's links).
     #[getter]
     fn link_names(&self) -> Vec<String> {
-        (0..self.inner.num_links()).map(|i| self.inner.link(i).map_or(String::new(), |l| l.name().to_string())).collect()
+        (0..self.inner.num_links())
+            .map(|i| {
+                self.inner
+                    .link(i)
+                    .map_or(String::new(), |l| l.name().to_string())
+            })
+            .collect()
     }
 
     /// Global indices of the fingertip links.
@@ -184,8 +230,15 @@ impl Hand {
     }
 
     /// Coupled joint values (radians, global joint order) of DOF values.
-    fn joint_values<'py>(&self, py: Python<'py>, dofs: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let j = self.inner.joint_values(&vec_f64(&dofs)).map_err(value_error)?;
+    fn joint_values<'py>(
+        &self,
+        py: Python<'py>,
+        dofs: PyReadonlyArray1<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let j = self
+            .inner
+            .joint_values(&vec_f64(&dofs))
+            .map_err(value_error)?;
         Ok(PyArray1::from_vec(py, j))
     }
 
@@ -245,11 +298,15 @@ impl Hand {
             Some(p) => pose_of_matrix(&p, "palm_pose")?,
             None => Isometry3::identity(),
         };
-        let meshes = self.inner.link_meshes(&vec_f64(&joints), &pose).map_err(value_error)?;
+        let meshes = self
+            .inner
+            .link_meshes(&vec_f64(&joints), &pose)
+            .map_err(value_error)?;
         Ok(meshes
             .into_iter()
             .map(|(v, t)| {
-                let faces = Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
+                let faces =
+                    Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
                 (points_array(py, v.into_iter()), faces)
             })
             .collect())
@@ -271,7 +328,8 @@ impl Hand {
             let out = PyList::empty(py);
             for part in link.parts() {
                 let (v, t) = part.mesh();
-                let faces = Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
+                let faces =
+                    Array2::from_shape_fn((t.len(), 3), |(i, k)| t[i][k] as i64).into_pyarray(py);
                 out.append((points_array(py, v.iter().map(|p| [p.x, p.y, p.z])), faces))?;
             }
             Ok(out)
@@ -279,7 +337,10 @@ impl Hand {
         let d = PyDict::new(py);
         d.set_item("name", h.name())?;
         d.set_item("mu", h.mu())?;
-        d.set_item("approach", PyArray1::from_slice(py, h.approach().as_slice()))?;
+        d.set_item(
+            "approach",
+            PyArray1::from_slice(py, h.approach().as_slice()),
+        )?;
         let dofs = PyList::empty(py);
         for dof in h.dofs() {
             let dd = PyDict::new(py);
@@ -305,7 +366,14 @@ impl Hand {
             for (k, (j, l)) in ch.joints.iter().zip(&ch.links).enumerate() {
                 let jd = PyDict::new(py);
                 jd.set_item("index", h.joint_index(c, k))?;
-                jd.set_item("type", if j.kind == pfc_rs::hand::JointKind::Prismatic { "prismatic" } else { "revolute" })?;
+                jd.set_item(
+                    "type",
+                    if j.kind == pfc_rs::hand::JointKind::Prismatic {
+                        "prismatic"
+                    } else {
+                        "revolute"
+                    },
+                )?;
                 jd.set_item("d", j.dh.d)?;
                 jd.set_item("a", j.dh.a)?;
                 jd.set_item("alpha", j.dh.alpha)?;
@@ -331,13 +399,23 @@ impl Hand {
     }
 
     /// Phase 1a's initial posture (DOFs, radians) for pre-grasp DOFs (paper Fig. 2).
-    fn initial_posture<'py>(&self, py: Python<'py>, pregrasp_dofs: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let d = approach::initial_posture(&self.inner, &vec_f64(&pregrasp_dofs)).map_err(value_error)?;
+    fn initial_posture<'py>(
+        &self,
+        py: Python<'py>,
+        pregrasp_dofs: PyReadonlyArray1<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let d = approach::initial_posture(&self.inner, &vec_f64(&pregrasp_dofs))
+            .map_err(value_error)?;
         Ok(PyArray1::from_vec(py, d))
     }
 
     fn __repr__(&self) -> String {
-        format!("Hand('{}', {} DOFs, {} links)", self.inner.name(), self.inner.num_dofs(), self.inner.num_links())
+        format!(
+            "Hand('{}', {} DOFs, {} links)",
+            self.inner.name(),
+            self.inner.num_dofs(),
+            self.inner.num_links()
+        )
     }
 }
 
@@ -376,13 +454,20 @@ impl Object {
         if let Some(c) = cog {
             let c = vec_f64(&c);
             if c.len() != 3 {
-                return Err(PyValueError::new_err(format!("cog must have shape (3,), got ({},)", c.len())));
+                return Err(PyValueError::new_err(format!(
+                    "cog must have shape (3,), got ({},)",
+                    c.len()
+                )));
             }
             opts.cog_override = Some([c[0], c[1], c[2]]);
         }
         opts.max_radius_override_m = max_radius_m;
-        let obj = py.allow_threads(|| GraspObject::with_options(v, f, &opts)).map_err(value_error)?;
-        Ok(Object { inner: Arc::new(obj) })
+        let obj = py
+            .allow_threads(|| GraspObject::with_options(v, f, &opts))
+            .map_err(value_error)?;
+        Ok(Object {
+            inner: Arc::new(obj),
+        })
     }
 
     /// What the repair did, as a dict of counts (and `flipped_orientation`, `is_clean`).
@@ -393,9 +478,15 @@ impl Object {
         d.set_item("vertices_in", r.vertices_in)?;
         d.set_item("triangles_in", r.triangles_in)?;
         d.set_item("merged_vertices", r.merged_vertices)?;
-        d.set_item("dropped_repeated_index_triangles", r.dropped_repeated_index_triangles)?;
+        d.set_item(
+            "dropped_repeated_index_triangles",
+            r.dropped_repeated_index_triangles,
+        )?;
         d.set_item("dropped_zero_area_triangles", r.dropped_zero_area_triangles)?;
-        d.set_item("dropped_unreferenced_vertices", r.dropped_unreferenced_vertices)?;
+        d.set_item(
+            "dropped_unreferenced_vertices",
+            r.dropped_unreferenced_vertices,
+        )?;
         d.set_item("duplicate_triangles", r.duplicate_triangles)?;
         d.set_item("boundary_edges", r.boundary_edges)?;
         d.set_item("non_manifold_edges", r.non_manifold_edges)?;
@@ -437,7 +528,11 @@ impl Object {
     }
 
     fn __repr__(&self) -> String {
-        format!("Object({} triangles, watertight={})", self.inner.triangles().len(), self.inner.is_watertight())
+        format!(
+            "Object({} triangles, watertight={})",
+            self.inner.triangles().len(),
+            self.inner.is_watertight()
+        )
     }
 }
 
@@ -456,10 +551,15 @@ pub(crate) fn friction_of(s: &str) -> PyResult<Friction> {
         return Ok(Friction::Hand);
     }
     if let Some(m) = s.strip_prefix("materials:") {
-        return Material::from_name(m).map(Friction::Materials).ok_or_else(|| {
-            let known: Vec<&str> = Material::ALL.iter().map(|m| m.as_str()).collect();
-            PyValueError::new_err(format!("options['friction']: unknown object material {m:?} (GraspIt!'s: {})", known.join(", ")))
-        });
+        return Material::from_name(m)
+            .map(Friction::Materials)
+            .ok_or_else(|| {
+                let known: Vec<&str> = Material::ALL.iter().map(|m| m.as_str()).collect();
+                PyValueError::new_err(format!(
+                    "options['friction']: unknown object material {m:?} (GraspIt!'s: {})",
+                    known.join(", ")
+                ))
+            });
     }
     Err(PyValueError::new_err(format!(
         "options['friction'] must be \"hand\" or \"materials:<object material>\", got {s:?}"
@@ -468,7 +568,8 @@ pub(crate) fn friction_of(s: &str) -> PyResult<Friction> {
 
 /// An option's value, or a ValueError naming the option.
 fn option<'py, T: FromPyObject<'py>>(v: &Bound<'py, PyAny>, key: &str) -> PyResult<T> {
-    v.extract().map_err(|e| PyValueError::new_err(format!("options[{key:?}]: {e}")))
+    v.extract()
+        .map_err(|e| PyValueError::new_err(format!("options[{key:?}]: {e}")))
 }
 
 pub(crate) fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> {
@@ -488,7 +589,11 @@ pub(crate) fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> 
                     "auto" => Phase2b::Auto,
                     "always" => Phase2b::Always,
                     "never" => Phase2b::Never,
-                    s => return Err(PyValueError::new_err(format!("options['phase2b'] must be auto, always or never, got {s:?}"))),
+                    s => {
+                        return Err(PyValueError::new_err(format!(
+                            "options['phase2b'] must be auto, always or never, got {s:?}"
+                        )))
+                    }
                 }
             }
             "support_plane" => o.support_plane = option(v, &k)?,
@@ -505,20 +610,31 @@ pub(crate) fn options_of(d: Option<&Bound<'_, PyDict>>) -> PyResult<SimOptions> 
 
 /// The error-model frame: `up` (default +z) and rotation centre (default: the planned
 /// contacts' centroid, else the object's CoG).
-fn frame_of(grasp: &Grasp, obj: &GraspObject, up: Option<Vec<f64>>, center: Option<Vec<f64>>) -> PyResult<ErrorFrame> {
+fn frame_of(
+    grasp: &Grasp,
+    obj: &GraspObject,
+    up: Option<Vec<f64>>,
+    center: Option<Vec<f64>>,
+) -> PyResult<ErrorFrame> {
     let up = match up {
         Some(u) if u.len() == 3 => Vector3::new(u[0], u[1], u[2]),
         Some(_) => return Err(PyValueError::new_err("up must have 3 values")),
         None => Vector3::z(),
     };
     match center {
-        Some(c) if c.len() == 3 => ErrorFrame::new(up, Point3::new(c[0], c[1], c[2])).map_err(value_error),
+        Some(c) if c.len() == 3 => {
+            ErrorFrame::new(up, Point3::new(c[0], c[1], c[2])).map_err(value_error)
+        }
         Some(_) => Err(PyValueError::new_err("center must have 3 values")),
         None => ErrorFrame::for_grasp(grasp, up, obj.center_of_gravity()).map_err(value_error),
     }
 }
 
-pub(crate) fn result_dict<'py>(py: Python<'py>, r: &SimResult, hand: &HandModel) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn result_dict<'py>(
+    py: Python<'py>,
+    r: &SimResult,
+    hand: &HandModel,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("status", r.status.as_str())?;
     d.set_item("message", &r.message)?;
@@ -545,10 +661,30 @@ pub(crate) fn result_dict<'py>(py: Python<'py>, r: &SimResult, hand: &HandModel)
     }
     d.set_item("fingers", fingers)?;
     let c = PyDict::new(py);
-    c.set_item("points", points_array(py, r.contacts.iter().map(|c| [c.point.x, c.point.y, c.point.z])))?;
-    c.set_item("normals", points_array(py, r.contacts.iter().map(|c| [c.normal.x, c.normal.y, c.normal.z])))?;
-    c.set_item("links", PyArray1::from_vec(py, r.contacts.iter().map(|c| c.link as i64).collect()))?;
-    c.set_item("gaps_m", PyArray1::from_vec(py, r.contacts.iter().map(|c| c.gap_m).collect()))?;
+    c.set_item(
+        "points",
+        points_array(
+            py,
+            r.contacts.iter().map(|c| [c.point.x, c.point.y, c.point.z]),
+        ),
+    )?;
+    c.set_item(
+        "normals",
+        points_array(
+            py,
+            r.contacts
+                .iter()
+                .map(|c| [c.normal.x, c.normal.y, c.normal.z]),
+        ),
+    )?;
+    c.set_item(
+        "links",
+        PyArray1::from_vec(py, r.contacts.iter().map(|c| c.link as i64).collect()),
+    )?;
+    c.set_item(
+        "gaps_m",
+        PyArray1::from_vec(py, r.contacts.iter().map(|c| c.gap_m).collect()),
+    )?;
     d.set_item("contacts", c)?;
     d.set_item("epsilon", r.epsilon)?;
     d.set_item("force_closure", r.force_closure)?;
@@ -616,22 +752,38 @@ fn simulate_many<'py>(
     let o = options_of(options)?;
     check_friction(&hand.inner, &o)?;
     let frame = frame_of(&g, &obj.inner, up, center)?;
-    let ps: Vec<Perturbation> =
-        rows::<3>(&perturbations, "perturbations")?.into_iter().map(|p| Perturbation::new(frame, p[0], p[1], p[2])).collect();
+    let ps: Vec<Perturbation> = rows::<3>(&perturbations, "perturbations")?
+        .into_iter()
+        .map(|p| Perturbation::new(frame, p[0], p[1], p[2]))
+        .collect();
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
     let out: Vec<(f64, bool, &'static str, i64)> = py.allow_threads(|| {
         ps.par_iter()
             .map(|p| {
                 let r = core_simulate(&h, &ob, &g, p, &o);
-                (r.epsilon, r.force_closure, r.status.as_str(), r.contacts.len() as i64)
+                (
+                    r.epsilon,
+                    r.force_closure,
+                    r.status.as_str(),
+                    r.contacts.len() as i64,
+                )
             })
             .collect()
     });
     let d = PyDict::new(py);
-    d.set_item("epsilon", PyArray1::from_vec(py, out.iter().map(|r| r.0).collect()))?;
-    d.set_item("force_closure", PyArray1::from_vec(py, out.iter().map(|r| r.1).collect()))?;
+    d.set_item(
+        "epsilon",
+        PyArray1::from_vec(py, out.iter().map(|r| r.0).collect()),
+    )?;
+    d.set_item(
+        "force_closure",
+        PyArray1::from_vec(py, out.iter().map(|r| r.1).collect()),
+    )?;
     d.set_item("status", out.iter().map(|r| r.2).collect::<Vec<_>>())?;
-    d.set_item("n_contacts", PyArray1::from_vec(py, out.iter().map(|r| r.3).collect()))?;
+    d.set_item(
+        "n_contacts",
+        PyArray1::from_vec(py, out.iter().map(|r| r.3).collect()),
+    )?;
     Ok(d)
 }
 
@@ -653,13 +805,23 @@ fn simulate_grasps<'py>(
     check_friction(&hand.inner, &o)?;
     let mut unmoved = Perturbation::none();
     match up.as_deref() {
-        Some(&[x, y, z]) => unmoved.frame = ErrorFrame::new(Vector3::new(x, y, z), Point3::origin()).map_err(value_error)?,
+        Some(&[x, y, z]) => {
+            unmoved.frame =
+                ErrorFrame::new(Vector3::new(x, y, z), Point3::origin()).map_err(value_error)?
+        }
         Some(_) => return Err(PyValueError::new_err("up must have 3 values")),
         None => {}
     }
     let (h, ob) = (hand.inner.clone(), obj.inner.clone());
-    let results: Vec<_> = py.allow_threads(|| gs.par_iter().map(|g| core_simulate(&h, &ob, g, &unmoved, &o)).collect());
-    results.iter().map(|r| result_dict(py, r, &hand.inner)).collect()
+    let results: Vec<_> = py.allow_threads(|| {
+        gs.par_iter()
+            .map(|g| core_simulate(&h, &ob, g, &unmoved, &o))
+            .collect()
+    });
+    results
+        .iter()
+        .map(|r| result_dict(py, r, &hand.inner))
+        .collect()
 }
 
 /// Adds `Hand`, `Object`, `simulate` and `simulate_many` to the extension module.

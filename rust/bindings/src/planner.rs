@@ -16,7 +16,9 @@ use crate::value_error;
 
 fn energy_type(name: &str) -> PyResult<EnergyType> {
     match name {
-        "guided_potential_quality" | "GUIDED_POTENTIAL_QUALITY_ENERGY" => Ok(EnergyType::GuidedPotentialQuality),
+        "guided_potential_quality" | "GUIDED_POTENTIAL_QUALITY_ENERGY" => {
+            Ok(EnergyType::GuidedPotentialQuality)
+        }
         "potential_quality" | "POTENTIAL_QUALITY_ENERGY" => Ok(EnergyType::PotentialQuality),
         "contact" | "CONTACT_ENERGY" => Ok(EnergyType::Contact),
         s => Err(PyValueError::new_err(format!(
@@ -47,7 +49,14 @@ fn plan_eigengrasp<'py>(
     support_up: Option<[f64; 3]>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let support_up = support_up.map(|u| Vector3::new(u[0], u[1], u[2]));
-    let opts = PlannerOptions { energy: energy_type(energy)?, max_steps, runs, seed, support_up, ..Default::default() };
+    let opts = PlannerOptions {
+        energy: energy_type(energy)?,
+        max_steps,
+        runs,
+        seed,
+        support_up,
+        ..Default::default()
+    };
     let sim = options_of(options)?;
     let (h, o) = (hand.inner.clone(), obj.inner.clone());
     let (sols, stats, finals) = py
@@ -102,25 +111,41 @@ fn planner_energy<'py>(
     let dofs = dofs.as_slice()?.to_vec();
     hand.inner.check_dofs(&dofs).map_err(value_error)?;
     let table = support_plane(&obj.inner, support_up)?;
-    let Some(t) = py.allow_threads(|| energy::analyze(&hand.inner, &obj.inner, &palm, &dofs, table.as_ref())) else { return Ok(None) };
+    let Some(t) =
+        py.allow_threads(|| energy::analyze(&hand.inner, &obj.inner, &palm, &dofs, table.as_ref()))
+    else {
+        return Ok(None);
+    };
     let d = PyDict::new(py);
-    let col = |f: &dyn Fn(&energy::ContactTerm) -> f64| PyArray1::from_vec(py, t.contacts.iter().map(f).collect());
+    let col = |f: &dyn Fn(&energy::ContactTerm) -> f64| {
+        PyArray1::from_vec(py, t.contacts.iter().map(f).collect())
+    };
     d.set_item("distance_mm", col(&|c| c.distance_mm))?;
     d.set_item("cos_theta", col(&|c| c.cos_theta))?;
     d.set_item("factor", col(&|c| c.factor))?;
     d.set_item("contact_energy", t.contact_energy)?;
     d.set_item("marked", t.marked)?;
     d.set_item("potential_quality", t.potential_quality)?;
-    for k in [EnergyType::Contact, EnergyType::PotentialQuality, EnergyType::GuidedPotentialQuality] {
+    for k in [
+        EnergyType::Contact,
+        EnergyType::PotentialQuality,
+        EnergyType::GuidedPotentialQuality,
+    ] {
         d.set_item(k.graspit_name(), t.energy(k))?;
     }
     Ok(Some(d))
 }
 
-fn support_plane(obj: &pfc_rs::object::GraspObject, up: Option<[f64; 3]>) -> PyResult<Option<SupportPlane>> {
+fn support_plane(
+    obj: &pfc_rs::object::GraspObject,
+    up: Option<[f64; 3]>,
+) -> PyResult<Option<SupportPlane>> {
     up.map(|u| {
-        SupportPlane::under(obj, &Vector3::new(u[0], u[1], u[2]))
-            .ok_or_else(|| PyValueError::new_err(format!("support_up must be a non-zero finite 3-vector, got {u:?}")))
+        SupportPlane::under(obj, &Vector3::new(u[0], u[1], u[2])).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "support_up must be a non-zero finite 3-vector, got {u:?}"
+            ))
+        })
     })
     .transpose()
 }
@@ -137,10 +162,19 @@ fn support_plane_under(obj: &Object, up: [f64; 3]) -> PyResult<([f64; 3], f64)> 
 /// lowest point of any link part, negative when the hand reaches into the table) with the
 /// palm at `palm_pose` (4x4, object frame) and joint values `joints` (global order, radians).
 #[pyfunction]
-fn hand_clearance(hand: &Hand, obj: &Object, up: [f64; 3], palm_pose: PyReadonlyArray2<f64>, joints: PyReadonlyArray1<f64>) -> PyResult<f64> {
+fn hand_clearance(
+    hand: &Hand,
+    obj: &Object,
+    up: [f64; 3],
+    palm_pose: PyReadonlyArray2<f64>,
+    joints: PyReadonlyArray1<f64>,
+) -> PyResult<f64> {
     let p = support_plane(&obj.inner, Some(up))?.expect("given");
     let palm = pose_of_matrix(&palm_pose, "palm_pose")?;
-    let poses = hand.inner.link_poses_from_joints(joints.as_slice()?).map_err(value_error)?;
+    let poses = hand
+        .inner
+        .link_poses_from_joints(joints.as_slice()?)
+        .map_err(value_error)?;
     Ok(p.hand_clearance(&hand.inner, &palm, &poses))
 }
 
@@ -151,8 +185,18 @@ fn virtual_contacts<'py>(py: Python<'py>, hand: &Hand) -> PyResult<Bound<'py, Py
     let vc = hand.inner.virtual_contacts();
     let d = PyDict::new(py);
     d.set_item("links", vc.iter().map(|c| c.link).collect::<Vec<_>>())?;
-    d.set_item("points", vc.iter().map(|c| [c.point.x, c.point.y, c.point.z]).collect::<Vec<_>>())?;
-    d.set_item("normals", vc.iter().map(|c| [c.normal.x, c.normal.y, c.normal.z]).collect::<Vec<_>>())?;
+    d.set_item(
+        "points",
+        vc.iter()
+            .map(|c| [c.point.x, c.point.y, c.point.z])
+            .collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "normals",
+        vc.iter()
+            .map(|c| [c.normal.x, c.normal.y, c.normal.z])
+            .collect::<Vec<_>>(),
+    )?;
     d.set_item("mu", vc.iter().map(|c| c.mu).collect::<Vec<_>>())?;
     Ok(d)
 }

@@ -24,11 +24,20 @@ pub struct PoseError {
 }
 
 impl PoseError {
-    pub const ZERO: PoseError = PoseError { dx_mm: 0.0, dy_mm: 0.0, dtheta_deg: 0.0 };
+    pub const ZERO: PoseError = PoseError {
+        dx_mm: 0.0,
+        dy_mm: 0.0,
+        dtheta_deg: 0.0,
+    };
 
     /// The pipeline's perturbation (metres, radians) in `frame`.
     pub fn perturbation(&self, frame: ErrorFrame) -> Perturbation {
-        Perturbation::new(frame, self.dx_mm * 1e-3, self.dy_mm * 1e-3, self.dtheta_deg.to_radians())
+        Perturbation::new(
+            frame,
+            self.dx_mm * 1e-3,
+            self.dy_mm * 1e-3,
+            self.dtheta_deg.to_radians(),
+        )
     }
 }
 
@@ -51,12 +60,18 @@ const MAX_LATTICE_INDEX: f64 = 9_007_199_254_740_992.0;
 impl GridAxis {
     /// The symmetric axis `[-half_range, half_range]`.
     pub fn symmetric(half_range: f64, step: f64) -> Self {
-        GridAxis { min: -half_range, max: half_range, step }
+        GridAxis {
+            min: -half_range,
+            max: half_range,
+            step,
+        }
     }
 
     fn check(&self, name: &str) -> Result<(), String> {
         if !(self.min.is_finite() && self.max.is_finite() && self.step.is_finite()) {
-            return Err(format!("{name}: min, max and step must be finite, got {self:?}"));
+            return Err(format!(
+                "{name}: min, max and step must be finite, got {self:?}"
+            ));
         }
         if self.step <= 0.0 {
             return Err(format!("{name}: step must be > 0, got {}", self.step));
@@ -65,14 +80,19 @@ impl GridAxis {
             return Err(format!("{name}: min {} > max {}", self.min, self.max));
         }
         // Lattice indices i = value / step must be exact integers (and fit an i64).
-        if (self.min / self.step).abs() > MAX_LATTICE_INDEX || (self.max / self.step).abs() > MAX_LATTICE_INDEX {
+        if (self.min / self.step).abs() > MAX_LATTICE_INDEX
+            || (self.max / self.step).abs() > MAX_LATTICE_INDEX
+        {
             return Err(format!(
                 "{name}: [{}, {}] spans more than 2^53 steps of {} from 0: use a larger step",
                 self.min, self.max, self.step
             ));
         }
         if self.is_empty() {
-            return Err(format!("{name}: no multiple of step {} in [{}, {}]", self.step, self.min, self.max));
+            return Err(format!(
+                "{name}: no multiple of step {} in [{}, {}]",
+                self.step, self.min, self.max
+            ));
         }
         if self.len() > 1_000_000 {
             return Err(format!("{name}: {} values is too many", self.len()));
@@ -113,7 +133,12 @@ pub enum Sampling {
     Uniform { n: usize, seed: u64 },
     /// `n` samples from independent zero-mean Gaussians (Dex-Net's pose-error model),
     /// standard deviations in mm and degrees; not truncated to the box.
-    Gaussian { n: usize, seed: u64, sigma_xy_mm: f64, sigma_theta_deg: f64 },
+    Gaussian {
+        n: usize,
+        seed: u64,
+        sigma_xy_mm: f64,
+        sigma_theta_deg: f64,
+    },
 }
 
 /// The error model: ranges and steps of x, y (mm) and theta (degrees), and the sampling.
@@ -154,7 +179,10 @@ fn unit_open(seed: u64, counter: u64) -> f64 {
 impl ErrorModel {
     /// A model on the paper's grid ranges with `sampling`.
     pub fn with_sampling(sampling: Sampling) -> Self {
-        ErrorModel { sampling, ..Default::default() }
+        ErrorModel {
+            sampling,
+            ..Default::default()
+        }
     }
 
     /// Checks ranges, steps and sample counts (messages name the bad field).
@@ -163,16 +191,28 @@ impl ErrorModel {
         self.y_mm.check("y_mm")?;
         self.theta_deg.check("theta_deg")?;
         if self.len() > MAX_POSES {
-            return Err(format!("the error model has {} poses, more than the limit of {MAX_POSES}", self.len()));
+            return Err(format!(
+                "the error model has {} poses, more than the limit of {MAX_POSES}",
+                self.len()
+            ));
         }
         match self.sampling {
             Sampling::Grid => {}
             Sampling::Uniform { n: 0, .. } => return Err("uniform sampling: n must be >= 1".into()),
-            Sampling::Gaussian { n, sigma_xy_mm, sigma_theta_deg, .. } => {
+            Sampling::Gaussian {
+                n,
+                sigma_xy_mm,
+                sigma_theta_deg,
+                ..
+            } => {
                 if n == 0 {
                     return Err("gaussian sampling: n must be >= 1".into());
                 }
-                if !(sigma_xy_mm.is_finite() && sigma_xy_mm >= 0.0 && sigma_theta_deg.is_finite() && sigma_theta_deg >= 0.0) {
+                if !(sigma_xy_mm.is_finite()
+                    && sigma_xy_mm >= 0.0
+                    && sigma_theta_deg.is_finite()
+                    && sigma_theta_deg >= 0.0)
+                {
                     return Err(format!("gaussian sampling: sigmas must be finite and >= 0, got {sigma_xy_mm}, {sigma_theta_deg}"));
                 }
             }
@@ -194,7 +234,11 @@ impl ErrorModel {
     /// Number of poses.
     pub fn len(&self) -> usize {
         match self.sampling {
-            Sampling::Grid => self.x_mm.len().saturating_mul(self.y_mm.len()).saturating_mul(self.theta_deg.len()),
+            Sampling::Grid => self
+                .x_mm
+                .len()
+                .saturating_mul(self.y_mm.len())
+                .saturating_mul(self.theta_deg.len()),
             Sampling::Uniform { n, .. } | Sampling::Gaussian { n, .. } => n,
         }
     }
@@ -205,7 +249,8 @@ impl ErrorModel {
 
     /// Grid shape `(nx, ny, ntheta)` (None for random sampling).
     pub fn grid_shape(&self) -> Option<(usize, usize, usize)> {
-        matches!(self.sampling, Sampling::Grid).then(|| (self.x_mm.len(), self.y_mm.len(), self.theta_deg.len()))
+        matches!(self.sampling, Sampling::Grid)
+            .then(|| (self.x_mm.len(), self.y_mm.len(), self.theta_deg.len()))
     }
 
     /// Pose `k` (0 <= k < len). Grid: x slowest, theta fastest. Random: a pure function of
@@ -221,13 +266,29 @@ impl ErrorModel {
                 }
             }
             Sampling::Uniform { seed, .. } => {
-                let u = |axis: &GridAxis, j: u64| axis.min + (axis.max - axis.min) * unit_open(seed, 3 * k as u64 + j);
-                PoseError { dx_mm: u(&self.x_mm, 0), dy_mm: u(&self.y_mm, 1), dtheta_deg: u(&self.theta_deg, 2) }
+                let u = |axis: &GridAxis, j: u64| {
+                    axis.min + (axis.max - axis.min) * unit_open(seed, 3 * k as u64 + j)
+                };
+                PoseError {
+                    dx_mm: u(&self.x_mm, 0),
+                    dy_mm: u(&self.y_mm, 1),
+                    dtheta_deg: u(&self.theta_deg, 2),
+                }
             }
-            Sampling::Gaussian { seed, sigma_xy_mm, sigma_theta_deg, .. } => {
+            Sampling::Gaussian {
+                seed,
+                sigma_xy_mm,
+                sigma_theta_deg,
+                ..
+            } => {
                 // Box-Muller on 4 uniforms per sample: three standard normals (the fourth unused).
                 let c = 4 * k as u64;
-                let (u1, u2, u3, u4) = (unit_open(seed, c), unit_open(seed, c + 1), unit_open(seed, c + 2), unit_open(seed, c + 3));
+                let (u1, u2, u3, u4) = (
+                    unit_open(seed, c),
+                    unit_open(seed, c + 1),
+                    unit_open(seed, c + 2),
+                    unit_open(seed, c + 3),
+                );
                 let tau = std::f64::consts::TAU;
                 let (r1, r2) = ((-2.0 * u1.ln()).sqrt(), (-2.0 * u3.ln()).sqrt());
                 PoseError {
@@ -268,8 +329,22 @@ mod tests {
         assert_eq!(m.len(), 18_081);
         assert_eq!(m.grid_shape(), Some((21, 21, 41)));
         let p = m.poses();
-        assert_eq!(p[0], PoseError { dx_mm: -10.0, dy_mm: -10.0, dtheta_deg: -20.0 });
-        assert_eq!(p[18_080], PoseError { dx_mm: 10.0, dy_mm: 10.0, dtheta_deg: 20.0 });
+        assert_eq!(
+            p[0],
+            PoseError {
+                dx_mm: -10.0,
+                dy_mm: -10.0,
+                dtheta_deg: -20.0
+            }
+        );
+        assert_eq!(
+            p[18_080],
+            PoseError {
+                dx_mm: 10.0,
+                dy_mm: 10.0,
+                dtheta_deg: 20.0
+            }
+        );
         let z = m.zero_index().unwrap();
         assert_eq!(z, 9040);
         assert_eq!(p[z], PoseError::ZERO);
@@ -284,21 +359,67 @@ mod tests {
             assert!(seen.insert((q.dx_mm as i64, q.dy_mm as i64, q.dtheta_deg as i64)));
         }
         // The rotation step's radians are the direct conversion of the integer degrees.
-        assert_eq!(p[1].perturbation(ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap()).dtheta_rad, (-19.0f64).to_radians());
+        assert_eq!(
+            p[1].perturbation(
+                ErrorFrame::new(nalgebra::Vector3::z(), nalgebra::Point3::origin()).unwrap()
+            )
+            .dtheta_rad,
+            (-19.0f64).to_radians()
+        );
     }
 
     #[test]
     fn grid_configurable_axes_use_the_lattice_through_zero() {
-        let a = GridAxis { min: -0.3, max: 0.25, step: 0.1 };
+        let a = GridAxis {
+            min: -0.3,
+            max: 0.25,
+            step: 0.1,
+        };
         assert_eq!(a.len(), 6);
         assert_eq!(a.value(0), -3.0 * 0.1);
         assert_eq!(a.value(3), 0.0);
-        let m = ErrorModel { x_mm: GridAxis::symmetric(2.0, 2.0), y_mm: GridAxis::symmetric(0.0, 1.0), theta_deg: GridAxis { min: 5.0, max: 15.0, step: 5.0 }, sampling: Sampling::Grid };
+        let m = ErrorModel {
+            x_mm: GridAxis::symmetric(2.0, 2.0),
+            y_mm: GridAxis::symmetric(0.0, 1.0),
+            theta_deg: GridAxis {
+                min: 5.0,
+                max: 15.0,
+                step: 5.0,
+            },
+            sampling: Sampling::Grid,
+        };
         assert_eq!(m.len(), 9); // 3 x 1 x 3
         assert_eq!(m.zero_index(), None);
-        assert!(ErrorModel { x_mm: GridAxis { min: 1.0, max: 0.0, step: 1.0 }, ..Default::default() }.validate().is_err());
-        assert!(ErrorModel { x_mm: GridAxis { min: 0.1, max: 0.2, step: 1.0 }, ..Default::default() }.validate().is_err());
-        assert!(ErrorModel { theta_deg: GridAxis { min: 0.0, max: 1.0, step: 0.0 }, ..Default::default() }.validate().is_err());
+        assert!(ErrorModel {
+            x_mm: GridAxis {
+                min: 1.0,
+                max: 0.0,
+                step: 1.0
+            },
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
+        assert!(ErrorModel {
+            x_mm: GridAxis {
+                min: 0.1,
+                max: 0.2,
+                step: 1.0
+            },
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
+        assert!(ErrorModel {
+            theta_deg: GridAxis {
+                min: 0.0,
+                max: 1.0,
+                step: 0.0
+            },
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
     }
 
     #[test]
@@ -306,12 +427,19 @@ mod tests {
         let u = ErrorModel::with_sampling(Sampling::Uniform { n: 2000, seed: 7 });
         let p = u.poses();
         assert_eq!(p, u.poses());
-        assert_ne!(p, ErrorModel::with_sampling(Sampling::Uniform { n: 2000, seed: 8 }).poses());
-        assert!(p.iter().all(|q| q.dx_mm.abs() <= 10.0 && q.dy_mm.abs() <= 10.0 && q.dtheta_deg.abs() <= 20.0));
+        assert_ne!(
+            p,
+            ErrorModel::with_sampling(Sampling::Uniform { n: 2000, seed: 8 }).poses()
+        );
+        assert!(p
+            .iter()
+            .all(|q| q.dx_mm.abs() <= 10.0 && q.dy_mm.abs() <= 10.0 && q.dtheta_deg.abs() <= 20.0));
         let mean = p.iter().map(|q| q.dtheta_deg).sum::<f64>() / 2000.0;
         assert!(mean.abs() < 1.0, "{mean}");
         let g = ErrorModel::gaussian(20_000, 3).poses();
-        let var = |f: &dyn Fn(&PoseError) -> f64| g.iter().map(|q| f(q) * f(q)).sum::<f64>() / g.len() as f64;
+        let var = |f: &dyn Fn(&PoseError) -> f64| {
+            g.iter().map(|q| f(q) * f(q)).sum::<f64>() / g.len() as f64
+        };
         assert!((var(&|q| q.dx_mm).sqrt() - 5.0).abs() < 0.15);
         assert!((var(&|q| q.dy_mm).sqrt() - 5.0).abs() < 0.15);
         assert!((var(&|q| q.dtheta_deg).sqrt() - 10.0).abs() < 0.3);

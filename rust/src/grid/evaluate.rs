@@ -13,7 +13,9 @@ use super::error_model::{ErrorModel, PoseError};
 use crate::defaults::FC_DELTA;
 use crate::hand::HandModel;
 use crate::object::GraspObject;
-use crate::pipeline::{link_friction, simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SimStatus};
+use crate::pipeline::{
+    link_friction, simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SimStatus,
+};
 use crate::quality::{contact_wrenches_each, force_closure, Contact};
 
 /// What is computed per pose.
@@ -49,7 +51,10 @@ pub const STATUSES: [SimStatus; 6] = [
 
 /// The code of a status (its index in [`STATUSES`]).
 pub fn status_code(s: SimStatus) -> u8 {
-    STATUSES.iter().position(|&t| t == s).expect("every status is listed") as u8
+    STATUSES
+        .iter()
+        .position(|&t| t == s)
+        .expect("every status is listed") as u8
 }
 
 /// Options of a grasp evaluation (defaults: the paper's setup).
@@ -68,7 +73,15 @@ pub struct EvalOptions {
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { mode: EvalMode::Fc, sim: SimOptions { fc_delta: FC_DELTA, ..Default::default() }, up: Vector3::z(), center: None }
+        EvalOptions {
+            mode: EvalMode::Fc,
+            sim: SimOptions {
+                fc_delta: FC_DELTA,
+                ..Default::default()
+            },
+            up: Vector3::z(),
+            center: None,
+        }
     }
 }
 
@@ -123,15 +136,41 @@ pub struct GraspEvaluation {
 /// The unperturbed simulation (full epsilon) and the error frame of the paper for `grasp`
 /// (see [`EvalOptions::center`]). The frame does not affect the unperturbed simulation: a
 /// zero perturbation is the exact identity whatever its frame.
-pub fn planned_simulation(hand: &HandModel, obj: &GraspObject, grasp: &Grasp, opts: &EvalOptions) -> Result<(SimResult, ErrorFrame), String> {
-    let sim = SimOptions { compute_quality: true, ..opts.sim };
+pub fn planned_simulation(
+    hand: &HandModel,
+    obj: &GraspObject,
+    grasp: &Grasp,
+    opts: &EvalOptions,
+) -> Result<(SimResult, ErrorFrame), String> {
+    let sim = SimOptions {
+        compute_quality: true,
+        ..opts.sim
+    };
     let probe = ErrorFrame::new(opts.up, obj.center_of_gravity()).map_err(|e| e.to_string())?;
-    let planned = simulate(hand, obj, grasp, &Perturbation::new(probe, 0.0, 0.0, 0.0), &sim);
-    let center = opts.center.or_else(|| grasp.contact_centroid()).or_else(|| {
-        let n = planned.contacts.len();
-        (n > 0).then(|| Point3::from(planned.contacts.iter().fold(Vector3::zeros(), |a, c| a + c.point.coords) / n as f64))
-    });
-    let frame = ErrorFrame::new(opts.up, center.unwrap_or_else(|| obj.center_of_gravity())).map_err(|e| e.to_string())?;
+    let planned = simulate(
+        hand,
+        obj,
+        grasp,
+        &Perturbation::new(probe, 0.0, 0.0, 0.0),
+        &sim,
+    );
+    let center = opts
+        .center
+        .or_else(|| grasp.contact_centroid())
+        .or_else(|| {
+            let n = planned.contacts.len();
+            (n > 0).then(|| {
+                Point3::from(
+                    planned
+                        .contacts
+                        .iter()
+                        .fold(Vector3::zeros(), |a, c| a + c.point.coords)
+                        / n as f64,
+                )
+            })
+        });
+    let frame = ErrorFrame::new(opts.up, center.unwrap_or_else(|| obj.center_of_gravity()))
+        .map_err(|e| e.to_string())?;
     Ok((planned, frame))
 }
 
@@ -164,22 +203,63 @@ pub fn evaluate_pose_detailed(
     let p = pose.perturbation(frame);
     match mode {
         EvalMode::Epsilon => {
-            let r = simulate(hand, obj, grasp, &p, &SimOptions { compute_quality: true, ..*sim });
-            (PoseRecord { pose, epsilon: r.epsilon, fc: r.force_closure, n_contacts: r.contacts.len() as u32, status: r.status }, r)
+            let r = simulate(
+                hand,
+                obj,
+                grasp,
+                &p,
+                &SimOptions {
+                    compute_quality: true,
+                    ..*sim
+                },
+            );
+            (
+                PoseRecord {
+                    pose,
+                    epsilon: r.epsilon,
+                    fc: r.force_closure,
+                    n_contacts: r.contacts.len() as u32,
+                    status: r.status,
+                },
+                r,
+            )
         }
         EvalMode::Fc => {
-            let r = simulate(hand, obj, grasp, &p, &SimOptions { compute_quality: false, ..*sim });
-            let mut rec = PoseRecord { pose, epsilon: f64::NAN, fc: false, n_contacts: r.contacts.len() as u32, status: r.status };
+            let r = simulate(
+                hand,
+                obj,
+                grasp,
+                &p,
+                &SimOptions {
+                    compute_quality: false,
+                    ..*sim
+                },
+            );
+            let mut rec = PoseRecord {
+                pose,
+                epsilon: f64::NAN,
+                fc: false,
+                n_contacts: r.contacts.len() as u32,
+                status: r.status,
+            };
             if r.status == SimStatus::Ok {
-                let cs: Vec<Contact> =
-                    r.contacts.iter().map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() }).collect();
+                let cs: Vec<Contact> = r
+                    .contacts
+                    .iter()
+                    .map(|c| Contact {
+                        point: c.point.coords.into(),
+                        normal: c.normal.into_inner().into(),
+                    })
+                    .collect();
                 // simulate accepted these options, so the friction is defined
-                let fc = link_friction(hand, sim).map_err(|_| ()).and_then(|link_mu| {
-                    let mus: Vec<f64> = r.contacts.iter().map(|c| link_mu[c.link]).collect();
-                    contact_wrenches_each(&cs, &mus, sim.cone_edges, &obj.torque_scale())
-                        .and_then(|w| force_closure(&w, sim.fc_delta))
-                        .map_err(|_| ())
-                });
+                let fc = link_friction(hand, sim)
+                    .map_err(|_| ())
+                    .and_then(|link_mu| {
+                        let mus: Vec<f64> = r.contacts.iter().map(|c| link_mu[c.link]).collect();
+                        contact_wrenches_each(&cs, &mus, sim.cone_edges, &obj.torque_scale())
+                            .and_then(|w| force_closure(&w, sim.fc_delta))
+                            .map_err(|_| ())
+                    });
                 match fc {
                     Ok(fc) => rec.fc = fc,
                     Err(()) => rec.status = SimStatus::QualityFailed,
@@ -202,7 +282,10 @@ pub fn evaluate_indices(
     indices: std::ops::Range<usize>,
     opts: &EvalOptions,
 ) -> Vec<PoseRecord> {
-    indices.into_par_iter().map(|k| evaluate_pose(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim)).collect()
+    indices
+        .into_par_iter()
+        .map(|k| evaluate_pose(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim))
+        .collect()
 }
 
 /// [`evaluate_indices`] keeping each pose's simulation (more memory: for detail on demand).
@@ -217,7 +300,9 @@ pub fn evaluate_indices_detailed(
 ) -> Vec<(PoseRecord, SimResult)> {
     indices
         .into_par_iter()
-        .map(|k| evaluate_pose_detailed(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim))
+        .map(|k| {
+            evaluate_pose_detailed(hand, obj, grasp, frame, model.pose(k), opts.mode, &opts.sim)
+        })
         .collect()
 }
 
@@ -252,13 +337,25 @@ pub fn pose_statistics(records: &[PoseRecord]) -> PoseStatistics {
     for r in records {
         status_counts[status_code(r.status) as usize] += 1;
     }
-    let mut eps: Vec<f64> = records.iter().map(|r| r.epsilon).filter(|e| e.is_finite()).collect();
-    let mean = if eps.is_empty() { f64::NAN } else { eps.iter().sum::<f64>() / eps.len() as f64 };
+    let mut eps: Vec<f64> = records
+        .iter()
+        .map(|r| r.epsilon)
+        .filter(|e| e.is_finite())
+        .collect();
+    let mean = if eps.is_empty() {
+        f64::NAN
+    } else {
+        eps.iter().sum::<f64>() / eps.len() as f64
+    };
     eps.sort_by(f64::total_cmp);
     PoseStatistics {
         n_poses: records.len(),
         n_fc,
-        p_fc: if records.is_empty() { f64::NAN } else { n_fc as f64 / records.len() as f64 },
+        p_fc: if records.is_empty() {
+            f64::NAN
+        } else {
+            n_fc as f64 / records.len() as f64
+        },
         n_epsilon: eps.len(),
         mean_epsilon: mean,
         epsilon_quantiles: QUANTILES.map(|q| quantile_sorted(&eps, q)),
@@ -298,5 +395,9 @@ pub fn evaluate_grasp(
     let (planned, frame) = planned_simulation(hand, obj, grasp, opts)?;
     let records = evaluate_indices(hand, obj, grasp, frame, model, 0..model.len(), opts);
     let summary = summarize(&records, &planned);
-    Ok(GraspEvaluation { frame, records, summary })
+    Ok(GraspEvaluation {
+        frame,
+        records,
+        summary,
+    })
 }

@@ -13,8 +13,9 @@ pub mod robustness;
 
 pub use error_model::{ErrorModel, GridAxis, PoseError, Sampling};
 pub use evaluate::{
-    evaluate_grasp, evaluate_indices, evaluate_indices_detailed, evaluate_pose, evaluate_pose_detailed, planned_simulation, pose_statistics, status_code, summarize, EvalMode, EvalOptions,
-    GraspEvaluation, GraspSummary, PoseRecord, PoseStatistics, QUANTILES, STATUSES,
+    evaluate_grasp, evaluate_indices, evaluate_indices_detailed, evaluate_pose,
+    evaluate_pose_detailed, planned_simulation, pose_statistics, status_code, summarize, EvalMode,
+    EvalOptions, GraspEvaluation, GraspSummary, PoseRecord, PoseStatistics, QUANTILES, STATUSES,
 };
 pub use robustness::{robustness_radius, visiting_order, Robustness, RobustnessOptions};
 

@@ -37,14 +37,22 @@ pub struct RobustnessOptions {
 
 impl Default for RobustnessOptions {
     fn default() -> Self {
-        RobustnessOptions { xy_scale_mm: GRID_XY_HALF_RANGE_MM, theta_scale_deg: GRID_THETA_HALF_RANGE_DEG, batch: ROBUSTNESS_BATCH }
+        RobustnessOptions {
+            xy_scale_mm: GRID_XY_HALF_RANGE_MM,
+            theta_scale_deg: GRID_THETA_HALF_RANGE_DEG,
+            batch: ROBUSTNESS_BATCH,
+        }
     }
 }
 
 impl RobustnessOptions {
     /// The normalised magnitude of a pose error.
     pub fn norm(&self, p: &PoseError) -> f64 {
-        let (a, b, c) = (p.dx_mm / self.xy_scale_mm, p.dy_mm / self.xy_scale_mm, p.dtheta_deg / self.theta_scale_deg);
+        let (a, b, c) = (
+            p.dx_mm / self.xy_scale_mm,
+            p.dy_mm / self.xy_scale_mm,
+            p.dtheta_deg / self.theta_scale_deg,
+        );
         (a * a + b * b + c * c).sqrt()
     }
 }
@@ -69,7 +77,9 @@ pub struct Robustness {
 
 /// The visiting order: pose indices sorted by (norm, index).
 pub fn visiting_order(model: &ErrorModel, ropts: &RobustnessOptions) -> Vec<(f64, usize)> {
-    let mut order: Vec<(f64, usize)> = (0..model.len()).map(|k| (ropts.norm(&model.pose(k)), k)).collect();
+    let mut order: Vec<(f64, usize)> = (0..model.len())
+        .map(|k| (ropts.norm(&model.pose(k)), k))
+        .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     order
 }
@@ -93,18 +103,26 @@ pub fn robustness_radius(
     let inner = {
         let m = model;
         let f = |lo: f64, hi: f64, s: f64| (-lo).min(hi) / s;
-        f(m.x_mm.min, m.x_mm.max, ropts.xy_scale_mm).min(f(m.y_mm.min, m.y_mm.max, ropts.xy_scale_mm)).min(f(
-            m.theta_deg.min,
-            m.theta_deg.max,
-            ropts.theta_scale_deg,
-        ))
+        f(m.x_mm.min, m.x_mm.max, ropts.xy_scale_mm)
+            .min(f(m.y_mm.min, m.y_mm.max, ropts.xy_scale_mm))
+            .min(f(m.theta_deg.min, m.theta_deg.max, ropts.theta_scale_deg))
     };
     let mut n_evaluated = 0;
     let mut max_norm: f64 = 0.0;
     for chunk in order.chunks(ropts.batch.max(1)) {
         let recs: Vec<PoseRecord> = chunk
             .par_iter()
-            .map(|&(_, k)| evaluate_pose(hand, obj, grasp, frame, model.pose(k), EvalMode::Fc, &opts.sim))
+            .map(|&(_, k)| {
+                evaluate_pose(
+                    hand,
+                    obj,
+                    grasp,
+                    frame,
+                    model.pose(k),
+                    EvalMode::Fc,
+                    &opts.sim,
+                )
+            })
             .collect();
         n_evaluated += chunk.len();
         if let Some(i) = recs.iter().position(|r| !r.fc) {
@@ -121,5 +139,12 @@ pub fn robustness_radius(
         }
         max_norm = max_norm.max(chunk.last().map_or(0.0, |c| c.0));
     }
-    Ok(Robustness { radius: f64::INFINITY, failing_index: None, failing: None, max_norm_evaluated: max_norm, n_evaluated, within_box: false })
+    Ok(Robustness {
+        radius: f64::INFINITY,
+        failing_index: None,
+        failing: None,
+        max_norm_evaluated: max_norm,
+        n_evaluated,
+        within_box: false,
+    })
 }

@@ -8,7 +8,9 @@
 //! axis and the grasping (inner) face is on +y: closing turns x toward +y.
 
 use super::material::Material;
-use super::model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, VirtualContact};
+use super::model::{
+    Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkShape, VirtualContact,
+};
 use super::HandError;
 use crate::defaults::MU;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -264,7 +266,8 @@ fn build() -> Result<HandModel, HandError> {
     ];
     let hand = HandModel::new("Barrett BH8-280", palm()?, chains, dofs, Vector3::z(), MU)?;
     let vcs = virtual_contacts(&hand)?;
-    hand.with_virtual_contacts(vcs)?.with_eigengrasps(eigengrasps())
+    hand.with_virtual_contacts(vcs)?
+        .with_eigengrasps(eigengrasps())
 }
 
 /// The Barrett's two eigengrasps, as GraspIt!'s `models/robots/Barrett/eigen/barrett_eigen.xml`
@@ -284,21 +287,111 @@ pub fn eigengrasps() -> EigenGrasps {
 /// frame in mm, outward normal, friction coefficient); chain `None` is the palm. Two on each
 /// proximal and distal inner face, one on each fingertip, four on the palm face.
 const GRASPIT_VIRTUAL_CONTACTS: [(Option<usize>, usize, [f64; 3], [f64; 3], f64); 19] = [
-    (Some(2), 0, [-19.860898, 13.339955, -0.000111], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(2), 0, [-51.137918, 14.777979, -0.000141], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(0), 1, [-51.631324, 14.800664, -0.871951], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(0), 1, [-17.745113, 13.242678, -0.871951], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(1), 1, [-17.393825, 13.226526, -0.882433], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(1), 1, [-51.326702, 14.786659, -0.882594], [0.045928, 0.998945, 0.0], 0.2),
-    (Some(2), 1, [-5.399459, 10.730456, -0.000124], [0.000087, 1.0, 0.0], 0.2),
-    (Some(2), 1, [-40.243061, 10.733497, -0.000208], [0.000087, 1.0, 0.0], 0.2),
-    (Some(0), 2, [-7.611385, 10.730649, -1.355261], [0.000087, 1.0, 0.0], 0.2),
-    (Some(0), 2, [-41.735123, 10.733627, -1.355261], [0.000087, 1.0, 0.0], 0.2),
-    (Some(1), 2, [-42.158164, 10.733664, -0.845615], [0.000087, 1.0, 0.0], 0.2),
-    (Some(1), 2, [-7.409509, 10.730631, -0.845615], [0.000087, 1.0, 0.0], 0.2),
-    (Some(2), 1, [1.000651, 9.729984, -0.000089], [0.781832, 0.623490, 0.0], 1.0),
-    (Some(1), 2, [0.975212, 9.755424, 0.144361], [0.707107, 0.707107, 0.0], 1.0),
-    (Some(0), 2, [0.975212, 9.755424, 0.639167], [0.707107, 0.707107, 0.0], 1.0),
+    (
+        Some(2),
+        0,
+        [-19.860898, 13.339955, -0.000111],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(2),
+        0,
+        [-51.137918, 14.777979, -0.000141],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(0),
+        1,
+        [-51.631324, 14.800664, -0.871951],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(0),
+        1,
+        [-17.745113, 13.242678, -0.871951],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(1),
+        1,
+        [-17.393825, 13.226526, -0.882433],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(1),
+        1,
+        [-51.326702, 14.786659, -0.882594],
+        [0.045928, 0.998945, 0.0],
+        0.2,
+    ),
+    (
+        Some(2),
+        1,
+        [-5.399459, 10.730456, -0.000124],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(2),
+        1,
+        [-40.243061, 10.733497, -0.000208],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(0),
+        2,
+        [-7.611385, 10.730649, -1.355261],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(0),
+        2,
+        [-41.735123, 10.733627, -1.355261],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(1),
+        2,
+        [-42.158164, 10.733664, -0.845615],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(1),
+        2,
+        [-7.409509, 10.730631, -0.845615],
+        [0.000087, 1.0, 0.0],
+        0.2,
+    ),
+    (
+        Some(2),
+        1,
+        [1.000651, 9.729984, -0.000089],
+        [0.781832, 0.623490, 0.0],
+        1.0,
+    ),
+    (
+        Some(1),
+        2,
+        [0.975212, 9.755424, 0.144361],
+        [0.707107, 0.707107, 0.0],
+        1.0,
+    ),
+    (
+        Some(0),
+        2,
+        [0.975212, 9.755424, 0.639167],
+        [0.707107, 0.707107, 0.0],
+        1.0,
+    ),
     (None, 0, [20.000109, -10.363796, 0.0], [0.0, 0.0, 1.0], 0.2),
     (None, 0, [20.000109, 9.636204, 0.0], [0.0, 0.0, 1.0], 0.2),
     (None, 0, [-19.999891, -10.363796, 0.0], [0.0, 0.0, 1.0], 0.2),
@@ -315,9 +408,9 @@ fn virtual_contacts(hand: &HandModel) -> Result<Vec<VirtualContact>, HandError> 
         .map(|&(chain, k, loc, n, mu)| {
             let link = match chain {
                 None => 0,
-                Some(c) => hand
-                    .link_index(c, k)
-                    .ok_or_else(|| HandError::BadModel(format!("virtual contact on chain {c} link {k}")))?,
+                Some(c) => hand.link_index(c, k).ok_or_else(|| {
+                    HandError::BadModel(format!("virtual contact on chain {c} link {k}"))
+                })?,
             };
             let p = Point3::new(loc[0] * MM, loc[1] * MM, loc[2] * MM);
             let point = hand
@@ -325,10 +418,21 @@ fn virtual_contacts(hand: &HandModel) -> Result<Vec<VirtualContact>, HandError> 
                 .expect("link")
                 .parts()
                 .iter()
-                .map(|part| part.collider().project_point(part.collider_pose(), &p, false).point)
+                .map(|part| {
+                    part.collider()
+                        .project_point(part.collider_pose(), &p, false)
+                        .point
+                })
                 .min_by(|a, b| (a - p).norm().total_cmp(&(b - p).norm()))
-                .ok_or_else(|| HandError::BadModel(format!("virtual contact on link {link} without shapes")))?;
-            Ok(VirtualContact { link, point, normal: Unit::new_normalize(Vector3::from(n)), mu })
+                .ok_or_else(|| {
+                    HandError::BadModel(format!("virtual contact on link {link} without shapes"))
+                })?;
+            Ok(VirtualContact {
+                link,
+                point,
+                normal: Unit::new_normalize(Vector3::from(n)),
+                mu,
+            })
         })
         .collect()
 }
@@ -637,9 +741,16 @@ mod tests {
             let d = link
                 .parts()
                 .iter()
-                .map(|p| p.collider().distance_to_point(p.collider_pose(), &c.point, false))
+                .map(|p| {
+                    p.collider()
+                        .distance_to_point(p.collider_pose(), &c.point, false)
+                })
                 .fold(f64::INFINITY, f64::min);
-            assert!(d < 1e-9, "virtual contact off the surface of link {} by {d} m", c.link);
+            assert!(
+                d < 1e-9,
+                "virtual contact off the surface of link {} by {d} m",
+                c.link
+            );
             let moved = (c.point.coords - Vector3::from(g.2) * MM).norm();
             assert!(moved < 0.0035, "moved {moved} m from GraspIt!'s location");
         }
@@ -650,9 +761,16 @@ mod tests {
         for c in vcs {
             let at = p[c.link] * c.point;
             let n = p[c.link].rotation * c.normal.into_inner();
-            assert!(n.dot(&(target - at.coords)) > 0.0, "link {} contact faces away", c.link);
+            assert!(
+                n.dot(&(target - at.coords)) > 0.0,
+                "link {} contact faces away",
+                c.link
+            );
         }
-        assert_eq!(h.eigengrasp_dofs(&[0.0, 0.0]).unwrap(), vec![1.13, 0.79, 0.79, 0.79]);
+        assert_eq!(
+            h.eigengrasp_dofs(&[0.0, 0.0]).unwrap(),
+            vec![1.13, 0.79, 0.79, 0.79]
+        );
         let d = h.eigengrasp_dofs(&[-4.0, 1.0]).unwrap();
         assert_eq!(d[0], 0.0);
         // The closing direction is normalised: (1, 1, 1) / sqrt 3 over the fingers.

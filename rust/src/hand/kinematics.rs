@@ -29,7 +29,10 @@ pub fn dh_transform_prismatic(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
     let (s, c) = theta.sin_cos();
     let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
         * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), dh.alpha);
-    Isometry3::from_parts(Translation3::new(dh.a * c, dh.a * s, dh.d + joint_value), rot)
+    Isometry3::from_parts(
+        Translation3::new(dh.a * c, dh.a * s, dh.d + joint_value),
+        rot,
+    )
 }
 
 impl Joint {

@@ -46,7 +46,10 @@ impl Material {
     }
 
     fn index(self) -> usize {
-        Material::ALL.iter().position(|&m| m == self).expect("listed")
+        Material::ALL
+            .iter()
+            .position(|&m| m == self)
+            .expect("listed")
     }
 }
 
@@ -75,7 +78,10 @@ mod tests {
     #[test]
     fn hand_material_table_is_graspits() {
         for a in Material::ALL {
-            assert_eq!(Material::from_name(&format!(" {} ", a.as_str().to_uppercase())), Some(a));
+            assert_eq!(
+                Material::from_name(&format!(" {} ", a.as_str().to_uppercase())),
+                Some(a)
+            );
             for b in Material::ALL {
                 assert_eq!(static_friction(a, b), static_friction(b, a));
             }

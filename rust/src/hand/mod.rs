@@ -22,7 +22,10 @@ pub mod model;
 pub use barrett::barrett_bh8_280;
 pub use kinematics::{dh_transform, dh_transform_prismatic, Mesh};
 pub use material::{static_friction, Material, STATIC_FRICTION};
-pub use model::{Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkInfo, LinkPart, LinkShape, VirtualContact};
+pub use model::{
+    Chain, Dh, Dof, EigenGrasps, HandModel, Joint, JointKind, Link, LinkInfo, LinkPart, LinkShape,
+    VirtualContact,
+};
 
 /// Errors of the hand model: a malformed hand description, or DOF / joint values that do
 /// not fit the hand (wrong count, not finite, outside the limits). Never a panic.

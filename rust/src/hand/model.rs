@@ -18,7 +18,8 @@ const ROUND_MESH_SEGMENTS: usize = 24;
 pub const MAX_HAND_EXTENT_M: f64 = 1e6;
 
 fn within_extent(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite() && x.abs() <= MAX_HAND_EXTENT_M)
+    v.iter()
+        .all(|x| x.is_finite() && x.abs() <= MAX_HAND_EXTENT_M)
 }
 
 /// A convex collision shape in its part frame (metres). Combined with a part pose it
@@ -105,13 +106,17 @@ impl LinkPart {
             .all(|v| v.is_finite())
             && within_extent(pose.translation.vector.as_slice());
         if !pose_ok {
-            return Err(bad(format!("part pose is not finite or farther than {MAX_HAND_EXTENT_M} m")));
+            return Err(bad(format!(
+                "part pose is not finite or farther than {MAX_HAND_EXTENT_M} m"
+            )));
         }
         let positive = |what: &str, v: f64| {
             if v.is_finite() && v > 0.0 && v <= MAX_HAND_EXTENT_M {
                 Ok(())
             } else {
-                Err(bad(format!("{what} must be > 0 and <= {MAX_HAND_EXTENT_M} m, got {v}")))
+                Err(bad(format!(
+                    "{what} must be > 0 and <= {MAX_HAND_EXTENT_M} m, got {v}"
+                )))
             }
         };
         // Sample points whose hull is the shape (exactly, or to 24 segments for round ones).
@@ -140,7 +145,9 @@ impl LinkPart {
                     || !within_extent(a.coords.as_slice())
                     || !within_extent(b.coords.as_slice())
                 {
-                    return Err(bad(format!("capsule end points are not finite or beyond {MAX_HAND_EXTENT_M} m")));
+                    return Err(bad(format!(
+                        "capsule end points are not finite or beyond {MAX_HAND_EXTENT_M} m"
+                    )));
                 }
                 let mut pts = sphere_points(a, *radius);
                 pts.extend(sphere_points(b, *radius));
@@ -182,7 +189,9 @@ impl LinkPart {
                     .iter()
                     .position(|p| !within_extent(p.coords.as_slice()))
                 {
-                    return Err(bad(format!("hull point {i} is not finite or beyond {MAX_HAND_EXTENT_M} m")));
+                    return Err(bad(format!(
+                        "hull point {i} is not finite or beyond {MAX_HAND_EXTENT_M} m"
+                    )));
                 }
                 // parry accepts coplanar input and returns a flat polyhedron: reject it here.
                 if !spans_3d(points) {
@@ -223,7 +232,10 @@ pub(crate) fn cylinder_proxy(half_height: f64, radius: f64) -> Option<SharedShap
     let pts: Vec<Point3<f64>> = (0..N)
         .flat_map(|i| {
             let a = std::f64::consts::TAU * i as f64 / N as f64;
-            [Point3::new(r * a.cos(), -half_height, r * a.sin()), Point3::new(r * a.cos(), half_height, r * a.sin())]
+            [
+                Point3::new(r * a.cos(), -half_height, r * a.sin()),
+                Point3::new(r * a.cos(), half_height, r * a.sin()),
+            ]
         })
         .collect();
     SharedShape::convex_hull(&pts)
@@ -280,7 +292,11 @@ impl Link {
             .enumerate()
             .map(|(i, (pose, shape))| LinkPart::new(&name, i, pose, shape))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Link { name, parts, material: None })
+        Ok(Link {
+            name,
+            parts,
+            material: None,
+        })
     }
 
     /// A copy with this surface material (GraspIt!'s friction table gives its friction
@@ -519,7 +535,10 @@ impl HandModel {
                 return bad(format!("chain {c} ({}) base pose is not finite", ch.name));
             }
             if !within_extent(b.translation.vector.as_slice()) {
-                return bad(format!("chain {c} ({}) base is farther than {MAX_HAND_EXTENT_M} m", ch.name));
+                return bad(format!(
+                    "chain {c} ({}) base is farther than {MAX_HAND_EXTENT_M} m",
+                    ch.name
+                ));
             }
             joint_start.push(next_joint);
             let mut moving = Vec::new();
@@ -540,7 +559,9 @@ impl HandModel {
                     return bad(format!("{where_}: DH parameters and ratio must be finite"));
                 }
                 if !within_extent(&[dh.d, dh.a]) {
-                    return bad(format!("{where_}: DH d and a must be within {MAX_HAND_EXTENT_M} m"));
+                    return bad(format!(
+                        "{where_}: DH d and a must be within {MAX_HAND_EXTENT_M} m"
+                    ));
                 }
                 if !(j.limits.0.is_finite() && j.limits.1.is_finite() && j.limits.0 <= j.limits.1) {
                     return bad(format!(
@@ -549,7 +570,9 @@ impl HandModel {
                     ));
                 }
                 if j.kind == JointKind::Prismatic && !within_extent(&[j.limits.0, j.limits.1]) {
-                    return bad(format!("{where_}: prismatic limits must be within {MAX_HAND_EXTENT_M} m"));
+                    return bad(format!(
+                        "{where_}: prismatic limits must be within {MAX_HAND_EXTENT_M} m"
+                    ));
                 }
                 let g = next_joint + k;
                 moving.push(g);
@@ -585,7 +608,10 @@ impl HandModel {
     /// A copy with these virtual contacts (the Eigengrasp planner's preset contacts). Fails
     /// when a contact names a link the hand does not have, or a value is not finite, or a
     /// friction coefficient is negative.
-    pub fn with_virtual_contacts(mut self, contacts: Vec<VirtualContact>) -> Result<Self, HandError> {
+    pub fn with_virtual_contacts(
+        mut self,
+        contacts: Vec<VirtualContact>,
+    ) -> Result<Self, HandError> {
         for (i, c) in contacts.iter().enumerate() {
             if c.link >= self.num_links() {
                 return Err(HandError::BadModel(format!(
@@ -594,7 +620,12 @@ impl HandModel {
                     self.num_links()
                 )));
             }
-            let finite = c.point.coords.iter().chain(c.normal.iter()).all(|v| v.is_finite());
+            let finite = c
+                .point
+                .coords
+                .iter()
+                .chain(c.normal.iter())
+                .all(|v| v.is_finite());
             if !finite || !(c.mu.is_finite() && c.mu >= 0.0) {
                 return Err(HandError::BadModel(format!(
                     "virtual contact {i}: point, normal and mu must be finite (mu >= 0)"
@@ -620,11 +651,17 @@ impl HandModel {
         for (i, d) in eg.directions.iter_mut().enumerate() {
             let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
             if d.len() != n || !norm.is_finite() || norm == 0.0 {
-                return bad(format!("direction {i} needs {n} finite values, not all zero"));
+                return bad(format!(
+                    "direction {i} needs {n} finite values, not all zero"
+                ));
             }
             d.iter_mut().for_each(|v| *v /= norm);
         }
-        if eg.amplitude_limits.iter().any(|&(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi)) {
+        if eg
+            .amplitude_limits
+            .iter()
+            .any(|&(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo <= hi))
+        {
             return bad("amplitude limits must be finite and ordered".into());
         }
         self.eigengrasps = Some(eg);

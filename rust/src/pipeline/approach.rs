@@ -33,7 +33,13 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
     let pre_joints = hand.joint_values(pregrasp_dofs)?;
     let pre_poses = hand.link_poses_from_joints(&pre_joints)?;
     let a = hand.approach();
-    let u = a.cross(&if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+    let u = a
+        .cross(&if a.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
     let v = a.cross(&u);
     let proj = |p: &Point3<f64>| Point2::new(p.coords.dot(&u), p.coords.dot(&v));
 
@@ -52,7 +58,11 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
                 }
             });
             // (Below the limit slack it is the DOF's own min, bit for bit: the Barrett's case.)
-            if m > hand.dofs()[d].min + 1e-9 { m.min(pregrasp_dofs[d]) } else { hand.dofs()[d].min }
+            if m > hand.dofs()[d].min + 1e-9 {
+                m.min(pregrasp_dofs[d])
+            } else {
+                hand.dofs()[d].min
+            }
         })
         .collect();
     let mut opening = vec![0.0f64; hand.num_dofs()];
@@ -74,7 +84,12 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
             continue;
         }
         let closing: Vec<usize> = {
-            let mut d: Vec<usize> = ch.joints.iter().map(|j| j.dof).filter(|&d| hand.dofs()[d].closes).collect();
+            let mut d: Vec<usize> = ch
+                .joints
+                .iter()
+                .map(|j| j.dof)
+                .filter(|&d| hand.dofs()[d].closes)
+                .collect();
             d.sort_unstable();
             d.dedup();
             d
@@ -85,12 +100,17 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
         let knuckle = hand.link_index(c, n - 2).expect("chain link");
         let tip = hand.link_index(c, n - 1).expect("chain link");
         let (kv, _) = hand.link(knuckle).expect("link").mesh();
-        let knuckle_2d: Vec<Point2<f64>> = kv.iter().map(|p| proj(&(pre_poses[knuckle] * p))).collect();
+        let knuckle_2d: Vec<Point2<f64>> =
+            kv.iter().map(|p| proj(&(pre_poses[knuckle] * p))).collect();
         let hull = convex_hull_2d(knuckle_2d);
         if hull.is_empty() {
             continue;
         }
-        let centroid_r = (hull.iter().fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords) / hull.len() as f64).norm();
+        let centroid_r = (hull
+            .iter()
+            .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords)
+            / hull.len() as f64)
+            .norm();
         let tip_local = fingertip_point(hand, c);
 
         // Tip outside at opening s (every closing DOF of this chain opened by s, clamped at min)?
@@ -107,7 +127,10 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
             let t = proj(&(poses[tip] * tip_local));
             Ok(!inside_convex(&hull, &t) && t.coords.norm() > centroid_r)
         };
-        let s_max = closing.iter().map(|&d| pregrasp_dofs[d] - open_min[d]).fold(0.0, f64::max);
+        let s_max = closing
+            .iter()
+            .map(|&d| pregrasp_dofs[d] - open_min[d])
+            .fold(0.0, f64::max);
         let s = if outside(0.0)? {
             0.0
         } else {
@@ -157,9 +180,17 @@ pub fn initial_posture(hand: &HandModel, pregrasp_dofs: &[f64]) -> Result<Vec<f6
 pub fn fingertip_point(hand: &HandModel, c: usize) -> Point3<f64> {
     let ch = &hand.chains()[c];
     let k = ch.joints.len() - 1;
-    let joint = ch.joints[k].zero_transform().inverse_transform_point(&Point3::origin());
-    let (v, _) = hand.link(hand.link_index(c, k).expect("chain link")).expect("link").mesh();
-    v.iter().copied().max_by(|a, b| (a - joint).norm().total_cmp(&(b - joint).norm())).unwrap_or(joint)
+    let joint = ch.joints[k]
+        .zero_transform()
+        .inverse_transform_point(&Point3::origin());
+    let (v, _) = hand
+        .link(hand.link_index(c, k).expect("chain link"))
+        .expect("link")
+        .mesh();
+    v.iter()
+        .copied()
+        .max_by(|a, b| (a - joint).norm().total_cmp(&(b - joint).norm()))
+        .unwrap_or(joint)
 }
 
 /// Counter-clockwise convex hull (Andrew's monotone chain); collinear points dropped.
@@ -173,8 +204,11 @@ fn convex_hull_2d(mut p: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
     let mut h: Vec<Point2<f64>> = Vec::with_capacity(2 * p.len());
     for pass in 0..2 {
         let start = h.len();
-        let iter: Box<dyn Iterator<Item = &Point2<f64>>> =
-            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
         for q in iter {
             while h.len() >= start + 2 && cross(&h[h.len() - 2], &h[h.len() - 1], q) <= 0.0 {
                 h.pop();
@@ -188,13 +222,19 @@ fn convex_hull_2d(mut p: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
 
 /// Point inside (or on) a counter-clockwise convex polygon; degenerate hulls contain nothing.
 fn inside_convex(hull: &[Point2<f64>], q: &Point2<f64>) -> bool {
-    hull.len() >= 3 && (0..hull.len()).all(|i| (hull[(i + 1) % hull.len()] - hull[i]).perp(&(q - hull[i])) >= 0.0)
+    hull.len() >= 3
+        && (0..hull.len())
+            .all(|i| (hull[(i + 1) % hull.len()] - hull[i]).perp(&(q - hull[i])) >= 0.0)
 }
 
 /// Phase 1a, the initial pose: the pre-grasp palm pose (object frame) moved back along the
 /// approach direction until the hand's bounding spheres are behind the object's bounding
 /// sphere by [`INITIAL_CLEARANCE_M`]. Returns the pose and the distance backed off (metres).
-pub(crate) fn initial_pose(scene: &Scene, pregrasp: &Isometry3<f64>, state_at_pregrasp: &HandState) -> (Isometry3<f64>, f64) {
+pub(crate) fn initial_pose(
+    scene: &Scene,
+    pregrasp: &Isometry3<f64>,
+    state_at_pregrasp: &HandState,
+) -> (Isometry3<f64>, f64) {
     let a = pregrasp.rotation * scene.hand.approach();
     let aabb = scene.object.mesh().local_aabb();
     let (c_obj, r_obj) = (aabb.center(), aabb.half_extents().norm());
@@ -224,20 +264,31 @@ pub struct ApproachOutcome {
 /// contact (gap on target) of any link; resumes casts that ran out of iterations. Still short
 /// of both after [`MAX_CAST_RESUMES`] casts: `CollisionError::Unresolved` (the hand is then
 /// neither at a contact nor free to go on to the end, so no pose would be the right one).
-fn approach(scene: &Scene, state: &mut HandState, max_m: f64, phase: &str) -> Result<ApproachOutcome, CollisionError> {
+fn approach(
+    scene: &Scene,
+    state: &mut HandState,
+    max_m: f64,
+    phase: &str,
+) -> Result<ApproachOutcome, CollisionError> {
     let a = state.palm.rotation * scene.hand.approach();
     let mut travel = 0.0;
     for _ in 0..MAX_CAST_RESUMES {
         match cast_hand_translation(scene, state, &a, max_m - travel)? {
             None => {
                 state.palm = Translation3::from(a * (max_m - travel)) * state.palm;
-                return Ok(ApproachOutcome { travel_m: max_m, contact: None });
+                return Ok(ApproachOutcome {
+                    travel_m: max_m,
+                    contact: None,
+                });
             }
             Some(h) => {
                 state.palm = Translation3::from(a * h.t) * state.palm;
                 travel += h.t;
                 if h.converged || h.start != super::collision::StartState::Clear {
-                    return Ok(ApproachOutcome { travel_m: travel, contact: Some((h.link, h.obstacle)) });
+                    return Ok(ApproachOutcome {
+                        travel_m: travel,
+                        contact: Some((h.link, h.obstacle)),
+                    });
                 }
             }
         }
@@ -261,9 +312,13 @@ pub(crate) fn phase1b_approach_pregrasp(
 /// Phase 2b (non-fingertip grasps): keep approaching until contact, at most until the palm
 /// has passed the far side of the object's bounding sphere (beyond it nothing can be hit by
 /// the palm). Returns the outcome; `contact: None` when nothing was touched.
-pub(crate) fn phase2b_approach_to_contact(scene: &Scene, state: &mut HandState) -> Result<ApproachOutcome, CollisionError> {
+pub(crate) fn phase2b_approach_to_contact(
+    scene: &Scene,
+    state: &mut HandState,
+) -> Result<ApproachOutcome, CollisionError> {
     let a = state.palm.rotation * scene.hand.approach();
     let aabb = scene.object.mesh().local_aabb();
-    let to_far = (aabb.center() - Point3::from(state.palm.translation.vector)).dot(&a) + aabb.half_extents().norm();
+    let to_far = (aabb.center() - Point3::from(state.palm.translation.vector)).dot(&a)
+        + aabb.half_extents().norm();
     approach(scene, state, to_far.max(0.0), "2b")
 }

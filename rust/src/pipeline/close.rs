@@ -53,7 +53,10 @@ pub struct CloseOutcome {
 }
 
 /// Phase 3 for every chain, from `state` (the end of phase 2a / 2b).
-pub(crate) fn phase3_close(scene: &Scene, state: &mut HandState) -> Result<Vec<CloseOutcome>, CollisionError> {
+pub(crate) fn phase3_close(
+    scene: &Scene,
+    state: &mut HandState,
+) -> Result<Vec<CloseOutcome>, CollisionError> {
     let hand = scene.hand;
     let mut out = Vec::with_capacity(hand.chains().len());
     let mut active: Vec<bool> = Vec::new();
@@ -61,28 +64,42 @@ pub(crate) fn phase3_close(scene: &Scene, state: &mut HandState) -> Result<Vec<C
     for (c, ch) in hand.chains().iter().enumerate() {
         let n = ch.joints.len();
         let Some(g0) = hand.joint_index(c, 0) else {
-            out.push(CloseOutcome { stop: FingerStop::NotClosing, contact_links: vec![], breakaway_rad: 0.0 });
+            out.push(CloseOutcome {
+                stop: FingerStop::NotClosing,
+                contact_links: vec![],
+                breakaway_rad: 0.0,
+            });
             continue;
         };
         // Per joint: moves at `ratio` rad per rad of its DOF, toward the limit the DOF's max maps to.
         let target = |i: usize| {
             let j = &ch.joints[i];
-            if j.ratio >= 0.0 { j.limits.1 } else { j.limits.0 }
+            if j.ratio >= 0.0 {
+                j.limits.1
+            } else {
+                j.limits.0
+            }
         };
         active.clear();
         active.extend((0..n).map(|i| {
             let j = &ch.joints[i];
-            hand.dofs()[j.dof].closes && j.ratio != 0.0 && (target(i) - state.joints[g0 + i]).abs() > 0.0
+            hand.dofs()[j.dof].closes
+                && j.ratio != 0.0
+                && (target(i) - state.joints[g0 + i]).abs() > 0.0
         }));
         if !active.iter().any(|&a| a) {
-            out.push(CloseOutcome { stop: FingerStop::NotClosing, contact_links: vec![], breakaway_rad: 0.0 });
+            out.push(CloseOutcome {
+                stop: FingerStop::NotClosing,
+                contact_links: vec![],
+                breakaway_rad: 0.0,
+            });
             continue;
         }
         let mut contact_links = Vec::new();
         let mut table_touch = false;
         let mut breakaway_rad = 0.0;
         let mut broken = false; // some link stopped while a breakaway joint went on
-        // Each round ends with a contact, a limit or an unconverged cast: bounded.
+                                // Each round ends with a contact, a limit or an unconverged cast: bounded.
         for _ in 0..(4 * n + MAX_CAST_RESUMES) {
             if !active.iter().any(|&a| a) {
                 break;
@@ -134,7 +151,9 @@ pub(crate) fn phase3_close(scene: &Scene, state: &mut HandState) -> Result<Vec<C
                     }
                 }
             }
-            state.refresh(hand).map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
+            state
+                .refresh(hand)
+                .map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
         }
         if active.iter().any(|&a| a) {
             return Err(CollisionError::Unresolved(format!(
@@ -153,7 +172,11 @@ pub(crate) fn phase3_close(scene: &Scene, state: &mut HandState) -> Result<Vec<C
         } else {
             FingerStop::JointLimit
         };
-        out.push(CloseOutcome { stop, contact_links, breakaway_rad });
+        out.push(CloseOutcome {
+            stop,
+            contact_links,
+            breakaway_rad,
+        });
     }
     Ok(out)
 }

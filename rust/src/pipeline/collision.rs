@@ -63,13 +63,19 @@ impl Default for CollisionOptions {
 impl CollisionOptions {
     fn validate(&self) -> Result<(), CollisionError> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !(ok(self.threshold_m) && ok(self.target_gap_m) && ok(self.gap_tolerance_m) && self.gap_tolerance_m > 0.0) {
+        if !(ok(self.threshold_m)
+            && ok(self.target_gap_m)
+            && ok(self.gap_tolerance_m)
+            && self.gap_tolerance_m > 0.0)
+        {
             return Err(CollisionError::InvalidInput(format!(
                 "options need finite threshold_m >= 0, target_gap_m >= 0 and gap_tolerance_m > 0, got {self:?}"
             )));
         }
         if self.max_iterations == 0 {
-            return Err(CollisionError::InvalidInput("options.max_iterations must be >= 1".into()));
+            return Err(CollisionError::InvalidInput(
+                "options.max_iterations must be >= 1".into(),
+            ));
         }
         Ok(())
     }
@@ -95,7 +101,9 @@ impl std::fmt::Display for CollisionError {
             CollisionError::UnsupportedShape(m) => write!(f, "unsupported link shape: {m}"),
             CollisionError::InvalidInput(m) => write!(f, "invalid input: {m}"),
             CollisionError::Geometry(m) => write!(f, "geometry query failed: {m}"),
-            CollisionError::Unresolved(m) => write!(f, "motion not resolved within the cast budget: {m}"),
+            CollisionError::Unresolved(m) => {
+                write!(f, "motion not resolved within the cast budget: {m}")
+            }
         }
     }
 }
@@ -146,7 +154,10 @@ impl ContactPoint {
     /// The quality engine's contact (object frame point and inward normal).
     pub fn to_quality_contact(&self) -> Contact {
         let (p, n) = (self.point_on_object, self.normal_into_object);
-        Contact { point: [p.x, p.y, p.z], normal: [n.x, n.y, n.z] }
+        Contact {
+            point: [p.x, p.y, p.z],
+            normal: [n.x, n.y, n.z],
+        }
     }
 }
 
@@ -172,7 +183,9 @@ pub fn cast_translation(
         check_pose("shape_pose", shape_pose)?;
         let d = unit("dir", dir)?;
         if !(max_dist_m.is_finite() && max_dist_m >= 0.0) {
-            return Err(CollisionError::InvalidInput(format!("max_dist_m must be finite and >= 0, got {max_dist_m}")));
+            return Err(CollisionError::InvalidInput(format!(
+                "max_dist_m must be finite and >= 0, got {max_dist_m}"
+            )));
         }
         let link = LinkFeatures::of(shape.as_ref(), false)?;
         let pose0 = obj_pose.inv_mul(shape_pose);
@@ -184,26 +197,43 @@ pub fn cast_translation(
             return Ok(Some(stopped_at_start(g0, start, opts)));
         }
 
-        let pose_at =
-            |s: f64| Isometry::from_parts((pose0.translation.vector + d.into_inner() * s).into(), pose0.rotation);
+        let pose_at = |s: f64| {
+            Isometry::from_parts(
+                (pose0.translation.vector + d.into_inner() * s).into(),
+                pose0.rotation,
+            )
+        };
         let cast_opts = ShapeCastOptions {
             max_time_of_impact: max_dist_m,
             target_distance: opts.target_gap_m,
             stop_at_penetration: true,
             compute_impact_geometry_on_penetration: false,
         };
-        let first =
-            query::cast_shapes(&Isometry::identity(), &Vector::zeros(), obj.mesh(), &pose0, &d, shape, cast_opts);
+        let first = query::cast_shapes(
+            &Isometry::identity(),
+            &Vector::zeros(),
+            obj.mesh(),
+            &pose0,
+            &d,
+            shape,
+            cast_opts,
+        );
         let s_parry = match first {
             Ok(None) => return Ok(None),
-            Ok(Some(hit)) if hit.status == ShapeCastStatus::Converged => hit.time_of_impact.clamp(0.0, max_dist_m),
+            Ok(Some(hit)) if hit.status == ShapeCastStatus::Converged => {
+                hit.time_of_impact.clamp(0.0, max_dist_m)
+            }
             // Unsupported pair or a cast that did not converge: pure conservative advancement.
             _ => 0.0,
         };
 
         // Check parry's answer; resume from 0 if it overshot the target (never trust an unsafe start).
         let g = gap(obj, &pose_at(s_parry), shape)?;
-        let (s, g) = if g < opts.target_gap_m - overshoot_slack(opts) { (0.0, g0) } else { (s_parry, g) };
+        let (s, g) = if g < opts.target_gap_m - overshoot_slack(opts) {
+            (0.0, g0)
+        } else {
+            (s_parry, g)
+        };
         advance(obj, shape, &pose_at, s, g, max_dist_m, 2, opts, Some)
     })
 }
@@ -251,11 +281,17 @@ pub fn cast_rotation(
         if start != StartState::Clear {
             return Ok(Some(stopped_at_start(g0, start, opts)));
         }
-        let pose_at = |t: f64| Isometry::rotation_wrt_point(UnitQuaternion::from_axis_angle(&a, t), p) * pose0;
+        let pose_at = |t: f64| {
+            Isometry::rotation_wrt_point(UnitQuaternion::from_axis_angle(&a, t), p) * pose0
+        };
         // Largest angle whose chord bound 2 R sin(angle / 2) stays within the excess gap.
-        let step = |excess: f64| (excess < 2.0 * lever).then(|| 2.0 * (excess / (2.0 * lever)).asin());
+        let step =
+            |excess: f64| (excess < 2.0 * lever).then(|| 2.0 * (excess / (2.0 * lever)).asin());
         let hit = advance(obj, shape, &pose_at, 0.0, g0, max_abs, 1, opts, step)?;
-        Ok(hit.map(|h| CastHit { travel: sign * h.travel, ..h }))
+        Ok(hit.map(|h| CastHit {
+            travel: sign * h.travel,
+            ..h
+        }))
     })
 }
 
@@ -328,7 +364,14 @@ pub fn contacts_near_triangles(
     threshold_m: f64,
     triangles: &[u32],
 ) -> Result<Vec<ContactPoint>, CollisionError> {
-    contacts_impl(obj, obj_pose, shape, shape_pose, threshold_m, Some(triangles))
+    contacts_impl(
+        obj,
+        obj_pose,
+        shape,
+        shape_pose,
+        threshold_m,
+        Some(triangles),
+    )
 }
 
 fn contacts_impl(
@@ -376,9 +419,11 @@ fn contacts_impl(
             if near_box.is_some_and(|b| !b.contains_local_point(&c)) {
                 continue;
             }
-            let Some((proj, (tri, loc))) =
-                mesh.project_local_point_and_get_location_with_max_dist(&c, true, threshold_m + link.radius)
-            else {
+            let Some((proj, (tri, loc))) = mesh.project_local_point_and_get_location_with_max_dist(
+                &c,
+                true,
+                threshold_m + link.radius,
+            ) else {
                 continue;
             };
             let dv = proj.point - c;
@@ -387,7 +432,11 @@ fn contacts_impl(
             let (g, link_pt) = if link.radius == 0.0 {
                 (if inside { -dist } else { dist }, c)
             } else {
-                let u = if dist > 0.0 { dv / dist } else { Vector::zeros() };
+                let u = if dist > 0.0 {
+                    dv / dist
+                } else {
+                    Vector::zeros()
+                };
                 if inside {
                     (-(dist + link.radius), c - u * link.radius)
                 } else {
@@ -395,14 +444,24 @@ fn contacts_impl(
                 }
             };
             if g <= threshold_m {
-                cands.push(Candidate { obj_pt: proj.point, link_pt, gap: g, class: 0, tri, loc });
+                cands.push(Candidate {
+                    obj_pt: proj.point,
+                    link_pt,
+                    gap: g,
+                    class: 0,
+                    tri,
+                    loc,
+                });
             }
         }
 
         // (2) and (3): mesh triangles near the link.
         let tris: Vec<u32> = match near {
             Some(t) => t.to_vec(),
-            None => mesh.bvh().intersect_aabb(&shape.compute_aabb(&pose).loosened(threshold_m)).collect(),
+            None => mesh
+                .bvh()
+                .intersect_aabb(&shape.compute_aabb(&pose).loosened(threshold_m))
+                .collect(),
         };
         // Exact prefilters: a mesh vertex or triangle farther than the threshold from the
         // link's local box (its separation along the box axes, a lower bound on the distance)
@@ -423,11 +482,21 @@ fn contacts_impl(
                 let g = if proj.is_inside { -dist } else { dist };
                 if g <= threshold_m {
                     let loc = TrianglePointLocation::OnVertex(k as u32);
-                    cands.push(Candidate { obj_pt: q, link_pt: proj.point, gap: g, class: 1, tri: ti, loc });
+                    cands.push(Candidate {
+                        obj_pt: q,
+                        link_pt: proj.point,
+                        gap: g,
+                        class: 1,
+                        tri: ti,
+                        loc,
+                    });
                 }
             }
             let far = (0..3).any(|a| {
-                let (lo, hi) = (vl[0][a].min(vl[1][a]).min(vl[2][a]), vl[0][a].max(vl[1][a]).max(vl[2][a]));
+                let (lo, hi) = (
+                    vl[0][a].min(vl[1][a]).min(vl[2][a]),
+                    vl[0][a].max(vl[1][a]).max(vl[2][a]),
+                );
                 lo > local.maxs[a] || hi < local.mins[a]
             });
             if far {
@@ -436,7 +505,14 @@ fn contacts_impl(
             let tri = mesh.triangle(ti);
             if let Ok(Some(c)) = query::contact(&id, &tri, &pose, shape, threshold_m) {
                 let (_, loc) = tri.project_local_point_and_get_location(&c.point1, false);
-                cands.push(Candidate { obj_pt: c.point1, link_pt: c.point2, gap: c.dist, class: 2, tri: ti, loc });
+                cands.push(Candidate {
+                    obj_pt: c.point1,
+                    link_pt: c.point2,
+                    gap: c.dist,
+                    class: 2,
+                    tri: ti,
+                    loc,
+                });
             }
         }
 
@@ -446,7 +522,10 @@ fn contacts_impl(
         let link_center = pose * Point::origin();
         let mut out: Vec<ContactPoint> = Vec::new();
         for c in &cands {
-            if out.iter().any(|o| (o.point_on_object - c.obj_pt).norm() < CONTACT_MERGE_DISTANCE_M) {
+            if out
+                .iter()
+                .any(|o| (o.point_on_object - c.obj_pt).norm() < CONTACT_MERGE_DISTANCE_M)
+            {
                 continue;
             }
             out.push(ContactPoint {
@@ -483,7 +562,9 @@ pub fn penetration_depth(
         }
         let mut depth: f64 = 0.0;
         if g <= 0.0 {
-            if let Ok(Some(c)) = query::contact(&Isometry::identity(), obj.mesh(), &pose, shape, 0.0) {
+            if let Ok(Some(c)) =
+                query::contact(&Isometry::identity(), obj.mesh(), &pose, shape, 0.0)
+            {
                 depth = depth.max(-c.dist);
             }
         }
@@ -492,7 +573,11 @@ pub fn penetration_depth(
                 let c = pose * lp;
                 let (proj, _) = obj.mesh().project_local_point_and_get_location(&c, true);
                 let dist = (proj.point - c).norm();
-                let d = if proj.is_inside { dist + link.radius } else { link.radius - dist };
+                let d = if proj.is_inside {
+                    dist + link.radius
+                } else {
+                    link.radius - dist
+                };
                 depth = depth.max(d);
             }
         }
@@ -519,7 +604,9 @@ impl LinkFeatures {
             TypedShape::Cuboid(c) => {
                 let h = c.half_extents;
                 if !h.iter().all(|v| v.is_finite() && *v > 0.0) {
-                    return bad(format!("cuboid half extents must be finite and > 0, got {h:?}"));
+                    return bad(format!(
+                        "cuboid half extents must be finite and > 0, got {h:?}"
+                    ));
                 }
                 let points = (0..8)
                     .map(|i| {
@@ -527,34 +614,55 @@ impl LinkFeatures {
                         Point::new(s(1, h.x), s(2, h.y), s(4, h.z))
                     })
                     .collect();
-                Ok(Self { points, radius: 0.0 })
+                Ok(Self {
+                    points,
+                    radius: 0.0,
+                })
             }
             TypedShape::ConvexPolyhedron(p) => {
                 if p.points().is_empty() || !p.points().iter().all(finite) {
                     return bad("convex polyhedron with no or non-finite points".into());
                 }
-                Ok(Self { points: p.points().to_vec(), radius: 0.0 })
+                Ok(Self {
+                    points: p.points().to_vec(),
+                    radius: 0.0,
+                })
             }
             TypedShape::Capsule(c) => {
                 let (a, b, r) = (c.segment.a, c.segment.b, c.radius);
                 if !(finite(&a) && finite(&b) && r.is_finite() && r >= 0.0) {
-                    return bad(format!("capsule with non-finite ends or invalid radius {r}"));
+                    return bad(format!(
+                        "capsule with non-finite ends or invalid radius {r}"
+                    ));
                 }
                 let n = if sample {
-                    ((b - a).norm() / CONTACT_MERGE_DISTANCE_M).ceil().clamp(1.0, 64.0) as usize
+                    ((b - a).norm() / CONTACT_MERGE_DISTANCE_M)
+                        .ceil()
+                        .clamp(1.0, 64.0) as usize
                 } else {
                     1
                 };
-                let points = (0..=n).map(|i| a + (b - a) * (i as f64 / n as f64)).collect();
+                let points = (0..=n)
+                    .map(|i| a + (b - a) * (i as f64 / n as f64))
+                    .collect();
                 Ok(Self { points, radius: r })
             }
             TypedShape::Ball(b) => {
                 if !(b.radius.is_finite() && b.radius > 0.0) {
-                    return bad(format!("ball radius must be finite and > 0, got {}", b.radius));
+                    return bad(format!(
+                        "ball radius must be finite and > 0, got {}",
+                        b.radius
+                    ));
                 }
-                Ok(Self { points: vec![Point::origin()], radius: b.radius })
+                Ok(Self {
+                    points: vec![Point::origin()],
+                    radius: b.radius,
+                })
             }
-            _ => bad(format!("{:?}; use a Cuboid, Capsule, ConvexPolyhedron or Ball", shape.shape_type())),
+            _ => bad(format!(
+                "{:?}; use a Cuboid, Capsule, ConvexPolyhedron or Ball",
+                shape.shape_type()
+            )),
         }
     }
 
@@ -577,7 +685,10 @@ impl LinkFeatures {
             return false;
         }
         let c = pose * self.points[0];
-        obj.mesh().project_local_point_and_get_location(&c, true).0.is_inside
+        obj.mesh()
+            .project_local_point_and_get_location(&c, true)
+            .0
+            .is_inside
     }
 }
 
@@ -590,7 +701,11 @@ struct Candidate {
     loc: TrianglePointLocation,
 }
 
-fn object_normal(obj: &GraspObject, c: &Candidate, link_center: &Point<Real>) -> Unit<Vector<Real>> {
+fn object_normal(
+    obj: &GraspObject,
+    c: &Candidate,
+    link_center: &Point<Real>,
+) -> Unit<Vector<Real>> {
     let mesh = obj.mesh();
     let face = mesh.triangle(c.tri).normal(); // outward when watertight
     let orient_in = |n: Unit<Vector<Real>>, v: Vector<Real>| if n.dot(&v) >= 0.0 { n } else { -n };
@@ -608,10 +723,17 @@ fn object_normal(obj: &GraspObject, c: &Candidate, link_center: &Point<Real>) ->
     let outward = match c.loc {
         TrianglePointLocation::OnFace(..) | TrianglePointLocation::OnSolid => face,
         TrianglePointLocation::OnEdge(i, _) | TrianglePointLocation::OnVertex(i) => {
-            let pn = mesh.pseudo_normals_if_oriented().and_then(|pn| match c.loc {
-                TrianglePointLocation::OnEdge(..) => pseudo(pn.edges_pseudo_normal[c.tri as usize][i as usize]),
-                _ => pseudo(pn.vertices_pseudo_normal[mesh.indices()[c.tri as usize][i as usize] as usize]),
-            });
+            let pn = mesh
+                .pseudo_normals_if_oriented()
+                .and_then(|pn| match c.loc {
+                    TrianglePointLocation::OnEdge(..) => {
+                        pseudo(pn.edges_pseudo_normal[c.tri as usize][i as usize])
+                    }
+                    _ => pseudo(
+                        pn.vertices_pseudo_normal
+                            [mesh.indices()[c.tri as usize][i as usize] as usize],
+                    ),
+                });
             pn.or(face)
         }
     };
@@ -625,7 +747,9 @@ fn object_normal(obj: &GraspObject, c: &Candidate, link_center: &Point<Real>) ->
 
 fn gap(obj: &GraspObject, pose: &Isometry<Real>, shape: &dyn Shape) -> Result<f64, CollisionError> {
     query::distance(&Isometry::identity(), obj.mesh(), pose, shape).map_err(|_| {
-        CollisionError::UnsupportedShape("parry has no distance query for this shape and a TriMesh".into())
+        CollisionError::UnsupportedShape(
+            "parry has no distance query for this shape and a TriMesh".into(),
+        )
     })
 }
 
@@ -647,8 +771,15 @@ fn classify_start(
 }
 
 fn stopped_at_start(g: f64, start: StartState, opts: &CollisionOptions) -> CastHit {
-    let converged = start == StartState::InContact && g >= opts.target_gap_m - overshoot_slack(opts);
-    CastHit { travel: 0.0, gap_m: g, start, converged, iterations: 1 }
+    let converged =
+        start == StartState::InContact && g >= opts.target_gap_m - overshoot_slack(opts);
+    CastHit {
+        travel: 0.0,
+        gap_m: g,
+        start,
+        converged,
+        iterations: 1,
+    }
 }
 
 /// Gap shortfall below the target still counted as on target (query round-off, metres).
@@ -674,14 +805,28 @@ fn advance(
         let excess = g - opts.target_gap_m;
         if excess <= opts.gap_tolerance_m {
             let converged = excess >= -overshoot_slack(opts);
-            return Ok(Some(CastHit { travel: t, gap_m: g, start: StartState::Clear, converged, iterations }));
+            return Ok(Some(CastHit {
+                travel: t,
+                gap_m: g,
+                start: StartState::Clear,
+                converged,
+                iterations,
+            }));
         }
-        let Some(dt) = step(excess) else { return Ok(None) };
+        let Some(dt) = step(excess) else {
+            return Ok(None);
+        };
         if t + dt >= t_max {
             return Ok(None);
         }
         if iterations >= opts.max_iterations {
-            return Ok(Some(CastHit { travel: t, gap_m: g, start: StartState::Clear, converged: false, iterations }));
+            return Ok(Some(CastHit {
+                travel: t,
+                gap_m: g,
+                start: StartState::Clear,
+                converged: false,
+                iterations,
+            }));
         }
         t += dt;
         g = gap(obj, &pose_at(t), shape)?;
@@ -697,7 +842,9 @@ fn check_pose(name: &str, pose: &Isometry<Real>) -> Result<(), CollisionError> {
     if ok {
         Ok(())
     } else {
-        Err(CollisionError::InvalidInput(format!("{name} must be finite with a unit quaternion, got {pose:?}")))
+        Err(CollisionError::InvalidInput(format!(
+            "{name} must be finite with a unit quaternion, got {pose:?}"
+        )))
     }
 }
 
@@ -707,14 +854,22 @@ fn unit(name: &str, v: &Vector<Real>) -> Result<Unit<Vector<Real>>, CollisionErr
             return Ok(u);
         }
     }
-    Err(CollisionError::InvalidInput(format!("{name} must be a finite non-zero vector, got {v:?}")))
+    Err(CollisionError::InvalidInput(format!(
+        "{name} must be a finite non-zero vector, got {v:?}"
+    )))
 }
 
 /// Runs a query, turning a parry panic (degenerate geometry) into an error instead of unwinding
 /// through a rayon worker.
-fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, CollisionError>) -> Result<T, CollisionError> {
-    catch_unwind(AssertUnwindSafe(f))
-        .unwrap_or_else(|_| Err(CollisionError::Geometry(format!("{what}: parry panicked on this configuration"))))
+fn guarded<T>(
+    what: &str,
+    f: impl FnOnce() -> Result<T, CollisionError>,
+) -> Result<T, CollisionError> {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|_| {
+        Err(CollisionError::Geometry(format!(
+            "{what}: parry panicked on this configuration"
+        )))
+    })
 }
 
 #[cfg(test)]
@@ -745,19 +900,54 @@ mod tests {
         let o = opts();
         // Object turned about z (the top face stays put) and the cast done in that frame.
         let obj_pose = Isometry::rotation(Vector3::z() * 0.5);
-        let hit =
-            cast_translation(&obj, &obj_pose, &link, &at(0.0, 0.0, 0.2), &-Vector::z(), 1.0, &o).unwrap().unwrap();
+        let hit = cast_translation(
+            &obj,
+            &obj_pose,
+            &link,
+            &at(0.0, 0.0, 0.2),
+            &-Vector::z(),
+            1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!(hit.start, StartState::Clear);
         assert!(hit.converged);
-        assert!((hit.travel - (0.14 - o.target_gap_m)).abs() < 1e-6, "{hit:?}");
+        assert!(
+            (hit.travel - (0.14 - o.target_gap_m)).abs() < 1e-6,
+            "{hit:?}"
+        );
         assert!((hit.gap_m - o.target_gap_m).abs() < 1e-6, "{hit:?}");
-        let g = gap(&obj, &obj_pose.inv_mul(&at(0.0, 0.0, 0.2 - hit.travel)), link.as_ref()).unwrap();
+        let g = gap(
+            &obj,
+            &obj_pose.inv_mul(&at(0.0, 0.0, 0.2 - hit.travel)),
+            link.as_ref(),
+        )
+        .unwrap();
         assert!((g - o.target_gap_m).abs() < 1e-6);
 
         // Too short, or moving away: free.
-        let r = cast_translation(&obj, &obj_pose, &link, &at(0.0, 0.0, 0.2), &-Vector::z(), 0.1, &o).unwrap();
+        let r = cast_translation(
+            &obj,
+            &obj_pose,
+            &link,
+            &at(0.0, 0.0, 0.2),
+            &-Vector::z(),
+            0.1,
+            &o,
+        )
+        .unwrap();
         assert!(r.is_none());
-        let r = cast_translation(&obj, &obj_pose, &link, &at(0.0, 0.0, 0.2), &Vector::z(), 1.0, &o).unwrap();
+        let r = cast_translation(
+            &obj,
+            &obj_pose,
+            &link,
+            &at(0.0, 0.0, 0.2),
+            &Vector::z(),
+            1.0,
+            &o,
+        )
+        .unwrap();
         assert!(r.is_none());
     }
 
@@ -767,9 +957,17 @@ mod tests {
         let plate = GraspObject::new(v, t).unwrap();
         let cap = SharedShape::capsule_z(0.02, 0.005);
         let o = opts();
-        let hit = cast_translation(&plate, &Isometry::identity(), &cap, &at(-0.3, 0.0, 0.0), &Vector::x(), 1.0, &o)
-            .unwrap()
-            .unwrap();
+        let hit = cast_translation(
+            &plate,
+            &Isometry::identity(),
+            &cap,
+            &at(-0.3, 0.0, 0.0),
+            &Vector::x(),
+            1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
         let want = 0.3 - 0.001 - 0.005 - o.target_gap_m;
         assert!((hit.travel - want).abs() < 1e-6, "{hit:?} vs {want}");
     }
@@ -782,25 +980,60 @@ mod tests {
         let down = -Vector::z();
         // Within the gap window.
         let z = 0.06 + o.target_gap_m + 0.1 * o.gap_tolerance_m;
-        let h =
-            cast_translation(&obj, &Isometry::identity(), &link, &at(0.0, 0.0, z), &down, 1.0, &o).unwrap().unwrap();
-        assert_eq!((h.travel, h.start, h.converged), (0.0, StartState::InContact, true));
+        let h = cast_translation(
+            &obj,
+            &Isometry::identity(),
+            &link,
+            &at(0.0, 0.0, z),
+            &down,
+            1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(
+            (h.travel, h.start, h.converged),
+            (0.0, StartState::InContact, true)
+        );
         // Overlapping the surface.
-        let h = cast_translation(&obj, &Isometry::identity(), &link, &at(0.0, 0.0, 0.055), &down, 1.0, &o)
-            .unwrap()
-            .unwrap();
+        let h = cast_translation(
+            &obj,
+            &Isometry::identity(),
+            &link,
+            &at(0.0, 0.0, 0.055),
+            &down,
+            1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!((h.travel, h.start), (0.0, StartState::Penetrating));
         // Entirely inside the (watertight) cube: positive surface distance, still penetrating.
-        let h =
-            cast_translation(&obj, &Isometry::identity(), &link, &at(0.0, 0.0, 0.0), &down, 1.0, &o).unwrap().unwrap();
+        let h = cast_translation(
+            &obj,
+            &Isometry::identity(),
+            &link,
+            &at(0.0, 0.0, 0.0),
+            &down,
+            1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!((h.travel, h.start), (0.0, StartState::Penetrating));
     }
 
     /// Plate: 2 mm thick, radial at angle `alpha` about z, near face through the z axis,
     /// spanning radii [r1, r2]. Bar: leading face through the z axis, radii [0.01, 0.11].
-    fn plate_and_bar(alpha: f64, r1: f64) -> (GraspObject, Isometry<Real>, SharedShape, Isometry<Real>) {
+    fn plate_and_bar(
+        alpha: f64,
+        r1: f64,
+    ) -> (GraspObject, Isometry<Real>, SharedShape, Isometry<Real>) {
         let (r2, w) = (0.15, 0.002);
-        let (v, t) = cuboid([(r1 + r2) / 2.0, w / 2.0, 0.0], [(r2 - r1) / 2.0, w / 2.0, 0.03]);
+        let (v, t) = cuboid(
+            [(r1 + r2) / 2.0, w / 2.0, 0.0],
+            [(r2 - r1) / 2.0, w / 2.0, 0.03],
+        );
         let plate = GraspObject::new(v, t).unwrap();
         let plate_pose = Isometry::rotation(Vector3::z() * alpha);
         let bar = SharedShape::cuboid(0.05, 0.005, 0.005);
@@ -819,22 +1052,54 @@ mod tests {
         let end = Isometry::rotation(z * 2.5) * bar_pose;
         assert!(gap(&plate, &plate_pose.inv_mul(&end), bar.as_ref()).unwrap() > 0.0);
 
-        let hit = cast_rotation(&plate, &plate_pose, &bar, &bar_pose, &p, &z, 2.5, &o).unwrap().unwrap();
+        let hit = cast_rotation(&plate, &plate_pose, &bar, &bar_pose, &p, &z, 2.5, &o)
+            .unwrap()
+            .unwrap();
         let want = alpha - (o.target_gap_m / r1).asin();
         let slack = (o.gap_tolerance_m / r1) * 1.01;
         assert!(hit.converged && hit.start == StartState::Clear, "{hit:?}");
-        assert!(hit.travel <= want + 1e-9 && hit.travel >= want - slack, "{hit:?} vs {want}");
-        assert!(hit.gap_m >= o.target_gap_m - 1e-9 && hit.gap_m <= o.target_gap_m + o.gap_tolerance_m);
+        assert!(
+            hit.travel <= want + 1e-9 && hit.travel >= want - slack,
+            "{hit:?} vs {want}"
+        );
+        assert!(
+            hit.gap_m >= o.target_gap_m - 1e-9 && hit.gap_m <= o.target_gap_m + o.gap_tolerance_m
+        );
         eprintln!("rotation onto plate: {} iterations", hit.iterations);
 
         // Rotating the other way (negative range) misses the plate over 1.5 rad...
         let r = cast_rotation(&plate, &plate_pose, &bar, &bar_pose, &p, &z, -1.5, &o).unwrap();
         assert!(r.is_none());
         // ...and hits it from behind (its far face at alpha + w / r1-ish) over most of a turn.
-        let hit = cast_rotation(&plate, &plate_pose, &bar, &bar_pose, &p, &z, -(2.0 * PI - 1.0), &o).unwrap().unwrap();
-        assert!(hit.travel < 0.0 && hit.travel > -(2.0 * PI - alpha), "{hit:?}");
+        let hit = cast_rotation(
+            &plate,
+            &plate_pose,
+            &bar,
+            &bar_pose,
+            &p,
+            &z,
+            -(2.0 * PI - 1.0),
+            &o,
+        )
+        .unwrap()
+        .unwrap();
+        assert!(
+            hit.travel < 0.0 && hit.travel > -(2.0 * PI - alpha),
+            "{hit:?}"
+        );
         // The same rotation about -z with a positive range is the same motion.
-        let hit2 = cast_rotation(&plate, &plate_pose, &bar, &bar_pose, &p, &-z, 2.0 * PI - 1.0, &o).unwrap().unwrap();
+        let hit2 = cast_rotation(
+            &plate,
+            &plate_pose,
+            &bar,
+            &bar_pose,
+            &p,
+            &-z,
+            2.0 * PI - 1.0,
+            &o,
+        )
+        .unwrap()
+        .unwrap();
         assert!((hit.travel + hit2.travel).abs() < 1e-12);
     }
 
@@ -843,9 +1108,14 @@ mod tests {
         // Same scene translated and turned as a whole: the answer must not change.
         let (alpha, r1) = (1.2, 0.05);
         let (plate, plate_pose, bar, bar_pose) = plate_and_bar(alpha, r1);
-        let o = CollisionOptions { gap_tolerance_m: 1e-8, ..opts() };
-        let world =
-            Isometry::from_parts(Translation3::new(0.3, -0.2, 0.1), UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1));
+        let o = CollisionOptions {
+            gap_tolerance_m: 1e-8,
+            ..opts()
+        };
+        let world = Isometry::from_parts(
+            Translation3::new(0.3, -0.2, 0.1),
+            UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1),
+        );
         let axis = world.transform_vector(&Vector::z());
         let hit = cast_rotation(
             &plate,
@@ -870,7 +1140,9 @@ mod tests {
         let o = opts();
         let pose_at = |t: f64| Isometry::rotation(Vector::z() * t) * bar_pose;
         let lever = (0.11f64.powi(2) + 0.01f64.powi(2)).sqrt();
-        let hit = cast_path(&plate, &plate_pose, &bar, &pose_at, 2.5, lever, &o).unwrap().unwrap();
+        let hit = cast_path(&plate, &plate_pose, &bar, &pose_at, 2.5, lever, &o)
+            .unwrap()
+            .unwrap();
         let want = alpha - (o.target_gap_m / r1).asin();
         assert!(hit.travel <= want + 1e-9 && hit.travel >= want - 1.01 * o.gap_tolerance_m / r1);
     }
@@ -882,12 +1154,24 @@ mod tests {
         let g = 5e-5;
         let local = at(0.01, -0.02, 0.05 + 0.005 + g);
         // Object and link posed together in some world frame: results are in the object frame.
-        let obj_pose =
-            Isometry::from_parts(Translation3::new(0.2, 0.1, -0.3), UnitQuaternion::from_euler_angles(1.0, 0.2, -0.4));
-        let cs = contacts(&obj, &obj_pose, &link, &(obj_pose * local), CONTACT_THRESHOLD_M).unwrap();
+        let obj_pose = Isometry::from_parts(
+            Translation3::new(0.2, 0.1, -0.3),
+            UnitQuaternion::from_euler_angles(1.0, 0.2, -0.4),
+        );
+        let cs = contacts(
+            &obj,
+            &obj_pose,
+            &link,
+            &(obj_pose * local),
+            CONTACT_THRESHOLD_M,
+        )
+        .unwrap();
         assert!(cs.len() >= 3, "{cs:?}");
         for c in &cs {
-            assert!((c.normal_into_object.into_inner() - -Vector::z()).norm() < 1e-9, "{c:?}");
+            assert!(
+                (c.normal_into_object.into_inner() - -Vector::z()).norm() < 1e-9,
+                "{c:?}"
+            );
             assert!((c.gap_m - g).abs() < 1e-9, "{c:?}");
             assert!((c.point_on_object.z - 0.05).abs() < 1e-9);
             assert!((c.point_on_link.z + 0.005).abs() < 1e-9, "{c:?}");
@@ -895,7 +1179,8 @@ mod tests {
         // The four link corners are among them.
         for (x, y) in [(0.0, -0.03), (0.02, -0.03), (0.0, -0.01), (0.02, -0.01)] {
             assert!(
-                cs.iter().any(|c| (c.point_on_object - Point::new(x, y, 0.05)).norm() < 1e-9),
+                cs.iter()
+                    .any(|c| (c.point_on_object - Point::new(x, y, 0.05)).norm() < 1e-9),
                 "corner {x},{y}: {cs:?}"
             );
         }
@@ -913,13 +1198,29 @@ mod tests {
         let obj = cube_obj(0.02);
         let link = SharedShape::cuboid(0.05, 0.05, 0.002);
         let g = 4e-5;
-        let cs =
-            contacts(&obj, &Isometry::identity(), &link, &at(0.0, 0.0, 0.01 + 0.002 + g), CONTACT_THRESHOLD_M).unwrap();
+        let cs = contacts(
+            &obj,
+            &Isometry::identity(),
+            &link,
+            &at(0.0, 0.0, 0.01 + 0.002 + g),
+            CONTACT_THRESHOLD_M,
+        )
+        .unwrap();
         assert!(cs.len() >= 4, "{cs:?}");
         for c in &cs {
-            assert!((c.normal_into_object.into_inner() - -Vector::z()).norm() < 1e-6, "{c:?}");
+            assert!(
+                (c.normal_into_object.into_inner() - -Vector::z()).norm() < 1e-6,
+                "{c:?}"
+            );
         }
-        let far = contacts(&obj, &Isometry::identity(), &link, &at(0.0, 0.0, 0.05), CONTACT_THRESHOLD_M).unwrap();
+        let far = contacts(
+            &obj,
+            &Isometry::identity(),
+            &link,
+            &at(0.0, 0.0, 0.05),
+            CONTACT_THRESHOLD_M,
+        )
+        .unwrap();
         assert!(far.is_empty());
     }
 
@@ -927,8 +1228,14 @@ mod tests {
     fn capsule_lying_on_face_gives_points_along_it() {
         let obj = cube_obj(0.1);
         let cap = SharedShape::capsule_x(0.02, 0.004);
-        let cs = contacts(&obj, &Isometry::identity(), &cap, &at(0.0, 0.0, 0.05 + 0.004 + 3e-5), CONTACT_THRESHOLD_M)
-            .unwrap();
+        let cs = contacts(
+            &obj,
+            &Isometry::identity(),
+            &cap,
+            &at(0.0, 0.0, 0.05 + 0.004 + 3e-5),
+            CONTACT_THRESHOLD_M,
+        )
+        .unwrap();
         assert!(cs.len() >= 3, "{cs:?}");
         for c in &cs {
             assert!((c.normal_into_object.into_inner() - -Vector::z()).norm() < 1e-9);
@@ -941,7 +1248,10 @@ mod tests {
         let obj = cube_obj(0.1);
         let link = SharedShape::cuboid(0.01, 0.01, 0.01);
         let id = Isometry::identity();
-        assert_eq!(penetration_depth(&obj, &id, &link, &at(0.0, 0.0, 0.1)).unwrap(), 0.0);
+        assert_eq!(
+            penetration_depth(&obj, &id, &link, &at(0.0, 0.0, 0.1)).unwrap(),
+            0.0
+        );
         let d = penetration_depth(&obj, &id, &link, &at(0.0, 0.0, 0.059)).unwrap();
         assert!((d - 0.001).abs() < 1e-9, "{d}");
         let d = penetration_depth(&obj, &id, &link, &at(0.0, 0.0, 0.0)).unwrap();
@@ -959,19 +1269,60 @@ mod tests {
         let p = at(0.0, 0.0, 0.2);
         let id = Isometry::identity();
         let e = cast_translation(&obj, &id, &link, &p, &Vector::zeros(), 1.0, &o).unwrap_err();
-        assert!(matches!(e, CollisionError::InvalidInput(ref m) if m.contains("dir")), "{e}");
+        assert!(
+            matches!(e, CollisionError::InvalidInput(ref m) if m.contains("dir")),
+            "{e}"
+        );
         assert!(cast_translation(&obj, &id, &link, &p, &-Vector::z(), -1.0, &o).is_err());
         assert!(cast_translation(&obj, &id, &link, &p, &-Vector::z(), f64::NAN, &o).is_err());
-        assert!(cast_translation(&obj, &id, &link, &at(f64::NAN, 0.0, 0.0), &-Vector::z(), 1.0, &o).is_err());
-        let bad_opts = CollisionOptions { gap_tolerance_m: 0.0, ..o };
+        assert!(cast_translation(
+            &obj,
+            &id,
+            &link,
+            &at(f64::NAN, 0.0, 0.0),
+            &-Vector::z(),
+            1.0,
+            &o
+        )
+        .is_err());
+        let bad_opts = CollisionOptions {
+            gap_tolerance_m: 0.0,
+            ..o
+        };
         assert!(cast_translation(&obj, &id, &link, &p, &-Vector::z(), 1.0, &bad_opts).is_err());
         let cyl = SharedShape::cylinder(0.01, 0.01);
         let e = cast_translation(&obj, &id, &cyl, &p, &-Vector::z(), 1.0, &o).unwrap_err();
-        assert!(matches!(e, CollisionError::UnsupportedShape(ref m) if m.contains("Cylinder")), "{e}");
+        assert!(
+            matches!(e, CollisionError::UnsupportedShape(ref m) if m.contains("Cylinder")),
+            "{e}"
+        );
         let flat = SharedShape::cuboid(0.01, 0.0, 0.01);
-        assert!(matches!(contacts(&obj, &id, &flat, &p, 1e-4), Err(CollisionError::UnsupportedShape(_))));
-        assert!(cast_rotation(&obj, &id, &link, &p, &Point::origin(), &Vector::zeros(), 1.0, &o).is_err());
-        assert!(cast_rotation(&obj, &id, &link, &p, &Point::origin(), &Vector::z(), f64::INFINITY, &o).is_err());
+        assert!(matches!(
+            contacts(&obj, &id, &flat, &p, 1e-4),
+            Err(CollisionError::UnsupportedShape(_))
+        ));
+        assert!(cast_rotation(
+            &obj,
+            &id,
+            &link,
+            &p,
+            &Point::origin(),
+            &Vector::zeros(),
+            1.0,
+            &o
+        )
+        .is_err());
+        assert!(cast_rotation(
+            &obj,
+            &id,
+            &link,
+            &p,
+            &Point::origin(),
+            &Vector::z(),
+            f64::INFINITY,
+            &o
+        )
+        .is_err());
         assert!(contacts(&obj, &id, &link, &p, -1.0).is_err());
         assert!(penetration_depth(&obj, &id, &cyl, &p).is_err());
     }
@@ -980,13 +1331,21 @@ mod tests {
     #[test]
     fn timing_casts_against_icosphere() {
         use std::time::Instant;
-        let (reps, levels) = if cfg!(debug_assertions) { (1, &[3u32][..]) } else { (200, &[4u32, 5][..]) };
+        let (reps, levels) = if cfg!(debug_assertions) {
+            (1, &[3u32][..])
+        } else {
+            (200, &[4u32, 5][..])
+        };
         // ~30-vertex convex hull: points on an ellipsoid (finger-link sized).
         let pts: Vec<Point<Real>> = (0..30)
             .map(|i| {
                 let (u, v) = ((i as f64 + 0.5) / 30.0, (i as f64 * 0.618_034).fract());
                 let (th, ph) = ((1.0 - 2.0 * u).acos(), 2.0 * PI * v);
-                Point::new(0.025 * th.sin() * ph.cos(), 0.008 * th.sin() * ph.sin(), 0.006 * th.cos())
+                Point::new(
+                    0.025 * th.sin() * ph.cos(),
+                    0.008 * th.sin() * ph.sin(),
+                    0.006 * th.cos(),
+                )
             })
             .collect();
         let hull = SharedShape::convex_hull(&pts).unwrap();
@@ -1001,7 +1360,16 @@ mod tests {
             let t0 = Instant::now();
             let mut hit = None;
             for _ in 0..reps {
-                hit = cast_translation(&obj, &Isometry::identity(), &hull, &start, &-Vector::z(), 1.0, &o).unwrap();
+                hit = cast_translation(
+                    &obj,
+                    &Isometry::identity(),
+                    &hull,
+                    &start,
+                    &-Vector::z(),
+                    1.0,
+                    &o,
+                )
+                .unwrap();
             }
             let tr = t0.elapsed() / reps;
             let tr_hit = hit.unwrap();
@@ -1009,7 +1377,17 @@ mod tests {
             let pivot = Point::new(-0.03, 0.0, 0.09);
             let t0 = Instant::now();
             for _ in 0..reps {
-                hit = cast_rotation(&obj, &Isometry::identity(), &hull, &start, &pivot, &Vector::y(), 2.5, &o).unwrap();
+                hit = cast_rotation(
+                    &obj,
+                    &Isometry::identity(),
+                    &hull,
+                    &start,
+                    &pivot,
+                    &Vector::y(),
+                    2.5,
+                    &o,
+                )
+                .unwrap();
             }
             let rot = t0.elapsed() / reps;
             let rot_hit = hit.unwrap();
@@ -1020,8 +1398,17 @@ mod tests {
             let pivot_g = Point::new(0.0, 0.0, 0.5);
             let t0 = Instant::now();
             for _ in 0..reps {
-                hit = cast_rotation(&obj, &Isometry::identity(), &hull, &glance, &pivot_g, &-Vector::y(), 1.0, &o)
-                    .unwrap();
+                hit = cast_rotation(
+                    &obj,
+                    &Isometry::identity(),
+                    &hull,
+                    &glance,
+                    &pivot_g,
+                    &-Vector::y(),
+                    1.0,
+                    &o,
+                )
+                .unwrap();
             }
             let rot_g = t0.elapsed() / reps;
             let g_hit = hit;
@@ -1029,7 +1416,15 @@ mod tests {
             let mut n = 0;
             for _ in 0..reps {
                 let pose = at(0.0, 0.0, 0.09 - tr_hit.travel);
-                n = contacts(&obj, &Isometry::identity(), &hull, &pose, CONTACT_THRESHOLD_M).unwrap().len();
+                n = contacts(
+                    &obj,
+                    &Isometry::identity(),
+                    &hull,
+                    &pose,
+                    CONTACT_THRESHOLD_M,
+                )
+                .unwrap()
+                .len();
             }
             let ct = t0.elapsed() / reps;
             eprintln!(

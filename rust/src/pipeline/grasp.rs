@@ -67,7 +67,10 @@ fn near(what: &str, v: &[f64]) -> Result<(), GraspError> {
 /// A pose from a position (metres) and a unit quaternion `[w, x, y, z]` (the CGDB order).
 /// A quaternion within [`QUATERNION_NORM_TOLERANCE`] of unit norm is renormalised; otherwise,
 /// or on NaN / infinite values, an error.
-pub fn pose_from_position_quaternion(position_m: [f64; 3], wxyz: [f64; 4]) -> Result<Isometry3<f64>, GraspError> {
+pub fn pose_from_position_quaternion(
+    position_m: [f64; 3],
+    wxyz: [f64; 4],
+) -> Result<Isometry3<f64>, GraspError> {
     finite("position", &position_m)?;
     finite("quaternion", &wxyz)?;
     let q = Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
@@ -122,14 +125,22 @@ impl Grasp {
         pregrasp_dofs: Vec<f64>,
     ) -> Result<Self, GraspError> {
         let pose = pose_from_position_quaternion(position_m, wxyz)?;
-        Ok(Grasp { pregrasp_pose: pose, pregrasp_dofs, final_dofs: None, planned_contacts: Vec::new() })
+        Ok(Grasp {
+            pregrasp_pose: pose,
+            pregrasp_dofs,
+            final_dofs: None,
+            planned_contacts: Vec::new(),
+        })
     }
 
     /// Checks every value is finite and the rotation is unit (counts and limits are the
     /// hand's business: see [`crate::hand::HandModel::check_dofs`]).
     pub fn validate(&self) -> Result<(), GraspError> {
         check_pose("pre-grasp pose", &self.pregrasp_pose)?;
-        near("pre-grasp position", self.pregrasp_pose.translation.vector.as_slice())?;
+        near(
+            "pre-grasp position",
+            self.pregrasp_pose.translation.vector.as_slice(),
+        )?;
         finite("pre-grasp DOFs", &self.pregrasp_dofs)?;
         if let Some(d) = &self.final_dofs {
             finite("final DOFs", d)?;
@@ -144,7 +155,12 @@ impl Grasp {
     pub fn contact_centroid(&self) -> Option<Point3<f64>> {
         let n = self.planned_contacts.len();
         (n > 0).then(|| {
-            Point3::from(self.planned_contacts.iter().fold(Vector3::zeros(), |a, c| a + c.point.coords) / n as f64)
+            Point3::from(
+                self.planned_contacts
+                    .iter()
+                    .fold(Vector3::zeros(), |a, c| a + c.point.coords)
+                    / n as f64,
+            )
         })
     }
 }
@@ -166,16 +182,29 @@ impl ErrorFrame {
     pub fn new(up: Vector3<f64>, center: Point3<f64>) -> Result<Self, GraspError> {
         finite("up axis", up.as_slice())?;
         finite("rotation centre", center.coords.as_slice())?;
-        let up = Unit::try_new(up, 1e-12).ok_or_else(|| GraspError::BadAxis("up axis must be non-zero".into()))?;
+        let up = Unit::try_new(up, 1e-12)
+            .ok_or_else(|| GraspError::BadAxis("up axis must be non-zero".into()))?;
         let proj = |v: Vector3<f64>| v - up.into_inner() * v.dot(&up);
         let x = proj(Vector3::x());
-        let x = if x.norm() > 1e-6 { x } else { proj(Vector3::y()) };
-        Ok(ErrorFrame { up, x_axis: Unit::new_normalize(x), center })
+        let x = if x.norm() > 1e-6 {
+            x
+        } else {
+            proj(Vector3::y())
+        };
+        Ok(ErrorFrame {
+            up,
+            x_axis: Unit::new_normalize(x),
+            center,
+        })
     }
 
     /// The paper's frame for a grasp: rotation centre = centroid of the planned contacts, or,
     /// without planned contacts, `fallback_center` (e.g. the object's centre of gravity).
-    pub fn for_grasp(grasp: &Grasp, up: Vector3<f64>, fallback_center: Point3<f64>) -> Result<Self, GraspError> {
+    pub fn for_grasp(
+        grasp: &Grasp,
+        up: Vector3<f64>,
+        fallback_center: Point3<f64>,
+    ) -> Result<Self, GraspError> {
         ErrorFrame::new(up, grasp.contact_centroid().unwrap_or(fallback_center))
     }
 
@@ -209,12 +238,20 @@ impl Perturbation {
 
     /// A perturbation in `frame`.
     pub fn new(frame: ErrorFrame, dx_m: f64, dy_m: f64, dtheta_rad: f64) -> Self {
-        Perturbation { frame, dx_m, dy_m, dtheta_rad }
+        Perturbation {
+            frame,
+            dx_m,
+            dy_m,
+            dtheta_rad,
+        }
     }
 
     /// Checks every value is finite.
     pub fn validate(&self) -> Result<(), GraspError> {
-        finite("perturbation (dx_m, dy_m, dtheta_rad)", &[self.dx_m, self.dy_m, self.dtheta_rad])?;
+        finite(
+            "perturbation (dx_m, dy_m, dtheta_rad)",
+            &[self.dx_m, self.dy_m, self.dtheta_rad],
+        )?;
         near("perturbation (dx_m, dy_m)", &[self.dx_m, self.dy_m])?;
         finite("error frame up", self.frame.up.as_slice())?;
         near("error frame centre", self.frame.center.coords.as_slice())
@@ -223,7 +260,10 @@ impl Perturbation {
     /// Where the perturbed object sits, as a transform of the planned object frame.
     pub fn object_motion(&self) -> Isometry3<f64> {
         let f = &self.frame;
-        let rot = Isometry3::rotation_wrt_point(UnitQuaternion::from_axis_angle(&f.up, self.dtheta_rad), f.center);
+        let rot = Isometry3::rotation_wrt_point(
+            UnitQuaternion::from_axis_angle(&f.up, self.dtheta_rad),
+            f.center,
+        );
         let t = f.x_axis.into_inner() * self.dx_m + f.y_axis() * self.dy_m;
         Translation3::from(t) * rot
     }

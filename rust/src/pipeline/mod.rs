@@ -23,8 +23,11 @@ pub mod support;
 pub use close::FingerStop;
 pub use grasp::{ErrorFrame, Grasp, GraspError, Perturbation, PlannedContact};
 pub use scene::{SUPPORT_PLANE_HALF_EXTENT_M, SUPPORT_PLANE_THICKNESS_M};
+pub use simulate::{
+    link_friction, simulate, FingerResult, Friction, Phase2b, PhaseTimes, SimContact, SimOptions,
+    SimResult, SimStatus, MIN_CONTACT_THRESHOLD_M,
+};
 pub use support::SupportPlane;
-pub use simulate::{link_friction, simulate, MIN_CONTACT_THRESHOLD_M, FingerResult, Friction, Phase2b, PhaseTimes, SimContact, SimOptions, SimResult, SimStatus};
 
 #[cfg(test)]
 mod tests;

@@ -28,7 +28,10 @@ pub(crate) fn phase2a_preshape(
     for (c, ch) in hand.chains().iter().enumerate() {
         let n = ch.joints.len();
         let Some(g0) = hand.joint_index(c, 0) else {
-            out.push(PreshapeOutcome { fraction: 1.0, contact: None });
+            out.push(PreshapeOutcome {
+                fraction: 1.0,
+                contact: None,
+            });
             continue;
         };
         rates.clear();
@@ -48,7 +51,9 @@ pub(crate) fn phase2a_preshape(
                 state.joints[g0..g0 + n].copy_from_slice(&target_joints[g0..g0 + n]);
                 done = 1.0;
             }
-            state.refresh(hand).map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
+            state
+                .refresh(hand)
+                .map_err(|e| CollisionError::InvalidInput(e.to_string()))?;
             match hit {
                 None => {
                     resolved = true;
@@ -69,7 +74,10 @@ pub(crate) fn phase2a_preshape(
                 scene.copts.max_iterations
             )));
         }
-        out.push(PreshapeOutcome { fraction: done, contact });
+        out.push(PreshapeOutcome {
+            fraction: done,
+            contact,
+        });
     }
     Ok(out)
 }

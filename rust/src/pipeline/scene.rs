@@ -71,7 +71,10 @@ impl<'a> Scene<'a> {
         };
         let loose = |a: Aabb| a.loosened(copts.threshold_m);
         let obj_aabb = loose(object.mesh().local_aabb());
-        let table_aabb = table.as_ref().map(|t| loose(t.mesh().local_aabb())).unwrap_or(obj_aabb);
+        let table_aabb = table
+            .as_ref()
+            .map(|t| loose(t.mesh().local_aabb()))
+            .unwrap_or(obj_aabb);
         let mut part_offset = Vec::with_capacity(hand.num_links());
         let mut n = 0;
         for l in 0..hand.num_links() {
@@ -79,9 +82,21 @@ impl<'a> Scene<'a> {
             n += hand.link(l).expect("link").parts().len();
         }
         let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
-        let hull_hints = (0..2 * n).map(|_| std::cell::Cell::new(HullHint::default())).collect();
+        let hull_hints = (0..2 * n)
+            .map(|_| std::cell::Cell::new(HullHint::default()))
+            .collect();
         let reach = reach_bounds(hand);
-        Ok(Scene { hand, object, table, copts, reach, aabbs: [obj_aabb, table_aabb], hints, hull_hints, part_offset })
+        Ok(Scene {
+            hand,
+            object,
+            table,
+            copts,
+            reach,
+            aabbs: [obj_aabb, table_aabb],
+            hints,
+            hull_hints,
+            part_offset,
+        })
     }
 
     /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
@@ -90,23 +105,39 @@ impl<'a> Scene<'a> {
     }
 
     /// Hull warm-start slot of part `part` of link `link` against obstacle `obstacle`.
-    pub fn hull_hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<HullHint> {
+    pub fn hull_hint(
+        &self,
+        link: usize,
+        part: usize,
+        obstacle: usize,
+    ) -> &std::cell::Cell<HullHint> {
         &self.hull_hints[2 * (self.part_offset[link] + part) + obstacle]
     }
 
     /// The obstacles in order: (index, mesh, loosened AABB).
     pub fn obstacles(&self) -> impl Iterator<Item = (usize, &GraspObject, &Aabb)> {
-        std::iter::once((0, self.object, &self.aabbs[0])).chain(self.table.as_ref().map(|t| (1, t, &self.aabbs[1])))
+        std::iter::once((0, self.object, &self.aabbs[0]))
+            .chain(self.table.as_ref().map(|t| (1, t, &self.aabbs[1])))
     }
 }
 
 /// The support plane: a thin box just under the object's lowest point along `up`, 2 m wide.
 fn support_plane(object: &GraspObject, up: &Vector3<f64>) -> Result<GraspObject, String> {
-    let up = up.try_normalize(1e-12).ok_or("support plane needs a non-zero up axis")?;
-    let low = object.vertices().iter().map(|v| v.coords.dot(&up)).fold(f64::INFINITY, f64::min);
+    let up = up
+        .try_normalize(1e-12)
+        .ok_or("support plane needs a non-zero up axis")?;
+    let low = object
+        .vertices()
+        .iter()
+        .map(|v| v.coords.dot(&up))
+        .fold(f64::INFINITY, f64::min);
     let c = object.center_of_gravity().coords;
     let c = c - up * (c.dot(&up) - low) - up * (SUPPORT_PLANE_THICKNESS_M / 2.0);
-    let a = if up.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let a = if up.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let e1 = (a - up * a.dot(&up)).normalize();
     let e2 = up.cross(&e1);
     let (h, t) = (SUPPORT_PLANE_HALF_EXTENT_M, SUPPORT_PLANE_THICKNESS_M / 2.0);
@@ -116,8 +147,18 @@ fn support_plane(object: &GraspObject, up: &Vector3<f64>) -> Result<GraspObject,
         let p = c + e1 * (s(1) * h) + e2 * (s(2) * h) + up * (s(4) * t);
         v.push([p.x, p.y, p.z]);
     }
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let tris = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let tris = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
     GraspObject::new(v, tris).map_err(|e| format!("support plane: {e}"))
 }
 
@@ -143,7 +184,8 @@ fn reach_bounds(hand: &HandModel) -> Vec<Vec<f64>> {
             // it at most its largest |limit| from where its zero puts it.
             let jk = &ch.joints[k];
             let dh = jk.zero_transform();
-            let own = part_radius_about(hand, l, &dh.inverse_transform_point(&Point3::origin())) + jk.max_slide_m();
+            let own = part_radius_about(hand, l, &dh.inverse_transform_point(&Point3::origin()))
+                + jk.max_slide_m();
             let mut r = vec![0.0; k + 1];
             let mut acc = own;
             for i in (0..=k).rev() {
@@ -170,8 +212,16 @@ pub(crate) struct HandState {
 }
 
 impl HandState {
-    pub fn new(hand: &HandModel, palm: Isometry3<f64>, joints: Vec<f64>) -> Result<Self, HandError> {
-        let mut s = HandState { palm, joints, poses: Vec::with_capacity(hand.num_links()) };
+    pub fn new(
+        hand: &HandModel,
+        palm: Isometry3<f64>,
+        joints: Vec<f64>,
+    ) -> Result<Self, HandError> {
+        let mut s = HandState {
+            palm,
+            joints,
+            poses: Vec::with_capacity(hand.num_links()),
+        };
         s.refresh(hand)?;
         Ok(s)
     }
@@ -223,7 +273,13 @@ const LB_NODE_RATIO: f64 = 0.5;
 /// `exact = false` skips GJK and returns the smallest triangle separation: a cheap lower bound
 /// on the gap, tight for box-like links. `hint` carries the last closest triangle between
 /// calls (warm start).
-fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &mut u32, exact: bool) -> f64 {
+fn mesh_gap(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+    exact: bool,
+) -> f64 {
     let mesh = obs.mesh();
     let aabb = shape.compute_aabb(pose);
     let (shift, margin) = (-aabb.center().coords, aabb.half_extents());
@@ -236,10 +292,17 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
     let tr = inv.translation.vector;
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
-        let v = [rot * t.a.coords + tr, rot * t.b.coords + tr, rot * t.c.coords + tr];
+        let v = [
+            rot * t.a.coords + tr,
+            rot * t.b.coords + tr,
+            rot * t.c.coords + tr,
+        ];
         let mut sep: f64 = 0.0;
         for a in 0..3 {
-            let (lo, hi) = (v[0][a].min(v[1][a]).min(v[2][a]), v[0][a].max(v[1][a]).max(v[2][a]));
+            let (lo, hi) = (
+                v[0][a].min(v[1][a]).min(v[2][a]),
+                v[0][a].max(v[1][a]).max(v[2][a]),
+            );
             sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
         }
         if !exact {
@@ -252,7 +315,12 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         // lies below its own supporting plane there), which spares GJK on the neighbours of
         // the closest triangle that cannot beat it.
         if let Some((u, h)) = axis.get() {
-            let s = t.a.coords.dot(&u).min(t.b.coords.dot(&u)).min(t.c.coords.dot(&u)) - h;
+            let s =
+                t.a.coords
+                    .dot(&u)
+                    .min(t.b.coords.dot(&u))
+                    .min(t.c.coords.dot(&u))
+                    - h;
             if s + gap_eps(best) >= best {
                 return None;
             }
@@ -263,7 +331,11 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
             Some(sm) => {
                 use parry3d_f64::query::gjk;
                 let n = (t.b - t.a).cross(&(t.c - t.a));
-                let n = if n.dot(&(pose.translation.vector - t.a.coords)) > 0.0 { -n } else { n };
+                let n = if n.dot(&(pose.translation.vector - t.a.coords)) > 0.0 {
+                    -n
+                } else {
+                    n
+                };
                 let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
                 let mut simplex = gjk::VoronoiSimplex::new();
                 simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
@@ -273,7 +345,8 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
                         if d < best && d > 1e-9 {
                             // The part lies in u . x <= h (its support along u, exact).
                             let u = (p1 - p2) / d;
-                            let s = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
+                            let s =
+                                pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
                             axis.set(Some((u, u.dot(&s.coords))));
                         }
                         Some(d)
@@ -285,20 +358,29 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         }
     };
     let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
-        let msum = Aabb { mins: node.mins() + shift - margin, maxs: node.maxs() + shift + margin };
+        let msum = Aabb {
+            mins: node.mins() + shift - margin,
+            maxs: node.maxs() + shift + margin,
+        };
         let box_d = msum.distance_to_origin();
-        let (c, h) = ((node.mins() + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        let (c, h) = (
+            (node.mins() + node.maxs().coords) * 0.5,
+            (node.maxs() - node.mins()) * 0.5,
+        );
         if box_d >= best {
             return (box_d, h.norm());
         }
         let cl = rot * c.coords + tr;
         let mut sep: f64 = box_d;
         if let Some((u, hu)) = axis.get() {
-            sep = sep.max(u.dot(&c.coords) - (u.x.abs() * h.x + u.y.abs() * h.y + u.z.abs() * h.z) - hu);
+            sep = sep
+                .max(u.dot(&c.coords) - (u.x.abs() * h.x + u.y.abs() * h.y + u.z.abs() * h.z) - hu);
         }
         for a in 0..3 {
             let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
-            sep = sep.max(cl[a] - e - local.maxs[a]).max(local.mins[a] - cl[a] - e);
+            sep = sep
+                .max(cl[a] - e - local.maxs[a])
+                .max(local.mins[a] - cl[a] - e);
         }
         (sep, h.norm())
     };
@@ -306,7 +388,11 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         // Lower bound only: nearest child first (parry's ordered walk, so the bound drops
         // early and prunes the rest), and a node small next to its own bound stands for its
         // subtree (its bound is within a factor 1 + 2 * LB_NODE_RATIO of the subtree's minimum).
-        let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+        let start = if (*hint as usize) < mesh.indices().len() {
+            tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX)
+        } else {
+            f64::MAX
+        };
         if start <= 0.0 {
             return 0.0;
         }
@@ -331,13 +417,21 @@ fn mesh_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, hint: &
         return best.max(0.0);
     }
     // Warm start: the previous closest triangle bounds the search from the first node.
-    let start = if (*hint as usize) < mesh.indices().len() { tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX) } else { f64::MAX };
+    let start = if (*hint as usize) < mesh.indices().len() {
+        tri_cost(*hint, f64::MAX).unwrap_or(f64::MAX)
+    } else {
+        f64::MAX
+    };
     if start <= 0.0 {
         return 0.0;
     }
     // Nodes and triangles that cannot beat the best by gap_eps(best) are skipped: the result b
     // is at most gap_eps(b) above the true gap (callers subtract it for a safe lower bound).
-    let best = mesh.bvh().find_best(start, |node, best| node_bound(node, best).0 + gap_eps(best), tri_cost);
+    let best = mesh.bvh().find_best(
+        start,
+        |node, best| node_bound(node, best).0 + gap_eps(best),
+        tri_cost,
+    );
     match best {
         Some((tri, d)) => {
             *hint = tri;
@@ -364,10 +458,18 @@ impl parry3d_f64::shape::SupportMap for HullSupport<'_> {
 /// separation bounds the gap from below). One GJK on two small graphs against a BVH walk of
 /// ~100 nodes; equal to the gap up to rounding for convex obstacles, 0 where the part is in
 /// a concavity of the hull (callers then fall back to the mesh).
-pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, slot: &std::cell::Cell<HullHint>) -> HullGap {
+pub(crate) fn hull_gap(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    slot: &std::cell::Cell<HullHint>,
+) -> HullGap {
     use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
     let (Some(hull), Some(sm)) = (obs.convex_hull(), shape.as_support_map()) else {
-        return HullGap { lower: f64::NEG_INFINITY, closest: None };
+        return HullGap {
+            lower: f64::NEG_INFINITY,
+            closest: None,
+        };
     };
     let hint = slot.get();
     let hs = HullSupport { hull };
@@ -383,7 +485,12 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
     // The last query's final simplex, its part points carried to the new pose: still points
     // of the difference set, and usually next to its closest point, so GJK starts converged
     // (one support query to confirm). Cold: one support point along `dir`.
-    let warm = |k: usize| CSOPoint::new(Point3::from(hint.hull[k]), pose * Point3::from(hint.part[k]));
+    let warm = |k: usize| {
+        CSOPoint::new(
+            Point3::from(hint.hull[k]),
+            pose * Point3::from(hint.part[k]),
+        )
+    };
     if hint.n == 0 {
         let p0 = CSOPoint::from_shapes(pose, &hs, sm, &dir);
         lower = -dir.dot(&p0.point.coords);
@@ -411,7 +518,9 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
         if simplex.dimension() == 3 {
             break; // the origin is in the simplex: overlapping hulls, no bound
         }
-        let Some(d) = nalgebra::Unit::try_new(-proj.coords, 1e-15) else { break };
+        let Some(d) = nalgebra::Unit::try_new(-proj.coords, 1e-15) else {
+            break;
+        };
         let p = CSOPoint::from_shapes(pose, &hs, sm, &d);
         let sep = -d.dot(&p.point.coords);
         if sep > lower {
@@ -427,7 +536,10 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
             break;
         }
     }
-    let mut next = HullHint { dir: best_dir.into(), ..Default::default() };
+    let mut next = HullHint {
+        dir: best_dir.into(),
+        ..Default::default()
+    };
     let inv = pose.inverse();
     for k in 0..=simplex.dimension().min(2) {
         let p = simplex.point(k);
@@ -436,7 +548,10 @@ pub(crate) fn hull_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
         next.n = k as u8 + 1;
     }
     slot.set(next);
-    HullGap { lower: lower - HULL_SLACK_M, closest }
+    HullGap {
+        lower: lower - HULL_SLACK_M,
+        closest,
+    }
 }
 
 /// What [`hull_gap`] found: the lower bound (metres) and, once GJK converged, its closest
@@ -530,8 +645,15 @@ impl Swept<'_> {
 
 impl parry3d_f64::shape::SupportMap for Swept<'_> {
     fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
-        let p = self.pose * self.sm.local_support_point(&self.pose.inverse_transform_vector(dir));
-        p + if self.far.dot(dir) >= self.near.dot(dir) { self.far } else { self.near }
+        let p = self.pose
+            * self
+                .sm
+                .local_support_point(&self.pose.inverse_transform_vector(dir));
+        p + if self.far.dot(dir) >= self.near.dot(dir) {
+            self.far
+        } else {
+            self.near
+        }
     }
 }
 
@@ -554,9 +676,13 @@ pub(crate) fn mesh_toi(
     c_m: f64,
 ) -> Result<Option<f64>, ()> {
     use nalgebra::Unit;
-    use parry3d_f64::query::gjk::{closest_points, directional_distance, CSOPoint, GJKResult, VoronoiSimplex};
+    use parry3d_f64::query::gjk::{
+        closest_points, directional_distance, CSOPoint, GJKResult, VoronoiSimplex,
+    };
     let id = Isometry3::identity();
-    let Some(sm) = shape.as_support_map() else { return Err(()) };
+    let Some(sm) = shape.as_support_map() else {
+        return Err(());
+    };
     let mesh = obs.mesh();
     // The dilation reaches c along the object axes and at most sqrt(3) c along any other.
     let (c_axis, c_any) = (c_m, 3f64.sqrt() * c_m);
@@ -577,28 +703,56 @@ pub(crate) fn mesh_toi(
     let box_toi = |c: Vector3<f64>, h: Vector3<f64>, best: f64| -> (f64, f64) {
         let (mut enter, mut exit) = (0.0f64, best);
         for a in 0..3 {
-            let Some((i, o)) = slab(c[a] - h[a] - aabb.maxs[a], c[a] + h[a] - aabb.mins[a], dir[a], exit) else { return (f64::MAX, 0.0) };
+            let Some((i, o)) = slab(
+                c[a] - h[a] - aabb.maxs[a],
+                c[a] + h[a] - aabb.mins[a],
+                dir[a],
+                exit,
+            ) else {
+                return (f64::MAX, 0.0);
+            };
             (enter, exit) = (enter.max(i), exit.min(o));
         }
         let cl = rot * c + tr;
         for a in 0..3 {
             let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
-            let Some((i, o)) = slab(cl[a] - e - local.maxs[a], cl[a] + e - local.mins[a], dl[a], exit) else { return (f64::MAX, 0.0) };
+            let Some((i, o)) = slab(
+                cl[a] - e - local.maxs[a],
+                cl[a] + e - local.mins[a],
+                dl[a],
+                exit,
+            ) else {
+                return (f64::MAX, 0.0);
+            };
             (enter, exit) = (enter.max(i), exit.min(o));
         }
-        if enter > exit { (f64::MAX, 0.0) } else { (enter, exit) }
+        if enter > exit {
+            (f64::MAX, 0.0)
+        } else {
+            (enter, exit)
+        }
     };
     let node_cost = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> f64 {
-        let (c, h) = ((node.mins().coords + node.maxs().coords) * 0.5, (node.maxs() - node.mins()) * 0.5);
+        let (c, h) = (
+            (node.mins().coords + node.maxs().coords) * 0.5,
+            (node.maxs() - node.mins()) * 0.5,
+        );
         let enter = box_toi(c, h, best).0;
-        if enter >= best - eta { f64::MAX } else { enter }
+        if enter >= best - eta {
+            f64::MAX
+        } else {
+            enter
+        }
     };
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         if failed.get() {
             return None;
         }
         let t = mesh.triangle(tri);
-        let (lo, hi) = (t.a.coords.inf(&t.b.coords).inf(&t.c.coords), t.a.coords.sup(&t.b.coords).sup(&t.c.coords));
+        let (lo, hi) = (
+            t.a.coords.inf(&t.b.coords).inf(&t.c.coords),
+            t.a.coords.sup(&t.b.coords).sup(&t.c.coords),
+        );
         let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
         if enter >= best - eta {
             return None;
@@ -606,7 +760,9 @@ pub(crate) fn mesh_toi(
         // One more separating axis, the triangle's normal: a part sliding along the surface
         // never reaches the plane of the triangles it passes over (no GJK for them).
         if let Some(n) = t.normal() {
-            let ext = |u: Vector3<f64>| u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords);
+            let ext = |u: Vector3<f64>| {
+                u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
+            };
             let (m_hi, m_lo) = (ext(*n), -ext(-*n));
             let off = n.dot(&t.a.coords);
             match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
@@ -617,11 +773,18 @@ pub(crate) fn mesh_toi(
         let cube = CubeDilated { tri: &t, c: c_axis };
         // A GJK separation test against the part swept over [enter, best] first: the ray cast
         // costs several times more, and most triangles near the path are not hit.
-        let swept = Swept { sm, pose, near: dir * enter, far: dir * best };
+        let swept = Swept {
+            sm,
+            pose,
+            near: dir * enter,
+            far: dir * best,
+        };
         let d0 = Unit::try_new(swept.centre() - t.a.coords, 1e-15).unwrap_or(Vector3::x_axis());
         let mut simplex = VoronoiSimplex::new();
         simplex.reset(CSOPoint::from_shapes(&id, &cube, &swept, &d0));
-        if let GJKResult::NoIntersection(u) = closest_points(&id, &cube, &swept, 0.0, false, &mut simplex) {
+        if let GJKResult::NoIntersection(u) =
+            closest_points(&id, &cube, &swept, 0.0, false, &mut simplex)
+        {
             // (re-checked: GJK also answers NoIntersection when it runs out of iterations)
             if -u.dot(&CSOPoint::from_shapes(&id, &cube, &swept, &u).point.coords) > 0.0 {
                 return None;
@@ -645,7 +808,13 @@ pub(crate) fn mesh_toi(
 
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
 /// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
-pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>, dist_m: f64, out: &mut Vec<u32>) {
+pub(crate) fn triangles_near(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    dist_m: f64,
+    out: &mut Vec<u32>,
+) {
     let mesh = obs.mesh();
     let aabb = shape.compute_aabb(pose).loosened(dist_m);
     let inv = pose.inverse();
@@ -658,10 +827,16 @@ pub(crate) fn triangles_near(obs: &GraspObject, shape: &dyn Shape, pose: &Isomet
             cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
         })
     };
-    for tri in mesh.bvh().leaves(|node: &parry3d_f64::partitioning::BvhNode| {
-        let nb = Aabb { mins: node.mins(), maxs: node.maxs() };
-        nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
-    }) {
+    for tri in mesh
+        .bvh()
+        .leaves(|node: &parry3d_f64::partitioning::BvhNode| {
+            let nb = Aabb {
+                mins: node.mins(),
+                maxs: node.maxs(),
+            };
+            nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
+        })
+    {
         out.push(tri);
     }
 }
@@ -687,9 +862,14 @@ fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool
     if !obs.is_watertight() {
         return false;
     }
-    let Some(sm) = shape.as_support_map() else { return false };
+    let Some(sm) = shape.as_support_map() else {
+        return false;
+    };
     let p = pose * sm.local_support_point(&Vector3::x());
-    obs.mesh().project_local_point_and_get_location(&p, true).0.is_inside
+    obs.mesh()
+        .project_local_point_and_get_location(&p, true)
+        .0
+        .is_inside
 }
 
 /// How a part moves with the parameter `t` (object frame).
@@ -701,9 +881,17 @@ enum Motion<'m> {
     Slide { dir: Vector3<f64>, rate: f64 },
     /// `pose0` turned by `rate * t` radians about the axis through `pivot` along unit `axis`;
     /// `lever` bounds the distance of the part's points from the axis.
-    Rotate { pivot: Point3<f64>, axis: Vector3<f64>, rate: f64, lever: f64 },
+    Rotate {
+        pivot: Point3<f64>,
+        axis: Vector3<f64>,
+        rate: f64,
+        lever: f64,
+    },
     /// Any path with a bound on point speed (metres per unit t).
-    Path { pose_at: &'m dyn Fn(f64) -> Isometry3<f64>, speed: f64 },
+    Path {
+        pose_at: &'m dyn Fn(f64) -> Isometry3<f64>,
+        speed: f64,
+    },
 }
 
 impl Motion<'_> {
@@ -711,7 +899,9 @@ impl Motion<'_> {
         match *self {
             Motion::Translate { dir } => nalgebra::Translation3::from(dir * t) * pose0,
             Motion::Slide { dir, rate } => nalgebra::Translation3::from(dir * (rate * t)) * pose0,
-            Motion::Rotate { pivot, axis, rate, .. } => {
+            Motion::Rotate {
+                pivot, axis, rate, ..
+            } => {
                 let q = nalgebra::UnitQuaternion::from_scaled_axis(axis * (rate * t));
                 Isometry3::rotation_wrt_point(q, pivot) * pose0
             }
@@ -725,7 +915,9 @@ impl Motion<'_> {
             Motion::Translate { .. } => excess,
             Motion::Slide { rate, .. } => excess / rate.abs(),
             // Chord bound: a turn by a moves points at most 2 R sin(a / 2).
-            Motion::Rotate { rate, lever, .. } if excess < 2.0 * lever => 2.0 * (excess / (2.0 * lever)).asin() / rate.abs(),
+            Motion::Rotate { rate, lever, .. } if excess < 2.0 * lever => {
+                2.0 * (excess / (2.0 * lever)).asin() / rate.abs()
+            }
             Motion::Rotate { rate, lever, .. } => excess / (rate.abs() * lever),
             Motion::Path { speed, .. } => excess / speed,
         }
@@ -812,9 +1004,16 @@ fn tangent_step(
         // the gap to rounding.)
         let allows = |n: &Vector3<f64>| {
             let p = pose * sm.local_support_point(&pose.inverse_transform_vector(&-n));
-            let sep = n.dot(&(p - tri.a)).min(n.dot(&(p - tri.b))).min(n.dot(&(p - tri.c)));
+            let sep = n
+                .dot(&(p - tri.a))
+                .min(n.dot(&(p - tri.b)))
+                .min(n.dot(&(p - tri.c)));
             let closing = -n.dot(dir);
-            if closing > 0.0 { (sep - floor) / closing } else { f64::INFINITY }
+            if closing > 0.0 {
+                (sep - floor) / closing
+            } else {
+                f64::INFINITY
+            }
         };
         // GJK's direction is only as good as its tolerance, which tilts the plane of a long
         // triangle far off: so also the face normal (toward the part), exact where the closest
@@ -822,7 +1021,11 @@ fn tangent_step(
         // is on that edge.
         let mut s = allows(&n);
         if let Some(f) = tri.normal() {
-            let f = if f.dot(&n) < 0.0 { -f.into_inner() } else { f.into_inner() };
+            let f = if f.dot(&n) < 0.0 {
+                -f.into_inner()
+            } else {
+                f.into_inner()
+            };
             s = s.max(allows(&f));
         }
         for (a, b) in [(tri.a, tri.b), (tri.b, tri.c), (tri.c, tri.a)] {
@@ -857,7 +1060,9 @@ fn cast_part(
     t_max: f64,
 ) -> Result<Option<(CastHit, f64)>, CollisionError> {
     if !t_max.is_finite() {
-        return Err(CollisionError::InvalidInput(format!("motion range {t_max}")));
+        return Err(CollisionError::InvalidInput(format!(
+            "motion range {t_max}"
+        )));
     }
     let o = &scene.copts;
     let slack = 1e-3 * o.gap_tolerance_m;
@@ -883,7 +1088,16 @@ fn cast_part(
     let (mut look, mut tris) = (0.0f64, Vec::new());
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
         hint_slot.set(hint);
-        Ok(Some((CastHit { travel: t, gap_m: g, start, converged, iterations }, t)))
+        Ok(Some((
+            CastHit {
+                travel: t,
+                gap_m: g,
+                start,
+                converged,
+                iterations,
+            },
+            t,
+        )))
     };
     for it in 1..=o.max_iterations {
         let pose = motion.pose(pose0, t);
@@ -921,7 +1135,10 @@ fn cast_part(
         if let Some((t0, g0, dt0)) = trial.take() {
             let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
             let tgt = o.target_gap_m;
-            if !(g1 >= tgt && exact.map_or(true, |g_hi| g_hi > 0.0) && (g0 - tgt) + (g1 - tgt) >= speed * (t - t0)) {
+            if !(g1 >= tgt
+                && exact.map_or(true, |g_hi| g_hi > 0.0)
+                && (g0 - tgt) + (g1 - tgt) >= speed * (t - t0))
+            {
                 t = t0 + dt0;
                 continue;
             }
@@ -932,10 +1149,28 @@ fn cast_part(
                 first_exact = false;
                 // (a part clear of the hull, h > 0, cannot be inside the object)
                 if g_hi <= 0.0 || (h <= 0.0 && enclosed(obs, shape, &pose)) {
-                    return hit(t, 0.0, if t == 0.0 { StartState::Penetrating } else { StartState::Clear }, false, it, hint);
+                    return hit(
+                        t,
+                        0.0,
+                        if t == 0.0 {
+                            StartState::Penetrating
+                        } else {
+                            StartState::Clear
+                        },
+                        false,
+                        it,
+                        hint,
+                    );
                 }
                 if t == 0.0 && g_hi <= o.target_gap_m + o.gap_tolerance_m {
-                    return hit(t, g_hi, StartState::InContact, g_hi >= o.target_gap_m - slack, it, hint);
+                    return hit(
+                        t,
+                        g_hi,
+                        StartState::InContact,
+                        g_hi >= o.target_gap_m - slack,
+                        it,
+                        hint,
+                    );
                 }
             }
             let excess = g_hi - o.target_gap_m;
@@ -954,10 +1189,19 @@ fn cast_part(
             hint_slot.set(hint);
             return Ok(None);
         }
-        if let (Motion::Translate { dir }, false, false, None) = (motion, toi_tried, clear, from_hull) {
+        if let (Motion::Translate { dir }, false, false, None) =
+            (motion, toi_tried, clear, from_hull)
+        {
             toi_tried = true;
             // Gaps [1.1, 1.9] x the target there: in the stop window [1, 2] x the target (defaults).
-            match mesh_toi(obs, shape, &pose, &dir, t_max - t, o.target_gap_m + 0.1 * o.gap_tolerance_m) {
+            match mesh_toi(
+                obs,
+                shape,
+                &pose,
+                &dir,
+                t_max - t,
+                o.target_gap_m + 0.1 * o.gap_tolerance_m,
+            ) {
                 Ok(None) => {
                     hint_slot.set(hint);
                     return Ok(None);
@@ -976,7 +1220,16 @@ fn cast_part(
         let mut tangent = false;
         if let (Motion::Translate { dir }, true) = (motion, it > TANGENT_AFTER_STEPS) {
             let l = look.max(4.0 * dt).min(t_max - t);
-            if let Some(s) = tangent_step(obs, shape, &pose, &dir, o.target_gap_m + slack, l, dt, &mut tris) {
+            if let Some(s) = tangent_step(
+                obs,
+                shape,
+                &pose,
+                &dir,
+                o.target_gap_m + slack,
+                l,
+                dt,
+                &mut tris,
+            ) {
                 look = if s >= l { 2.0 * l } else { 2.0 * s };
                 if s > dt {
                     (dt, tangent) = (s, true);
@@ -993,7 +1246,13 @@ fn cast_part(
             continue;
         }
         // Closing rate seen since the last confirmed point (none yet: assume the worst).
-        let rate = last.map_or(speed, |(tp, gp)| if t > tp { ((gp - g) / (t - tp)).clamp(0.0, speed) } else { speed });
+        let rate = last.map_or(speed, |(tp, gp)| {
+            if t > tp {
+                ((gp - g) / (t - tp)).clamp(0.0, speed)
+            } else {
+                speed
+            }
+        });
         last = Some((t, g));
         let dt2 = 0.9 * 2.0 * (g - o.target_gap_m) / (speed + rate);
         if dt2 > 1.2 * dt && t + dt2 < t_max {
@@ -1027,14 +1286,27 @@ pub(crate) fn cast_hand_translation(
             let shape = part.collider();
             let far = best.map_or(max_m, |b| b.t);
             let a0 = shape.compute_aabb(&pose);
-            let swept = a0.merged(&a0.transform_by(&Isometry3::translation(dir.x * far, dir.y * far, dir.z * far)));
+            let swept = a0.merged(&a0.transform_by(&Isometry3::translation(
+                dir.x * far,
+                dir.y * far,
+                dir.z * far,
+            )));
             for (oi, obs, aabb) in scene.obstacles() {
                 if !swept.intersects(aabb) {
                     continue;
                 }
                 let limit = best.map_or(max_m, |b| b.t);
                 let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
-                if let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose, Motion::Translate { dir: *dir }, limit)? {
+                if let Some((h, t)) = cast_part(
+                    scene,
+                    obs,
+                    slot,
+                    hull_slot,
+                    shape,
+                    &pose,
+                    Motion::Translate { dir: *dir },
+                    limit,
+                )? {
                     take_min(&mut best, h, t, l, oi);
                 }
             }
@@ -1045,7 +1317,13 @@ pub(crate) fn cast_hand_translation(
 
 fn take_min(best: &mut Option<MotionHit>, h: CastHit, t: f64, link: usize, obstacle: usize) {
     if best.map_or(true, |b| t < b.t) {
-        *best = Some(MotionHit { t, link, obstacle, converged: h.converged, start: h.start });
+        *best = Some(MotionHit {
+            t,
+            link,
+            obstacle,
+            converged: h.converged,
+            start: h.start,
+        });
     }
 }
 
@@ -1086,7 +1364,9 @@ pub(crate) fn cast_chain_motion(
     let n = ch.joints.len();
     let g0 = hand.joint_index(c, 0).expect("chain has joints");
     let start = &state.joints[g0..g0 + n];
-    let Some(first) = rates.iter().position(|r| *r != 0.0) else { return Ok(None) };
+    let Some(first) = rates.iter().position(|r| *r != 0.0) else {
+        return Ok(None);
+    };
     // The first moving joint's origin stays put: every moving link stays in a ball around it.
     let f_first = state.joint_frame(hand, c, first);
     let pivot = Point3::from(f_first.translation.vector);
@@ -1112,15 +1392,31 @@ pub(crate) fn cast_chain_motion(
             let pose0 = lp * cp;
             let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
             let motion = if nonzero == 1 && slides(first) {
-                Motion::Slide { dir: axis, rate: rates[first] }
+                Motion::Slide {
+                    dir: axis,
+                    rate: rates[first],
+                }
             } else if nonzero == 1 {
-                Motion::Rotate { pivot, axis, rate: rates[first], lever: ball_r }
+                Motion::Rotate {
+                    pivot,
+                    axis,
+                    rate: rates[first],
+                    lever: ball_r,
+                }
             } else if any_slide {
                 // A slide moves every point of the links after it at its rate, whatever the lever.
-                let speed = (0..=k).map(|i| rates[i].abs() * if slides(i) { 1.0 } else { reach[i] }).sum();
-                Motion::Path { pose_at: &pose_at, speed }
+                let speed = (0..=k)
+                    .map(|i| rates[i].abs() * if slides(i) { 1.0 } else { reach[i] })
+                    .sum();
+                Motion::Path {
+                    pose_at: &pose_at,
+                    speed,
+                }
             } else {
-                Motion::Path { pose_at: &pose_at, speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum() }
+                Motion::Path {
+                    pose_at: &pose_at,
+                    speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum(),
+                }
             };
             for (oi, obs, aabb) in scene.obstacles() {
                 if aabb.distance_to_local_point(&pivot, true) > ball_r {
@@ -1128,7 +1424,9 @@ pub(crate) fn cast_chain_motion(
                 }
                 let limit = best.map_or(t_max, |b| b.t);
                 let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
-                if let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose0, motion, limit)? {
+                if let Some((h, t)) =
+                    cast_part(scene, obs, slot, hull_slot, shape, &pose0, motion, limit)?
+                {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }

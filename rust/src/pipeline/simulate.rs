@@ -26,17 +26,21 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::bounding_volume::BoundingVolume;
 
-use super::approach::{initial_pose, initial_posture, phase1b_approach_pregrasp, phase2b_approach_to_contact};
+use super::approach::{
+    initial_pose, initial_posture, phase1b_approach_pregrasp, phase2b_approach_to_contact,
+};
 use super::close::{phase3_close, CloseOutcome, FingerStop};
 use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
-use super::support::SupportPlane;
 use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
+use super::support::SupportPlane;
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA, MAX_CONE_EDGES};
 use crate::hand::{static_friction, HandModel, Material};
 use crate::object::GraspObject;
-use crate::quality::{contact_wrenches_each, grasp_quality, Contact, QualityOptions, QualityStatus};
+use crate::quality::{
+    contact_wrenches_each, grasp_quality, Contact, QualityOptions, QualityStatus,
+};
 
 /// When phase 2b (approach on until contact) runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -257,7 +261,10 @@ struct Clock {
 
 impl Clock {
     fn new(on: bool) -> Self {
-        Clock { on, last: on.then(Instant::now) }
+        Clock {
+            on,
+            last: on.then(Instant::now),
+        }
     }
     fn lap(&mut self) -> u64 {
         if !self.on {
@@ -279,10 +286,16 @@ pub fn simulate(
     perturbation: &Perturbation,
     opts: &SimOptions,
 ) -> SimResult {
-    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| simulate_inner(hand, obj, grasp, perturbation, opts)));
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        simulate_inner(hand, obj, grasp, perturbation, opts)
+    }));
     match run {
         Ok(r) => r,
-        Err(_) => SimResult::failed(SimStatus::CollisionFailed, "internal panic during the simulation".into(), grasp),
+        Err(_) => SimResult::failed(
+            SimStatus::CollisionFailed,
+            "internal panic during the simulation".into(),
+            grasp,
+        ),
     }
 }
 
@@ -305,8 +318,16 @@ fn simulate_inner(
             return invalid(format!("final: {e}"));
         }
     }
-    if let Some((i, c)) = grasp.planned_contacts.iter().enumerate().find(|(_, c)| c.link.is_some_and(|l| l >= hand.num_links())) {
-        return invalid(format!("planned contact {i}: link {:?} is not a link of the hand", c.link));
+    if let Some((i, c)) = grasp
+        .planned_contacts
+        .iter()
+        .enumerate()
+        .find(|(_, c)| c.link.is_some_and(|l| l >= hand.num_links()))
+    {
+        return invalid(format!(
+            "planned contact {i}: link {:?} is not a link of the hand",
+            c.link
+        ));
     }
     let mu = opts.mu.unwrap_or(hand.mu());
     let ok = opts.threshold_m.is_finite()
@@ -346,10 +367,17 @@ fn simulate_inner(
 
     // Phase 1a: initial posture (palm frame) and initial pose far back along the approach.
     let pregrasp = pert.hand_in_object(&grasp.pregrasp_pose);
-    let collision_failed = |e: collision::CollisionError| SimResult::failed(SimStatus::CollisionFailed, e.to_string(), grasp);
+    let collision_failed = |e: collision::CollisionError| {
+        SimResult::failed(SimStatus::CollisionFailed, e.to_string(), grasp)
+    };
     let (initial_dofs, pre_joints, init_joints) = match initial_posture(hand, &grasp.pregrasp_dofs)
-        .and_then(|d| Ok((hand.joint_values(&grasp.pregrasp_dofs)?, hand.joint_values(&d)?, d)))
-    {
+        .and_then(|d| {
+            Ok((
+                hand.joint_values(&grasp.pregrasp_dofs)?,
+                hand.joint_values(&d)?,
+                d,
+            ))
+        }) {
         Ok((pj, ij, d)) => (d, pj, ij),
         Err(e) => return invalid(e.to_string()),
     };
@@ -357,8 +385,11 @@ fn simulate_inner(
         Ok(s) => s,
         Err(e) => return invalid(e.to_string()),
     };
-    let (start_pose, backoff) =
-        if opts.from_pregrasp { (pregrasp, 0.0) } else { initial_pose(&scene, &pregrasp, &state_init) };
+    let (start_pose, backoff) = if opts.from_pregrasp {
+        (pregrasp, 0.0)
+    } else {
+        initial_pose(&scene, &pregrasp, &state_init)
+    };
     let mut state = state_init;
     state.palm = start_pose;
     if opts.from_pregrasp {
@@ -369,7 +400,9 @@ fn simulate_inner(
     }
     if scene.table.is_some() {
         // The half-space too: a hand wholly under the thin table box is no less illegal.
-        let below = table_up.and_then(|u| SupportPlane::under(obj, &u)).is_some_and(|p| p.hand_penetrates(hand, &state.palm, &state.poses));
+        let below = table_up
+            .and_then(|u| SupportPlane::under(obj, &u))
+            .is_some_and(|p| p.hand_penetrates(hand, &state.palm, &state.poses));
         match hand_touches(&scene, &state, 1).map(|t| t || below) {
             Ok(true) => {
                 let mut r = SimResult::failed(
@@ -389,7 +422,10 @@ fn simulate_inner(
 
     // Phase 1b: approach the pre-grasp pose, stopping at contact.
     let a1 = if opts.from_pregrasp {
-        super::approach::ApproachOutcome { travel_m: 0.0, contact: None }
+        super::approach::ApproachOutcome {
+            travel_m: 0.0,
+            contact: None,
+        }
     } else {
         match phase1b_approach_pregrasp(&scene, &mut state, backoff) {
             Ok(a) => a,
@@ -472,7 +508,10 @@ fn simulate_inner(
         let cs: Vec<Contact> = result
             .contacts
             .iter()
-            .map(|c| Contact { point: c.point.coords.into(), normal: c.normal.into_inner().into() })
+            .map(|c| Contact {
+                point: c.point.coords.into(),
+                normal: c.normal.into_inner().into(),
+            })
             .collect();
         let mus: Vec<f64> = result.contacts.iter().map(|c| link_mu[c.link]).collect();
         let q = contact_wrenches_each(&cs, &mus, opts.cone_edges, &obj.torque_scale())
@@ -524,7 +563,10 @@ pub fn link_friction(hand: &HandModel, opts: &SimOptions) -> Result<Vec<f64>, St
     }
 }
 
-fn fingers(pre: &[super::preshape::PreshapeOutcome], closed: Vec<CloseOutcome>) -> Vec<FingerResult> {
+fn fingers(
+    pre: &[super::preshape::PreshapeOutcome],
+    closed: Vec<CloseOutcome>,
+) -> Vec<FingerResult> {
     closed
         .into_iter()
         .enumerate()
@@ -562,9 +604,11 @@ fn wants_phase2b(hand: &HandModel, grasp: &Grasp, policy: Phase2b) -> bool {
                 return true;
             }
             let infos = hand.link_infos();
-            grasp.planned_contacts.iter().any(|c| match c.link.or_else(|| nearest_link(hand, grasp, &c.point)) {
-                Some(l) => !infos[l].is_fingertip,
-                None => true,
+            grasp.planned_contacts.iter().any(|c| {
+                match c.link.or_else(|| nearest_link(hand, grasp, &c.point)) {
+                    Some(l) => !infos[l].is_fingertip,
+                    None => true,
+                }
             })
         }
     }
@@ -588,7 +632,11 @@ fn nearest_link(hand: &HandModel, grasp: &Grasp, p: &Point3<f64>) -> Option<usiz
 }
 
 /// Is any link within the contact threshold of obstacle `which` (or penetrating it)?
-fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, collision::CollisionError> {
+fn hand_touches(
+    scene: &Scene,
+    state: &HandState,
+    which: usize,
+) -> Result<bool, collision::CollisionError> {
     for (oi, obs, aabb) in scene.obstacles() {
         if oi != which {
             continue;
@@ -599,7 +647,8 @@ fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, 
                 let pose = lp * part.collider_pose();
                 let shape = part.collider().as_ref();
                 if shape.compute_aabb(&pose).intersects(aabb)
-                    && (part_gap(obs, shape, &pose) <= scene.copts.threshold_m || part_enclosed(obs, shape, &pose))
+                    && (part_gap(obs, shape, &pose) <= scene.copts.threshold_m
+                        || part_enclosed(obs, shape, &pose))
                 {
                     return Ok(true);
                 }
@@ -612,7 +661,10 @@ fn hand_touches(scene: &Scene, state: &HandState, which: usize) -> Result<bool, 
 /// Every link-object contact within the threshold, merged per link within 3 mm (closer kept).
 /// Only the triangles that can be within the threshold of a part are examined (parts with
 /// none are skipped).
-fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, collision::CollisionError> {
+fn final_contacts(
+    scene: &Scene,
+    state: &HandState,
+) -> Result<Vec<SimContact>, collision::CollisionError> {
     let id = Isometry3::identity();
     let (obj, aabb) = (scene.object, obj_aabb(scene));
     let th = scene.copts.threshold_m;
@@ -644,8 +696,16 @@ fn final_contacts(scene: &Scene, state: &HandState) -> Result<Vec<SimContact>, c
                 triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
             }
             for c in collision::contacts_near_triangles(obj, &id, shape, &pose, th, &tris)? {
-                let new = SimContact { point: c.point_on_object, normal: c.normal_into_object, link: l, gap_m: c.gap_m };
-                match out[first..].iter().position(|o| (o.point - new.point).norm() < CONTACT_MERGE_DISTANCE_M) {
+                let new = SimContact {
+                    point: c.point_on_object,
+                    normal: c.normal_into_object,
+                    link: l,
+                    gap_m: c.gap_m,
+                };
+                match out[first..]
+                    .iter()
+                    .position(|o| (o.point - new.point).norm() < CONTACT_MERGE_DISTANCE_M)
+                {
                     Some(i) if out[first + i].gap_m <= new.gap_m => {}
                     Some(i) => out[first + i] = new,
                     None => out.push(new),
@@ -682,7 +742,8 @@ fn cylinder_proxy(half_height: f64, radius: f64) -> parry3d_f64::shape::SharedSh
         if let Some((_, s)) = c.borrow().iter().find(|(k, _)| *k == key) {
             return s.clone();
         }
-        let s = crate::hand::model::cylinder_proxy(half_height, radius).expect("Link::new refuses cylinders without a proxy");
+        let s = crate::hand::model::cylinder_proxy(half_height, radius)
+            .expect("Link::new refuses cylinders without a proxy");
         let mut c = c.borrow_mut();
         if c.len() >= 16 {
             c.remove(0); // a bounded cache: many hands in one thread rebuild, never grow it
@@ -693,7 +754,11 @@ fn cylinder_proxy(half_height: f64, radius: f64) -> parry3d_f64::shape::SharedSh
 }
 
 fn obj_aabb(scene: &Scene) -> parry3d_f64::bounding_volume::Aabb {
-    scene.object.mesh().local_aabb().loosened(scene.copts.threshold_m)
+    scene
+        .object
+        .mesh()
+        .local_aabb()
+        .loosened(scene.copts.threshold_m)
 }
 
 /// Largest penetration depth (metres) of any link part into the object.
@@ -707,13 +772,19 @@ fn max_penetration(scene: &Scene, state: &HandState) -> Result<f64, collision::C
             let pose = lp * part.collider_pose();
             let shape = part.collider();
             if !shape.compute_aabb(&pose).intersects(&aabb)
-                || (part_gap(scene.object, shape.as_ref(), &pose) > 0.0 && !part_enclosed(scene.object, shape.as_ref(), &pose))
+                || (part_gap(scene.object, shape.as_ref(), &pose) > 0.0
+                    && !part_enclosed(scene.object, shape.as_ref(), &pose))
             {
                 continue;
             }
             let mut proxy = None;
             let shape = queryable(shape, &mut proxy);
-            worst = worst.max(collision::penetration_depth(scene.object, &id, shape, &pose)?);
+            worst = worst.max(collision::penetration_depth(
+                scene.object,
+                &id,
+                shape,
+                &pose,
+            )?);
         }
     }
     Ok(worst)
@@ -731,17 +802,47 @@ mod tests {
         let h = crate::hand::barrett_bh8_280();
         let o = SimOptions::default();
         assert_eq!(link_friction(&h, &o).unwrap(), vec![2.0; 9]);
-        assert_eq!(link_friction(&h, &SimOptions { mu: Some(0.5), ..o }).unwrap(), vec![0.5; 9]);
-        assert!(link_friction(&h, &SimOptions { mu: Some(-1.0), ..o }).is_err());
-        let m = link_friction(&h, &SimOptions { friction: Friction::Materials(Material::Glass), ..o }).unwrap();
+        assert_eq!(
+            link_friction(&h, &SimOptions { mu: Some(0.5), ..o }).unwrap(),
+            vec![0.5; 9]
+        );
+        assert!(link_friction(
+            &h,
+            &SimOptions {
+                mu: Some(-1.0),
+                ..o
+            }
+        )
+        .is_err());
+        let m = link_friction(
+            &h,
+            &SimOptions {
+                friction: Friction::Materials(Material::Glass),
+                ..o
+            },
+        )
+        .unwrap();
         assert_eq!(m[0], 0.2); // plastic palm on glass
         assert!(m[1..].iter().all(|&v| v == 0.3)); // wood fingers on glass
-        let bare = crate::hand::Link::new("bare", vec![(Isometry3::identity(), crate::hand::LinkShape::Box {
-            half_extents: Vector3::new(0.01, 0.01, 0.01),
-        })])
+        let bare = crate::hand::Link::new(
+            "bare",
+            vec![(
+                Isometry3::identity(),
+                crate::hand::LinkShape::Box {
+                    half_extents: Vector3::new(0.01, 0.01, 0.01),
+                },
+            )],
+        )
         .unwrap();
         let h2 = HandModel::new("one", bare, vec![], vec![], Vector3::z(), 1.0).unwrap();
-        let e = link_friction(&h2, &SimOptions { friction: Friction::Materials(Material::Glass), ..o }).unwrap_err();
+        let e = link_friction(
+            &h2,
+            &SimOptions {
+                friction: Friction::Materials(Material::Glass),
+                ..o
+            },
+        )
+        .unwrap_err();
         assert!(e.contains("'bare'"), "{e}");
     }
 
@@ -754,8 +855,15 @@ mod tests {
         let id = Isometry3::identity();
         for i in 0..360 {
             let a = (i as f64).to_radians();
-            let rim = Point3::new(r * a.cos(), hh * (i % 3) as f64 / 2.0 - hh / 2.0, r * a.sin());
-            assert!(proxy.contains_point(&id, &rim), "rim point {i} outside the proxy");
+            let rim = Point3::new(
+                r * a.cos(),
+                hh * (i % 3) as f64 / 2.0 - hh / 2.0,
+                r * a.sin(),
+            );
+            assert!(
+                proxy.contains_point(&id, &rim),
+                "rim point {i} outside the proxy"
+            );
             let out = Point3::new(1.0013 * r * a.cos(), 0.0, 1.0013 * r * a.sin());
             assert!(!proxy.contains_point(&id, &out), "proxy too large at {i}");
         }

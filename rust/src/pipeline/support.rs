@@ -30,8 +30,14 @@ impl SupportPlane {
             return None;
         }
         let up = Unit::try_new(*up, 1e-12)?;
-        let offset_m = object.vertices().iter().map(|v| v.coords.dot(&up)).fold(f64::INFINITY, f64::min);
-        offset_m.is_finite().then_some(SupportPlane { up, offset_m })
+        let offset_m = object
+            .vertices()
+            .iter()
+            .map(|v| v.coords.dot(&up))
+            .fold(f64::INFINITY, f64::min);
+        offset_m
+            .is_finite()
+            .then_some(SupportPlane { up, offset_m })
     }
 
     /// Height (metres) of the lowest point of a convex shape at `pose` (object frame) above
@@ -39,12 +45,23 @@ impl SupportPlane {
     /// map (every hand part); a lower bound (the world AABB's lowest corner) otherwise.
     pub fn clearance(&self, shape: &dyn Shape, pose: &Isometry3<f64>) -> f64 {
         let low = match shape.as_support_map() {
-            Some(sm) => (pose * sm.local_support_point(&pose.inverse_transform_vector(&-self.up.into_inner()))).coords.dot(&self.up),
+            Some(sm) => (pose
+                * sm.local_support_point(&pose.inverse_transform_vector(&-self.up.into_inner())))
+            .coords
+            .dot(&self.up),
             None => {
                 let a = shape.compute_aabb(pose);
                 let (lo, hi) = (a.mins.coords, a.maxs.coords);
                 let u = self.up.into_inner();
-                (0..3).map(|i| if u[i] >= 0.0 { lo[i] * u[i] } else { hi[i] * u[i] }).sum()
+                (0..3)
+                    .map(|i| {
+                        if u[i] >= 0.0 {
+                            lo[i] * u[i]
+                        } else {
+                            hi[i] * u[i]
+                        }
+                    })
+                    .sum()
             }
         };
         low - self.offset_m
@@ -52,19 +69,30 @@ impl SupportPlane {
 
     /// The hand's clearance (metres): the smallest [`Self::clearance`] over every link part,
     /// with the palm at `palm` (object frame) and palm-frame link poses `poses`.
-    pub fn hand_clearance(&self, hand: &HandModel, palm: &Isometry3<f64>, poses: &[Isometry3<f64>]) -> f64 {
+    pub fn hand_clearance(
+        &self,
+        hand: &HandModel,
+        palm: &Isometry3<f64>,
+        poses: &[Isometry3<f64>],
+    ) -> f64 {
         let mut low = f64::INFINITY;
         for (l, lp) in poses.iter().enumerate() {
             let lp = palm * lp;
             for part in hand.link(l).expect("link").parts() {
-                low = low.min(self.clearance(part.collider().as_ref(), &(lp * part.collider_pose())));
+                low =
+                    low.min(self.clearance(part.collider().as_ref(), &(lp * part.collider_pose())));
             }
         }
         low
     }
 
     /// Does any link part reach below the plane (clearance < 0)?
-    pub fn hand_penetrates(&self, hand: &HandModel, palm: &Isometry3<f64>, poses: &[Isometry3<f64>]) -> bool {
+    pub fn hand_penetrates(
+        &self,
+        hand: &HandModel,
+        palm: &Isometry3<f64>,
+        poses: &[Isometry3<f64>],
+    ) -> bool {
         !(self.hand_clearance(hand, palm, poses) >= 0.0)
     }
 }

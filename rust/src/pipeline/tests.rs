@@ -14,11 +14,19 @@ fn obj((v, t): (Vec<[f64; 3]>, Vec<[u32; 3]>)) -> GraspObject {
 
 /// Palm looking down (-z of the object) from height `z`, approach = -z.
 fn from_above(z: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(0.0, 0.0, z), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
+    Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, z),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    )
 }
 
 fn grasp(pose: Isometry3<f64>, dofs: [f64; 4]) -> Grasp {
-    Grasp { pregrasp_pose: pose, pregrasp_dofs: dofs.to_vec(), final_dofs: None, planned_contacts: vec![] }
+    Grasp {
+        pregrasp_pose: pose,
+        pregrasp_dofs: dofs.to_vec(),
+        final_dofs: None,
+        planned_contacts: vec![],
+    }
 }
 
 fn show(r: &SimResult) -> String {
@@ -31,16 +39,27 @@ fn show(r: &SimResult) -> String {
         r.pregrasp_shortfall_m,
         r.phase2b_ran,
         r.phase2b_travel_m,
-        r.dofs.iter().map(|d| (d.to_degrees() * 10.0).round() / 10.0).collect::<Vec<_>>()
+        r.dofs
+            .iter()
+            .map(|d| (d.to_degrees() * 10.0).round() / 10.0)
+            .collect::<Vec<_>>()
     );
     for f in &r.fingers {
-        s += &format!("  finger {} {} links {:?} breakaway {:.3}\n", f.chain, f.stop.as_str(), f.contact_links, f.breakaway_rad);
+        s += &format!(
+            "  finger {} {} links {:?} breakaway {:.3}\n",
+            f.chain,
+            f.stop.as_str(),
+            f.contact_links,
+            f.breakaway_rad
+        );
     }
     for c in &r.contacts {
         s += &format!(
             "  contact link {} at {:?} mm n {:?} gap {:.2e}\n",
             c.link,
-            (c.point.coords * 1000.0).map(|v| (v * 10.0).round() / 10.0).as_slice(),
+            (c.point.coords * 1000.0)
+                .map(|v| (v * 10.0).round() / 10.0)
+                .as_slice(),
             c.normal.map(|v| (v * 100.0).round() / 100.0).as_slice(),
             c.gap_m
         );
@@ -49,11 +68,17 @@ fn show(r: &SimResult) -> String {
 }
 
 fn opts() -> SimOptions {
-    SimOptions { check_penetration: true, ..Default::default() }
+    SimOptions {
+        check_penetration: true,
+        ..Default::default()
+    }
 }
 
 fn never_2b() -> SimOptions {
-    SimOptions { phase2b: Phase2b::Never, ..opts() }
+    SimOptions {
+        phase2b: Phase2b::Never,
+        ..opts()
+    }
 }
 
 const MM: f64 = 1e-3;
@@ -68,7 +93,12 @@ fn assert_mirrored(r: &SimResult, a: &[usize], b: &[usize], tol_m: f64) {
     for (from, to) in [(&pa, &pb), (&pb, &pa)] {
         for c in from.iter() {
             let m = Point3::new(-c.point.x, c.point.y, c.point.z);
-            assert!(to.iter().any(|d| (d.point - m).norm() < tol_m), "no mirror of {:?}\n{}", c.point, show(r));
+            assert!(
+                to.iter().any(|d| (d.point - m).norm() < tol_m),
+                "no mirror of {:?}\n{}",
+                c.point,
+                show(r)
+            );
         }
     }
 }
@@ -76,7 +106,12 @@ fn assert_mirrored(r: &SimResult, a: &[usize], b: &[usize], tol_m: f64) {
 /// Every finger touches the object (some link within the threshold) or has every closing
 /// joint at its limit; and nothing penetrates more than 0.5 mm.
 fn assert_settled(hand: &crate::hand::HandModel, o: &GraspObject, r: &SimResult) {
-    assert!(r.max_penetration_m.unwrap() <= 0.5 * MM, "penetration {:?}\n{}", r.max_penetration_m, show(r));
+    assert!(
+        r.max_penetration_m.unwrap() <= 0.5 * MM,
+        "penetration {:?}\n{}",
+        r.max_penetration_m,
+        show(r)
+    );
     let poses = hand.link_poses_from_joints(&r.joints).unwrap();
     for (c, ch) in hand.chains().iter().enumerate() {
         let mut gap = f64::INFINITY;
@@ -84,7 +119,13 @@ fn assert_settled(hand: &crate::hand::HandModel, o: &GraspObject, r: &SimResult)
             let l = hand.link_index(c, k).unwrap();
             for part in hand.link(l).unwrap().parts() {
                 let pose = r.palm_pose * poses[l] * part.collider_pose();
-                let d = parry3d_f64::query::distance(&Isometry3::identity(), o.mesh(), &pose, part.collider().as_ref()).unwrap();
+                let d = parry3d_f64::query::distance(
+                    &Isometry3::identity(),
+                    o.mesh(),
+                    &pose,
+                    part.collider().as_ref(),
+                )
+                .unwrap();
                 gap = gap.min(d);
             }
         }
@@ -92,7 +133,11 @@ fn assert_settled(hand: &crate::hand::HandModel, o: &GraspObject, r: &SimResult)
         let at_limits = ch.joints.iter().enumerate().all(|(i, j)| {
             !hand.dofs()[j.dof].closes || (r.joints[g0 + i] - j.limits.1).abs() < 1e-9
         });
-        assert!(gap <= CONTACT_THRESHOLD_M || at_limits, "finger {c}: gap {gap}, joints not at limits\n{}", show(r));
+        assert!(
+            gap <= CONTACT_THRESHOLD_M || at_limits,
+            "finger {c}: gap {gap}, joints not at limits\n{}",
+            show(r)
+        );
         if gap <= CONTACT_THRESHOLD_M {
             assert!(gap > 0.0, "finger {c} overlaps the object");
         }
@@ -107,10 +152,20 @@ use crate::defaults::CONTACT_THRESHOLD_M;
 fn pipeline_box_contacts_on_side_faces() {
     let hand = barrett_bh8_280();
     let o = obj(cuboid([0.0, 0.0, -0.06], [0.03, 0.03, 0.06]));
-    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.05), [0.0; 4]),
+        &Perturbation::none(),
+        &opts(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     assert!(r.force_closure && r.epsilon > 0.1, "{}", show(&r));
-    assert!(r.phase2b_ran && (r.phase2b_travel_m - 0.05).abs() < 0.2 * MM, "{}", show(&r));
+    assert!(
+        r.phase2b_ran && (r.phase2b_travel_m - 0.05).abs() < 0.2 * MM,
+        "{}",
+        show(&r)
+    );
     for c in &r.contacts {
         let (p, n) = (c.point, c.normal.into_inner());
         match c.link {
@@ -121,9 +176,16 @@ fn pipeline_box_contacts_on_side_faces() {
         }
     }
     for l in [0, 3, 6, 8] {
-        assert!(r.contacts.iter().any(|c| c.link == l), "no contact on link {l}\n{}", show(&r));
+        assert!(
+            r.contacts.iter().any(|c| c.link == l),
+            "no contact on link {l}\n{}",
+            show(&r)
+        );
     }
-    assert!(r.fingers.iter().all(|f| f.stop == FingerStop::ContactDistal));
+    assert!(r
+        .fingers
+        .iter()
+        .all(|f| f.stop == FingerStop::ContactDistal));
     assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 6.0 * MM);
     assert_settled(&hand, &o, &r);
     // Symmetric closure: fingers 1 and 2 stop at the same DOF value.
@@ -136,12 +198,21 @@ fn pipeline_box_contacts_on_side_faces() {
 fn pipeline_cube_60mm_from_above() {
     let hand = barrett_bh8_280();
     let o = obj(cube([0.0; 3], 0.06));
-    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &opts());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.1), [0.0; 4]),
+        &Perturbation::none(),
+        &opts(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     assert!(r.force_closure, "{}", show(&r));
     for c in &r.contacts {
         let m = c.point.coords.abs().max();
-        assert!((m - 0.03).abs() < 1e-6, "contact off the cube surface: {c:?}");
+        assert!(
+            (m - 0.03).abs() < 1e-6,
+            "contact off the cube surface: {c:?}"
+        );
     }
     assert_mirrored(&r, &[1, 2, 3], &[4, 5, 6], 6.0 * MM);
     assert_settled(&hand, &o, &r);
@@ -153,15 +224,30 @@ fn pipeline_cube_60mm_from_above() {
 fn pipeline_sphere_from_above() {
     let hand = barrett_bh8_280();
     let o = obj(icosphere([0.0; 3], 0.04, 3));
-    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &opts());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.1), [0.0; 4]),
+        &Perturbation::none(),
+        &opts(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     assert!(r.force_closure, "{}", show(&r));
     for c in &r.contacts {
         let d = c.point.coords.norm();
-        assert!(d <= 0.04 + 1e-9 && d > 0.039, "contact off the sphere: {c:?}");
-        assert!(c.normal.dot(&(-c.point.coords / d)) > 0.95, "normal not toward the centre: {c:?}");
+        assert!(
+            d <= 0.04 + 1e-9 && d > 0.039,
+            "contact off the sphere: {c:?}"
+        );
+        assert!(
+            c.normal.dot(&(-c.point.coords / d)) > 0.95,
+            "normal not toward the centre: {c:?}"
+        );
     }
-    assert!(r.contacts.iter().any(|c| c.link == 0 && (c.point.z - 0.04).abs() < 1e-6));
+    assert!(r
+        .contacts
+        .iter()
+        .any(|c| c.link == 0 && (c.point.z - 0.04).abs() < 1e-6));
     for f in &r.fingers {
         assert_eq!(f.stop, FingerStop::ContactDistal, "{}", show(&r));
     }
@@ -175,7 +261,13 @@ fn pipeline_sphere_from_above() {
 fn pipeline_no_tunnelling_through_2mm_plate() {
     let hand = barrett_bh8_280();
     let o = obj(cuboid([0.0, 0.1, 0.14], [0.1, 0.001, 0.07]));
-    let r = simulate(&hand, &o, &grasp(Isometry3::identity(), [0.0; 4]), &Perturbation::none(), &never_2b());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(Isometry3::identity(), [0.0; 4]),
+        &Perturbation::none(),
+        &never_2b(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     assert_eq!(r.pregrasp_shortfall_m, 0.0);
     assert_eq!(r.fingers[0].stop, FingerStop::ContactDistal, "{}", show(&r));
@@ -184,10 +276,22 @@ fn pipeline_no_tunnelling_through_2mm_plate() {
     let poses = hand.link_poses_from_joints(&r.joints).unwrap();
     for tip in [3, 6] {
         let (v, _) = hand.link(tip).unwrap().mesh();
-        let min_y = v.iter().map(|p| (poses[tip] * p).y).fold(f64::INFINITY, f64::min);
-        assert!(min_y > 0.101 - 1e-9 || r.contacts.iter().all(|c| c.point.y > 0.1009), "finger went through: {min_y}");
+        let min_y = v
+            .iter()
+            .map(|p| (poses[tip] * p).y)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            min_y > 0.101 - 1e-9 || r.contacts.iter().all(|c| c.point.y > 0.1009),
+            "finger went through: {min_y}"
+        );
     }
-    assert!(r.contacts.iter().all(|c| (c.point.y - 0.101).abs() < 1e-6 && c.normal.y < -0.9), "{}", show(&r));
+    assert!(
+        r.contacts
+            .iter()
+            .all(|c| (c.point.y - 0.101).abs() < 1e-6 && c.normal.y < -0.9),
+        "{}",
+        show(&r)
+    );
     assert_settled(&hand, &o, &r);
 }
 
@@ -197,7 +301,13 @@ fn pipeline_no_tunnelling_through_2mm_plate() {
 fn pipeline_breakaway_after_proximal_contact() {
     let hand = barrett_bh8_280();
     let o = obj(cuboid([0.0, -0.085, 0.035], [0.008, 0.01, 0.005]));
-    let r = simulate(&hand, &o, &grasp(Isometry3::identity(), [0.0; 4]), &Perturbation::none(), &never_2b());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(Isometry3::identity(), [0.0; 4]),
+        &Perturbation::none(),
+        &never_2b(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     let f3 = &r.fingers[2];
     assert_eq!(f3.stop, FingerStop::ContactProximal, "{}", show(&r));
@@ -205,9 +315,13 @@ fn pipeline_breakaway_after_proximal_contact() {
     assert!(f3.breakaway_rad > 0.5, "{}", show(&r));
     // The proximal joint stopped; the distal one left the 1:3 coupling and reached its limit.
     let (q_prox, q_dist) = (r.joints[6], r.joints[7]);
-    assert!(q_prox < 0.5 && (q_dist - 48f64.to_radians()).abs() < 1e-9 && q_dist > q_prox / 3.0 + 0.5);
+    assert!(
+        q_prox < 0.5 && (q_dist - 48f64.to_radians()).abs() < 1e-9 && q_dist > q_prox / 3.0 + 0.5
+    );
     assert!((r.dofs[3] - q_prox).abs() < 1e-12);
-    assert!(r.fingers[0].stop == FingerStop::JointLimit && r.fingers[1].stop == FingerStop::JointLimit);
+    assert!(
+        r.fingers[0].stop == FingerStop::JointLimit && r.fingers[1].stop == FingerStop::JointLimit
+    );
     assert_settled(&hand, &o, &r);
 }
 
@@ -236,7 +350,12 @@ fn pipeline_is_deterministic() {
     let hand = barrett_bh8_280();
     let o = obj(icosphere([0.0; 3], 0.04, 2));
     let g = grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.3]);
-    let p = Perturbation::new(ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap(), 0.003, -0.002, 0.1);
+    let p = Perturbation::new(
+        ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap(),
+        0.003,
+        -0.002,
+        0.1,
+    );
     let a = simulate(&hand, &o, &g, &p, &opts());
     let b = simulate(&hand, &o, &g, &p, &opts());
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
@@ -256,25 +375,63 @@ fn pipeline_bad_input_is_a_status() {
     g.pregrasp_pose.translation.vector.x = f64::NAN;
     bad(&g, &none);
     let mut g = grasp(from_above(0.1), [0.0; 4]);
-    g.pregrasp_pose.rotation = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(1.0, 0.1, 0.0, 0.0));
+    g.pregrasp_pose.rotation =
+        UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(1.0, 0.1, 0.0, 0.0));
     bad(&g, &none);
-    bad(&Grasp { pregrasp_dofs: vec![0.0; 3], ..grasp(from_above(0.1), [0.0; 4]) }, &none);
+    bad(
+        &Grasp {
+            pregrasp_dofs: vec![0.0; 3],
+            ..grasp(from_above(0.1), [0.0; 4])
+        },
+        &none,
+    );
     bad(&grasp(from_above(0.1), [0.0, 3.0, 0.0, 0.0]), &none);
     bad(&grasp(from_above(0.1), [0.0, f64::NAN, 0.0, 0.0]), &none);
     let mut g = grasp(from_above(0.1), [0.0; 4]);
-    g.planned_contacts.push(PlannedContact { point: Point3::origin(), link: Some(99) });
+    g.planned_contacts.push(PlannedContact {
+        point: Point3::origin(),
+        link: Some(99),
+    });
     bad(&g, &none);
-    bad(&grasp(from_above(0.1), [0.0; 4]), &Perturbation { dx_m: f64::NAN, ..none });
+    bad(
+        &grasp(from_above(0.1), [0.0; 4]),
+        &Perturbation {
+            dx_m: f64::NAN,
+            ..none
+        },
+    );
     assert!(Grasp::from_position_quaternion([0.0; 3], [1.0, 0.1, 0.0, 0.0], vec![0.0; 4]).is_err());
-    assert!(Grasp::from_position_quaternion([0.0, f64::INFINITY, 0.0], [1.0, 0.0, 0.0, 0.0], vec![0.0; 4]).is_err());
-    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &none, &SimOptions { threshold_m: -1.0, ..opts() });
+    assert!(Grasp::from_position_quaternion(
+        [0.0, f64::INFINITY, 0.0],
+        [1.0, 0.0, 0.0, 0.0],
+        vec![0.0; 4]
+    )
+    .is_err());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.1), [0.0; 4]),
+        &none,
+        &SimOptions {
+            threshold_m: -1.0,
+            ..opts()
+        },
+    );
     assert_eq!(r.status, SimStatus::InvalidInput);
 
     // A pre-grasp with the palm inside the object is not an error: phase 1b stops at the
     // first contact, short of it (the paper's stop).
     let r = simulate(&hand, &o, &grasp(from_above(0.0), [0.0; 4]), &none, &opts());
-    assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "{}", show(&r));
-    assert!(r.pregrasp_shortfall_m > 0.02 && r.approach_contact_link.is_some(), "{}", show(&r));
+    assert!(
+        matches!(r.status, SimStatus::Ok | SimStatus::NoContact),
+        "{}",
+        show(&r)
+    );
+    assert!(
+        r.pregrasp_shortfall_m > 0.02 && r.approach_contact_link.is_some(),
+        "{}",
+        show(&r)
+    );
     assert_settled(&hand, &o, &r);
 }
 
@@ -285,20 +442,33 @@ fn pipeline_phase2b_policy() {
     let o = obj(cuboid([0.0, 0.0, -0.06], [0.03, 0.03, 0.06]));
     let mut g = grasp(from_above(0.05), [0.0; 4]);
     for l in [3, 6, 8] {
-        g.planned_contacts.push(PlannedContact { point: Point3::new(0.0, 0.0, -0.05), link: Some(l) });
+        g.planned_contacts.push(PlannedContact {
+            point: Point3::new(0.0, 0.0, -0.05),
+            link: Some(l),
+        });
     }
     let r = simulate(&hand, &o, &g, &Perturbation::none(), &opts());
     assert!(!r.phase2b_ran, "{}", show(&r));
     assert!(r.contacts.iter().all(|c| c.link != 0));
-    g.planned_contacts.push(PlannedContact { point: Point3::new(0.0, 0.0, 0.0), link: Some(0) });
+    g.planned_contacts.push(PlannedContact {
+        point: Point3::new(0.0, 0.0, 0.0),
+        link: Some(0),
+    });
     let r = simulate(&hand, &o, &g, &Perturbation::none(), &opts());
-    assert!(r.phase2b_ran && r.contacts.iter().any(|c| c.link == 0), "{}", show(&r));
+    assert!(
+        r.phase2b_ran && r.contacts.iter().any(|c| c.link == 0),
+        "{}",
+        show(&r)
+    );
     let r = simulate(&hand, &o, &g, &Perturbation::none(), &never_2b());
     assert!(!r.phase2b_ran);
     // Unknown links, inferred from the planned final DOFs: a point at the palm centre is a palm contact.
     let g2 = Grasp {
         final_dofs: Some(vec![0.0, 1.0, 1.0, 1.0]),
-        planned_contacts: vec![PlannedContact { point: Point3::new(0.0, 0.0, 0.049), link: None }],
+        planned_contacts: vec![PlannedContact {
+            point: Point3::new(0.0, 0.0, 0.049),
+            link: None,
+        }],
         ..g
     };
     assert!(simulate(&hand, &o, &g2, &Perturbation::none(), &opts()).phase2b_ran);
@@ -308,7 +478,10 @@ fn pipeline_phase2b_policy() {
 #[test]
 fn pipeline_initial_posture() {
     let hand = barrett_bh8_280();
-    assert_eq!(approach::initial_posture(&hand, &[0.3, 0.0, 0.0, 0.0]).unwrap(), vec![0.3, 0.0, 0.0, 0.0]);
+    assert_eq!(
+        approach::initial_posture(&hand, &[0.3, 0.0, 0.0, 0.0]).unwrap(),
+        vec![0.3, 0.0, 0.0, 0.0]
+    );
     let pre = [0.0, 1.5, 1.5, 1.5];
     let init = approach::initial_posture(&hand, &pre).unwrap();
     assert_eq!(init[0], 0.0);
@@ -320,12 +493,17 @@ fn pipeline_initial_posture() {
     assert!(q < 1.5);
     let tip = |dofs: &[f64]| {
         let p = hand.link_poses(dofs).unwrap();
-        (p[3] * approach::fingertip_point(&hand, 0)).coords.xy().norm()
+        (p[3] * approach::fingertip_point(&hand, 0))
+            .coords
+            .xy()
+            .norm()
     };
     let knuckle_max = {
         let p = hand.link_poses(&pre).unwrap();
         let (v, _) = hand.link(2).unwrap().mesh();
-        v.iter().map(|x| (p[2] * x).coords.xy().norm()).fold(0.0, f64::max)
+        v.iter()
+            .map(|x| (p[2] * x).coords.xy().norm())
+            .fold(0.0, f64::max)
     };
     assert!(tip(&[0.0, q, q, q]) > 0.5 * knuckle_max);
     let init2 = approach::initial_posture(&hand, &[0.0, 2.5, 0.0, 0.0]).unwrap();
@@ -337,23 +515,45 @@ fn pipeline_initial_posture() {
 fn pipeline_support_plane() {
     let hand = barrett_bh8_280();
     let o = obj(cube([0.0; 3], 0.06));
-    let on = SimOptions { support_plane: true, ..opts() };
-    let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.0; 4]), &Perturbation::none(), &on);
+    let on = SimOptions {
+        support_plane: true,
+        ..opts()
+    };
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.1), [0.0; 4]),
+        &Perturbation::none(),
+        &on,
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     // Without the table the proximal links reach the cube's bottom edges (z = -30 mm); with it
     // they cannot go below the table top, also at z = -30 mm.
     let poses = hand.link_poses_from_joints(&r.joints).unwrap();
     for l in 1..hand.num_links() {
         let (v, _) = hand.link(l).unwrap().mesh();
-        let low = v.iter().map(|p| (r.palm_pose * poses[l] * p).z).fold(f64::INFINITY, f64::min);
-        assert!(low > -0.03 - 0.5 * MM, "link {l} below the table: {low}\n{}", show(&r));
+        let low = v
+            .iter()
+            .map(|p| (r.palm_pose * poses[l] * p).z)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            low > -0.03 - 0.5 * MM,
+            "link {l} below the table: {low}\n{}",
+            show(&r)
+        );
     }
     // Approaching sideways at table height: the backed-off hand is in the table.
     let side = Isometry3::from_parts(
         Translation3::new(0.1, 0.0, -0.04),
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -PI / 2.0),
     );
-    let r = simulate(&hand, &o, &grasp(side, [0.0; 4]), &Perturbation::none(), &on);
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(side, [0.0; 4]),
+        &Perturbation::none(),
+        &on,
+    );
     assert_eq!(r.status, SimStatus::InitialPoseInCollision, "{}", show(&r));
 }
 
@@ -364,7 +564,13 @@ fn pipeline_fast_contacts_match_reference() {
     use super::collision::{contacts, contacts_near_triangles};
     let hand = barrett_bh8_280();
     for o in [obj(icosphere([0.0; 3], 0.04, 3)), obj(cube([0.0; 3], 0.06))] {
-        let r = simulate(&hand, &o, &grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.1]), &Perturbation::none(), &opts());
+        let r = simulate(
+            &hand,
+            &o,
+            &grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.1]),
+            &Perturbation::none(),
+            &opts(),
+        );
         let poses = hand.link_poses_from_joints(&r.joints).unwrap();
         let id = Isometry3::identity();
         let mut n = 0;
@@ -374,14 +580,29 @@ fn pipeline_fast_contacts_match_reference() {
                 if part.collider().as_cylinder().is_some() {
                     continue; // collision::contacts has no cylinder support (the pipeline uses a proxy)
                 }
-                let reference = contacts(&o, &id, part.collider(), &pose, CONTACT_THRESHOLD_M).unwrap();
+                let reference =
+                    contacts(&o, &id, part.collider(), &pose, CONTACT_THRESHOLD_M).unwrap();
                 let mut tris = Vec::new();
-                super::scene::triangles_near(&o, part.collider().as_ref(), &pose, CONTACT_THRESHOLD_M, &mut tris);
+                super::scene::triangles_near(
+                    &o,
+                    part.collider().as_ref(),
+                    &pose,
+                    CONTACT_THRESHOLD_M,
+                    &mut tris,
+                );
                 let gap = super::scene::part_gap(&o, part.collider().as_ref(), &pose);
                 let fast = if gap > CONTACT_THRESHOLD_M {
                     vec![]
                 } else {
-                    contacts_near_triangles(&o, &id, part.collider(), &pose, CONTACT_THRESHOLD_M, &tris).unwrap()
+                    contacts_near_triangles(
+                        &o,
+                        &id,
+                        part.collider(),
+                        &pose,
+                        CONTACT_THRESHOLD_M,
+                        &tris,
+                    )
+                    .unwrap()
                 };
                 assert_eq!(fast, reference, "link {l}");
                 n += reference.len();
@@ -405,7 +626,9 @@ fn pipeline_random_grasps_sweep() {
     ];
     let mut seed = 12345u64;
     let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let mut counts = std::collections::BTreeMap::new();
@@ -414,15 +637,25 @@ fn pipeline_random_grasps_sweep() {
             let (u, v) = (rnd(), rnd());
             let (th, ph) = ((1.0 - 2.0 * u).acos(), 2.0 * PI * v);
             let dir = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
-            let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-dir).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
+            let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-dir)
+                .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI))
                 * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 2.0 * PI * rnd());
             let pose = Isometry3::from_parts(Translation3::from(dir * (0.08 + 0.05 * rnd())), rot);
             let dofs = [PI * rnd(), 1.2 * rnd(), 1.2 * rnd(), 1.2 * rnd()];
             let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
-            let p = Perturbation::new(frame, 0.02 * rnd() - 0.01, 0.02 * rnd() - 0.01, 0.7 * rnd() - 0.35);
+            let p = Perturbation::new(
+                frame,
+                0.02 * rnd() - 0.01,
+                0.02 * rnd() - 0.01,
+                0.7 * rnd() - 0.35,
+            );
             let r = simulate(&hand, o, &grasp(pose, dofs), &p, &opts());
             *counts.entry((oi, r.status.as_str())).or_insert(0) += 1;
-            assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "object {oi}: {}", show(&r));
+            assert!(
+                matches!(r.status, SimStatus::Ok | SimStatus::NoContact),
+                "object {oi}: {}",
+                show(&r)
+            );
             assert_settled(&hand, o, &r);
         }
     }
@@ -437,10 +670,24 @@ fn pipeline_parallel_matches_sequential() {
     let o = obj(icosphere([0.0; 3], 0.04, 2));
     let g = grasp(from_above(0.1), [0.2, 0.1, 0.1, 0.1]);
     let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
-    let ps: Vec<Perturbation> =
-        (0..12).map(|k| Perturbation::new(frame, 0.002 * (k % 4) as f64 - 0.003, 0.001 * k as f64 - 0.005, 0.05 * k as f64 - 0.3)).collect();
-    let seq: Vec<String> = ps.iter().map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts()))).collect();
-    let par: Vec<String> = ps.par_iter().map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts()))).collect();
+    let ps: Vec<Perturbation> = (0..12)
+        .map(|k| {
+            Perturbation::new(
+                frame,
+                0.002 * (k % 4) as f64 - 0.003,
+                0.001 * k as f64 - 0.005,
+                0.05 * k as f64 - 0.3,
+            )
+        })
+        .collect();
+    let seq: Vec<String> = ps
+        .iter()
+        .map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts())))
+        .collect();
+    let par: Vec<String> = ps
+        .par_iter()
+        .map(|p| format!("{:?}", simulate(&hand, &o, &g, p, &opts())))
+        .collect();
     assert_eq!(seq, par);
 }
 
@@ -452,7 +699,13 @@ fn pipeline_open_mesh() {
     t.drain(0..2); // the -z face
     let o = GraspObject::new(v, t).unwrap();
     assert!(!o.is_watertight());
-    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.05), [0.0; 4]),
+        &Perturbation::none(),
+        &opts(),
+    );
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
     assert!(r.force_closure, "{}", show(&r));
     assert_settled(&hand, &o, &r);
@@ -485,7 +738,9 @@ fn hull_gap_bounds_the_mesh_gap() {
     ];
     let mut seed = 99u64;
     let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let id = Isometry3::identity();
@@ -498,13 +753,21 @@ fn hull_gap_bounds_the_mesh_gap() {
                 let slot = std::cell::Cell::new(super::scene::HullHint::default());
                 let mut pose = Isometry3::from_parts(
                     Translation3::new(0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05),
-                    UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0),
+                    UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    ),
                 );
                 // A random walk of small moves: the warm start carries over between them.
                 for _ in 0..40 {
                     let step = Isometry3::from_parts(
-                        Translation3::new(0.004 * rnd() - 0.002, 0.004 * rnd() - 0.002, 0.004 * rnd() - 0.002),
-                        UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.1),
+                        Translation3::new(
+                            0.004 * rnd() - 0.002,
+                            0.004 * rnd() - 0.002,
+                            0.004 * rnd() - 0.002,
+                        ),
+                        UnitQuaternion::from_scaled_axis(
+                            Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.1,
+                        ),
                     );
                     pose = step * pose;
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
@@ -512,14 +775,29 @@ fn hull_gap_bounds_the_mesh_gap() {
                     let h = hg.lower;
                     // Where it is offered, the hull's upper bound is the gap to the walk's accuracy.
                     if let Some((u, _)) = super::scene::hull_upper(o, &hg) {
-                        assert!(u >= d - 1e-12 && u <= d + super::scene::GAP_EPS_M + 1e-12, "object {oi} link {l}: upper {u}, gap {d}");
+                        assert!(
+                            u >= d - 1e-12 && u <= d + super::scene::GAP_EPS_M + 1e-12,
+                            "object {oi} link {l}: upper {u}, gap {d}"
+                        );
                         uppers += 1;
                     }
-                    let cold = super::scene::hull_gap(o, shape, &pose, &std::cell::Cell::new(Default::default())).lower;
+                    let cold = super::scene::hull_gap(
+                        o,
+                        shape,
+                        &pose,
+                        &std::cell::Cell::new(Default::default()),
+                    )
+                    .lower;
                     for b in [h, cold] {
-                        assert!(b <= d + 1e-12, "object {oi} link {l}: hull bound {b} above the gap {d}");
+                        assert!(
+                            b <= d + 1e-12,
+                            "object {oi} link {l}: hull bound {b} above the gap {d}"
+                        );
                         if *convex && d > 0.0 {
-                            assert!(b >= d - (1e-2 * d + 1e-6) - 1e-8, "object {oi} link {l}: hull bound {b}, gap {d}");
+                            assert!(
+                                b >= d - (1e-2 * d + 1e-6) - 1e-8,
+                                "object {oi} link {l}: hull bound {b}, gap {d}"
+                            );
                         }
                     }
                     n += 1;
@@ -528,25 +806,50 @@ fn hull_gap_bounds_the_mesh_gap() {
             }
         }
     }
-    assert!(n > 1000 && near > 50 && uppers > 20, "{n} poses, {near} near, {uppers} upper bounds");
+    assert!(
+        n > 1000 && near > 50 && uppers > 20,
+        "{n} poses, {near} near, {uppers} upper bounds"
+    );
 }
 
 /// A flat mesh (an open square): its hull is a flat polygon, still a sound bound; simulated
 /// without failure.
 #[test]
 fn flat_mesh_hull_bound() {
-    let v = vec![[-0.03, -0.03, 0.0], [0.03, -0.03, 0.0], [0.03, 0.03, 0.0], [-0.03, 0.03, 0.0]];
+    let v = vec![
+        [-0.03, -0.03, 0.0],
+        [0.03, -0.03, 0.0],
+        [0.03, 0.03, 0.0],
+        [-0.03, 0.03, 0.0],
+    ];
     let o = GraspObject::new(v, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
     let hand = barrett_bh8_280();
     for z in [0.02, 0.005, -0.01] {
         let part = &hand.link(0).unwrap().parts()[0];
         let pose = Isometry3::translation(0.01, 0.0, z);
-        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default()).lower;
-        let d = parry3d_f64::query::distance(&Isometry3::identity(), o.mesh(), &pose, part.collider().as_ref()).unwrap();
+        let h =
+            super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default()).lower;
+        let d = parry3d_f64::query::distance(
+            &Isometry3::identity(),
+            o.mesh(),
+            &pose,
+            part.collider().as_ref(),
+        )
+        .unwrap();
         assert!(h <= d + 1e-12, "z {z}: hull bound {h}, gap {d}");
     }
-    let r = simulate(&hand, &o, &grasp(from_above(0.05), [0.0; 4]), &Perturbation::none(), &opts());
-    assert!(!matches!(r.status, SimStatus::CollisionFailed), "{}", show(&r));
+    let r = simulate(
+        &hand,
+        &o,
+        &grasp(from_above(0.05), [0.0; 4]),
+        &Perturbation::none(),
+        &opts(),
+    );
+    assert!(
+        !matches!(r.status, SimStatus::CollisionFailed),
+        "{}",
+        show(&r)
+    );
 }
 
 /// Grasps from above over the slot of a non-convex object: the casts leave the hull bound
@@ -557,10 +860,19 @@ fn pipeline_non_convex_object_settles() {
     let o = two_cubes();
     let frame = ErrorFrame::new(Vector3::z(), Point3::origin()).unwrap();
     for k in 0..8 {
-        let p = Perturbation::new(frame, 0.003 * (k % 3) as f64 - 0.003, 0.002 * (k % 4) as f64 - 0.003, 0.1 * k as f64 - 0.35);
+        let p = Perturbation::new(
+            frame,
+            0.003 * (k % 3) as f64 - 0.003,
+            0.002 * (k % 4) as f64 - 0.003,
+            0.1 * k as f64 - 0.35,
+        );
         for dofs in [[0.0, 0.2, 0.2, 0.2], [PI / 2.0, 0.3, 0.3, 0.3]] {
             let r = simulate(&hand, &o, &grasp(from_above(0.08), dofs), &p, &opts());
-            assert!(matches!(r.status, SimStatus::Ok | SimStatus::NoContact), "{}", show(&r));
+            assert!(
+                matches!(r.status, SimStatus::Ok | SimStatus::NoContact),
+                "{}",
+                show(&r)
+            );
             assert_settled(&hand, &o, &r);
         }
     }
@@ -572,7 +884,12 @@ fn pipeline_non_convex_object_settles() {
 fn gripper() -> crate::hand::HandModel {
     use crate::hand::{Chain, Dh, Dof, HandModel, Joint, JointKind, Link, LinkShape};
     let bx = |c: [f64; 3], h: [f64; 3]| {
-        (Isometry3::translation(c[0], c[1], c[2]), LinkShape::Box { half_extents: Vector3::new(h[0], h[1], h[2]) })
+        (
+            Isometry3::translation(c[0], c[1], c[2]),
+            LinkShape::Box {
+                half_extents: Vector3::new(h[0], h[1], h[2]),
+            },
+        )
     };
     let palm = Link::new("palm", vec![bx([0.0, 0.0, 0.0292], [0.025, 0.1, 0.0292])]).unwrap();
     // DH frame z along the slide: the chain base turns palm +y (or -y) onto z.
@@ -585,7 +902,12 @@ fn gripper() -> crate::hand::HandModel {
         ),
         joints: vec![Joint {
             kind: JointKind::Prismatic,
-            dh: Dh { d: 0.0, a: 0.0, alpha: 0.0, theta_offset: 0.0 },
+            dh: Dh {
+                d: 0.0,
+                a: 0.0,
+                alpha: 0.0,
+                theta_offset: 0.0,
+            },
             dof: 0,
             ratio: -1.0,
             limits: (0.0, 0.04),
@@ -594,8 +916,21 @@ fn gripper() -> crate::hand::HandModel {
         // link frame: z = the slide (palm +-y), -y = palm z
         links: vec![Link::new(name, vec![bx([0.0, -0.027, 0.006], [0.01, 0.027, 0.006])]).unwrap()],
     };
-    let dof = Dof { name: "opening".into(), min: -0.04, max: 0.0, closes: true };
-    HandModel::new("jaw", palm, vec![finger("f1", 1.0), finger("f2", -1.0)], vec![dof], Vector3::z(), 0.5).unwrap()
+    let dof = Dof {
+        name: "opening".into(),
+        min: -0.04,
+        max: 0.0,
+        closes: true,
+    };
+    HandModel::new(
+        "jaw",
+        palm,
+        vec![finger("f1", 1.0), finger("f2", -1.0)],
+        vec![dof],
+        Vector3::z(),
+        0.5,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -605,27 +940,65 @@ fn pipeline_gripper_closes_on_box_with_exact_stops() {
     let q = 0.013;
     let poses = h.link_poses(&[-q]).unwrap();
     let inner = poses[1] * Point3::new(0.0, -0.027, 0.0);
-    assert!((inner - Point3::new(0.0, q, 0.0584 + 0.027)).norm() < 1e-12, "{inner:?}");
+    assert!(
+        (inner - Point3::new(0.0, q, 0.0584 + 0.027)).norm() < 1e-12,
+        "{inner:?}"
+    );
     let o = obj(cuboid([0.0; 3], [0.015, 0.02, 0.03]));
-    let g = Grasp { pregrasp_pose: from_above(0.1004), pregrasp_dofs: vec![-0.04], final_dofs: None, planned_contacts: vec![] };
+    let g = Grasp {
+        pregrasp_pose: from_above(0.1004),
+        pregrasp_dofs: vec![-0.04],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
     let r = simulate(&h, &o, &g, &Perturbation::none(), &never_2b());
     assert_eq!(r.status, SimStatus::Ok, "{}", show(&r));
-    assert!(r.fingers.iter().all(|f| f.stop == close::FingerStop::ContactDistal), "{}", show(&r));
+    assert!(
+        r.fingers
+            .iter()
+            .all(|f| f.stop == close::FingerStop::ContactDistal),
+        "{}",
+        show(&r)
+    );
     // Each jaw stops in the gap window off its face (y = +-20 mm), on both sides.
     let t = crate::defaults::CONTACT_THRESHOLD_M;
     for &j in &r.joints {
-        assert!(j >= 0.02 + t / 4.0 - 1e-9 && j <= 0.02 + t / 2.0 + 1e-9, "{}", show(&r));
+        assert!(
+            j >= 0.02 + t / 4.0 - 1e-9 && j <= 0.02 + t / 2.0 + 1e-9,
+            "{}",
+            show(&r)
+        );
     }
     assert_eq!(r.initial_dofs, vec![-0.04]); // phase 1a: the jaws open fully
     for c in &r.contacts {
-        assert!((c.point.y.abs() - 0.02).abs() < 1e-9 && (c.gap_m - (r.joints[c.link - 1] - 0.02)).abs() < 1e-9);
-        assert!((c.normal.y + c.point.y.signum()).abs() < 1e-9, "{}", show(&r));
+        assert!(
+            (c.point.y.abs() - 0.02).abs() < 1e-9
+                && (c.gap_m - (r.joints[c.link - 1] - 0.02)).abs() < 1e-9
+        );
+        assert!(
+            (c.normal.y + c.point.y.signum()).abs() < 1e-9,
+            "{}",
+            show(&r)
+        );
     }
-    assert!(r.force_closure && r.max_penetration_m.unwrap() == 0.0, "{}", show(&r));
+    assert!(
+        r.force_closure && r.max_penetration_m.unwrap() == 0.0,
+        "{}",
+        show(&r)
+    );
     // Nothing between the jaws: they close exactly onto their limit.
-    let g = Grasp { pregrasp_pose: Translation3::new(0.5, 0.0, 0.0) * from_above(0.1004), ..g };
+    let g = Grasp {
+        pregrasp_pose: Translation3::new(0.5, 0.0, 0.0) * from_above(0.1004),
+        ..g
+    };
     let r = simulate(&h, &o, &g, &Perturbation::none(), &never_2b());
     assert_eq!(r.status, SimStatus::NoContact, "{}", show(&r));
-    assert_eq!((r.joints.clone(), r.dofs.clone()), (vec![0.0, 0.0], vec![0.0]));
-    assert!(r.fingers.iter().all(|f| f.stop == close::FingerStop::JointLimit));
+    assert_eq!(
+        (r.joints.clone(), r.dofs.clone()),
+        (vec![0.0, 0.0], vec![0.0])
+    );
+    assert!(r
+        .fingers
+        .iter()
+        .all(|f| f.stop == close::FingerStop::JointLimit));
 }

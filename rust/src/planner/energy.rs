@@ -112,7 +112,12 @@ pub fn potential_factor(distance_mm: f64, cos_theta: f64) -> f64 {
 
 /// Does any link part interpenetrate the object (overlapping triangles, a part inside the
 /// closed mesh, or the mesh inside a part)? `poses` are palm-frame link poses.
-pub fn hand_collides(hand: &HandModel, obj: &GraspObject, palm: &Isometry3<f64>, poses: &[Isometry3<f64>]) -> bool {
+pub fn hand_collides(
+    hand: &HandModel,
+    obj: &GraspObject,
+    palm: &Isometry3<f64>,
+    poses: &[Isometry3<f64>],
+) -> bool {
     let aabb = obj.mesh().local_aabb();
     let id = Isometry3::identity();
     let probe = obj.vertices().first().copied();
@@ -137,7 +142,12 @@ pub fn hand_collides(hand: &HandModel, obj: &GraspObject, palm: &Isometry3<f64>,
 }
 
 /// The virtual-contact terms at palm pose `palm` with palm-frame link poses `poses`.
-pub fn contact_terms(hand: &HandModel, obj: &GraspObject, palm: &Isometry3<f64>, poses: &[Isometry3<f64>]) -> Vec<ContactTerm> {
+pub fn contact_terms(
+    hand: &HandModel,
+    obj: &GraspObject,
+    palm: &Isometry3<f64>,
+    poses: &[Isometry3<f64>],
+) -> Vec<ContactTerm> {
     let id = Isometry3::identity();
     hand.virtual_contacts()
         .iter()
@@ -148,9 +158,20 @@ pub fn contact_terms(hand: &HandModel, obj: &GraspObject, palm: &Isometry3<f64>,
             let d = obj.mesh().project_point(&id, &point, false).point - point;
             let dist = d.norm();
             // Eigen's normalized() leaves a zero vector zero: cos_theta 0 at distance 0.
-            let cos_theta = if dist > 0.0 { normal.dot(&(d / dist)) } else { 0.0 };
+            let cos_theta = if dist > 0.0 {
+                normal.dot(&(d / dist))
+            } else {
+                0.0
+            };
             let distance_mm = dist * 1e3;
-            ContactTerm { point, normal, distance_mm, cos_theta, factor: potential_factor(distance_mm, cos_theta), mu: vc.mu }
+            ContactTerm {
+                point,
+                normal,
+                distance_mm,
+                cos_theta,
+                factor: potential_factor(distance_mm, cos_theta),
+                mu: vc.mu,
+            }
         })
         .collect()
 }
@@ -160,7 +181,10 @@ pub fn contact_energy(terms: &[ContactTerm]) -> f64 {
     if terms.is_empty() {
         return 0.0;
     }
-    let total: f64 = terms.iter().map(|t| t.distance_mm.abs() + (1.0 - t.cos_theta) * ALIGNMENT_WEIGHT_MM).sum();
+    let total: f64 = terms
+        .iter()
+        .map(|t| t.distance_mm.abs() + (1.0 - t.cos_theta) * ALIGNMENT_WEIGHT_MM)
+        .sum();
     total / terms.len() as f64
 }
 
@@ -211,7 +235,11 @@ pub fn force_epsilon_3d(points: &[Point3<f64>]) -> f64 {
     let mut volume = 0.0;
     let mut eps = f64::INFINITY;
     for t in &tris {
-        let (a, b, cc) = (v[t[0] as usize].coords, v[t[1] as usize].coords, v[t[2] as usize].coords);
+        let (a, b, cc) = (
+            v[t[0] as usize].coords,
+            v[t[1] as usize].coords,
+            v[t[2] as usize].coords,
+        );
         let n = (b - a).cross(&(cc - a));
         let area2 = n.norm();
         if area2 <= 1e-300 {
@@ -250,13 +278,24 @@ pub fn analyze(
     table: Option<&SupportPlane>,
 ) -> Option<EnergyTerms> {
     let poses = hand.link_poses(dofs).ok()?;
-    if table.is_some_and(|t| t.hand_penetrates(hand, palm, &poses)) || hand_collides(hand, obj, palm, &poses) {
+    if table.is_some_and(|t| t.hand_penetrates(hand, palm, &poses))
+        || hand_collides(hand, obj, palm, &poses)
+    {
         return None;
     }
     let contacts = contact_terms(hand, obj, palm, &poses);
     let marked = contacts.iter().filter(|t| t.factor > MARK_FACTOR).count();
-    let potential_quality = if marked >= MIN_MARKED_CONTACTS { force_epsilon_3d(&scaled_forces(&contacts)) } else { -1.0 };
-    Some(EnergyTerms { contact_energy: contact_energy(&contacts), contacts, marked, potential_quality })
+    let potential_quality = if marked >= MIN_MARKED_CONTACTS {
+        force_epsilon_3d(&scaled_forces(&contacts))
+    } else {
+        -1.0
+    };
+    Some(EnergyTerms {
+        contact_energy: contact_energy(&contacts),
+        contacts,
+        marked,
+        potential_quality,
+    })
 }
 
 #[cfg(test)]
@@ -274,16 +313,41 @@ mod tests {
 
     #[test]
     fn planner_force_epsilon_3d_octahedron_and_cases() {
-        let e = |v: &[[f64; 3]]| force_epsilon_3d(&v.iter().map(|p| Point3::from(*p)).collect::<Vec<_>>());
-        let oct = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+        let e = |v: &[[f64; 3]]| {
+            force_epsilon_3d(&v.iter().map(|p| Point3::from(*p)).collect::<Vec<_>>())
+        };
+        let oct = [
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
         assert!((e(&oct) - 1.0 / 3f64.sqrt()).abs() < 1e-12);
         // Shifted off the origin: not force closure.
         let shifted: Vec<[f64; 3]> = oct.iter().map(|p| [p[0] + 2.0, p[1], p[2]]).collect();
         assert_eq!(e(&shifted), -1.0);
         // The origin as a vertex: on the boundary.
-        assert_eq!(e(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), 0.0);
+        assert_eq!(
+            e(&[
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0]
+            ]),
+            0.0
+        );
         // Flat: -1.
-        assert_eq!(e(&[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]), -1.0);
+        assert_eq!(
+            e(&[
+                [1.0, 0.0, 0.0],
+                [-1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, -1.0, 0.0]
+            ]),
+            -1.0
+        );
         // Points inside do not change it.
         let mut more = oct.to_vec();
         more.extend([[0.1, 0.2, 0.0], [0.0, 0.0, 0.0], [-0.3, 0.1, 0.2]]);
@@ -304,15 +368,26 @@ mod tests {
         // (10 + 50 (1 - 1) + 30 + 50 (1 - 0.5)) / 2 = 32.5
         let terms = [t(10.0, 1.0), t(30.0, 0.5)];
         assert!((contact_energy(&terms) - 32.5).abs() < 1e-12);
-        let et = EnergyTerms { contacts: terms.to_vec(), contact_energy: 32.5, marked: 1, potential_quality: -1.0 };
+        let et = EnergyTerms {
+            contacts: terms.to_vec(),
+            contact_energy: 32.5,
+            marked: 1,
+            potential_quality: -1.0,
+        };
         assert_eq!(et.energy(EnergyType::Contact), 32.5);
         assert_eq!(et.energy(EnergyType::PotentialQuality), 1.0);
         assert_eq!(et.energy(EnergyType::GuidedPotentialQuality), 32.5);
-        let fc = EnergyTerms { potential_quality: 0.3, ..et };
+        let fc = EnergyTerms {
+            potential_quality: 0.3,
+            ..et
+        };
         assert_eq!(fc.energy(EnergyType::GuidedPotentialQuality), -0.3);
         // Two opposed contacts and a third: the scaled forces are the cone edges times the factor.
         let f = scaled_forces(&[t(0.0, 1.0)]);
         assert_eq!(f.len(), FORCE_CONE_EDGES);
-        assert!(f.iter().all(|p| (p.z - 2.0).abs() < 1e-12 && ((p.x * p.x + p.y * p.y).sqrt() - 0.4).abs() < 1e-12));
+        assert!(f
+            .iter()
+            .all(|p| (p.z - 2.0).abs() < 1e-12
+                && ((p.x * p.x + p.y * p.y).sqrt() - 0.4).abs() < 1e-12));
     }
 }

@@ -28,7 +28,9 @@ use rayon::prelude::*;
 
 use crate::hand::HandModel;
 use crate::object::GraspObject;
-use crate::pipeline::{simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SupportPlane};
+use crate::pipeline::{
+    simulate, ErrorFrame, Grasp, Perturbation, SimOptions, SimResult, SupportPlane,
+};
 pub use energy::EnergyType;
 use search::{approach_frame, SearchState};
 pub use sim_ann::AnnealParams;
@@ -121,15 +123,27 @@ pub enum PlanError {
 /// The table of a planning call, checked.
 fn table_of(obj: &GraspObject, opts: &PlannerOptions) -> Result<Option<SupportPlane>, PlanError> {
     opts.support_up
-        .map(|u| SupportPlane::under(obj, &u).ok_or_else(|| PlanError::BadOptions(format!("support_up must be a non-zero finite vector, got {u:?}"))))
+        .map(|u| {
+            SupportPlane::under(obj, &u).ok_or_else(|| {
+                PlanError::BadOptions(format!(
+                    "support_up must be a non-zero finite vector, got {u:?}"
+                ))
+            })
+        })
         .transpose()
 }
 
 impl std::fmt::Display for PlanError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            PlanError::NoEigengrasps => write!(f, "the hand has no eigengrasps (the Eigengrasp planner searches their amplitudes)"),
-            PlanError::NoVirtualContacts => write!(f, "the hand has no virtual contacts (the planner's energies are measured at them)"),
+            PlanError::NoEigengrasps => write!(
+                f,
+                "the hand has no eigengrasps (the Eigengrasp planner searches their amplitudes)"
+            ),
+            PlanError::NoVirtualContacts => write!(
+                f,
+                "the hand has no virtual contacts (the planner's energies are measured at them)"
+            ),
             PlanError::BadOptions(m) => write!(f, "planner options: {m}"),
         }
     }
@@ -155,7 +169,12 @@ fn add_unique(list: &mut Vec<SearchState>, s: SearchState, max_radius_m: f64) ->
 
 /// One annealing run (GraspIt!'s `SimAnnPlanner` main loop) with its own seed: its best list
 /// (lowest energy first) and counters.
-pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: u64) -> Result<(Vec<SearchState>, PlanStats), PlanError> {
+pub fn anneal(
+    hand: &HandModel,
+    obj: &GraspObject,
+    opts: &PlannerOptions,
+    seed: u64,
+) -> Result<(Vec<SearchState>, PlanStats), PlanError> {
     let mut current = SearchState::initial(hand).ok_or(PlanError::NoEigengrasps)?;
     let table = table_of(obj, opts)?;
     if hand.virtual_contacts().is_empty() {
@@ -167,7 +186,10 @@ pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: 
     let mut k = opts.anneal.k0;
     let mut best: Vec<SearchState> = Vec::new();
     let mut stats = PlanStats::default();
-    let budget = opts.max_steps.saturating_sub(opts.anneal.k0).saturating_mul(opts.max_loops_per_step.max(1));
+    let budget = opts
+        .max_steps
+        .saturating_sub(opts.anneal.k0)
+        .saturating_mul(opts.max_loops_per_step.max(1));
     let mut loops = 0;
     while k < opts.max_steps && loops < budget {
         loops += 1;
@@ -187,7 +209,11 @@ pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: 
             StepResult::Jump => {
                 stats.steps += 1;
                 stats.jumps += 1;
-                let worst = if best.len() < BEST_LIST_SIZE { LIST_ENTRY_ENERGY } else { best[best.len() - 1].energy };
+                let worst = if best.len() < BEST_LIST_SIZE {
+                    LIST_ENTRY_ENERGY
+                } else {
+                    best[best.len() - 1].energy
+                };
                 if current.energy < worst && add_unique(&mut best, current.clone(), radius) {
                     best.sort_by(|a, b| a.energy.total_cmp(&b.energy));
                     best.truncate(BEST_LIST_SIZE);
@@ -200,12 +226,19 @@ pub fn anneal(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions, seed: 
 
 /// The seed of run `r` of a planning call.
 fn run_seed(seed: u64, r: usize) -> u64 {
-    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (r as u64).wrapping_mul(0xD1B5_4A32_D192_ED03).wrapping_add(1)
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (r as u64)
+            .wrapping_mul(0xD1B5_4A32_D192_ED03)
+            .wrapping_add(1)
 }
 
 /// Plans pre-grasps: `opts.runs` independent annealing runs in parallel (rayon), their best
 /// lists concatenated in run order, lowest energy first within a run.
-pub fn plan(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions) -> Result<(Vec<Solution>, PlanStats), PlanError> {
+pub fn plan(
+    hand: &HandModel,
+    obj: &GraspObject,
+    opts: &PlannerOptions,
+) -> Result<(Vec<Solution>, PlanStats), PlanError> {
     if opts.runs == 0 || opts.max_steps <= opts.anneal.k0 {
         return Err(PlanError::BadOptions(format!(
             "need runs >= 1 and max_steps > the schedule's first step {} (got runs {}, max_steps {})",
@@ -214,15 +247,27 @@ pub fn plan(hand: &HandModel, obj: &GraspObject, opts: &PlannerOptions) -> Resul
     }
     table_of(obj, opts)?;
     let approach = approach_frame(hand);
-    let runs: Vec<_> = (0..opts.runs).into_par_iter().map(|r| anneal(hand, obj, opts, run_seed(opts.seed, r))).collect();
+    let runs: Vec<_> = (0..opts.runs)
+        .into_par_iter()
+        .map(|r| anneal(hand, obj, opts, run_seed(opts.seed, r)))
+        .collect();
     let mut out = Vec::new();
     let mut stats = PlanStats::default();
     for (r, res) in runs.into_iter().enumerate() {
         let (best, s) = res?;
         stats += s;
         for st in best {
-            let dofs = hand.eigengrasp_dofs(&st.amplitudes()).expect("eigengrasps checked");
-            out.push(Solution { palm_pose: st.palm_pose(&approach), dofs, energy: st.energy, step: st.step, run: r, state: st });
+            let dofs = hand
+                .eigengrasp_dofs(&st.amplitudes())
+                .expect("eigengrasps checked");
+            out.push(Solution {
+                palm_pose: st.palm_pose(&approach),
+                dofs,
+                energy: st.energy,
+                step: st.step,
+                run: r,
+                state: st,
+            });
         }
     }
     Ok((out, stats))
@@ -238,7 +283,11 @@ pub fn final_grasps(
     sim: &SimOptions,
     support_up: Option<Vector3<f64>>,
 ) -> Vec<SimResult> {
-    let opts = SimOptions { from_pregrasp: true, support_plane: sim.support_plane || support_up.is_some(), ..*sim };
+    let opts = SimOptions {
+        from_pregrasp: true,
+        support_plane: sim.support_plane || support_up.is_some(),
+        ..*sim
+    };
     let mut pert = Perturbation::none();
     if let Some(f) = support_up.and_then(|u| ErrorFrame::new(u, Point3::origin()).ok()) {
         pert.frame = f;
@@ -246,7 +295,12 @@ pub fn final_grasps(
     solutions
         .par_iter()
         .map(|s| {
-            let g = Grasp { pregrasp_pose: s.palm_pose, pregrasp_dofs: s.dofs.clone(), final_dofs: None, planned_contacts: vec![] };
+            let g = Grasp {
+                pregrasp_pose: s.palm_pose,
+                pregrasp_dofs: s.dofs.clone(),
+                final_dofs: None,
+                planned_contacts: vec![],
+            };
             simulate(hand, obj, &g, &pert, &opts)
         })
         .collect()

@@ -26,7 +26,13 @@ pub struct SearchVariable {
 
 impl SearchVariable {
     const fn new(min: f64, max: f64, value: f64, max_jump: f64, circular: bool) -> Self {
-        SearchVariable { min, max, value, max_jump, circular }
+        SearchVariable {
+            min,
+            max,
+            value,
+            max_jump,
+            circular,
+        }
     }
 
     /// Width of the range.
@@ -58,7 +64,10 @@ pub fn position_variables() -> [SearchVariable; POSITION_VARIABLES] {
 /// GraspIt!'s eigengrasp posture variables: each amplitude over its limits, jump a quarter
 /// of the range, starting at the minimum.
 pub fn posture_variables(limits: &[(f64, f64)]) -> Vec<SearchVariable> {
-    limits.iter().map(|&(lo, hi)| SearchVariable::new(lo, hi, lo, (hi - lo) / 4.0, false)).collect()
+    limits
+        .iter()
+        .map(|&(lo, hi)| SearchVariable::new(lo, hi, lo, (hi - lo) / 4.0, false))
+        .collect()
 }
 
 /// The hand's approach frame in the palm frame, GraspIt!'s construction from the approach
@@ -66,11 +75,18 @@ pub fn posture_variables(limits: &[(f64, f64)]) -> Vec<SearchVariable> {
 /// (its y when the direction is within ~25 deg of x), y = z x x.
 pub fn approach_frame(hand: &HandModel) -> Isometry3<f64> {
     let z = hand.approach();
-    let x0 = if z.dot(&Vector3::x()).abs() > 0.9 { Vector3::y() } else { Vector3::x() };
+    let x0 = if z.dot(&Vector3::x()).abs() > 0.9 {
+        Vector3::y()
+    } else {
+        Vector3::x()
+    };
     let y = z.cross(&x0).normalize();
     let x = y.cross(&z);
     let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_rotation_matrix(&r))
+    Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
 }
 
 /// A search state: position and posture variables, and the energy found for it.
@@ -100,7 +116,11 @@ impl SearchState {
     pub fn approach_pose(&self) -> Isometry3<f64> {
         let v = |i: usize| self.position[i].value;
         let (theta, phi, alpha) = (v(3), v(4), v(5));
-        let axis = Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+        let axis = Vector3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
+        );
         let rot = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), alpha);
         Isometry3::from_parts(Translation3::new(v(0), v(1), v(2)), rot)
     }

@@ -26,8 +26,16 @@ pub struct AnnealParams {
 
 impl AnnealParams {
     /// GraspIt!'s `ANNEAL_DEFAULT` (`simAnnParams.cpp`), the planner dialog's schedule.
-    pub const DEFAULT: AnnealParams =
-        AnnealParams { yc: 7.0, hc: 7.0, ydims: 8.0, hdims: 8.0, nbr_adj: 1.0, err_adj: 1.0e-6, t0: 1.0e6, k0: 30_000 };
+    pub const DEFAULT: AnnealParams = AnnealParams {
+        yc: 7.0,
+        hc: 7.0,
+        ydims: 8.0,
+        hdims: 8.0,
+        nbr_adj: 1.0,
+        err_adj: 1.0e-6,
+        t0: 1.0e6,
+        k0: 30_000,
+    };
 
     /// `t0 exp(-c k^(1/d))`.
     pub fn cooling(&self, c: f64, k: u64, d: f64) -> f64 {
@@ -157,12 +165,18 @@ pub fn iterate(
             break;
         }
     }
-    let Some((mut n, e)) = found else { return StepResult::Fail };
+    let Some((mut n, e)) = found else {
+        return StepResult::Fail;
+    };
     n.energy = e;
     n.step = *k;
     let th = params.cooling(params.hc, *k, params.hdims);
     let (old, new) = (params.err_adj * current.energy, params.err_adj * e);
-    let p = if new < old { 1.0 } else { ((old - new) / th).exp() };
+    let p = if new < old {
+        1.0
+    } else {
+        ((old - new) / th).exp()
+    };
     let u = rng.unit();
     *k += 1;
     if p > u {
@@ -185,7 +199,9 @@ mod tests {
         assert!((t(30_000) / (1e6 * (-7.0 * 30_000f64.powf(0.125)).exp()) - 1.0).abs() < 1e-15);
         assert!(t(30_000) > 5e-6 && t(30_000) < 2e-5 && t(70_000) < 1e-6);
         let mut rng = Rng::new(1);
-        let ys: Vec<f64> = (0..10_000).map(|_| neighbour_step(t(30_000), &mut rng)).collect();
+        let ys: Vec<f64> = (0..10_000)
+            .map(|_| neighbour_step(t(30_000), &mut rng))
+            .collect();
         assert!(ys.iter().all(|y| y.abs() <= 1.0));
         // Heavy concentration near zero, both signs.
         let small = ys.iter().filter(|y| y.abs() < 0.01).count();
@@ -198,7 +214,13 @@ mod tests {
     #[test]
     fn planner_circular_variables_wrap() {
         let mut rng = Rng::new(3);
-        let mut v = SearchVariable { min: -1.0, max: 1.0, value: 0.99, max_jump: 1.0, circular: true };
+        let mut v = SearchVariable {
+            min: -1.0,
+            max: 1.0,
+            value: 0.99,
+            max_jump: 1.0,
+            circular: true,
+        };
         for _ in 0..1000 {
             neighbour_variable(&mut v, 0.5, &mut rng);
             assert!((-1.0..=1.0).contains(&v.value));

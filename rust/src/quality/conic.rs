@@ -52,7 +52,13 @@ pub struct ConicDistance {
 
 impl ConicDistance {
     fn failed(status: ConicStatus, iterations: u32) -> Self {
-        ConicDistance { distance: f64::NAN, lower_bound: f64::NAN, point: NAN_WRENCH, status, iterations }
+        ConicDistance {
+            distance: f64::NAN,
+            lower_bound: f64::NAN,
+            point: NAN_WRENCH,
+            status,
+            iterations,
+        }
     }
 }
 
@@ -126,7 +132,15 @@ struct Outcome {
 
 impl Socp {
     fn new(n: usize) -> Self {
-        Socp { n, q: vec![0.0; n], rows: vec![], cols: vec![], vals: vec![], b: vec![], cones: vec![] }
+        Socp {
+            n,
+            q: vec![0.0; n],
+            rows: vec![],
+            cols: vec![],
+            vals: vec![],
+            b: vec![],
+            cones: vec![],
+        }
     }
     /// Appends one row `sum_j a_j x_j + s = b`; the caller pushes the cone covering it.
     fn row(&mut self, entries: &[(usize, f64)], b: f64) {
@@ -145,7 +159,9 @@ impl Socp {
         let a = CscMatrix::new_from_triplets(m, self.n, self.rows, self.cols, self.vals);
         let p = CscMatrix::zeros((self.n, self.n));
         let mut solver = DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings())
-            .map_err(|e| QualityError::InvalidInput(format!("conic problem rejected by Clarabel: {e:?}")))?;
+            .map_err(|e| {
+                QualityError::InvalidInput(format!("conic problem rejected by Clarabel: {e:?}"))
+            })?;
         solver.solve();
         Ok(Outcome {
             x: solver.solution.x.clone(),
@@ -169,14 +185,18 @@ fn check_wrenches(w: &[Wrench], what: &str) -> Result<(), QualityError> {
         return Err(QualityError::InvalidInput(format!("{what}: no wrenches")));
     }
     if let Some(i) = w.iter().position(|x| x.iter().any(|v| !v.is_finite())) {
-        return Err(QualityError::InvalidInput(format!("{what}: wrench {i} has a non-finite component")));
+        return Err(QualityError::InvalidInput(format!(
+            "{what}: wrench {i} has a non-finite component"
+        )));
     }
     Ok(())
 }
 
 fn check_mu(mu: f64) -> Result<(), QualityError> {
     if !(mu.is_finite() && mu >= 0.0) {
-        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
+        return Err(QualityError::InvalidInput(format!(
+            "mu must be finite and >= 0, got {mu}"
+        )));
     }
     Ok(())
 }
@@ -227,7 +247,13 @@ pub fn min_norm_distance(w: &[Wrench]) -> Result<ConicDistance, QualityError> {
     }
     let lower = |u: &Wrench| w.iter().map(|wi| dot6(u, wi)).fold(f64::INFINITY, f64::min);
     let lower_bound = certified_lower(&out.z, &point, lower);
-    Ok(ConicDistance { distance: norm6(&point), lower_bound, point, status, iterations: out.iterations })
+    Ok(ConicDistance {
+        distance: norm6(&point),
+        lower_bound,
+        point,
+        status,
+        iterations: out.iterations,
+    })
 }
 
 /// The best of two lower bounds on the distance: `lower(u)` = min over the set of u.x, for u
@@ -281,7 +307,10 @@ fn polish_nearest_point(w: &[Wrench], lam: &[f64], upper: f64) -> Option<Wrench>
         let p = project_on_face(w, lam, &support)?;
         let d = norm6(&p);
         let u = p.map(|v| v / d);
-        let lower = w.iter().map(|wi| dot6(&u, wi)).fold(f64::INFINITY, f64::min);
+        let lower = w
+            .iter()
+            .map(|wi| dot6(&u, wi))
+            .fold(f64::INFINITY, f64::min);
         (d <= upper + 1e-12 * scale && d - lower <= 1e-12 * scale).then_some(p)
     })
 }
@@ -304,10 +333,20 @@ fn project_on_face(w: &[Wrench], lam: &[f64], support: &[usize]) -> Option<Wrenc
     // B = [c_i^T; 1] are independent (the c_i span the face), so the least-norm correction
     // is delta = B^T (B B^T)^-1 r with r = [c*; 1] - B lam_S: a tiny SPD solve.
     let r = basis.len() + 1;
-    let row = |j: usize, i: usize| if j < basis.len() { dot6(&basis[j], &sub6(&w[i], &base)) } else { 1.0 };
+    let row = |j: usize, i: usize| {
+        if j < basis.len() {
+            dot6(&basis[j], &sub6(&w[i], &base))
+        } else {
+            1.0
+        }
+    };
     let mut rhs = [0.0; 7];
     for j in 0..r {
-        let target = if j < basis.len() { -dot6(&basis[j], &base) } else { 1.0 };
+        let target = if j < basis.len() {
+            -dot6(&basis[j], &base)
+        } else {
+            1.0
+        };
         rhs[j] = target - support.iter().map(|&i| row(j, i) * lam[i]).sum::<f64>();
     }
     let mut m = [[0.0; 7]; 7];
@@ -402,30 +441,42 @@ pub fn ray_shoot(w: &[Wrench], d: &Wrench) -> Result<ConicRay, QualityError> {
 
 fn check_direction(d: &Wrench) -> Result<(), QualityError> {
     if d.iter().any(|v| !v.is_finite()) || norm6(d) == 0.0 {
-        return Err(QualityError::InvalidInput("ray direction must be finite and nonzero".into()));
+        return Err(QualityError::InvalidInput(
+            "ray direction must be finite and nonzero".into(),
+        ));
     }
     Ok(())
 }
 
 fn ray_outcome(out: Outcome, it: usize) -> ConicRay {
     match out.status {
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            ConicRay { t: None, status: ConicStatus::Solved, iterations: out.iterations }
-        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => ConicRay {
+            t: None,
+            status: ConicStatus::Solved,
+            iterations: out.iterations,
+        },
         s => {
             let status = conic_status(s);
             let t = match status {
                 ConicStatus::Failed(_) => None,
                 _ => Some(out.x[it]),
             };
-            ConicRay { t, status, iterations: out.iterations }
+            ConicRay {
+                t,
+                status,
+                iterations: out.iterations,
+            }
         }
     }
 }
 
 /// Contact maps of validated contacts, with the shared input checks of the exact-cone
 /// functions.
-fn exact_maps(contacts: &[Contact], mu: f64, scale: &TorqueScale) -> Result<Vec<[Wrench; 3]>, QualityError> {
+fn exact_maps(
+    contacts: &[Contact],
+    mu: f64,
+    scale: &TorqueScale,
+) -> Result<Vec<[Wrench; 3]>, QualityError> {
     check_mu(mu)?;
     if contacts.is_empty() {
         return Err(QualityError::InvalidInput("no contacts".into()));
@@ -511,7 +562,11 @@ fn feasible_forces(x: &[f64], m: usize, mu: f64) -> Vec<[f64; 3]> {
 /// that set (no linearisation; the 8-edge GWS is inscribed, so its distance is >= this).
 /// Errors: no contacts, non-finite input, mu < 0 or a bad `scale` give `InvalidInput`;
 /// a solver failure gives `ConicStatus::Failed` with NaN values.
-pub fn exact_cone_distance(contacts: &[Contact], mu: f64, scale: &TorqueScale) -> Result<ConicDistance, QualityError> {
+pub fn exact_cone_distance(
+    contacts: &[Contact],
+    mu: f64,
+    scale: &TorqueScale,
+) -> Result<ConicDistance, QualityError> {
     let maps = exact_maps(contacts, mu, scale)?;
     let m = maps.len();
     let it = 3 * m;
@@ -546,7 +601,13 @@ pub fn exact_cone_distance(contacts: &[Contact], mu: f64, scale: &TorqueScale) -
     // No polish here: iterating "nearest point of the discs' touching points" from the dual
     // direction is not a contraction (tried); the dual bound already certifies ~1e-8.
     let lower_bound = certified_lower(&out.z, &point, lower);
-    Ok(ConicDistance { distance: norm6(&point), lower_bound, point, status, iterations: out.iterations })
+    Ok(ConicDistance {
+        distance: norm6(&point),
+        lower_bound,
+        point,
+        status,
+        iterations: out.iterations,
+    })
 }
 
 /// Exact-cone ray shooting: the largest t with t d in the exact-cone GWS (an SOCP).
@@ -575,7 +636,11 @@ fn exact_cone_ray(maps: &[[Wrench; 3]], mu: f64, d: &Wrench) -> Result<ConicRay,
 /// See [`ConicFc`] for `margin`. Units and frames as [`exact_cone_distance`]; the same
 /// input errors; a failed solve gives `ConicStatus::Failed`. Costs up to 12 SOCPs (stops at
 /// the first non-positive ray, then one distance SOCP).
-pub fn exact_cone_force_closure(contacts: &[Contact], mu: f64, scale: &TorqueScale) -> Result<ConicFc, QualityError> {
+pub fn exact_cone_force_closure(
+    contacts: &[Contact],
+    mu: f64,
+    scale: &TorqueScale,
+) -> Result<ConicFc, QualityError> {
     let maps = exact_maps(contacts, mu, scale)?;
     let mut worst = ConicStatus::Solved;
     let mut r = f64::INFINITY;
@@ -585,7 +650,11 @@ pub fn exact_cone_force_closure(contacts: &[Contact], mu: f64, scale: &TorqueSca
         let ray = exact_cone_ray(&maps, mu, &d)?;
         match (&ray.status, ray.t) {
             (ConicStatus::Failed(_), _) => {
-                return Ok(ConicFc { force_closure: false, margin: f64::NAN, status: ray.status })
+                return Ok(ConicFc {
+                    force_closure: false,
+                    margin: f64::NAN,
+                    status: ray.status,
+                })
             }
             (s, Some(t)) if t > INTERIOR_TOL => {
                 if *s == ConicStatus::AlmostSolved {
@@ -598,14 +667,24 @@ pub fn exact_cone_force_closure(contacts: &[Contact], mu: f64, scale: &TorqueSca
                 let dist = exact_cone_distance(contacts, mu, scale)?;
                 let status = match (&dist.status, &ray.status) {
                     (ConicStatus::Failed(_), _) => dist.status.clone(),
-                    (ConicStatus::AlmostSolved, _) | (_, ConicStatus::AlmostSolved) => ConicStatus::AlmostSolved,
+                    (ConicStatus::AlmostSolved, _) | (_, ConicStatus::AlmostSolved) => {
+                        ConicStatus::AlmostSolved
+                    }
                     _ => worst,
                 };
-                return Ok(ConicFc { force_closure: false, margin: -dist.distance, status });
+                return Ok(ConicFc {
+                    force_closure: false,
+                    margin: -dist.distance,
+                    status,
+                });
             }
         }
     }
-    Ok(ConicFc { force_closure: true, margin: r, status: worst })
+    Ok(ConicFc {
+        force_closure: true,
+        margin: r,
+        status: worst,
+    })
 }
 
 #[cfg(test)]
@@ -616,13 +695,25 @@ mod tests {
 
     /// All 64 vertices of the box prod_k [lo_k, hi_k].
     fn box_vertices(lo: [f64; 6], hi: [f64; 6]) -> Vec<Wrench> {
-        (0..64u32).map(|m| std::array::from_fn(|k| if m >> k & 1 == 1 { hi[k] } else { lo[k] })).collect()
+        (0..64u32)
+            .map(|m| std::array::from_fn(|k| if m >> k & 1 == 1 { hi[k] } else { lo[k] }))
+            .collect()
     }
 
     fn assert_distance(d: &ConicDistance, truth: f64, bracket: f64) {
-        assert!(matches!(d.status, ConicStatus::Solved | ConicStatus::AlmostSolved), "{d:?}");
-        assert!((d.distance - truth).abs() < 1e-9, "distance {} truth {truth}", d.distance);
-        assert!(d.lower_bound <= truth + 1e-12 && d.distance - d.lower_bound < bracket, "{d:?}");
+        assert!(
+            matches!(d.status, ConicStatus::Solved | ConicStatus::AlmostSolved),
+            "{d:?}"
+        );
+        assert!(
+            (d.distance - truth).abs() < 1e-9,
+            "distance {} truth {truth}",
+            d.distance
+        );
+        assert!(
+            d.lower_bound <= truth + 1e-12 && d.distance - d.lower_bound < bracket,
+            "{d:?}"
+        );
     }
 
     #[test]
@@ -632,7 +723,10 @@ mod tests {
         (lo[0], hi[0]) = (1.0, 2.0);
         let d = min_norm_distance(&box_vertices(lo, hi)).unwrap();
         assert_distance(&d, 1.0, 1e-12);
-        assert!((d.point[0] - 1.0).abs() < 1e-12 && d.point[1..].iter().all(|v| v.abs() < 1e-12), "{d:?}");
+        assert!(
+            (d.point[0] - 1.0).abs() < 1e-12 && d.point[1..].iter().all(|v| v.abs() < 1e-12),
+            "{d:?}"
+        );
         // 4-face: x0, x1 in [1, 2]: nearest (1, 1, 0, 0, 0, 0), distance sqrt 2.
         (lo[1], hi[1]) = (1.0, 2.0);
         let d = min_norm_distance(&box_vertices(lo, hi)).unwrap();
@@ -656,7 +750,9 @@ mod tests {
     #[test]
     fn simplex_facet_distance() {
         // conv{e_1..e_6}: nearest point (1/6, ..., 1/6), distance 1/sqrt 6.
-        let w: Vec<Wrench> = (0..6).map(|k| std::array::from_fn(|j| if j == k { 1.0 } else { 0.0 })).collect();
+        let w: Vec<Wrench> = (0..6)
+            .map(|k| std::array::from_fn(|j| if j == k { 1.0 } else { 0.0 }))
+            .collect();
         let d = min_norm_distance(&w).unwrap();
         assert_distance(&d, 1.0 / 6f64.sqrt(), 1e-12);
         assert!(d.point.iter().all(|v| (v - 1.0 / 6.0).abs() < 1e-12));
@@ -675,15 +771,24 @@ mod tests {
     #[test]
     fn ray_shoot_box() {
         let w = box_vertices([-1.0; 6], [2.0; 6]);
-        let t = ray_shoot(&w, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap().t.unwrap();
+        let t = ray_shoot(&w, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .unwrap()
+            .t
+            .unwrap();
         assert!((t - 2.0).abs() < 1e-8);
-        let t = ray_shoot(&w, &[-1.0, -1.0, 0.0, 0.0, 0.0, 0.0]).unwrap().t.unwrap();
+        let t = ray_shoot(&w, &[-1.0, -1.0, 0.0, 0.0, 0.0, 0.0])
+            .unwrap()
+            .t
+            .unwrap();
         assert!((t - 1.0).abs() < 1e-8);
         // Box beyond x0 = 1: the line along e_2 misses it; along -e_1 the best t is -1.
         let w = box_vertices([1.0, -1.0, -1.0, -1.0, -1.0, -1.0], [2.0; 6]);
         let r = ray_shoot(&w, &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
         assert_eq!((r.t, r.status), (None, ConicStatus::Solved));
-        let t = ray_shoot(&w, &[-1.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap().t.unwrap();
+        let t = ray_shoot(&w, &[-1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .unwrap()
+            .t
+            .unwrap();
         assert!((t + 1.0).abs() < 1e-8);
     }
 
@@ -691,9 +796,15 @@ mod tests {
     fn sphere_contact(p: [f64; 3]) -> Contact {
         let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
         let p = [p[0] / n, p[1] / n, p[2] / n];
-        Contact { point: p, normal: [-p[0], -p[1], -p[2]] }
+        Contact {
+            point: p,
+            normal: [-p[0], -p[1], -p[2]],
+        }
     }
-    const UNIT: TorqueScale = TorqueScale { center: [0.0; 3], radius_m: 1.0 };
+    const UNIT: TorqueScale = TorqueScale {
+        center: [0.0; 3],
+        radius_m: 1.0,
+    };
 
     #[test]
     fn bad_input_is_an_error() {
@@ -705,9 +816,15 @@ mod tests {
         let c = sphere_contact([1.0, 0.0, 0.0]);
         assert!(exact_cone_distance(&[c], f64::INFINITY, &UNIT).is_err());
         assert!(exact_cone_force_closure(&[c], -1.0, &UNIT).is_err());
-        let bad = TorqueScale { center: [0.0; 3], radius_m: f64::NAN };
+        let bad = TorqueScale {
+            center: [0.0; 3],
+            radius_m: f64::NAN,
+        };
         assert!(exact_cone_force_closure(&[c], 1.0, &bad).is_err());
-        let nan = Contact { point: [0.0, f64::NAN, 0.0], normal: [1.0, 0.0, 0.0] };
+        let nan = Contact {
+            point: [0.0, f64::NAN, 0.0],
+            normal: [1.0, 0.0, 0.0],
+        };
         assert!(exact_cone_distance(&[nan], 1.0, &UNIT).is_err());
     }
 
@@ -755,16 +872,30 @@ mod tests {
     }
 
     fn tripod() -> Vec<Contact> {
-        (0..3).map(|j| (2.0 * PI * j as f64 / 3.0).sin_cos()).map(|(s, c)| sphere_contact([c, s, 0.0])).collect()
+        (0..3)
+            .map(|j| (2.0 * PI * j as f64 / 3.0).sin_cos())
+            .map(|(s, c)| sphere_contact([c, s, 0.0]))
+            .collect()
     }
 
     fn tetrahedron() -> Vec<Contact> {
-        [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]].map(sphere_contact).to_vec()
+        [
+            [1.0, 1.0, 1.0],
+            [1.0, -1.0, -1.0],
+            [-1.0, 1.0, -1.0],
+            [-1.0, -1.0, 1.0],
+        ]
+        .map(sphere_contact)
+        .to_vec()
     }
 
     /// Three contacts near the north pole: all push roughly along -z.
     fn clustered() -> Vec<Contact> {
-        vec![sphere_contact([0.2, 0.0, 1.0]), sphere_contact([-0.1, 0.17, 1.0]), sphere_contact([-0.1, -0.17, 1.0])]
+        vec![
+            sphere_contact([0.2, 0.0, 1.0]),
+            sphere_contact([-0.1, 0.17, 1.0]),
+            sphere_contact([-0.1, -0.17, 1.0]),
+        ]
     }
 
     #[test]
@@ -773,13 +904,22 @@ mod tests {
         let cs = clustered();
         let exact = exact_cone_distance(&cs, mu, &UNIT).unwrap();
         assert_eq!(exact.status, ConicStatus::Solved);
-        assert!(exact.distance > 0.5 && exact.distance - exact.lower_bound < 1e-8, "{exact:?}");
+        assert!(
+            exact.distance > 0.5 && exact.distance - exact.lower_bound < 1e-8,
+            "{exact:?}"
+        );
         // The inscribed 8-gon cones give a subset (distance >=) that contains the discs
         // shrunk to mu cos(pi/8) (distance <= that exact distance).
         let lin = min_norm_distance(&contact_wrenches(&cs, mu, 8, &UNIT).unwrap()).unwrap();
         let shrunk = exact_cone_distance(&cs, mu * (PI / 8.0).cos(), &UNIT).unwrap();
-        assert!(exact.distance <= lin.lower_bound + 1e-9, "{exact:?} {lin:?}");
-        assert!(lin.distance <= shrunk.lower_bound + 1e-9, "{lin:?} {shrunk:?}");
+        assert!(
+            exact.distance <= lin.lower_bound + 1e-9,
+            "{exact:?} {lin:?}"
+        );
+        assert!(
+            lin.distance <= shrunk.lower_bound + 1e-9,
+            "{lin:?} {shrunk:?}"
+        );
         assert!(lin.distance - exact.distance > 1e-4); // the gap is real, not noise
                                                        // Separation: u = p/|p| has u.x >= lower_bound > 0 on every disc, so h(-u) < 0.
         let u = exact.point.map(|v| -v / exact.distance);
@@ -794,10 +934,16 @@ mod tests {
     fn antipodal_pair_is_not_force_closure() {
         // Torsion about the contact line: every contact torque r x f has zero x-component,
         // so h(e_4) = 0, and the origin (reachable by squeezing) is on the boundary.
-        let cs = [sphere_contact([1.0, 0.0, 0.0]), sphere_contact([-1.0, 0.0, 0.0])];
+        let cs = [
+            sphere_contact([1.0, 0.0, 0.0]),
+            sphere_contact([-1.0, 0.0, 0.0]),
+        ];
         assert!(support(&cs, 0.5, &axis(6)).abs() < 1e-15);
         let fc = exact_cone_force_closure(&cs, 0.5, &UNIT).unwrap();
-        assert!(!fc.force_closure && fc.margin <= 0.0 && fc.margin > -1e-7, "{fc:?}");
+        assert!(
+            !fc.force_closure && fc.margin <= 0.0 && fc.margin > -1e-7,
+            "{fc:?}"
+        );
     }
 
     #[test]
@@ -805,9 +951,15 @@ mod tests {
         let us = directions(3000, 0x9E3779B97F4A7C15);
         for cs in [tripod(), tetrahedron()] {
             let fc = exact_cone_force_closure(&cs, 1.0, &UNIT).unwrap();
-            assert!(fc.force_closure && fc.status == ConicStatus::Solved, "{fc:?}");
+            assert!(
+                fc.force_closure && fc.status == ConicStatus::Solved,
+                "{fc:?}"
+            );
             // epsilon = min_u h(u) >= margin / sqrt 6: every sampled u must respect it.
-            let hmin = us.iter().map(|u| support(&cs, 1.0, u)).fold(f64::INFINITY, f64::min);
+            let hmin = us
+                .iter()
+                .map(|u| support(&cs, 1.0, u))
+                .fold(f64::INFINITY, f64::min);
             assert!(hmin >= fc.margin / 6f64.sqrt() - 1e-9, "{hmin} {fc:?}");
             // Independent: the inscribed 16-edge GWS (a subset) already reaches every +-e_k by
             // LP, so the exact GWS is force closure; its rays are no longer than the exact ones.
@@ -816,7 +968,10 @@ mod tests {
             for k in 0..12 {
                 let t_lin = ray_shoot(&w, &axis(k)).unwrap().t.unwrap();
                 let t_ex = exact_cone_ray(&maps, 1.0, &axis(k)).unwrap().t.unwrap();
-                assert!(t_lin > 0.0 && t_lin <= t_ex + 1e-9 && t_ex >= fc.margin - 1e-12, "{t_lin} {t_ex}");
+                assert!(
+                    t_lin > 0.0 && t_lin <= t_ex + 1e-9 && t_ex >= fc.margin - 1e-12,
+                    "{t_lin} {t_ex}"
+                );
                 assert!(support(&cs, 1.0, &axis(k)) >= t_ex - 1e-9); // h(d) >= ray length
             }
         }
@@ -827,7 +982,10 @@ mod tests {
         let cs = clustered();
         let fc = exact_cone_force_closure(&cs, 0.3, &UNIT).unwrap();
         let d = exact_cone_distance(&cs, 0.3, &UNIT).unwrap();
-        assert!(!fc.force_closure && fc.margin < -0.5 && (fc.margin + d.distance).abs() < 1e-12, "{fc:?}");
+        assert!(
+            !fc.force_closure && fc.margin < -0.5 && (fc.margin + d.distance).abs() < 1e-12,
+            "{fc:?}"
+        );
     }
 
     /// Random contact sets on the unit sphere (a third of them shifted towards +z so that
@@ -847,10 +1005,14 @@ mod tests {
             let lin = min_norm_distance(&w).unwrap();
             let ex = exact_cone_distance(&cs, mu, &UNIT).unwrap();
             let fc = exact_cone_force_closure(&cs, mu, &UNIT).unwrap();
-            assert!(lin.status == ConicStatus::Solved && ex.status == ConicStatus::Solved, "{trial}");
+            assert!(
+                lin.status == ConicStatus::Solved && ex.status == ConicStatus::Solved,
+                "{trial}"
+            );
             // Brackets: tight outside; inside, the distance itself is ~1e-10 and the bound 0.
-            let tight =
-                |d: &ConicDistance, tol: f64| d.distance - d.lower_bound < if d.distance > 1e-7 { tol } else { 1e-8 };
+            let tight = |d: &ConicDistance, tol: f64| {
+                d.distance - d.lower_bound < if d.distance > 1e-7 { tol } else { 1e-8 }
+            };
             assert!(tight(&lin, 1e-11) && tight(&ex, 1e-7), "{lin:?} {ex:?}");
             if lin.distance > 1e-7 {
                 wl = wl.max(lin.distance - lin.lower_bound);
@@ -862,23 +1024,35 @@ mod tests {
             assert!(ex.distance <= lin.lower_bound + 1e-9); // inscribed cones: subset
             if fc.force_closure {
                 assert!(ex.distance < 1e-7);
-                let hmin = us.iter().map(|u| support(&cs, mu, u)).fold(f64::INFINITY, f64::min);
-                assert!(hmin >= fc.margin / 6f64.sqrt() - 1e-9, "{trial} {hmin} {fc:?}");
+                let hmin = us
+                    .iter()
+                    .map(|u| support(&cs, mu, u))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    hmin >= fc.margin / 6f64.sqrt() - 1e-9,
+                    "{trial} {hmin} {fc:?}"
+                );
             } else if ex.distance > 1e-7 {
                 assert!(support(&cs, mu, &ex.point.map(|v| -v / ex.distance)) < 0.0);
                 assert!((fc.margin + ex.distance).abs() < 1e-12);
             }
             // Linearised force closure (LP rays) implies exact force closure.
-            if (0..12).all(|k| ray_shoot(&w, &axis(k)).unwrap().t.is_some_and(|t| t > INTERIOR_TOL)) {
+            if (0..12).all(|k| {
+                ray_shoot(&w, &axis(k))
+                    .unwrap()
+                    .t
+                    .is_some_and(|t| t > INTERIOR_TOL)
+            }) {
                 assert!(fc.force_closure, "{trial} {fc:?}");
             }
         }
-        println!("{trials} sets, {nfc} force closure; widest brackets: linear {wl:e}, exact {we:e}");
+        println!(
+            "{trials} sets, {nfc} force closure; widest brackets: linear {wl:e}, exact {we:e}"
+        );
     }
 
     #[test]
     fn random_sets_are_consistent_small() {
         random_sets_are_consistent(40);
     }
-
 }

@@ -79,7 +79,9 @@ pub struct QualityOptions {
 
 impl Default for QualityOptions {
     fn default() -> Self {
-        QualityOptions { tolerances: Tolerances::default() }
+        QualityOptions {
+            tolerances: Tolerances::default(),
+        }
     }
 }
 
@@ -90,7 +92,9 @@ const JOGGLES: [f64; 4] = [1e-11, 1e-10, 1e-9, 1e-8];
 fn checked(w: &[Wrench]) -> Result<PointSet<'_>, QualityError> {
     for (i, r) in w.iter().enumerate() {
         if r.iter().any(|v| !v.is_finite()) {
-            return Err(QualityError::InvalidInput(format!("wrench {i} has a NaN or Inf component")));
+            return Err(QualityError::InvalidInput(format!(
+                "wrench {i} has a NaN or Inf component"
+            )));
         }
     }
     let set = PointSet::new(w);
@@ -114,7 +118,9 @@ fn check_magnitude(scale: f64) -> Result<(), QualityError> {
 fn joggled(w: &[Wrench], size: f64, round: u64) -> Vec<Wrench> {
     w.iter()
         .enumerate()
-        .map(|(i, r)| std::array::from_fn(|k| r[k] + size * hash_unit(i as u64 * 6 + k as u64, round)))
+        .map(|(i, r)| {
+            std::array::from_fn(|k| r[k] + size * hash_unit(i as u64 * 6 + k as u64, round))
+        })
         .collect()
 }
 
@@ -134,10 +140,14 @@ pub fn exact_cone_quality(
 ) -> Result<Quality, QualityError> {
     let contacts = validate_contacts(contacts, scale)?;
     if !(mu.is_finite() && mu >= 0.0) {
-        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
+        return Err(QualityError::InvalidInput(format!(
+            "mu must be finite and >= 0, got {mu}"
+        )));
     }
     if opts.tolerances.max_iterations < 1 {
-        return Err(QualityError::InvalidInput("max_iterations must be >= 1, got 0".into()));
+        return Err(QualityError::InvalidInput(
+            "max_iterations must be >= 1, got 0".into(),
+        ));
     }
     let set = DiscSet::new(&contacts, mu, scale, CONE_EDGES);
     if set.seed_points().iter().flatten().any(|v| !v.is_finite()) {
@@ -186,7 +196,11 @@ pub fn quality_of<S: SupportSet>(set: &S, points: &[Wrench], opts: &QualityOptio
         Outcome::Converged(br) | Outcome::MaxIterations(br) | Outcome::Failed(br) => {
             let converged = matches!(outcome, Outcome::Converged(_));
             // Re-evaluate the certificate on the caller's set (matters after a joggle).
-            let (normal, upper) = if joggle > 0.0 { polish(set, points, br.normal, gap) } else { (br.normal, br.upper) };
+            let (normal, upper) = if joggle > 0.0 {
+                polish(set, points, br.normal, gap)
+            } else {
+                (br.normal, br.upper)
+            };
             let slack = joggle * 6f64.sqrt();
             let lower = br.lower - slack;
             if lower > gap && converged {
@@ -221,7 +235,14 @@ pub fn quality_of<S: SupportSet>(set: &S, points: &[Wrench], opts: &QualityOptio
             }
         }
         Outcome::LowerDimensional { .. } => {
-            let br = Bracket { lower: 0.0, upper: 0.0, normal: [0.0; 6], iterations: 0, vertices: 0, facets: 0 };
+            let br = Bracket {
+                lower: 0.0,
+                upper: 0.0,
+                normal: [0.0; 6],
+                iterations: 0,
+                vertices: 0,
+                facets: 0,
+            };
             outside(set, tol, br, 0.0, QualityStatus::LowerDimensional)
         }
         Outcome::Decided { .. } => unreachable!("Stop::Converge never decides early"),
@@ -229,12 +250,22 @@ pub fn quality_of<S: SupportSet>(set: &S, points: &[Wrench], opts: &QualityOptio
 }
 
 /// The origin is not strictly inside: epsilon = -distance from Wolfe's method.
-fn outside<S: SupportSet>(set: &S, tol: &Tolerances, br: Bracket, joggle: f64, status: QualityStatus) -> Quality {
+fn outside<S: SupportSet>(
+    set: &S,
+    tol: &Tolerances,
+    br: Bracket,
+    joggle: f64,
+    status: QualityStatus,
+) -> Quality {
     let mn = min_norm_point(set, 1e-13, tol.max_iterations);
     let scale = set.scale();
     let on_boundary = mn.distance <= tol.gap_rel * scale;
     let d = if on_boundary { 0.0 } else { mn.distance };
-    let normal = if d > 0.0 { std::array::from_fn(|k| -mn.point[k] / mn.distance) } else { br.normal };
+    let normal = if d > 0.0 {
+        std::array::from_fn(|k| -mn.point[k] / mn.distance)
+    } else {
+        br.normal
+    };
     let status = if status == QualityStatus::LowerDimensional {
         status
     } else if on_boundary {
@@ -261,7 +292,11 @@ fn outside<S: SupportSet>(set: &S, tol: &Tolerances, br: Bracket, joggle: f64, s
 fn polish<S: SupportSet>(set: &S, points: &[Wrench], n0: Wrench, gap: f64) -> (Wrench, f64) {
     let (_, h0) = set.support(&n0);
     let band = 1e-7 * set.scale().max(gap);
-    let active: Vec<Wrench> = points.iter().copied().filter(|w| dot6(&n0, w) >= h0 - band).collect();
+    let active: Vec<Wrench> = points
+        .iter()
+        .copied()
+        .filter(|w| dot6(&n0, w) >= h0 - band)
+        .collect();
     if active.len() < 6 {
         return (n0, h0);
     }
@@ -314,13 +349,20 @@ pub fn graspit_epsilon(q: &Quality) -> f64 {
 pub fn force_closure(w: &[Wrench], delta: f64) -> Result<bool, QualityError> {
     let set = checked(w)?;
     if !delta.is_finite() {
-        return Err(QualityError::InvalidInput(format!("delta must be finite, got {delta}")));
+        return Err(QualityError::InvalidInput(format!(
+            "delta must be finite, got {delta}"
+        )));
     }
     Ok(force_closure_of(&set, w, delta, &QualityOptions::default()))
 }
 
 /// The force-closure test on any support set (see [`force_closure`]).
-pub fn force_closure_of<S: SupportSet>(set: &S, points: &[Wrench], delta: f64, opts: &QualityOptions) -> bool {
+pub fn force_closure_of<S: SupportSet>(
+    set: &S,
+    points: &[Wrench],
+    delta: f64,
+    opts: &QualityOptions,
+) -> bool {
     if set.seed_points().is_empty() {
         return false;
     }
@@ -376,7 +418,9 @@ mod tests {
         assert_eq!(q.status, QualityStatus::ForceClosure);
         assert!((q.epsilon - 1.0 / 6f64.sqrt()).abs() < 1e-14, "{q:?}");
         // the cube [-1, 1]^6 (64 vertices, heavily degenerate facets): epsilon = 1.
-        let cube: Vec<Wrench> = (0..64u32).map(|i| std::array::from_fn(|k| if i >> k & 1 == 1 { 1.0 } else { -1.0 })).collect();
+        let cube: Vec<Wrench> = (0..64u32)
+            .map(|i| std::array::from_fn(|k| if i >> k & 1 == 1 { 1.0 } else { -1.0 }))
+            .collect();
         let q = grasp_quality(&cube, &QualityOptions::default()).unwrap();
         assert!((q.epsilon - 1.0).abs() < 1e-12, "{q:?}");
         assert!(force_closure(&cube, 0.999).unwrap() && !force_closure(&cube, 1.001).unwrap());
@@ -384,13 +428,27 @@ mod tests {
 
     #[test]
     fn shifted_set_gives_minus_its_distance() {
-        let pts: Vec<Wrench> = axes(1.0).iter().map(|w| { let mut v = *w; v[0] += 3.0; v }).collect();
+        let pts: Vec<Wrench> = axes(1.0)
+            .iter()
+            .map(|w| {
+                let mut v = *w;
+                v[0] += 3.0;
+                v
+            })
+            .collect();
         let q = grasp_quality(&pts, &QualityOptions::default()).unwrap();
         assert_eq!(q.status, QualityStatus::OriginOutside);
         assert!((q.epsilon + 2.0).abs() < 1e-12, "{q:?}");
         assert!(!force_closure(&pts, 0.001).unwrap());
         // on the boundary: shift by exactly one
-        let pts: Vec<Wrench> = axes(1.0).iter().map(|w| { let mut v = *w; v[0] += 1.0; v }).collect();
+        let pts: Vec<Wrench> = axes(1.0)
+            .iter()
+            .map(|w| {
+                let mut v = *w;
+                v[0] += 1.0;
+                v
+            })
+            .collect();
         let q = grasp_quality(&pts, &QualityOptions::default()).unwrap();
         assert_eq!(q.epsilon, 0.0);
         assert_eq!(q.status, QualityStatus::OriginOnBoundary);
@@ -400,7 +458,10 @@ mod tests {
     fn certificate_and_bracket_hold_on_synthetic_grasps() {
         for w in synthetic::wrench_sets(300, 5, 1.0, 8, 3) {
             let q = grasp_quality(&w, &QualityOptions::default()).unwrap();
-            let h = w.iter().map(|x| dot6(x, &q.normal)).fold(f64::NEG_INFINITY, f64::max);
+            let h = w
+                .iter()
+                .map(|x| dot6(x, &q.normal))
+                .fold(f64::NEG_INFINITY, f64::max);
             assert!((h - q.epsilon).abs() < 1e-12, "{q:?}");
             assert!(q.lower <= q.epsilon + 1e-15 && q.epsilon <= q.upper + 1e-15);
             assert_eq!(force_closure(&w, 0.001).unwrap(), q.epsilon > 0.001);
@@ -422,8 +483,16 @@ mod tests {
     fn batch_is_bit_identical_for_any_thread_count() {
         let sets = synthetic::wrench_sets(200, 6, 2.0, 8, 9);
         let run = |threads| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| epsilon_batch(&sets).into_iter().map(|q| q.unwrap().epsilon.to_bits()).collect::<Vec<_>>())
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                epsilon_batch(&sets)
+                    .into_iter()
+                    .map(|q| q.unwrap().epsilon.to_bits())
+                    .collect::<Vec<_>>()
+            })
         };
         assert_eq!(run(1), run(2));
     }
@@ -433,10 +502,21 @@ mod tests {
         use crate::quality::{contact_wrenches, DiscSet};
         for seed in 0..20 {
             let (c, scale) = synthetic::ellipsoid_contacts(5, [0.05, 0.04, 0.03], seed);
-            let lin = grasp_quality(&contact_wrenches(&c, 1.0, 8, &scale).unwrap(), &QualityOptions::default()).unwrap();
-            let exact = quality_of(&DiscSet::new(&c, 1.0, &scale, 8), &[], &QualityOptions::default());
+            let lin = grasp_quality(
+                &contact_wrenches(&c, 1.0, 8, &scale).unwrap(),
+                &QualityOptions::default(),
+            )
+            .unwrap();
+            let exact = quality_of(
+                &DiscSet::new(&c, 1.0, &scale, 8),
+                &[],
+                &QualityOptions::default(),
+            );
             if lin.force_closure {
-                assert!(exact.force_closure && exact.epsilon >= lin.epsilon - 1e-12, "{lin:?} {exact:?}");
+                assert!(
+                    exact.force_closure && exact.epsilon >= lin.epsilon - 1e-12,
+                    "{lin:?} {exact:?}"
+                );
             }
         }
     }

@@ -95,7 +95,12 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Tolerances { gap_rel: 1e-12, rank_rel: 1e-10, max_iterations: 4096, max_facets: 1 << 18 }
+        Tolerances {
+            gap_rel: 1e-12,
+            rank_rel: 1e-10,
+            max_iterations: 4096,
+            max_facets: 1 << 18,
+        }
     }
 }
 
@@ -124,7 +129,14 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         Some(q) => q,
         None => return Outcome::LowerDimensional { rank: 6 },
     };
-    let mut best = Bracket { lower: f64::NEG_INFINITY, upper: f64::INFINITY, normal: [0.0; 6], iterations: 0, vertices: 7, facets: 7 };
+    let mut best = Bracket {
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+        normal: [0.0; 6],
+        iterations: 0,
+        vertices: 7,
+        facets: 7,
+    };
     // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
     for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
         let f = q.nearest();
@@ -141,14 +153,24 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         if let Stop::Threshold(delta) = stop {
             // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
             if b > delta && b > 0.0 {
-                return Outcome::Decided { above: true, bracket: best };
+                return Outcome::Decided {
+                    above: true,
+                    bracket: best,
+                };
             }
             if best.upper < delta {
-                return Outcome::Decided { above: false, bracket: best };
+                return Outcome::Decided {
+                    above: false,
+                    bracket: best,
+                };
             }
         }
         if h - b <= q.eps {
-            return Outcome::Converged(Bracket { upper: h, normal: n, ..best });
+            return Outcome::Converged(Bracket {
+                upper: h,
+                normal: n,
+                ..best
+            });
         }
         if !q.add_point(f, p) {
             return Outcome::Failed(best);
@@ -224,7 +246,18 @@ impl Polytope {
                 interior[k] += p[k] / 7.0;
             }
         }
-        let mut q = Polytope { verts: s.to_vec(), facets: Vec::with_capacity(1024), heap: BinaryHeap::with_capacity(1024), interior, eps, epoch: 0, alive: 0, visible: Vec::with_capacity(64), horizon: Vec::with_capacity(64), links: LinkTable::new() };
+        let mut q = Polytope {
+            verts: s.to_vec(),
+            facets: Vec::with_capacity(1024),
+            heap: BinaryHeap::with_capacity(1024),
+            interior,
+            eps,
+            epoch: 0,
+            alive: 0,
+            visible: Vec::with_capacity(64),
+            horizon: Vec::with_capacity(64),
+            links: LinkTable::new(),
+        };
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -238,7 +271,15 @@ impl Polytope {
                 }
             }
             let (n, b) = q.plane(&v, rank_rel)?;
-            q.push(Facet { v, nb, n, b, alive: true, seen: 0, visible: 0 });
+            q.push(Facet {
+                v,
+                nb,
+                n,
+                b,
+                alive: true,
+                seen: 0,
+                visible: 0,
+            });
         }
         Some(q)
     }
@@ -269,7 +310,11 @@ impl Polytope {
 
     fn nearest(&mut self) -> u32 {
         loop {
-            let top = self.heap.peek().expect("a closed polytope always has live facets").1;
+            let top = self
+                .heap
+                .peek()
+                .expect("a closed polytope always has live facets")
+                .1;
             if self.facets[top as usize].alive {
                 return top;
             }
@@ -314,7 +359,9 @@ impl Polytope {
             for (m, &h) in nb.iter().enumerate() {
                 let hf = &self.facets[h as usize];
                 if hf.visible != ep {
-                    let Some(j) = hf.nb.iter().position(|&x| x == g) else { return false };
+                    let Some(j) = hf.nb.iter().position(|&x| x == g) else {
+                        return false;
+                    };
                     horizon.push((g, m as u8, h, j as u8));
                 }
             }
@@ -351,7 +398,15 @@ impl Polytope {
             let mut nb = [u32::MAX; 6];
             nb[5] = h;
             let id = self.facets.len() as u32;
-            self.facets.push(Facet { v, nb, n, b, alive: true, seen: 0, visible: 0 });
+            self.facets.push(Facet {
+                v,
+                nb,
+                n,
+                b,
+                alive: true,
+                seen: 0,
+                visible: 0,
+            });
             self.facets[h as usize].nb[j as usize] = id;
             // The facet's other ridges contain p; each is keyed by its four horizon vertices
             // and must be shared with exactly one other new facet.
@@ -408,7 +463,11 @@ impl LinkTable {
     const PAIRED: u8 = 2;
 
     fn new() -> Self {
-        LinkTable { slots: Vec::new(), mask: 0, unpaired: 0 }
+        LinkTable {
+            slots: Vec::new(),
+            mask: 0,
+            unpaired: 0,
+        }
     }
 
     /// Empty the table, sized for `n` keys at load factor <= 1/2.
@@ -421,7 +480,9 @@ impl LinkTable {
     }
 
     fn insert(&mut self, packed: u128, facet: u32, k: u8) -> Link {
-        let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & self.mask;
+        let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            >> 32) as usize
+            & self.mask;
         loop {
             let slot = &mut self.slots[i];
             if slot.3 == Self::EMPTY {

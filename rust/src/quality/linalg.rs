@@ -9,7 +9,14 @@ pub fn dot6(a: &Wrench, b: &Wrench) -> f64 {
 
 #[inline]
 pub fn sub6(a: &Wrench, b: &Wrench) -> Wrench {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3], a[4] - b[4], a[5] - b[5]]
+    [
+        a[0] - b[0],
+        a[1] - b[1],
+        a[2] - b[2],
+        a[3] - b[3],
+        a[4] - b[4],
+        a[5] - b[5],
+    ]
 }
 
 #[inline]
@@ -27,7 +34,11 @@ pub fn norm6_robust(a: &Wrench) -> f64 {
     }
     let m = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     if m == 0.0 || !m.is_finite() {
-        return if a.iter().any(|v| v.is_nan()) { f64::NAN } else { m };
+        return if a.iter().any(|v| v.is_nan()) {
+            f64::NAN
+        } else {
+            m
+        };
     }
     m * a.iter().map(|v| (v / m) * (v / m)).sum::<f64>().sqrt()
 }

@@ -26,12 +26,21 @@ const MAX_CORRAL: usize = 7;
 pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> MinNorm {
     let s = set.scale().max(f64::MIN_POSITIVE);
     let seeds = set.seed_points();
-    let start = seeds.iter().copied().fold(None::<Wrench>, |best, w| match best {
-        Some(b) if dot6(&b, &b) <= dot6(&w, &w) => Some(b),
-        _ => Some(w),
-    });
+    let start = seeds
+        .iter()
+        .copied()
+        .fold(None::<Wrench>, |best, w| match best {
+            Some(b) if dot6(&b, &b) <= dot6(&w, &w) => Some(b),
+            _ => Some(w),
+        });
     let Some(start) = start else {
-        return MinNorm { distance: f64::INFINITY, point: [0.0; 6], lower: f64::INFINITY, iterations: 0, converged: true };
+        return MinNorm {
+            distance: f64::INFINITY,
+            point: [0.0; 6],
+            lower: f64::INFINITY,
+            iterations: 0,
+            converged: true,
+        };
     };
     let mut corral: Vec<Wrench> = vec![start];
     let mut lambda: Vec<f64> = vec![1.0];
@@ -44,18 +53,36 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
         // Wolfe's iterates decrease strictly in exact arithmetic; a rise is rounding noise
         // at the optimum, so stop there with the best point seen.
         if xx >= dot6(&best, &best) && it > 1 {
-            return MinNorm { distance: norm6(&best), point: best, lower: lower.max(0.0), iterations: it, converged: true };
+            return MinNorm {
+                distance: norm6(&best),
+                point: best,
+                lower: lower.max(0.0),
+                iterations: it,
+                converged: true,
+            };
         }
         best = x;
         if xx.sqrt() <= 1e-14 * s {
-            return MinNorm { distance: 0.0, point: x, lower: 0.0, iterations: it, converged: true };
+            return MinNorm {
+                distance: 0.0,
+                point: x,
+                lower: 0.0,
+                iterations: it,
+                converged: true,
+            };
         }
         let neg = [-x[0], -x[1], -x[2], -x[3], -x[4], -x[5]];
         let (p, h) = set.support(&neg);
         // Every point w of the set has x.w >= -h, so dist >= -h / |x| (a certified bound).
         lower = lower.max(-h / xx.sqrt());
         if xx + h <= tol_rel * s * s || corral.iter().any(|c| c == &p) {
-            return MinNorm { distance: xx.sqrt(), point: x, lower: lower.max(0.0), iterations: it, converged: true };
+            return MinNorm {
+                distance: xx.sqrt(),
+                point: x,
+                lower: lower.max(0.0),
+                iterations: it,
+                converged: true,
+            };
         }
         if corral.len() == MAX_CORRAL {
             // A full corral can only be affinely dependent through rounding: drop its weakest.
@@ -71,7 +98,13 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
         loop {
             minor += 1;
             if minor > 4 * MAX_CORRAL || corral.is_empty() {
-                return MinNorm { distance: norm6(&best), point: best, lower: lower.max(0.0), iterations: it, converged: false };
+                return MinNorm {
+                    distance: norm6(&best),
+                    point: best,
+                    lower: lower.max(0.0),
+                    iterations: it,
+                    converged: false,
+                };
             }
             let Some(alpha) = affine_min_norm(&corral) else {
                 let k = argmin(&lambda[..lambda.len() - 1]);
@@ -113,7 +146,13 @@ pub fn min_norm_point<S: SupportSet>(set: &S, tol_rel: f64, max_iter: usize) -> 
         }
         x = combine(&corral, &lambda);
     }
-    MinNorm { distance: norm6(&x), point: x, lower: lower.max(0.0), iterations: max_iter as u32, converged: false }
+    MinNorm {
+        distance: norm6(&x),
+        point: x,
+        lower: lower.max(0.0),
+        iterations: max_iter as u32,
+        converged: false,
+    }
 }
 
 fn argmin(v: &[f64]) -> usize {
@@ -144,7 +183,10 @@ fn affine_min_norm(pts: &[Wrench]) -> Option<Vec<f64>> {
         return Some(vec![1.0]);
     }
     let base = pts[0];
-    let d: Vec<Wrench> = pts[1..].iter().map(|p| super::linalg::sub6(p, &base)).collect();
+    let d: Vec<Wrench> = pts[1..]
+        .iter()
+        .map(|p| super::linalg::sub6(p, &base))
+        .collect();
     let k = m - 1;
     // Normal equations (D D^T) beta = -D base, solved by Cholesky with a rank guard.
     let mut a = [[0.0f64; 6]; 6];
@@ -213,7 +255,10 @@ mod tests {
         let r = min_norm_point(&PointSet::new(&pts), 1e-15, 100);
         assert!((r.distance - 2.0).abs() < 1e-14, "{r:?}");
         // Shift so the nearest feature is an edge: distance sqrt(2^2 + 0.5^2).
-        let pts2: Vec<Wrench> = pts.iter().map(|w| [w[0], w[1] + 1.0, w[2], w[3], w[4], w[5]]).collect();
+        let pts2: Vec<Wrench> = pts
+            .iter()
+            .map(|w| [w[0], w[1] + 1.0, w[2], w[3], w[4], w[5]])
+            .collect();
         let r = min_norm_point(&PointSet::new(&pts2), 1e-15, 100);
         assert!((r.distance - (4.25f64).sqrt()).abs() < 1e-14, "{r:?}");
     }

@@ -18,11 +18,13 @@ pub mod synthetic;
 pub mod wrench;
 
 pub use epsilon::{
-    epsilon, epsilon_batch, force_closure, force_closure_batch, grasp_quality, graspit_epsilon, Quality, QualityOptions,
-    QualityStatus,
+    epsilon, epsilon_batch, force_closure, force_closure_batch, grasp_quality, graspit_epsilon,
+    Quality, QualityOptions, QualityStatus,
 };
 pub use support::{DiscSet, PointSet, SupportSet};
-pub use wrench::{contact_map, contact_wrenches, contact_wrenches_each, tangents, Contact, TorqueScale, Wrench};
+pub use wrench::{
+    contact_map, contact_wrenches, contact_wrenches_each, tangents, Contact, TorqueScale, Wrench,
+};
 
 /// Errors of the quality engine: always about the caller's input.
 #[derive(Clone, Debug, PartialEq)]

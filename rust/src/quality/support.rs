@@ -17,7 +17,13 @@ pub trait SupportSet {
 /// Largest norm of the points, NaN if any point has a NaN (f64::max would skip it, and a
 /// set of NaN points would pass the magnitude check as an all-zero set).
 fn max_norm(points: &[Wrench]) -> f64 {
-    points.iter().map(norm6_robust).fold(0.0, |m, n| if n.is_nan() || m.is_nan() { f64::NAN } else { m.max(n) })
+    points.iter().map(norm6_robust).fold(0.0, |m, n| {
+        if n.is_nan() || m.is_nan() {
+            f64::NAN
+        } else {
+            m.max(n)
+        }
+    })
 }
 
 /// A finite wrench set: GraspIt!'s linearised cones (the "L1" GWS).
@@ -105,7 +111,11 @@ impl SupportSet for DiscSet {
             let h = cn + ct;
             if h > best.1 {
                 // With no tangential pull any rim point is a maximiser; take the edge at angle 0.
-                let (a, b) = if ct > 0.0 { (c1 / ct, c2 / ct) } else { (1.0, 0.0) };
+                let (a, b) = if ct > 0.0 {
+                    (c1 / ct, c2 / ct)
+                } else {
+                    (1.0, 0.0)
+                };
                 best = (combine(g, 1.0, a, b), h);
             }
         }

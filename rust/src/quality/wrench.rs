@@ -29,7 +29,11 @@ pub(crate) fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 pub(crate) fn cross3(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn normalized(a: [f64; 3]) -> [f64; 3] {
     let n = dot3(&a, &a).sqrt();
@@ -39,7 +43,11 @@ fn normalized(a: [f64; 3]) -> [f64; 3] {
 /// GraspIt!'s tangent rule: tX = normalize(n x X) with X = (1,0,0), or Z = (0,0,1) when n is
 /// (anti)parallel to X within 1e-9; tY = normalize(n x tX). `n` must be unit.
 pub fn tangents(n: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let axis = if dot3(n, &[1.0, 0.0, 0.0]).abs() > 1.0 - 1e-9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
+    let axis = if dot3(n, &[1.0, 0.0, 0.0]).abs() > 1.0 - 1e-9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
     let tx = normalized(cross3(n, &axis));
     let ty = normalized(cross3(n, &tx));
     (tx, ty)
@@ -49,7 +57,11 @@ pub fn tangents(n: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
 /// normal, tX and tY. A force f = fn*n + f1*tX + f2*tY gives the wrench `G * (fn, f1, f2)`.
 pub fn contact_map(c: &Contact, scale: &TorqueScale) -> [Wrench; 3] {
     let (tx, ty) = tangents(&c.normal);
-    let r = [c.point[0] - scale.center[0], c.point[1] - scale.center[1], c.point[2] - scale.center[2]];
+    let r = [
+        c.point[0] - scale.center[0],
+        c.point[1] - scale.center[1],
+        c.point[2] - scale.center[2],
+    ];
     let col = |d: [f64; 3]| -> Wrench {
         let t = cross3(&r, &d);
         let k = 1.0 / scale.radius_m;
@@ -60,12 +72,20 @@ pub fn contact_map(c: &Contact, scale: &TorqueScale) -> [Wrench; 3] {
 
 /// Check a contact set and torque scale; normals are renormalised (a non-unit normal is a
 /// caller's rounding, a zero one is an error).
-pub fn validate_contacts(contacts: &[Contact], scale: &TorqueScale) -> Result<Vec<Contact>, QualityError> {
+pub fn validate_contacts(
+    contacts: &[Contact],
+    scale: &TorqueScale,
+) -> Result<Vec<Contact>, QualityError> {
     if !(scale.radius_m.is_finite() && scale.radius_m > 0.0) {
-        return Err(QualityError::InvalidInput(format!("radius must be finite and > 0, got {}", scale.radius_m)));
+        return Err(QualityError::InvalidInput(format!(
+            "radius must be finite and > 0, got {}",
+            scale.radius_m
+        )));
     }
     if scale.center.iter().any(|v| !v.is_finite()) {
-        return Err(QualityError::InvalidInput("center has a non-finite coordinate".into()));
+        return Err(QualityError::InvalidInput(
+            "center has a non-finite coordinate".into(),
+        ));
     }
     contacts
         .iter()
@@ -109,7 +129,9 @@ pub fn contact_wrenches(
     scale: &TorqueScale,
 ) -> Result<Vec<Wrench>, QualityError> {
     if !(mu.is_finite() && mu >= 0.0) {
-        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {mu}")));
+        return Err(QualityError::InvalidInput(format!(
+            "mu must be finite and >= 0, got {mu}"
+        )));
     }
     contact_wrenches_each(contacts, &vec![mu; contacts.len()], cone_edges, scale)
 }
@@ -123,13 +145,21 @@ pub fn contact_wrenches_each(
     scale: &TorqueScale,
 ) -> Result<Vec<Wrench>, QualityError> {
     if mu.len() != contacts.len() {
-        return Err(QualityError::InvalidInput(format!("{} friction coefficients for {} contacts", mu.len(), contacts.len())));
+        return Err(QualityError::InvalidInput(format!(
+            "{} friction coefficients for {} contacts",
+            mu.len(),
+            contacts.len()
+        )));
     }
     if let Some(m) = mu.iter().find(|m| !(m.is_finite() && **m >= 0.0)) {
-        return Err(QualityError::InvalidInput(format!("mu must be finite and >= 0, got {m}")));
+        return Err(QualityError::InvalidInput(format!(
+            "mu must be finite and >= 0, got {m}"
+        )));
     }
     if !(1..=MAX_CONE_EDGES).contains(&cone_edges) {
-        return Err(QualityError::InvalidInput(format!("cone_edges must be in [1, {MAX_CONE_EDGES}], got {cone_edges}")));
+        return Err(QualityError::InvalidInput(format!(
+            "cone_edges must be in [1, {MAX_CONE_EDGES}], got {cone_edges}"
+        )));
     }
     let contacts = validate_contacts(contacts, scale)?;
     let mut out = Vec::with_capacity(contacts.len() * cone_edges);
@@ -170,8 +200,14 @@ mod tests {
 
     #[test]
     fn edges_have_unit_normal_component_and_scaled_torque() {
-        let c = Contact { point: [0.1, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] };
-        let s = TorqueScale { center: [0.0; 3], radius_m: 0.1 };
+        let c = Contact {
+            point: [0.1, 0.0, 0.0],
+            normal: [-1.0, 0.0, 0.0],
+        };
+        let s = TorqueScale {
+            center: [0.0; 3],
+            radius_m: 0.1,
+        };
         let w = contact_wrenches(&[c], 0.5, 8, &s).unwrap();
         assert_eq!(w.len(), 8);
         for e in &w {
@@ -188,9 +224,18 @@ mod tests {
     /// Per-contact friction: each contact's edges are those of a one-contact call with its mu.
     #[test]
     fn per_contact_mu_matches_single_contact_calls() {
-        let s = TorqueScale { center: [0.0; 3], radius_m: 0.1 };
-        let a = Contact { point: [0.1, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] };
-        let b = Contact { point: [-0.1, 0.02, 0.0], normal: [1.0, 0.0, 0.0] };
+        let s = TorqueScale {
+            center: [0.0; 3],
+            radius_m: 0.1,
+        };
+        let a = Contact {
+            point: [0.1, 0.0, 0.0],
+            normal: [-1.0, 0.0, 0.0],
+        };
+        let b = Contact {
+            point: [-0.1, 0.02, 0.0],
+            normal: [1.0, 0.0, 0.0],
+        };
         let w = contact_wrenches_each(&[a, b], &[0.3, 2.0], 8, &s).unwrap();
         assert_eq!(w[..8], contact_wrenches(&[a], 0.3, 8, &s).unwrap()[..]);
         assert_eq!(w[8..], contact_wrenches(&[b], 2.0, 8, &s).unwrap()[..]);
@@ -201,13 +246,28 @@ mod tests {
 
     #[test]
     fn bad_input_is_an_error() {
-        let s = TorqueScale { center: [0.0; 3], radius_m: 1.0 };
-        let c = Contact { point: [f64::NAN, 0.0, 0.0], normal: [0.0, 0.0, 1.0] };
+        let s = TorqueScale {
+            center: [0.0; 3],
+            radius_m: 1.0,
+        };
+        let c = Contact {
+            point: [f64::NAN, 0.0, 0.0],
+            normal: [0.0, 0.0, 1.0],
+        };
         assert!(contact_wrenches(&[c], 1.0, 8, &s).is_err());
-        let c = Contact { point: [0.0; 3], normal: [0.0; 3] };
+        let c = Contact {
+            point: [0.0; 3],
+            normal: [0.0; 3],
+        };
         assert!(contact_wrenches(&[c], 1.0, 8, &s).is_err());
-        let s0 = TorqueScale { center: [0.0; 3], radius_m: 0.0 };
-        let c = Contact { point: [0.0; 3], normal: [0.0, 0.0, 1.0] };
+        let s0 = TorqueScale {
+            center: [0.0; 3],
+            radius_m: 0.0,
+        };
+        let c = Contact {
+            point: [0.0; 3],
+            normal: [0.0, 0.0, 1.0],
+        };
         assert!(contact_wrenches(&[c], 1.0, 8, &s0).is_err());
     }
 }
