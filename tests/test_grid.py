@@ -394,3 +394,11 @@ def test_grid_run_directory_has_one_writer(box, tmp_path):
         warnings.simplefilter("error")  # no takeover warning after a clean release
         evaluate("barrett", box, box_grasps(3), COARSE, out_dir=tmp_path, progress=False)
     assert grid.last_run == {"reused": 2, "computed": 1}
+
+
+def test_grasps_as_a_generator_are_read_once_and_give_the_list_result(box):
+    """The grid normalises its grasps once (records, table, hand check all see the same list):
+    a generator gives the list's table."""
+    a = evaluate("barrett", box, box_grasps(2), COARSE, progress=False)
+    b = evaluate("barrett", box, (g for g in box_grasps(2)), COARSE, progress=False)
+    assert a.equals(b)

@@ -259,9 +259,10 @@ def _up_of(obj: Any, up) -> list[float]:
     return [float(x) for x in u]
 
 
-def _grasp_list(grasps: Any) -> list[tuple[str, dict]]:
-    """``(grasp_id, core dict)`` of each grasp: one :class:`pfc_rs.graspdb.Grasp`, an
-    iterable of them, or a grasp-database frame (:func:`pfc_rs.graspdb.read_database_frame`)."""
+def _records(grasps: Any) -> list:
+    """The grasps as a list of :class:`pfc_rs.graspdb.Grasp`: one record, an iterable of them
+    (read once), or a grasp-database frame (:func:`pfc_rs.graspdb.read_database_frame`);
+    grasp_ids unique."""
     from pfc_rs.graspdb import Grasp, frame_to_grasps
 
     if isinstance(grasps, pl.DataFrame):
@@ -270,18 +271,22 @@ def _grasp_list(grasps: Any) -> list[tuple[str, dict]]:
         grasps = [grasps]
     elif isinstance(grasps, (Mapping, str, bytes)) or not isinstance(grasps, Iterable):
         raise TypeError(f"grasps must be pfc_rs.graspdb.Grasp records, got {type(grasps).__name__}")
-    out = []
-    for i, g in enumerate(grasps):
+    records = list(grasps)
+    for i, g in enumerate(records):
         if not isinstance(g, Grasp):
             raise TypeError(
                 f"grasps[{i}] must be a pfc_rs.graspdb.Grasp (Grasp.from_pose(pose, dofs, hand=...), "
                 f"Grasp.from_dict(...), a planner's or a database's record), got {type(g).__name__}"
             )
-        out.append((g.grasp_id, g.to_core()))
-    ids = [gid for gid, _ in out]
+    ids = [g.grasp_id for g in records]
     if len(set(ids)) != len(ids):
         raise ValueError("grasps: grasp_id values must be unique")
-    return out
+    return records
+
+
+def _grasp_list(grasps: Any) -> list[tuple[str, dict]]:
+    """``(grasp_id, core dict)`` of each grasp (:func:`_records`)."""
+    return [(g.grasp_id, g.to_core()) for g in _records(grasps)]
 
 
 def _options(mode: str, up, center, sim: Mapping | None, obj: Any = None) -> dict:
@@ -708,13 +713,12 @@ class _Job:
         return summary, (pl.concat(frames) if frames else _empty_poses())
 
 
-def _check_records_hand(hand: Any, grasps: Any) -> None:
+def _check_records_hand(hand: Any, records: list) -> None:
     """Every grasp must have been planned with ``hand``: the same name and, when recorded,
     the same model hash (``graspdb.hand_mismatch``)."""
-    from pfc_rs.graspdb import Grasp, hand_mismatch
+    from pfc_rs.graspdb import hand_mismatch
     from pfc_rs.pipeline import Hand
 
-    records = [grasps] if isinstance(grasps, Grasp) else [g for g in grasps if isinstance(g, Grasp)]
     if not records:
         return
     core = _core_hand(hand)
@@ -725,17 +729,15 @@ def _check_records_hand(hand: Any, grasps: Any) -> None:
             raise ValueError(why)
 
 
-def _record_table(grasps, obj, up, sim_options: Mapping | None) -> Mapping | None:
+def _record_table(records: list, obj, up, sim_options: Mapping | None) -> Mapping | None:
     """``sim_options`` with the support plane on when the grasp-database records were planned
     on a table (:func:`pfc_rs.graspdb.support_plane`; every record of a job must agree, and
     with the object's ``up``). An explicit ``support_plane`` in ``sim_options`` wins."""
     from pfc_rs import graspdb
 
-    items = [grasps] if isinstance(grasps, graspdb.Grasp) else (grasps if isinstance(grasps, (list, tuple)) else [])
-    recs = [g for g in items if isinstance(g, graspdb.Grasp)]
-    if not recs or (sim_options is not None and "support_plane" in sim_options):
+    if not records or (sim_options is not None and "support_plane" in sim_options):
         return sim_options
-    if graspdb.common_support_plane(recs, _up_of(obj, up)) is None:
+    if graspdb.common_support_plane(records, _up_of(obj, up)) is None:
         return sim_options
     return dict(sim_options or {}, support_plane=True)
 
@@ -745,17 +747,12 @@ def _job(hand, obj, grasps, model, mode, per_pose, out_dir, up, center, sim_opti
         raise ValueError(f"error_model must be a pfc_rs.grid.ErrorModel, got {type(model).__name__}")
     if detail and not per_pose:
         raise ValueError("detail=True needs per_pose=True (the detail columns are per pose)")
-    sim_options = _record_table(grasps, obj, up, sim_options)
+    records = _records(grasps)
+    sim_options = _record_table(records, obj, up, sim_options)
     opts = _options(mode, _up_of(obj, up), center, sim_options, obj)
     key, _ = _hand_identity(hand)  # refuses an unknown hand before any work
-    if isinstance(grasps, pl.DataFrame):
-        from pfc_rs.graspdb import frame_to_grasps
-
-        grasps = frame_to_grasps(grasps, "grasps")
-    elif not isinstance(grasps, (Mapping, str, bytes)) and isinstance(grasps, Iterable):
-        grasps = list(grasps)  # an iterator is read once
-    grasp_list = _grasp_list(grasps)
-    _check_records_hand(hand, grasps)
+    _check_records_hand(hand, records)
+    grasp_list = [(g.grasp_id, g.to_core()) for g in records]
     job = _Job(_core_hand(hand), obj, mode, model, opts, grasp_list, None, per_pose, {}, bool(detail))
     if out_dir is not None:
         out = job.out = Path(out_dir)
