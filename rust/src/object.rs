@@ -20,6 +20,8 @@ pub enum ObjectError {
     NoTriangles,
     /// A vertex has a NaN or infinite coordinate.
     NonFiniteVertex { vertex: usize },
+    /// A vertex lies farther than [`MAX_VERTEX_COORDINATE_M`] from the origin on some axis.
+    VertexTooFar { vertex: usize, coordinate: f64 },
     /// A triangle refers to a vertex that does not exist.
     IndexOutOfRange {
         triangle: usize,
@@ -40,6 +42,10 @@ impl std::fmt::Display for ObjectError {
             ObjectError::NonFiniteVertex { vertex } => {
                 write!(f, "object mesh vertex {vertex} has a non-finite coordinate")
             }
+            ObjectError::VertexTooFar { vertex, coordinate } => write!(
+                f,
+                "object mesh vertex {vertex} has a coordinate of {coordinate:e} m, beyond the {MAX_VERTEX_COORDINATE_M:e} m limit (wrong units?)"
+            ),
             ObjectError::IndexOutOfRange { triangle, index, n_vertices } => write!(
                 f,
                 "object mesh triangle {triangle} refers to vertex {index}, but there are only {n_vertices} vertices"
@@ -298,6 +304,11 @@ fn is_nearly_flat(points: &[Point<Real>]) -> bool {
     !(ev.min() > 1e-6 * ev.max() && ev.max() > 0.0)
 }
 
+/// Largest accepted vertex coordinate (metres). Areas square edge products and volumes
+/// cube coordinates; below 1e50 m every such product (up to the sixth power) stays finite,
+/// far beyond any graspable object (the Barrett grasps 1e-2 to 3e-1 m).
+pub const MAX_VERTEX_COORDINATE_M: f64 = 1e50;
+
 /// Rounding allowance (metres) of hull support values: gap lower bounds from the hull are
 /// lowered by it (far below the 25 um contact tolerance).
 pub const HULL_SLACK_M: f64 = 1e-9;
@@ -476,6 +487,13 @@ fn validate(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<(), ObjectE
         .position(|v| v.iter().any(|c| !c.is_finite()))
     {
         return Err(ObjectError::NonFiniteVertex { vertex });
+    }
+    if let Some((vertex, coordinate)) = vertices.iter().enumerate().find_map(|(i, v)| {
+        v.iter()
+            .find(|c| c.abs() > MAX_VERTEX_COORDINATE_M)
+            .map(|&c| (i, c))
+    }) {
+        return Err(ObjectError::VertexTooFar { vertex, coordinate });
     }
     let n = vertices.len();
     for (ti, t) in triangles.iter().enumerate() {

@@ -531,3 +531,19 @@ fn poses_and_thresholds_beyond_1e100_m_are_refused() {
         SimStatus::InvalidInput
     );
 }
+
+#[test]
+fn vertices_beyond_1e50_m_are_refused_and_areas_below_stay_finite() {
+    // The fuzzer's mesh mixed 1e-9 m and 2.6e93 m coordinates: |cross|^2 overflowed, so the
+    // surface area (and the CoG it weights) came out +inf for an accepted object.
+    let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+    let tet = |s: f64| vec![[0.0, 0.0, 0.0], [s, 0.0, 0.0], [0.0, s, 0.0], [0.0, 0.0, s]];
+    let err = GraspObject::new(tet(2.6e93), t.clone()).unwrap_err();
+    assert!(err.to_string().contains("limit"), "{err}");
+    let o = GraspObject::new(tet(0.99 * pfc_rs::object::MAX_VERTEX_COORDINATE_M), t).unwrap();
+    let s = 0.99e50_f64;
+    let exact = 0.5 * s * s * (3.0 + 3f64.sqrt());
+    assert!(o.surface_area_m2().is_finite());
+    assert!((o.surface_area_m2() - exact).abs() <= 1e-12 * exact);
+    assert!(o.center_of_gravity().coords.iter().all(|c| c.is_finite()));
+}
