@@ -152,7 +152,35 @@ def _shaded(mesh, rgba) -> np.ndarray:
     return out
 
 
-def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str) -> None:
+def record_table(grasp, obj) -> tuple[tuple[np.ndarray, float] | None, dict | None]:
+    """The table a record was planned on (``(up, offset_m)``, :func:`pfc_rs.graspdb.support_plane`)
+    and the simulation options that put it under ``obj`` (None, None without one), so a
+    rendering shows the grasp as the grid and the lift test simulate it. A ValueError when
+    the record's table is not ``obj``'s support plane (another ``up``)."""
+    from pfc_rs import graspdb
+
+    table = graspdb.support_plane(grasp)
+    if table is None:
+        return None, None
+    graspdb.common_support_plane([grasp], obj.up)
+    return table, {"support_plane": True}
+
+
+def table_quad(up, offset_m: float, center, half_m: float) -> np.ndarray:
+    """(4, 3) corners of the square of half-width ``half_m`` in the plane ``up . x = offset_m``,
+    centred on ``center`` projected onto it (for drawing a table under the object)."""
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    c = np.asarray(center, dtype=np.float64)
+    c = c - (c @ u - offset_m) * u
+    return np.array([c + half_m * (s1 * e1 + s2 * e2) for s1, s2 in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+
+
+def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str, table=None) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax.add_collection3d(
@@ -176,6 +204,9 @@ def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str) -> None:
     )
     c = 0.5 * (allv.min(0) + allv.max(0))
     r = 0.5 * float((allv.max(0) - allv.min(0)).max())
+    if table is not None:
+        quad = table_quad(table[0], table[1], c, r)
+        ax.add_collection3d(Poly3DCollection([quad], facecolors=[(0.62, 0.5, 0.38, 0.35)], edgecolors="none"))
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
@@ -187,10 +218,12 @@ def _draw_scene(ax, obj_mesh, hand_mesh, contacts, title: str) -> None:
 def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.0))) -> Path:  # noqa: B008
     """The paper's Fig. 1 for a grasp-database record: the grasp as planned (left) and after
     the object pose error ``perturbation`` = (dx_m, dy_m, dtheta_rad) (right), object frame,
-    contacts in red, epsilon and force closure in the titles."""
+    contacts in red, epsilon and force closure in the titles. A record planned on a table
+    (:func:`record_table`) is simulated and drawn on it (brown), as the grid evaluates it."""
+    table, opts = record_table(grasp, obj)
     fig = plt.figure(figsize=(9, 4.5))
     for k, p in enumerate(((0.0, 0.0, 0.0), tuple(perturbation)), start=1):
-        r = simulate(hand, obj, grasp, p)
+        r = simulate(hand, obj, grasp, p, options=opts)
         hm = hand.hand_mesh(joints=r.joints, palm_pose=r.palm_pose) if r.palm_pose is not None else None
         ax = fig.add_subplot(1, 2, k, projection="3d")
         head = (
@@ -200,9 +233,9 @@ def render_grasp(hand, obj, grasp, path, perturbation=(0.01, 0.0, np.radians(20.
         )
         verdict = "force closure" if r.force_closure else "NOT force closure"
         eps = "" if not np.isfinite(r.epsilon) else f", eps {r.epsilon:.3f}"
-        _draw_scene(ax, obj.mesh, hm, r.contacts["points"], f"{head}\n{r.status}: {verdict}{eps}")
+        _draw_scene(ax, obj.mesh, hm, r.contacts["points"], f"{head}\n{r.status}: {verdict}{eps}", table)
         ax.view_init(elev=25, azim=-60)
-    fig.suptitle(str(grasp.grasp_id), fontsize=10)
+    fig.suptitle(str(grasp.grasp_id) + (" (on its table)" if table is not None else ""), fontsize=10)
     return _save(fig, path)
 
 
@@ -261,8 +294,10 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
     """A self-contained interactive 3-D view of a grasp: object (blue), hand (grey), contacts
     (red dots), friction cones (orange; default mu the simulation's, 2.0) and contact normals (red).
     Drag to rotate, wheel to zoom. Geometry is embedded as JSON with an inline canvas
-    renderer: no network access needed to open it."""
-    r = simulate(hand, obj, grasp, perturbation)
+    renderer: no network access needed to open it. A record planned on a table is simulated
+    and drawn on it (brown square), as in :func:`render_grasp`."""
+    table, opts = record_table(grasp, obj)
+    r = simulate(hand, obj, grasp, perturbation, options=opts)
     om = obj.mesh
     meshes = [
         {"v": np.round(om.vertices, 5).ravel().tolist(), "f": om.faces.ravel().tolist(), "color": [120, 160, 210, 0.9]}
@@ -281,6 +316,9 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
     allv = np.vstack(allv)
     c = 0.5 * (allv.min(0) + allv.max(0))
     rad = 0.5 * float(np.linalg.norm(allv.max(0) - allv.min(0)))
+    if table is not None:
+        quad = table_quad(table[0], table[1], c, rad)
+        meshes.append({"v": np.round(quad, 5).ravel().tolist(), "f": [0, 1, 2, 0, 2, 3], "color": [158, 128, 97, 0.45]})
     pts = np.asarray(r.contacts["points"], dtype=np.float64).reshape(-1, 3)
     nrm = np.asarray(r.contacts["normals"], dtype=np.float64).reshape(-1, 3)
     data = {
@@ -290,10 +328,14 @@ def grasp_html(hand, obj, grasp, path, perturbation=(0.0, 0.0, 0.0), mu: float =
         "points": pts.tolist(),
         "lines": _cone_lines(pts, nrm, mu, 0.015),
     }
-    title = f"{grasp.grasp_id}: {r.status}, {'force closure' if r.force_closure else 'not force closure'}"
+    title = f"{grasp.grasp_id}: {r.status}, {'force closure' if r.force_closure else 'not force closure'}" + (
+        " (on its table)" if table is not None else ""
+    )
     html = (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title></head><body style='font-family:sans-serif'>"
-        f"<h3>{title}</h3><p>Object blue, hand grey, contacts red, friction cones orange (mu {mu:g}). "
+        f"<h3>{title}</h3><p>Object blue, hand grey, contacts red, friction cones orange (mu {mu:g})"
+        + (", table brown" if table is not None else "")
+        + ". "
         "Drag to rotate, mouse wheel to zoom.</p><canvas id='view' width='800' height='600' style='border:1px solid #ccc'></canvas>"
         f"<script type='application/json' id='scene-data'>{json.dumps(data, separators=(',', ':'))}</script>"
         f"<script>{_VIEWER_JS}</script></body></html>"
