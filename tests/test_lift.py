@@ -321,3 +321,27 @@ def test_demo_on_the_table_then_lift_fills_the_report(tmp_path):
         and "figures/lift.png" in md
         and (tmp_path / "rep" / "figures" / "lift.png").exists()
     )
+
+
+def test_stalled_fingers_are_not_backdriven(hand, cube):
+    """The BH8-280's finger joints are worm drives: once a finger has stalled on the object, a
+    load on the object does not open it (without the lock a 2 kg cube opens the stalled
+    joints' position servos by about 0.06 rad). The trial leaves the scene's joint limits as
+    it found them."""
+    obj, _, cache = cube
+    scene = lift.build_scene(hand, obj, lift.LiftOptions(mass_kg=2.0), cache=cache)
+    closers = [j for ch in scene.chains for j, c in zip(ch["joints"], ch["closes"]) if c]
+    ranges = scene.model.jnt_range.copy()
+    seen = {"open": 0.0}
+
+    def cb(s, phase, t):
+        q = s.data.qpos[s.joint_qpos[closers]].copy()
+        if phase == "settle":
+            seen["q0"] = q
+        elif phase in ("lift", "hold"):
+            seen["open"] = max(seen["open"], float((seen["q0"] - q).max()))
+
+    r = lift.run_trial(scene, hand, obj, power_grasp(), frame_callback=cb, frame_every=1)
+    assert r["status"] == "held", r
+    assert seen["open"] < 0.01, seen["open"]  # MuJoCo's soft joint limit: a few mrad under 20 N
+    assert np.array_equal(scene.model.jnt_range, ranges)

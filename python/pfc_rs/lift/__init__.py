@@ -40,10 +40,12 @@ of ``servo_lag_rad``. A finger's closing DOF drives its joints at their coupling
 (distal = proximal / 3); a joint *stalls* when it lags its command by ``stall_lag_rad``.
 Breakaway is modelled as in the kinematic pipeline (``rust/src/pipeline/close.rs``): when a
 joint stalls, the finger's joints up to its most distal link in contact stop (their commands
-freeze, so they keep pressing with about the stall torque: a stalled, non-backdrivable worm
-drive), non-breakaway joints beyond stop too, and breakaway joints (the distal joint after a
+freeze, so they keep pressing with about the stall torque), non-breakaway joints beyond stop too, and breakaway joints (the distal joint after a
 proximal contact: Barrett's TorqueSwitch) keep closing alone until they stall or reach
-their limit. The spread is a stiff servo that holds its pre-grasp value. No hand
+their limit. A stopped joint is not backdrivable (the BH8-280's worm drives; since
+``LIFT_OPTIONS_VERSION`` 2): its opening limit follows it, so it may close further but no load
+on the object opens it (a position servo alone would yield at the stall torque: a 2 kg cube
+opened the fingers by 0.06 rad). The spread is a stiff servo that holds its pre-grasp value. No hand
 self-collision (neither the kinematic pipeline nor GraspIt! has it).
 
 Object. Mass from ``density_kg_m3`` (or ``mass_kg``), centre of mass and inertia tensor from

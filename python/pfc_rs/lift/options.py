@@ -9,7 +9,8 @@ import json
 from pfc_rs import _core
 
 #: Bumped when the physics or the controller changes, so resumed runs do not mix versions.
-LIFT_OPTIONS_VERSION = 1
+#: 2: stopped finger joints are not backdrivable (worm drives; ``lift.trial._Sim.lock``).
+LIFT_OPTIONS_VERSION = 2
 
 
 @dataclasses.dataclass(frozen=True)

@@ -89,6 +89,34 @@ class _Sim:
         self.cb, self.every = frame_callback, frame_every
         self.phase = "init"
         self.hand_links = scene.geom_kind >= 0
+        # Stalled joints (worm drives: not backdrivable): their MuJoCo joint ids and closing
+        # sign; each step their opening limit follows them (see lock()).
+        self.locked_jnt = np.zeros(0, dtype=np.int64)
+        self.locked_qpos = np.zeros(0, dtype=np.int64)
+        self.locked_sign = np.zeros(0)
+
+    def lock(self, joints, signs) -> None:
+        """Make hand joints ``joints`` (global indices) non-backdrivable from now on: a joint
+        closing with ``sign`` > 0 (q grows) can still close but never open past the furthest
+        closed value it has reached (its lower limit follows it), and the reverse for < 0.
+        The BH8-280's finger joints are worm drives: a stalled finger keeps pressing with its
+        servo (at most the stall torque) and no load on the object opens it."""
+        mj = self.mj
+        ids = [mj.mj_name2id(self.m, mj.mjtObj.mjOBJ_JOINT, f"hand_j{int(j)}") for j in joints]
+        self.locked_jnt = np.concatenate([self.locked_jnt, np.asarray(ids, dtype=np.int64)])
+        self.locked_qpos = np.concatenate([self.locked_qpos, self.s.joint_qpos[np.asarray(joints, dtype=np.int64)]])
+        self.locked_sign = np.concatenate([self.locked_sign, np.asarray(signs, dtype=np.float64)])
+        self._ratchet()
+
+    def _ratchet(self) -> None:
+        if not len(self.locked_jnt):
+            return
+        q = self.d.qpos[self.locked_qpos]
+        r = self.m.jnt_range
+        up = self.locked_sign > 0
+        lo, hi = self.locked_jnt[up], self.locked_jnt[~up]
+        r[lo, 0] = np.minimum(np.maximum(r[lo, 0], q[up]), r[lo, 1])
+        r[hi, 1] = np.maximum(np.minimum(r[hi, 1], q[~up]), r[hi, 0])
 
     def contacts(self):
         """(hand links touching the object, hand links touching the table, number of
@@ -111,6 +139,7 @@ class _Sim:
         mj, m, d = self.mj, self.m, self.d
         for _ in range(n):
             mj.mj_step(m, d)
+            self._ratchet()
             self.t += self.dt
             self.steps += 1
             if d.ncon:
@@ -182,6 +211,14 @@ def run_trial(
     ``wall_s``, and the kinematic pipeline's verdict at the same pose (``kinematic_fc``,
     ``kinematic_epsilon``, ``kinematic_status``). ``frame_callback(scene, phase, t)`` is called
     every ``frame_every`` steps (rendering)."""
+    ranges = scene.model.jnt_range.copy()  # stalled joints' limits move during a trial
+    try:
+        return _run_trial(scene, hand, obj, grasp, perturbation, frame_callback, frame_every)
+    finally:
+        scene.model.jnt_range[:] = ranges
+
+
+def _run_trial(scene: Scene, hand, obj, grasp, perturbation, frame_callback, frame_every: int) -> dict:
     import mujoco
 
     from pfc_rs.pipeline import simulate
@@ -310,6 +347,7 @@ def run_trial(
                 target[j] = lim[1] if r > 0 else lim[0]
                 rate[j] = r * o.close_speed_rad_s
                 active[j] = abs(target[j] - cmd[j]) > 0
+    closing = active.copy()
     while active.any() and sim.t - t_close0 < o.close_timeout_s:
         step_cmd = cmd + rate * sim.dt
         cmd = np.where(active, np.where(rate > 0, np.minimum(step_cmd, target), np.maximum(step_cmd, target)), cmd)
@@ -332,6 +370,10 @@ def run_trial(
             for j in js:
                 if active[j] and cmd[j] == target[j] and abs(lag[j]) < _AT_LIMIT_RAD:
                     active[j] = False
+        stopped = np.flatnonzero(closing & ~active)
+        if len(stopped):
+            sim.lock(stopped, np.sign(rate[stopped]))
+            closing[stopped] = False
         if sim.unstable():
             return done("unstable", approach_contact=approach_contact, phase2b_ran=ran_2b)
     close_time = sim.t - t_close0
