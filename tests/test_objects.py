@@ -55,6 +55,18 @@ def test_unusable_meshes_are_refused(tmp_path):
         prepare(trimesh.creation.box(), units="furlong")
 
 
+def test_the_core_refuses_coordinates_whose_areas_overflow():
+    from pfc_rs import _core
+
+    tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    # |cross|^2 of 2.6e93 m edges overflows: before, an accepted object of area +inf
+    with pytest.raises(ValueError, match="vertex 1 .*limit"):
+        _core.Object(tet * 2.6e93, faces)
+    o = _core.Object(tet * 1e49, faces)
+    assert np.isfinite(o.cog).all() and np.isfinite(o.max_radius_m)
+
+
 # ---------------------------------------------------------------------------
 # issue 11: repair that keeps closed meshes closed, fingerprints, size against the hand
 

@@ -172,7 +172,8 @@ impl ConvexHull {
         // parry's hull of a nearly flat cloud can drop vertices or have a vertex graph on
         // which hill climbing stops short (fuzzing found a plate 1e-5 as thick as wide whose
         // support missed by its full width), and the containment check below probes only
-        // 64 directions: use no hull (the exact BVH path) for clouds thinner than 1e-3.
+        // 64 directions: use no hull (the exact BVH path) for clouds thinner than 1e-3 (a
+        // needle-like cloud, a 6 nm ball with a 7 um spike, missed along its thin axis too).
         if is_nearly_flat(points) {
             return None;
         }
@@ -285,8 +286,10 @@ impl ConvexHull {
     }
 }
 
-/// True when the cloud's thinnest spread is below 1e-3 of its widest (covariance
-/// eigenvalues below 1e-6 of the largest), or it has fewer than 4 points.
+/// True when the cloud's thinnest extent is below 1e-3 of its widest, measured along its
+/// principal axes (a plate or a needle), or its covariance eigenvalues say so (below 1e-6 of
+/// the largest), or it has fewer than 4 points. Extents as well as eigenvalues: a few far
+/// vertices (a 7 um spike on a 6 nm ball) widen the cloud without moving the covariance.
 fn is_nearly_flat(points: &[Point<Real>]) -> bool {
     if points.len() < 4 {
         return true;
@@ -300,8 +303,24 @@ fn is_nearly_flat(points: &[Point<Real>]) -> bool {
         let d = p.coords - c;
         a + d * d.transpose()
     }) / n;
-    let ev = cov.symmetric_eigenvalues();
-    !(ev.min() > 1e-6 * ev.max() && ev.max() > 0.0)
+    let eig = cov.symmetric_eigen();
+    let ev = eig.eigenvalues;
+    if !(ev.min() > 1e-6 * ev.max() && ev.max() > 0.0) {
+        return true;
+    }
+    let extent = |k: usize| {
+        let axis = eig.eigenvectors.column(k);
+        let (lo, hi) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                let x = (p.coords - c).dot(&axis);
+                (lo.min(x), hi.max(x))
+            });
+        hi - lo
+    };
+    let e = [extent(0), extent(1), extent(2)];
+    let widest = e[0].max(e[1]).max(e[2]);
+    !(e[0].min(e[1]).min(e[2]) >= 1e-3 * widest && widest > 0.0)
 }
 
 /// Largest accepted vertex coordinate (metres). Areas square edge products and volumes
@@ -843,6 +862,40 @@ mod tests {
     use super::*;
 
     fn assert_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn a_ball_with_one_far_spike_counts_as_a_needle() {
+        // Fuzz finding 19: 80 points on a 3 nm ball 107 m out and one vertex 7 um away. The
+        // covariance (eigenvalue ratio 5e-6) calls it solid; its extents (6 nm across, 7 um
+        // long) make it a needle, and parry's hull of it missed the support along x.
+        let mut pts: Vec<Point<Real>> = (0..80)
+            .map(|i| {
+                let (t, f) = (
+                    i as f64 * 2.399963,
+                    (1.0 - (2 * i + 1) as f64 / 80.0).acos(),
+                );
+                let d = nalgebra::Vector3::new(f.sin() * t.cos(), f.cos(), f.sin() * t.sin());
+                Point::new(0.0, 107.0, 0.0) + d * 3e-9
+            })
+            .collect();
+        let solid = !is_nearly_flat(&pts);
+        pts.push(Point::new(0.0, 107.0 - 6.9e-6, 1.07e-6));
+        let n = pts.len() as f64;
+        let c = pts
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |a, p| a + p.coords)
+            / n;
+        let cov = pts.iter().fold(nalgebra::Matrix3::zeros(), |a, p| {
+            let d = p.coords - c;
+            a + d * d.transpose()
+        }) / n;
+        let ev = cov.symmetric_eigenvalues();
+        assert!(
+            ev.min() > 1e-6 * ev.max(),
+            "the covariance alone must not catch it"
+        );
+        assert!(solid && is_nearly_flat(&pts));
+    }
 
     #[test]
     fn object_is_send_sync() {
