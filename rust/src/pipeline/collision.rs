@@ -15,9 +15,9 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use parry3d_f64::bounding_volume::BoundingVolume;
-use parry3d_f64::math::{Isometry, Point, Real, Vector};
+use parry3d_f64::math::{Isometry, Point, Real, Vector, DEFAULT_EPSILON};
 use parry3d_f64::na::{Unit, UnitQuaternion};
-use parry3d_f64::query::{self, PointQueryWithLocation, ShapeCastOptions, ShapeCastStatus};
+use parry3d_f64::query::{self, gjk, PointQueryWithLocation, ShapeCastOptions, ShapeCastStatus};
 use parry3d_f64::shape::{Shape, SharedShape, TrianglePointLocation, TypedShape};
 
 use crate::defaults::CONTACT_THRESHOLD_M;
@@ -469,6 +469,13 @@ fn contacts_impl(
         let local = shape.compute_local_aabb().loosened(threshold_m);
         let inv = pose.inverse();
         let mut seen_vertex = std::collections::HashSet::new();
+        // (balls take parry's dedicated contact query, not the GJK below)
+        let support = shape
+            .as_ball()
+            .is_none()
+            .then(|| shape.as_support_map())
+            .flatten();
+        let mut beyond = SeparatingAxes::default();
         for &ti in &tris {
             let idx = mesh.indices()[ti as usize];
             let vl = idx.map(|vi| inv * mesh.vertices()[vi as usize]);
@@ -503,12 +510,46 @@ fn contacts_impl(
                 continue;
             }
             let tri = mesh.triangle(ti);
-            if let Ok(Some(c)) = query::contact(&id, &tri, &pose, shape, threshold_m) {
-                let (_, loc) = tri.project_local_point_and_get_location(&c.point1, false);
+            // (object point, link point, both in the object frame; gap)
+            let mut pair = None;
+            if let Some(sm) = support {
+                if beyond.separates(&tri, threshold_m) {
+                    continue;
+                }
+                // What `query::contact` computes for this pair, step for step (the same GJK
+                // call, then EPA only for an overlap), keeping GJK's separating direction
+                // when it finds the pair farther apart than the threshold.
+                let pos12 = id.inv_mul(&pose);
+                let dir = Unit::try_new(pos12.translation.vector, DEFAULT_EPSILON)
+                    .unwrap_or(Vector::x_axis());
+                let mut simplex = gjk::VoronoiSimplex::new();
+                simplex.reset(gjk::CSOPoint::from_shapes(&pos12, &tri, sm, &dir));
+                match gjk::closest_points(&pos12, &tri, sm, threshold_m, true, &mut simplex) {
+                    gjk::GJKResult::NoIntersection(u) => {
+                        beyond.push(sm, &pose, u.into_inner());
+                        continue;
+                    }
+                    gjk::GJKResult::ClosestPoints(p1, p2, n1) => {
+                        // (`query::contact`'s frames: both points in the object frame)
+                        let link_pt = pose * pos12.inverse_transform_point(&p2);
+                        pair = Some((id * p1, link_pt, (p2 - p1).dot(&n1)));
+                    }
+                    _ => {}
+                }
+            }
+            let pair =
+                pair.or_else(
+                    || match query::contact(&id, &tri, &pose, shape, threshold_m) {
+                        Ok(Some(c)) => Some((c.point1, c.point2, c.dist)),
+                        _ => None,
+                    },
+                );
+            if let Some((obj_pt, link_pt, gap)) = pair {
+                let (_, loc) = tri.project_local_point_and_get_location(&obj_pt, false);
                 cands.push(Candidate {
-                    obj_pt: c.point1,
-                    link_pt: c.point2,
-                    gap: c.dist,
+                    obj_pt,
+                    link_pt,
+                    gap,
                     class: 2,
                     tri: ti,
                     loc,
@@ -689,6 +730,51 @@ impl LinkFeatures {
             .project_local_point_and_get_location(&c, true)
             .0
             .is_inside
+    }
+}
+
+/// A few directions (object frame) that separated the link from earlier triangles, with the
+/// link's extent along each: a triangle beyond the link along one of them by more than the
+/// threshold cannot be within it (neighbouring triangles mostly share their separating axis).
+#[derive(Default)]
+struct SeparatingAxes {
+    axes: [(Vector<Real>, f64, f64); SEPARATING_AXES],
+    len: usize,
+    next: usize,
+}
+
+/// Separating axes kept per link in the contact search.
+const SEPARATING_AXES: usize = 4;
+/// Extra separation (metres) the cached axes must show over the threshold: far beyond the
+/// rounding of the dot products, so a triangle they skip is one parry's query rejects too.
+const SEPARATION_MARGIN_M: f64 = 1e-9;
+
+impl SeparatingAxes {
+    fn separates(&self, tri: &parry3d_f64::shape::Triangle, threshold_m: f64) -> bool {
+        let m = threshold_m + SEPARATION_MARGIN_M;
+        self.axes[..self.len].iter().any(|(u, lo, hi)| {
+            let (a, b, c) = (
+                u.dot(&tri.a.coords),
+                u.dot(&tri.b.coords),
+                u.dot(&tri.c.coords),
+            );
+            a.min(b).min(c) - hi > m || lo - a.max(b).max(c) > m
+        })
+    }
+
+    /// Adds the unit `u` with the extent of the link (support map `sm` at `pose`) along it.
+    fn push(
+        &mut self,
+        sm: &dyn parry3d_f64::shape::SupportMap,
+        pose: &Isometry<Real>,
+        u: Vector<Real>,
+    ) {
+        let ext = |v: Vector<Real>| {
+            v.dot(&(pose * sm.local_support_point(&pose.inverse_transform_vector(&v))).coords)
+        };
+        self.axes[self.next] = (u, -ext(-u), ext(u));
+        self.next = (self.next + 1) % SEPARATING_AXES;
+        self.len = (self.len + 1).min(SEPARATING_AXES);
     }
 }
 
@@ -876,7 +962,7 @@ fn guarded<T>(
 mod tests {
     use super::*;
     use crate::object::test_meshes::{cube, cuboid, icosphere, thin_plate_x};
-    use parry3d_f64::na::{Translation3, Vector3};
+    use parry3d_f64::na::{Translation3, UnitQuaternion, Vector3};
     use std::f64::consts::PI;
 
     fn opts() -> CollisionOptions {
@@ -890,6 +976,144 @@ mod tests {
     fn cube_obj(side: f64) -> GraspObject {
         let (v, t) = cube([0.0; 3], side);
         GraspObject::new(v, t).unwrap()
+    }
+
+    /// A closed torus (ring radius `r_ring`, tube radius `r_tube`, `n` x `m` quads), z axis.
+    fn torus(r_ring: f64, r_tube: f64, n: u32, m: u32) -> GraspObject {
+        let mut v = Vec::new();
+        for i in 0..n {
+            let a = 2.0 * PI * i as f64 / n as f64;
+            for j in 0..m {
+                let b = 2.0 * PI * j as f64 / m as f64;
+                let rr = r_ring + r_tube * b.cos();
+                v.push([rr * a.cos(), rr * a.sin(), r_tube * b.sin()]);
+            }
+        }
+        let id = |i: u32, j: u32| (i % n) * m + (j % m);
+        let mut t = Vec::new();
+        for i in 0..n {
+            for j in 0..m {
+                t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        GraspObject::new(v, t).unwrap()
+    }
+
+    /// A chamfered finger-like prism (Barrett distal profile, metres).
+    fn finger_prism() -> SharedShape {
+        let prof = [
+            (-64.0, 4.0, 11.5),
+            (-60.0, 10.7, 11.5),
+            (-8.0, 10.7, 11.5),
+            (0.0, 7.0, 9.0),
+            (2.0, 2.0, 9.0),
+            (2.0, -3.0, 9.0),
+            (-3.0, -7.0, 9.0),
+            (-10.0, -9.3, 11.5),
+            (-60.0, -9.3, 11.5),
+            (-64.0, -4.0, 11.5),
+        ];
+        let pts: Vec<Point<Real>> = prof
+            .iter()
+            .flat_map(|&(x, y, w)| {
+                [Point::new(x, y, -w), Point::new(x, y, w)].map(|p| Point::from(p.coords * 1e-3))
+            })
+            .collect();
+        SharedShape::convex_hull(&pts).unwrap()
+    }
+
+    /// Poses of `shape` placed just off the object's surface (gaps up to ~0.3 mm, some
+    /// overlapping), by a seeded walk: turned at random, then moved along the surface normal.
+    fn near_poses(
+        obj: &GraspObject,
+        shape: &SharedShape,
+        n: usize,
+        seed: u64,
+    ) -> Vec<Isometry<Real>> {
+        let mut s = seed;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut out = Vec::new();
+        while out.len() < n {
+            let ti = (rnd() * obj.triangles().len() as f64) as u32;
+            let tri = obj.mesh().triangle(ti);
+            let c = tri.center();
+            let nrm = tri.normal().unwrap().into_inner();
+            let rot = UnitQuaternion::from_scaled_axis(
+                Vector::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+            );
+            let mut pose = Isometry::from_parts(c.coords.into(), rot);
+            // Push the link out along the normal until it clears, then back by a little.
+            for _ in 0..200 {
+                let d = query::distance(&Isometry::identity(), obj.mesh(), &pose, shape.as_ref())
+                    .unwrap();
+                if d > 0.0 {
+                    break;
+                }
+                pose.translation.vector += nrm * 1e-3;
+            }
+            let d =
+                query::distance(&Isometry::identity(), obj.mesh(), &pose, shape.as_ref()).unwrap();
+            pose.translation.vector -= nrm * (d - 3e-4 * rnd());
+            out.push(pose);
+        }
+        out
+    }
+
+    #[test]
+    fn contact_search_skips_only_triangles_beyond_the_threshold() {
+        // Concave and finely meshed objects; the cached separating axes may skip a triangle
+        // only when parry's exact distance to it exceeds the threshold, and every triangle
+        // within the threshold still yields a contact near its closest point.
+        let th = 2e-4;
+        let objects = [torus(0.05, 0.02, 96, 48), {
+            let (v, t) = icosphere([0.0; 3], 0.04, 4);
+            GraspObject::new(v, t).unwrap()
+        }];
+        let shapes = [finger_prism(), SharedShape::cuboid(0.03, 0.01, 0.012)];
+        let id = Isometry::identity();
+        let (mut skipped, mut near) = (0, 0);
+        for (oi, obj) in objects.iter().enumerate() {
+            for (si, shape) in shapes.iter().enumerate() {
+                let sm = shape.as_support_map().unwrap();
+                for pose in near_poses(obj, shape, 12, (oi * 7 + si) as u64) {
+                    let mut axes = SeparatingAxes::default();
+                    for ti in 0..obj.triangles().len() as u32 {
+                        let tri = obj.mesh().triangle(ti);
+                        let d = query::distance(&id, &tri, &pose, shape.as_ref()).unwrap();
+                        if axes.separates(&tri, th) {
+                            assert!(d > th, "skipped a triangle at {d} m <= threshold");
+                            skipped += 1;
+                        } else if d > th && d < 3e-3 {
+                            let u = (pose.translation.vector - tri.center().coords).normalize();
+                            axes.push(sm, &pose, u);
+                        }
+                    }
+                    let cs = contacts(obj, &id, shape, &pose, th).unwrap();
+                    for ti in 0..obj.triangles().len() as u32 {
+                        let tri = obj.mesh().triangle(ti);
+                        if let Ok(Some(c)) = query::contact(&id, &tri, &pose, shape.as_ref(), th) {
+                            if c.dist <= th - 1e-9 {
+                                near += 1;
+                                assert!(
+                                    cs.iter().any(|k| (k.point_on_object - c.point1).norm()
+                                        < CONTACT_MERGE_DISTANCE_M + 1e-9
+                                        && k.gap_m <= c.dist + 1e-9),
+                                    "triangle {ti} at {} m has no contact",
+                                    c.dist
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(skipped > 100 && near > 20, "skipped {skipped}, near {near}");
     }
 
     #[test]
