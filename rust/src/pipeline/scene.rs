@@ -657,6 +657,54 @@ impl parry3d_f64::shape::SupportMap for Swept<'_> {
     }
 }
 
+/// A few directions (object frame) that separated the swept part from earlier (dilated)
+/// triangles in one [`mesh_toi`] walk, with the part's extent along each at its start pose and
+/// the rate `u . dir` it moves at: neighbouring triangles mostly share their separating axis,
+/// and the test costs a few dot products against a GJK run of ~4k instructions.
+#[derive(Default)]
+struct SweptAxes {
+    /// (u, max of u . x over the part, min of it, u . dir)
+    axes: [(Vector3<f64>, f64, f64, f64); SWEPT_AXES],
+    len: usize,
+    next: usize,
+}
+
+/// Separating axes kept per time-of-impact walk.
+const SWEPT_AXES: usize = 4;
+/// Extra separation (metres) the cached axes must show: far beyond the rounding of the dot
+/// products, so the skipped triangle is one the GJK test would reject too.
+const SWEPT_AXIS_MARGIN_M: f64 = 1e-9;
+
+impl SweptAxes {
+    /// Is the triangle dilated by the cube of half side `c` apart from the part swept over
+    /// travels `[s0, s1]` along one of the axes?
+    fn separates(&self, t: &parry3d_f64::shape::Triangle, c: f64, s0: f64, s1: f64) -> bool {
+        self.axes[..self.len].iter().any(|&(u, hi, lo, ud)| {
+            let (e0, e1) = (ud * s0, ud * s1);
+            let (p_hi, p_lo) = (hi + e0.max(e1), lo + e0.min(e1));
+            let cu = c * (u.x.abs() + u.y.abs() + u.z.abs());
+            let (a, b, d) = (u.dot(&t.a.coords), u.dot(&t.b.coords), u.dot(&t.c.coords));
+            let (t_lo, t_hi) = (a.min(b).min(d) - cu, a.max(b).max(d) + cu);
+            t_lo - p_hi > SWEPT_AXIS_MARGIN_M || p_lo - t_hi > SWEPT_AXIS_MARGIN_M
+        })
+    }
+
+    fn push(
+        &mut self,
+        sm: &dyn parry3d_f64::shape::SupportMap,
+        pose: &Isometry3<f64>,
+        dir: &Vector3<f64>,
+        u: Vector3<f64>,
+    ) {
+        let ext = |v: Vector3<f64>| {
+            v.dot(&(pose * sm.local_support_point(&pose.inverse_transform_vector(&v))).coords)
+        };
+        self.axes[self.next] = (u, ext(u), -ext(-u), u.dot(dir));
+        self.next = (self.next + 1) % SWEPT_AXES;
+        self.len = (self.len + 1).min(SWEPT_AXES);
+    }
+}
+
 /// Stop of a convex part translating from `pose` along the unit `dir` (object frame) toward
 /// the obstacle: the least `s` in `[0, s_max]` (metres) at which the part touches the mesh
 /// dilated by the cube of half side `c_m`, so that every configuration before it keeps a gap
@@ -697,6 +745,7 @@ pub(crate) fn mesh_toi(
     // The part moves by s * dl in its own (start) frame.
     let dl = rot * dir;
     let failed = std::cell::Cell::new(false);
+    let axes = std::cell::RefCell::new(SweptAxes::default());
     // Lower bound on the time at which a box (centre c, half extents h; object frame) comes
     // within the dilation of the part: the latest slab entry over the six axes, with the
     // exit time (MAX: never within the range).
@@ -770,6 +819,10 @@ pub(crate) fn mesh_toi(
                 _ => return None,
             }
         }
+        let far = dir * best;
+        if axes.borrow().separates(&t, c_axis, enter, best) {
+            return None;
+        }
         let cube = CubeDilated { tri: &t, c: c_axis };
         // A GJK separation test against the part swept over [enter, best] first: the ray cast
         // costs several times more, and most triangles near the path are not hit.
@@ -777,7 +830,7 @@ pub(crate) fn mesh_toi(
             sm,
             pose,
             near: dir * enter,
-            far: dir * best,
+            far,
         };
         let d0 = Unit::try_new(swept.centre() - t.a.coords, 1e-15).unwrap_or(Vector3::x_axis());
         let mut simplex = VoronoiSimplex::new();
@@ -787,6 +840,7 @@ pub(crate) fn mesh_toi(
         {
             // (re-checked: GJK also answers NoIntersection when it runs out of iterations)
             if -u.dot(&CSOPoint::from_shapes(&id, &cube, &swept, &u).point.coords) > 0.0 {
+                axes.borrow_mut().push(sm, pose, dir, u.into_inner());
                 return None;
             }
         }
