@@ -261,6 +261,7 @@ fn gap_eps(_b: f64) -> f64 {
 /// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
 /// distance bound is not opened (the bound then errs by at most a factor 2).
 const LB_NODE_RATIO: f64 = 0.5;
+const EXACT_AXES: usize = 4;
 
 /// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
 /// overlap), by a best-first walk of the mesh's BVH.
@@ -289,6 +290,7 @@ fn mesh_gap(
     let id = Isometry3::identity();
     let support = shape.as_support_map();
     let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
+    let ring = std::cell::Cell::new(([(Vector3::zeros(), 0.0); EXACT_AXES], 0usize));
     let tr = inv.translation.vector;
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
@@ -325,6 +327,18 @@ fn mesh_gap(
                 return None;
             }
         }
+        let r = ring.get();
+        for &(u, h) in &r.0[..r.1.min(EXACT_AXES)] {
+            let s =
+                t.a.coords
+                    .dot(&u)
+                    .min(t.b.coords.dot(&u))
+                    .min(t.c.coords.dot(&u))
+                    - h;
+            if s >= best {
+                return None;
+            }
+        }
         match support {
             // GJK started along the triangle's normal toward the part (the closest direction
             // of a part lying over a surface), not parry's default centre-to-centre axis.
@@ -342,12 +356,19 @@ fn mesh_gap(
                 match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
                     gjk::GJKResult::ClosestPoints(p1, p2, _) => {
                         let d = (p1 - p2).norm();
-                        if d < best && d > 1e-9 {
+                        if d > 1e-9 {
                             // The part lies in u . x <= h (its support along u, exact).
                             let u = (p1 - p2) / d;
                             let s =
                                 pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
-                            axis.set(Some((u, u.dot(&s.coords))));
+                            let h = u.dot(&s.coords);
+                            if d < best {
+                                axis.set(Some((u, h)));
+                            }
+                            let mut r = ring.get();
+                            r.0[r.1 % EXACT_AXES] = (u, h);
+                            r.1 += 1;
+                            ring.set(r);
                         }
                         Some(d)
                     }
