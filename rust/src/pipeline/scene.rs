@@ -1509,3 +1509,65 @@ pub(crate) fn cast_chain_motion(
     }
     Ok(best)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d_f64::shape::Triangle;
+
+    fn rnd(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn v(s: &mut u64) -> Vector3<f64> {
+        Vector3::new(rnd(s) - 0.5, rnd(s) - 0.5, rnd(s) - 0.5)
+    }
+
+    #[test]
+    fn swept_axes_separate_only_what_the_sweep_never_reaches() {
+        // Random triangles near a finger-sized box swept along a random direction: a
+        // triangle the cached axes call separated over [s0, s1] stays farther than the
+        // dilation c from the part at every travel sampled in between (parry's exact distance).
+        let part = SharedShape::cuboid(0.03, 0.01, 0.012);
+        let sm = part.as_support_map().unwrap();
+        let c = 4e-5;
+        let id = Isometry3::identity();
+        let mut s = 7u64;
+        let (mut separated, mut total) = (0, 0);
+        for _ in 0..40 {
+            let rot = nalgebra::UnitQuaternion::from_scaled_axis(v(&mut s) * 6.0);
+            let pose = Isometry3::from_parts(nalgebra::Translation3::from(v(&mut s) * 0.02), rot);
+            let dir = v(&mut s).normalize();
+            let mut axes = SweptAxes::default();
+            for _ in 0..4 {
+                axes.push(sm, &pose, &dir, v(&mut s).normalize());
+            }
+            for _ in 0..200 {
+                let o = pose.translation.vector + v(&mut s) * 0.12;
+                let t = Triangle::new(
+                    (o + v(&mut s) * 0.01).into(),
+                    (o + v(&mut s) * 0.01).into(),
+                    (o + v(&mut s) * 0.01).into(),
+                );
+                let (s0, s1) = (rnd(&mut s) * 0.05, 0.05 + rnd(&mut s) * 0.05);
+                total += 1;
+                if axes.separates(&t, c, s0, s1) {
+                    separated += 1;
+                    for k in 0..=40 {
+                        let sk = s0 + (s1 - s0) * k as f64 / 40.0;
+                        let pk = nalgebra::Translation3::from(dir * sk) * pose;
+                        let d = parry3d_f64::query::distance(&id, &t, &pk, part.as_ref()).unwrap();
+                        assert!(d > c, "separated triangle at {d} m <= {c} m at travel {sk}");
+                    }
+                }
+            }
+        }
+        assert!(
+            separated > 200 && separated < total,
+            "{separated} of {total}"
+        );
+    }
+}
