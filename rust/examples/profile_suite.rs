@@ -163,8 +163,9 @@ fn main() {
         let maxs: Vec<f64> = (0..4)
             .map(|k| t[k].iter().cloned().fold(0.0, f64::max))
             .collect();
+        let mean = t[3].iter().sum::<f64>() / t[3].len().max(1) as f64;
         println!(
-            "{label:28} tris {:6} closing {:7.0} contacts {:6.0} quality {:6.0} total {:7.0} us (pose max {:7.0}) fc {nfc} contacts {nc} sum {sum:.12e}",
+            "{label:28} tris {:6} closing {:7.0} contacts {:6.0} quality {:6.0} total {:7.0} us (mean {mean:7.0}, pose max {:7.0}) fc {nfc} contacts {nc} sum {sum:.12e}",
             obj.triangles().len(), meds[0], meds[1], meds[2], meds[3], maxs[3]
         );
         for k in 0..4 {
