@@ -261,6 +261,7 @@ fn gap_eps(_b: f64) -> f64 {
 /// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
 /// distance bound is not opened (the bound then errs by at most a factor 2).
 const LB_NODE_RATIO: f64 = 0.5;
+const EXACT_AXES: usize = 4;
 
 /// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
 /// overlap), by a best-first walk of the mesh's BVH.
@@ -289,6 +290,7 @@ fn mesh_gap(
     let id = Isometry3::identity();
     let support = shape.as_support_map();
     let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
+    let ring = std::cell::Cell::new(([(Vector3::zeros(), 0.0); EXACT_AXES], 0usize));
     let tr = inv.translation.vector;
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
@@ -325,6 +327,18 @@ fn mesh_gap(
                 return None;
             }
         }
+        let r = ring.get();
+        for &(u, h) in &r.0[..r.1.min(EXACT_AXES)] {
+            let s =
+                t.a.coords
+                    .dot(&u)
+                    .min(t.b.coords.dot(&u))
+                    .min(t.c.coords.dot(&u))
+                    - h;
+            if s >= best {
+                return None;
+            }
+        }
         match support {
             // GJK started along the triangle's normal toward the part (the closest direction
             // of a part lying over a surface), not parry's default centre-to-centre axis.
@@ -342,12 +356,19 @@ fn mesh_gap(
                 match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
                     gjk::GJKResult::ClosestPoints(p1, p2, _) => {
                         let d = (p1 - p2).norm();
-                        if d < best && d > 1e-9 {
+                        if d > 1e-9 {
                             // The part lies in u . x <= h (its support along u, exact).
                             let u = (p1 - p2) / d;
                             let s =
                                 pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
-                            axis.set(Some((u, u.dot(&s.coords))));
+                            let h = u.dot(&s.coords);
+                            if d < best {
+                                axis.set(Some((u, h)));
+                            }
+                            let mut r = ring.get();
+                            r.0[r.1 % EXACT_AXES] = (u, h);
+                            r.1 += 1;
+                            ring.set(r);
                         }
                         Some(d)
                     }
@@ -657,6 +678,54 @@ impl parry3d_f64::shape::SupportMap for Swept<'_> {
     }
 }
 
+/// A few directions (object frame) that separated the swept part from earlier (dilated)
+/// triangles in one [`mesh_toi`] walk, with the part's extent along each at its start pose and
+/// the rate `u . dir` it moves at: neighbouring triangles mostly share their separating axis,
+/// and the test costs a few dot products against a GJK run of ~4k instructions.
+#[derive(Default)]
+struct SweptAxes {
+    /// (u, max of u . x over the part, min of it, u . dir)
+    axes: [(Vector3<f64>, f64, f64, f64); SWEPT_AXES],
+    len: usize,
+    next: usize,
+}
+
+/// Separating axes kept per time-of-impact walk.
+const SWEPT_AXES: usize = 4;
+/// Extra separation (metres) the cached axes must show: far beyond the rounding of the dot
+/// products, so the skipped triangle is one the GJK test would reject too.
+const SWEPT_AXIS_MARGIN_M: f64 = 1e-9;
+
+impl SweptAxes {
+    /// Is the triangle dilated by the cube of half side `c` apart from the part swept over
+    /// travels `[s0, s1]` along one of the axes?
+    fn separates(&self, t: &parry3d_f64::shape::Triangle, c: f64, s0: f64, s1: f64) -> bool {
+        self.axes[..self.len].iter().any(|&(u, hi, lo, ud)| {
+            let (e0, e1) = (ud * s0, ud * s1);
+            let (p_hi, p_lo) = (hi + e0.max(e1), lo + e0.min(e1));
+            let cu = c * (u.x.abs() + u.y.abs() + u.z.abs());
+            let (a, b, d) = (u.dot(&t.a.coords), u.dot(&t.b.coords), u.dot(&t.c.coords));
+            let (t_lo, t_hi) = (a.min(b).min(d) - cu, a.max(b).max(d) + cu);
+            t_lo - p_hi > SWEPT_AXIS_MARGIN_M || p_lo - t_hi > SWEPT_AXIS_MARGIN_M
+        })
+    }
+
+    fn push(
+        &mut self,
+        sm: &dyn parry3d_f64::shape::SupportMap,
+        pose: &Isometry3<f64>,
+        dir: &Vector3<f64>,
+        u: Vector3<f64>,
+    ) {
+        let ext = |v: Vector3<f64>| {
+            v.dot(&(pose * sm.local_support_point(&pose.inverse_transform_vector(&v))).coords)
+        };
+        self.axes[self.next] = (u, ext(u), -ext(-u), u.dot(dir));
+        self.next = (self.next + 1) % SWEPT_AXES;
+        self.len = (self.len + 1).min(SWEPT_AXES);
+    }
+}
+
 /// Stop of a convex part translating from `pose` along the unit `dir` (object frame) toward
 /// the obstacle: the least `s` in `[0, s_max]` (metres) at which the part touches the mesh
 /// dilated by the cube of half side `c_m`, so that every configuration before it keeps a gap
@@ -697,6 +766,7 @@ pub(crate) fn mesh_toi(
     // The part moves by s * dl in its own (start) frame.
     let dl = rot * dir;
     let failed = std::cell::Cell::new(false);
+    let axes = std::cell::RefCell::new(SweptAxes::default());
     // Lower bound on the time at which a box (centre c, half extents h; object frame) comes
     // within the dilation of the part: the latest slab entry over the six axes, with the
     // exit time (MAX: never within the range).
@@ -770,6 +840,10 @@ pub(crate) fn mesh_toi(
                 _ => return None,
             }
         }
+        let far = dir * best;
+        if axes.borrow().separates(&t, c_axis, enter, best) {
+            return None;
+        }
         let cube = CubeDilated { tri: &t, c: c_axis };
         // A GJK separation test against the part swept over [enter, best] first: the ray cast
         // costs several times more, and most triangles near the path are not hit.
@@ -777,7 +851,7 @@ pub(crate) fn mesh_toi(
             sm,
             pose,
             near: dir * enter,
-            far: dir * best,
+            far,
         };
         let d0 = Unit::try_new(swept.centre() - t.a.coords, 1e-15).unwrap_or(Vector3::x_axis());
         let mut simplex = VoronoiSimplex::new();
@@ -787,6 +861,7 @@ pub(crate) fn mesh_toi(
         {
             // (re-checked: GJK also answers NoIntersection when it runs out of iterations)
             if -u.dot(&CSOPoint::from_shapes(&id, &cube, &swept, &u).point.coords) > 0.0 {
+                axes.borrow_mut().push(sm, pose, dir, u.into_inner());
                 return None;
             }
         }
@@ -1433,4 +1508,66 @@ pub(crate) fn cast_chain_motion(
         }
     }
     Ok(best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d_f64::shape::Triangle;
+
+    fn rnd(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn v(s: &mut u64) -> Vector3<f64> {
+        Vector3::new(rnd(s) - 0.5, rnd(s) - 0.5, rnd(s) - 0.5)
+    }
+
+    #[test]
+    fn swept_axes_separate_only_what_the_sweep_never_reaches() {
+        // Random triangles near a finger-sized box swept along a random direction: a
+        // triangle the cached axes call separated over [s0, s1] stays farther than the
+        // dilation c from the part at every travel sampled in between (parry's exact distance).
+        let part = SharedShape::cuboid(0.03, 0.01, 0.012);
+        let sm = part.as_support_map().unwrap();
+        let c = 4e-5;
+        let id = Isometry3::identity();
+        let mut s = 7u64;
+        let (mut separated, mut total) = (0, 0);
+        for _ in 0..40 {
+            let rot = nalgebra::UnitQuaternion::from_scaled_axis(v(&mut s) * 6.0);
+            let pose = Isometry3::from_parts(nalgebra::Translation3::from(v(&mut s) * 0.02), rot);
+            let dir = v(&mut s).normalize();
+            let mut axes = SweptAxes::default();
+            for _ in 0..4 {
+                axes.push(sm, &pose, &dir, v(&mut s).normalize());
+            }
+            for _ in 0..200 {
+                let o = pose.translation.vector + v(&mut s) * 0.12;
+                let t = Triangle::new(
+                    (o + v(&mut s) * 0.01).into(),
+                    (o + v(&mut s) * 0.01).into(),
+                    (o + v(&mut s) * 0.01).into(),
+                );
+                let (s0, s1) = (rnd(&mut s) * 0.05, 0.05 + rnd(&mut s) * 0.05);
+                total += 1;
+                if axes.separates(&t, c, s0, s1) {
+                    separated += 1;
+                    for k in 0..=40 {
+                        let sk = s0 + (s1 - s0) * k as f64 / 40.0;
+                        let pk = nalgebra::Translation3::from(dir * sk) * pose;
+                        let d = parry3d_f64::query::distance(&id, &t, &pk, part.as_ref()).unwrap();
+                        assert!(d > c, "separated triangle at {d} m <= {c} m at travel {sk}");
+                    }
+                }
+            }
+        }
+        assert!(
+            separated > 200 && separated < total,
+            "{separated} of {total}"
+        );
+    }
 }
