@@ -10,6 +10,8 @@ planner's power grasp simulated at poses of the paper's error ranges, and from e
 simulation's contacts a random subset of 3, 6, 8, 12 or 16 contacts (24-128 wrenches) whose
 set is force closure. Prints a Markdown table of median microseconds per set, as called
 from Python, and the smallest and median speed-up at 48 wrenches over the families.
+``--export FILE`` also writes every set to FILE (one line per set: family, wrench count, then
+the 6 m numbers row by row) for ``cargo run --release --example profile_epsilon -- FILE``.
 """
 
 import argparse
@@ -110,7 +112,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sets", type=int, default=200)
     ap.add_argument("--sim", nargs="*", default=[])
+    ap.add_argument("--export", default=None, help="also write every set to this file")
     args = ap.parse_args()
+    export = open(args.export, "w") if args.export else None
     rng = np.random.default_rng(2012)
     print(
         f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, pfc_rs {pfc_rs.__version__}"
@@ -127,6 +131,10 @@ def main():
             if not sets:
                 print(f"| {fam} | {contacts * 8} | 0 | - | - | - | - | - | - |")
                 continue
+            if export:
+                for w in sets:
+                    export.write(f"{fam.replace('sim: ', '').replace(' ', '_')} {len(w)} ")
+                    export.write(" ".join(repr(float(x)) for x in np.asarray(w).ravel()) + "\n")
             q = median_us(lambda w: -ConvexHull(w).equations[:, -1].max(), sets)
             e = median_us(pfc_rs.epsilon, sets)
             f = median_us(pfc_rs.fc, sets)
