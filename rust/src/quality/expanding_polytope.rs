@@ -9,6 +9,7 @@
 //! Facets are simplices (6 vertices); geometry that rounding cannot resolve is reported
 //! as `Failed`, and the caller retries on a joggled copy of the input.
 
+use std::cell::RefCell;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -116,75 +117,107 @@ struct Polytope {
     visible: Vec<u32>,
     horizon: Vec<(u32, u8, u32, u8)>,
     links: LinkTable,
+    residuals: Vec<Wrench>,
 }
+
+thread_local! {
+    // One polytope per thread, reused by every search: a search then allocates nothing once
+    // the buffers have grown to its size (the fc test's whole cost is a few microseconds).
+    static POLYTOPE: RefCell<Polytope> = RefCell::new(Polytope::empty());
+}
+
+/// Buffers above this many facets (~4 MB) are released after the search rather than kept.
+const KEEP_FACETS: usize = 1 << 15;
 
 /// Run the expanding polytope on `set` (see the module doc).
 pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
-    let scale = set.scale().max(f64::MIN_POSITIVE);
-    let simplex = match initial_simplex(set.seed_points(), tol.rank_rel * scale) {
-        Ok(s) => s,
-        Err(rank) => return Outcome::LowerDimensional { rank },
-    };
-    let mut q = match Polytope::new(simplex, tol.gap_rel * scale, tol.rank_rel) {
-        Some(q) => q,
-        None => return Outcome::LowerDimensional { rank: 6 },
-    };
-    let mut best = Bracket {
-        lower: f64::NEG_INFINITY,
-        upper: f64::INFINITY,
-        normal: [0.0; 6],
-        iterations: 0,
-        vertices: 7,
-        facets: 7,
-    };
-    // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
-    for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
-        let f = q.nearest();
-        let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
-        let (p, h) = set.support(&n);
-        best.iterations = it;
-        best.lower = b;
-        best.vertices = q.verts.len() as u32;
-        best.facets = q.alive;
-        if h < best.upper {
-            best.upper = h;
-            best.normal = n;
-        }
-        if let Stop::Threshold(delta) = stop {
-            // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
-            if b > delta && b > 0.0 {
-                return Outcome::Decided {
-                    above: true,
-                    bracket: best,
-                };
+    POLYTOPE.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut q) => {
+            let out = q.search(set, stop, tol);
+            if q.facets.capacity() > KEEP_FACETS {
+                *q = Polytope::empty();
             }
-            if best.upper < delta {
-                return Outcome::Decided {
-                    above: false,
-                    bracket: best,
-                };
+            out
+        }
+        // A support set whose support calls `expand` itself: use a fresh polytope.
+        Err(_) => Polytope::empty().search(set, stop, tol),
+    })
+}
+
+impl Polytope {
+    fn search<S: SupportSet>(&mut self, set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
+        let scale = set.scale().max(f64::MIN_POSITIVE);
+        let simplex =
+            match initial_simplex(set.seed_points(), tol.rank_rel * scale, &mut self.residuals) {
+                Ok(s) => s,
+                Err(rank) => return Outcome::LowerDimensional { rank },
+            };
+        if !self.reset(simplex, tol.gap_rel * scale, tol.rank_rel) {
+            return Outcome::LowerDimensional { rank: 6 };
+        }
+        let q = self;
+        let mut best = Bracket {
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            normal: [0.0; 6],
+            iterations: 0,
+            vertices: 7,
+            facets: 7,
+        };
+        // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
+        for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
+            let f = q.nearest();
+            let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
+            let (p, h) = set.support(&n);
+            best.iterations = it;
+            best.lower = b;
+            best.vertices = q.verts.len() as u32;
+            best.facets = q.alive;
+            if h < best.upper {
+                best.upper = h;
+                best.normal = n;
+            }
+            if let Stop::Threshold(delta) = stop {
+                // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
+                if b > delta && b > 0.0 {
+                    return Outcome::Decided {
+                        above: true,
+                        bracket: best,
+                    };
+                }
+                if best.upper < delta {
+                    return Outcome::Decided {
+                        above: false,
+                        bracket: best,
+                    };
+                }
+            }
+            if h - b <= q.eps {
+                return Outcome::Converged(Bracket {
+                    upper: h,
+                    normal: n,
+                    ..best
+                });
+            }
+            if !q.add_point(f, p, best.upper) {
+                return Outcome::Failed(best);
+            }
+            if q.facets.len() > tol.max_facets {
+                return Outcome::MaxIterations(best);
             }
         }
-        if h - b <= q.eps {
-            return Outcome::Converged(Bracket {
-                upper: h,
-                normal: n,
-                ..best
-            });
-        }
-        if !q.add_point(f, p) {
-            return Outcome::Failed(best);
-        }
-        if q.facets.len() > tol.max_facets {
-            return Outcome::MaxIterations(best);
-        }
+        Outcome::MaxIterations(best)
     }
-    Outcome::MaxIterations(best)
 }
 
 /// Greedy simplex of 7 affinely independent seed points (each next point farthest from the
 /// affine hull of the previous ones), or the affine rank reached when there is none.
-fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
+/// `residuals` is scratch space.
+fn initial_simplex(
+    pts: &[Wrench],
+    abs_tol: f64,
+    residuals: &mut Vec<Wrench>,
+) -> Result<[Wrench; 7], usize> {
     if pts.is_empty() {
         return Err(0);
     }
@@ -206,58 +239,75 @@ fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
     };
     let mut chosen = [[0.0; 6]; 7];
     chosen[0] = pts[far(&mean).0];
-    let mut basis: Vec<Wrench> = Vec::with_capacity(6);
+    // Each candidate's residual after one Gram-Schmidt pass over the basis so far, updated
+    // with the newest basis vector only: it ranks the candidates; the chosen one is then
+    // re-orthogonalised from scratch.
+    residuals.clear();
+    residuals.extend(pts.iter().map(|p| sub6(p, &chosen[0])));
+    let mut basis: [Wrench; 6] = [[0.0; 6]; 6];
     for k in 1..7 {
-        let mut best = (0usize, -1.0f64, [0.0; 6]);
-        // One Gram-Schmidt pass ranks the candidates; the chosen one is re-orthogonalised.
-        for (i, p) in pts.iter().enumerate() {
-            let mut e = sub6(p, &chosen[0]);
-            for q in &basis {
-                let c = dot6(&e, q);
+        let mut best = (0usize, -1.0f64);
+        for (i, e) in residuals.iter_mut().enumerate() {
+            if k > 1 {
+                let q = &basis[k - 2];
+                let c = dot6(e, q);
                 for j in 0..6 {
                     e[j] -= c * q[j];
                 }
             }
-            let r = dot6(&e, &e);
+            let r = dot6(e, e);
             if r > best.1 {
-                best = (i, r, e);
+                best = (i, r);
             }
         }
         let mut e = sub6(&pts[best.0], &chosen[0]);
-        orthogonalize(&mut e, &basis);
-        best.1 = norm6(&e);
-        if best.1 <= abs_tol {
+        orthogonalize(&mut e, &basis[..k - 1]);
+        let len = norm6(&e);
+        if len <= abs_tol {
             return Err(k);
         }
         chosen[k] = pts[best.0];
         for c in e.iter_mut() {
-            *c /= best.1;
+            *c /= len;
         }
-        basis.push(e);
+        basis[k - 1] = e;
     }
     Ok(chosen)
 }
 
 impl Polytope {
-    fn new(s: [Wrench; 7], eps: f64, rank_rel: f64) -> Option<Self> {
+    fn empty() -> Self {
+        Polytope {
+            verts: Vec::new(),
+            facets: Vec::new(),
+            heap: BinaryHeap::new(),
+            interior: [0.0; 6],
+            eps: 0.0,
+            epoch: 0,
+            alive: 0,
+            visible: Vec::new(),
+            horizon: Vec::new(),
+            links: LinkTable::new(),
+            residuals: Vec::new(),
+        }
+    }
+
+    /// Start over from the simplex `s`; false when a facet of it is degenerate.
+    fn reset(&mut self, s: [Wrench; 7], eps: f64, rank_rel: f64) -> bool {
         let mut interior = [0.0; 6];
         for p in &s {
             for k in 0..6 {
                 interior[k] += p[k] / 7.0;
             }
         }
-        let mut q = Polytope {
-            verts: s.to_vec(),
-            facets: Vec::with_capacity(1024),
-            heap: BinaryHeap::with_capacity(1024),
-            interior,
-            eps,
-            epoch: 0,
-            alive: 0,
-            visible: Vec::with_capacity(64),
-            horizon: Vec::with_capacity(64),
-            links: LinkTable::new(),
-        };
+        self.verts.clear();
+        self.verts.extend_from_slice(&s);
+        self.facets.clear();
+        self.heap.clear();
+        self.interior = interior;
+        self.eps = eps;
+        self.epoch = 0;
+        self.alive = 0;
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -270,8 +320,10 @@ impl Polytope {
                     m += 1;
                 }
             }
-            let (n, b) = q.plane(&v, rank_rel)?;
-            q.push(Facet {
+            let Some((n, b)) = self.plane(&v, rank_rel) else {
+                return false;
+            };
+            self.push(Facet {
                 v,
                 nb,
                 n,
@@ -281,7 +333,7 @@ impl Polytope {
                 visible: 0,
             });
         }
-        Some(q)
+        true
     }
 
     /// Outward unit normal and offset of the hyperplane through a facet's vertices.
@@ -310,11 +362,13 @@ impl Polytope {
 
     fn nearest(&mut self) -> u32 {
         loop {
-            let top = self
-                .heap
-                .peek()
-                .expect("a closed polytope always has live facets")
-                .1;
+            let Some(top) = self.heap.peek() else {
+                // Only facets within the upper bound are queued (`add_point`); should rounding
+                // ever leave none, queue every live facet again.
+                self.requeue();
+                continue;
+            };
+            let top = top.1;
             if self.facets[top as usize].alive {
                 return top;
             }
@@ -322,10 +376,20 @@ impl Polytope {
         }
     }
 
+    fn requeue(&mut self) {
+        let live = self.facets.iter().enumerate().filter(|(_, f)| f.alive);
+        self.heap.extend(live.map(|(id, f)| Nearest(f.b, id as u32)));
+        assert!(!self.heap.is_empty(), "a closed polytope always has live facets");
+    }
+
     /// Beneath-beyond update with point p, which lies beyond facet `from`. Returns false when
     /// rounding makes the update inconsistent (degenerate new facet, non-convex horizon, or a
     /// horizon that is not a closed 4-manifold); Q is then unusable.
-    fn add_point(&mut self, from: u32, p: Wrench) -> bool {
+    ///
+    /// Only new facets with b <= `upper` (+ the gap tolerance) enter the nearest-facet queue:
+    /// the nearest facet of Q is never farther than eps(W) <= upper, and upper only decreases,
+    /// so a farther facet can never be the one the search takes.
+    fn add_point(&mut self, from: u32, p: Wrench, upper: f64) -> bool {
         self.epoch += 1;
         let ep = self.epoch;
         let pid = self.verts.len() as u32;
@@ -410,13 +474,7 @@ impl Polytope {
             self.facets[h as usize].nb[j as usize] = id;
             // The facet's other ridges contain p; each is keyed by its four horizon vertices
             // and must be shared with exactly one other new facet.
-            for k in 0..5 {
-                let mut key = 0u128;
-                for (l, &x) in v[..5].iter().enumerate() {
-                    if l != k {
-                        key = key << 32 | x as u128;
-                    }
-                }
+            for (k, key) in sub_ridge_keys(&v).into_iter().enumerate() {
                 match self.links.insert(key, id, k as u8) {
                     Link::First => {}
                     Link::Pair(other, ok) => {
@@ -434,10 +492,14 @@ impl Polytope {
             self.facets[g as usize].alive = false;
         }
         self.alive -= visible.len() as u32;
+        let queue_below = upper + self.eps;
         for id in first_new..self.facets.len() as u32 {
-            self.heap.push(Nearest(self.facets[id as usize].b, id));
-            self.alive += 1;
+            let b = self.facets[id as usize].b;
+            if b <= queue_below {
+                self.heap.push(Nearest(b, id));
+            }
         }
+        self.alive += self.facets.len() as u32 - first_new;
         self.visible = visible;
         self.horizon = horizon;
         true
@@ -450,22 +512,46 @@ enum Link {
     Overfull,
 }
 
-/// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids).
+/// The five sub-ridge keys of a new facet: its sorted horizon vertices v[..5] without v[k],
+/// four 32-bit ids packed in order (prefix and suffix products, no inner loop).
+#[inline]
+fn sub_ridge_keys(v: &[u32; 6]) -> [u128; 5] {
+    let x: [u128; 5] = std::array::from_fn(|k| v[k] as u128);
+    let (pre2, pre3) = (x[0] << 32 | x[1], (x[0] << 64) | (x[1] << 32) | x[2]);
+    let (suf2, suf3) = (x[3] << 32 | x[4], (x[2] << 64) | (x[3] << 32) | x[4]);
+    [
+        x[1] << 96 | suf3,
+        x[0] << 96 | suf3,
+        pre2 << 64 | suf2,
+        pre3 << 32 | x[4],
+        pre3 << 32 | x[3],
+    ]
+}
+
+/// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids). Slots
+/// carry the generation that wrote them, so emptying the table is one increment.
 struct LinkTable {
-    slots: Vec<(u128, u32, u8, u8)>,
+    slots: Vec<Slot>,
     mask: usize,
+    generation: u32,
     unpaired: usize,
 }
 
-impl LinkTable {
-    const EMPTY: u8 = 0;
-    const WAITING: u8 = 1;
-    const PAIRED: u8 = 2;
+#[derive(Clone, Copy)]
+struct Slot {
+    key: u128,
+    facet: u32,
+    k: u8,
+    paired: bool,
+    generation: u32,
+}
 
+impl LinkTable {
     fn new() -> Self {
         LinkTable {
             slots: Vec::new(),
             mask: 0,
+            generation: 0,
             unpaired: 0,
         }
     }
@@ -473,8 +559,19 @@ impl LinkTable {
     /// Empty the table, sized for `n` keys at load factor <= 1/2.
     fn reset(&mut self, n: usize) {
         let cap = (2 * n.max(8)).next_power_of_two();
-        self.slots.clear();
-        self.slots.resize(cap, (0, 0, 0, Self::EMPTY));
+        self.generation = self.generation.wrapping_add(1);
+        if cap > self.slots.len() || self.generation == 0 {
+            let empty = Slot {
+                key: 0,
+                facet: 0,
+                k: 0,
+                paired: false,
+                generation: 0,
+            };
+            self.slots.clear();
+            self.slots.resize(cap.max(self.slots.capacity()), empty);
+            self.generation = 1;
+        }
         self.mask = cap - 1;
         self.unpaired = 0;
     }
@@ -485,18 +582,24 @@ impl LinkTable {
             & self.mask;
         loop {
             let slot = &mut self.slots[i];
-            if slot.3 == Self::EMPTY {
-                *slot = (packed, facet, k, Self::WAITING);
+            if slot.generation != self.generation {
+                *slot = Slot {
+                    key: packed,
+                    facet,
+                    k,
+                    paired: false,
+                    generation: self.generation,
+                };
                 self.unpaired += 1;
                 return Link::First;
             }
-            if slot.0 == packed {
-                if slot.3 == Self::PAIRED {
+            if slot.key == packed {
+                if slot.paired {
                     return Link::Overfull;
                 }
-                slot.3 = Self::PAIRED;
+                slot.paired = true;
                 self.unpaired -= 1;
-                return Link::Pair(slot.1, slot.2);
+                return Link::Pair(slot.facet, slot.k);
             }
             i = (i + 1) & self.mask;
         }
