@@ -177,3 +177,35 @@ def test_box_face_contacts_massively_coplanar():
                 assert d["lower_bound"] - 1e-9 <= -q.epsilon <= d["distance"] + 1e-9
                 n_out += 1
     assert n_fc > 150 and n_out > 50
+
+
+def test_near_spherical_simulation_like_sets_match_qhull():
+    """Contacts on a sphere with normals through its centre, the object's centre as torque
+    origin (what a simulated grasp of a ball gives): the hull has many facets at nearly the
+    same distance, the expanding polytope's hardest case (it builds most of the hull). Also
+    slightly perturbed normals (a tessellated sphere) and 3-12 contacts (24-96 wrenches)."""
+    rng = np.random.default_rng(14)
+    radius = 0.04
+    n_fc, worst = 0, 0.0
+    for i in range(150):
+        k = int(rng.integers(3, 13))
+        d = rng.normal(size=(k, 3))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        p = radius * d
+        nrm = -d
+        if i % 2:
+            nrm = nrm + rng.normal(scale=0.02, size=(k, 3))
+        w = pfc_rs.contact_wrenches(p, nrm, mu=2.0, center=[0.0, 0.0, 0.0], radius=radius)
+        ref = qhull_epsilon(w)
+        q = pfc_rs.grasp_quality(w)
+        if ref is None or ref <= 1e-9:
+            assert not (q.force_closure and q.epsilon > 1e-9), (ref, q)
+            continue
+        assert q.force_closure, (ref, q)
+        worst = max(worst, abs(q.epsilon - ref))
+        assert abs(q.epsilon - ref) <= 1e-9, (ref, q)
+        assert abs((w @ q.normal).max() - q.epsilon) <= 1e-12
+        assert pfc_rs.fc(w) == (ref > pfc_rs.FC_DELTA)
+        n_fc += 1
+    assert n_fc > 100, n_fc
+    print(f"worst |epsilon - qhull| over {n_fc} near-spherical sets: {worst:.2e}")

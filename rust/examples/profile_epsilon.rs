@@ -71,11 +71,13 @@ fn main() {
                 continue;
             }
             let x: Vec<f64> = it.map(|s| s.parse().unwrap()).collect();
-            assert_eq!(x.len(), 6 * m, "{fam}: {} numbers for {m} wrenches", x.len());
-            let w = x
-                .chunks(6)
-                .map(|c| std::array::from_fn(|k| c[k]))
-                .collect();
+            assert_eq!(
+                x.len(),
+                6 * m,
+                "{fam}: {} numbers for {m} wrenches",
+                x.len()
+            );
+            let w = x.chunks(6).map(|c| std::array::from_fn(|k| c[k])).collect();
             groups.entry((fam.to_string(), m)).or_default().push(w);
         }
         for ((fam, m), sets) in &groups {
@@ -84,7 +86,10 @@ fn main() {
         return;
     }
     let n: Vec<usize> = a.iter().map(|s| s.parse().unwrap()).collect();
-    let (k, count) = (n.first().copied().unwrap_or(6), n.get(1).copied().unwrap_or(2000));
+    let (k, count) = (
+        n.first().copied().unwrap_or(6),
+        n.get(1).copied().unwrap_or(2000),
+    );
     report(
         &format!("ellipsoid {}", k * 8),
         &synthetic::wrench_sets(count, k, 2.0, 8, 7),

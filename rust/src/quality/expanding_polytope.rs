@@ -13,7 +13,7 @@ use std::cell::RefCell;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::linalg::{dot6, hyperplane_normal, norm6, orthogonalize, sub6};
+use super::linalg::{dot6, norm6, orthogonalize, sub6};
 use super::support::SupportSet;
 use super::Wrench;
 
@@ -147,12 +147,12 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
 impl Polytope {
     fn search<S: SupportSet>(&mut self, set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         let scale = set.scale().max(f64::MIN_POSITIVE);
-        let simplex =
+        let (simplex, basis) =
             match initial_simplex(set.seed_points(), tol.rank_rel * scale, &mut self.residuals) {
                 Ok(s) => s,
                 Err(rank) => return Outcome::LowerDimensional { rank },
             };
-        if !self.reset(simplex, tol.gap_rel * scale, tol.rank_rel) {
+        if !self.reset(simplex, &basis, tol.gap_rel * scale) {
             return Outcome::LowerDimensional { rank: 6 };
         }
         let q = self;
@@ -212,12 +212,14 @@ impl Polytope {
 
 /// Greedy simplex of 7 affinely independent seed points (each next point farthest from the
 /// affine hull of the previous ones), or the affine rank reached when there is none.
+/// Also returns the orthonormal basis of the edges s_k - s_0 (the Q of their QR
+/// factorisation), from which the simplex's facet normals follow without a solve.
 /// `residuals` is scratch space.
 fn initial_simplex(
     pts: &[Wrench],
     abs_tol: f64,
     residuals: &mut Vec<Wrench>,
-) -> Result<[Wrench; 7], usize> {
+) -> Result<([Wrench; 7], [Wrench; 6]), usize> {
     if pts.is_empty() {
         return Err(0);
     }
@@ -272,7 +274,7 @@ fn initial_simplex(
         }
         basis[k - 1] = e;
     }
-    Ok(chosen)
+    Ok((chosen, basis))
 }
 
 impl Polytope {
@@ -292,8 +294,9 @@ impl Polytope {
         }
     }
 
-    /// Start over from the simplex `s`; false when a facet of it is degenerate.
-    fn reset(&mut self, s: [Wrench; 7], eps: f64, rank_rel: f64) -> bool {
+    /// Start over from the simplex `s` whose edges s_k - s_0 have the orthonormal basis `q`
+    /// (Gram-Schmidt order); false when a facet of it is degenerate.
+    fn reset(&mut self, s: [Wrench; 7], q: &[Wrench; 6], eps: f64) -> bool {
         let mut interior = [0.0; 6];
         for p in &s {
             for k in 0..6 {
@@ -308,6 +311,35 @@ impl Polytope {
         self.eps = eps;
         self.epoch = 0;
         self.alive = 0;
+        // Edges E = Q R with R upper triangular; the rows of E^-1 = R^-1 Q^T are the
+        // gradients of the barycentric coordinates, so row k-1 is normal to the facet
+        // omitting vertex k and minus their sum to the facet omitting vertex 0.
+        let mut r = [[0.0; 6]; 6];
+        for k in 0..6 {
+            let e = sub6(&s[k + 1], &s[0]);
+            for j in 0..=k {
+                r[j][k] = dot6(&q[j], &e);
+            }
+        }
+        let mut rinv = [[0.0; 6]; 6];
+        for i in (0..6).rev() {
+            rinv[i][i] = 1.0 / r[i][i];
+            for k in i + 1..6 {
+                let t: f64 = (i + 1..=k).map(|j| r[i][j] * rinv[j][k]).sum();
+                rinv[i][k] = -t * rinv[i][i];
+            }
+        }
+        let mut grads = [[0.0; 6]; 7];
+        for i in 0..6 {
+            for (j, qj) in q.iter().enumerate().skip(i) {
+                for c in 0..6 {
+                    grads[i + 1][c] += rinv[i][j] * qj[c];
+                }
+            }
+            for c in 0..6 {
+                grads[0][c] -= grads[i + 1][c];
+            }
+        }
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -320,7 +352,7 @@ impl Polytope {
                     m += 1;
                 }
             }
-            let Some((n, b)) = self.plane(&v, rank_rel) else {
+            let Some((n, b)) = self.plane(&v, grads[k as usize]) else {
                 return false;
             };
             self.push(Facet {
@@ -336,11 +368,19 @@ impl Polytope {
         true
     }
 
-    /// Outward unit normal and offset of the hyperplane through a facet's vertices.
-    fn plane(&self, v: &[u32; 6], rank_rel: f64) -> Option<(Wrench, f64)> {
-        let p: [Wrench; 6] = std::array::from_fn(|k| self.verts[v[k] as usize]);
-        let mut n = hyperplane_normal(&p, rank_rel)?;
-        let mut b = p.iter().map(|x| dot6(&n, x)).sum::<f64>() / 6.0;
+    /// Outward unit normal and offset of the hyperplane through a facet's vertices, from a
+    /// normal `g` of either orientation; None when the facet passes through the interior.
+    fn plane(&self, v: &[u32; 6], g: Wrench) -> Option<(Wrench, f64)> {
+        let len = norm6(&g);
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        let mut n = g.map(|c| c / len);
+        let mut b = v
+            .iter()
+            .map(|&x| dot6(&n, &self.verts[x as usize]))
+            .sum::<f64>()
+            / 6.0;
         let side = dot6(&n, &self.interior) - b;
         if side.abs() <= self.eps {
             return None;
@@ -378,8 +418,12 @@ impl Polytope {
 
     fn requeue(&mut self) {
         let live = self.facets.iter().enumerate().filter(|(_, f)| f.alive);
-        self.heap.extend(live.map(|(id, f)| Nearest(f.b, id as u32)));
-        assert!(!self.heap.is_empty(), "a closed polytope always has live facets");
+        self.heap
+            .extend(live.map(|(id, f)| Nearest(f.b, id as u32)));
+        assert!(
+            !self.heap.is_empty(),
+            "a closed polytope always has live facets"
+        );
     }
 
     /// Beneath-beyond update with point p, which lies beyond facet `from`. Returns false when
