@@ -63,6 +63,8 @@ struct Facet {
     alive: bool,
     seen: u32,
     visible: u32,
+    /// n.p - b for the point of the update that last tested the facet (`seen`).
+    dist: f64,
 }
 
 #[derive(PartialEq)]
@@ -363,6 +365,7 @@ impl Polytope {
                 alive: true,
                 seen: 0,
                 visible: 0,
+                dist: 0.0,
             });
         }
         true
@@ -443,31 +446,30 @@ impl Polytope {
         visible.clear();
         horizon.clear();
         visible.push(from);
-        self.facets[from as usize].seen = ep;
-        self.facets[from as usize].visible = ep;
+        let ff = &mut self.facets[from as usize];
+        ff.seen = ep;
+        ff.visible = ep;
+        ff.dist = dot6(&ff.n, &p) - ff.b;
+        // Breadth-first over the visible facets (connected to `from`); the horizon is every
+        // side of a visible facet that faces a hidden one, collected in the same pass (each
+        // neighbour is tested once, before any side facing it is classified).
         let mut i = 0;
         while i < visible.len() {
-            let nb = self.facets[visible[i] as usize].nb;
-            i += 1;
-            for h in nb {
-                let fh = &mut self.facets[h as usize];
-                if fh.seen == ep {
-                    continue;
-                }
-                fh.seen = ep;
-                if dot6(&fh.n, &p) - fh.b > self.eps {
-                    fh.visible = ep;
-                    visible.push(h);
-                }
-            }
-        }
-        // The horizon: sides of visible facets that face a hidden facet.
-        for &g in &visible {
+            let g = visible[i];
             let nb = self.facets[g as usize].nb;
+            i += 1;
             for (m, &h) in nb.iter().enumerate() {
-                let hf = &self.facets[h as usize];
-                if hf.visible != ep {
-                    let Some(j) = hf.nb.iter().position(|&x| x == g) else {
+                let fh = &mut self.facets[h as usize];
+                if fh.seen != ep {
+                    fh.seen = ep;
+                    fh.dist = dot6(&fh.n, &p) - fh.b;
+                    if fh.dist > self.eps {
+                        fh.visible = ep;
+                        visible.push(h);
+                    }
+                }
+                if fh.visible != ep {
+                    let Some(j) = fh.nb.iter().position(|&x| x == g) else {
                         return false;
                     };
                     horizon.push((g, m as u8, h, j as u8));
@@ -482,8 +484,7 @@ impl Polytope {
         let first_new = self.facets.len() as u32;
         for &(g, m, h, j) in &horizon {
             let (gf, hf) = (&self.facets[g as usize], &self.facets[h as usize]);
-            let a = dot6(&gf.n, &p) - gf.b;
-            let c = (dot6(&hf.n, &p) - hf.b).min(0.0);
+            let (a, c) = (gf.dist, hf.dist.min(0.0));
             let mut n: Wrench = std::array::from_fn(|k| a * hf.n[k] - c * gf.n[k]);
             let len = norm6(&n);
             if !(len > 0.0) {
@@ -514,6 +515,7 @@ impl Polytope {
                 alive: true,
                 seen: 0,
                 visible: 0,
+                dist: 0.0,
             });
             self.facets[h as usize].nb[j as usize] = id;
             // The facet's other ridges contain p; each is keyed by its four horizon vertices
