@@ -37,7 +37,8 @@ pub enum Outcome {
     LowerDimensional { rank: usize },
     /// Rounding made the local update inconsistent; the bracket so far (upper only).
     Failed(Bracket),
-    /// The iteration cap was hit (only possible with curved sets, e.g. exact cones).
+    /// The iteration, facet or vertex cap was hit (only possible with curved sets, e.g.
+    /// exact cones).
     MaxIterations(Bracket),
 }
 
@@ -200,6 +201,9 @@ impl Polytope {
                     normal: n,
                     ..best
                 });
+            }
+            if q.verts.len() >= MAX_VERTICES {
+                return Outcome::MaxIterations(best);
             }
             if !q.add_point(f, p, best.upper) {
                 return Outcome::Failed(best);
@@ -559,37 +563,42 @@ enum Link {
 }
 
 /// The five sub-ridge keys of a new facet: its sorted horizon vertices v[..5] without v[k],
-/// four 32-bit ids packed in order (prefix and suffix products, no inner loop).
+/// four 16-bit ids packed in order (prefix and suffix products, no inner loop).
 #[inline]
-fn sub_ridge_keys(v: &[u32; 6]) -> [u128; 5] {
-    let x: [u128; 5] = std::array::from_fn(|k| v[k] as u128);
-    let (pre2, pre3) = (x[0] << 32 | x[1], (x[0] << 64) | (x[1] << 32) | x[2]);
-    let (suf2, suf3) = (x[3] << 32 | x[4], (x[2] << 64) | (x[3] << 32) | x[4]);
+fn sub_ridge_keys(v: &[u32; 6]) -> [u64; 5] {
+    let x: [u64; 5] = std::array::from_fn(|k| v[k] as u64);
+    let (pre2, pre3) = (x[0] << 16 | x[1], (x[0] << 32) | (x[1] << 16) | x[2]);
+    let (suf2, suf3) = (x[3] << 16 | x[4], (x[2] << 32) | (x[3] << 16) | x[4]);
     [
-        x[1] << 96 | suf3,
-        x[0] << 96 | suf3,
-        pre2 << 64 | suf2,
-        pre3 << 32 | x[4],
-        pre3 << 32 | x[3],
+        x[1] << 48 | suf3,
+        x[0] << 48 | suf3,
+        pre2 << 32 | suf2,
+        pre3 << 16 | x[4],
+        pre3 << 16 | x[3],
     ]
 }
+
+/// Vertex ids are packed as 16 bits in the sub-ridge keys: the search stops at its bracket
+/// (as at `max_iterations`) before a polytope would have more vertices. The facet cap is
+/// reached long before (every point adds at least six facets).
+const MAX_VERTICES: usize = 1 << 16;
 
 /// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids). Slots
 /// carry the generation that wrote them, so emptying the table is one increment.
 struct LinkTable {
     slots: Vec<Slot>,
     mask: usize,
-    generation: u32,
+    generation: u16,
     unpaired: usize,
 }
 
 #[derive(Clone, Copy)]
 struct Slot {
-    key: u128,
+    key: u64,
     facet: u32,
     k: u8,
     paired: bool,
-    generation: u32,
+    generation: u16,
 }
 
 impl LinkTable {
@@ -622,10 +631,8 @@ impl LinkTable {
         self.unpaired = 0;
     }
 
-    fn insert(&mut self, packed: u128, facet: u32, k: u8) -> Link {
-        let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            >> 32) as usize
-            & self.mask;
+    fn insert(&mut self, packed: u64, facet: u32, k: u8) -> Link {
+        let mut i = (packed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & self.mask;
         loop {
             let slot = &mut self.slots[i];
             if slot.generation != self.generation {
