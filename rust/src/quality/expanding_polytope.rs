@@ -10,7 +10,6 @@
 //! as `Failed`, and the caller retries on a joggled copy of the input.
 
 use std::cell::RefCell;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use super::linalg::{dot6, norm6, orthogonalize, sub6};
@@ -68,18 +67,24 @@ struct Facet {
     dist: f64,
 }
 
-#[derive(PartialEq)]
-struct Nearest(f64, u32);
-impl Eq for Nearest {}
-impl PartialOrd for Nearest {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+/// A queue entry: min-heap on b, ties by facet id, so the order never depends on anything
+/// but input. One integer (b's bits in f64::total_cmp order, then the id) compares fastest.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Nearest(std::cmp::Reverse<u128>);
+
+impl Nearest {
+    fn new(b: f64, id: u32) -> Self {
+        let bits = b.to_bits();
+        let ordered = if bits >> 63 == 1 {
+            !bits
+        } else {
+            bits | 1 << 63
+        };
+        Nearest(std::cmp::Reverse((ordered as u128) << 32 | id as u128))
     }
-}
-impl Ord for Nearest {
-    // Min-heap on b, ties by facet id, so the order never depends on anything but input.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+
+    fn id(&self) -> u32 {
+        self.0 .0 as u32
     }
 }
 
@@ -401,7 +406,7 @@ impl Polytope {
 
     fn push(&mut self, f: Facet) -> u32 {
         let id = self.facets.len() as u32;
-        self.heap.push(Nearest(f.b, id));
+        self.heap.push(Nearest::new(f.b, id));
         self.facets.push(f);
         self.alive += 1;
         id
@@ -415,7 +420,7 @@ impl Polytope {
                 self.requeue();
                 continue;
             };
-            let top = top.1;
+            let top = top.id();
             if self.facets[top as usize].alive {
                 return top;
             }
@@ -426,7 +431,7 @@ impl Polytope {
     fn requeue(&mut self) {
         let live = self.facets.iter().enumerate().filter(|(_, f)| f.alive);
         self.heap
-            .extend(live.map(|(id, f)| Nearest(f.b, id as u32)));
+            .extend(live.map(|(id, f)| Nearest::new(f.b, id as u32)));
         assert!(
             !self.heap.is_empty(),
             "a closed polytope always has live facets"
@@ -546,7 +551,7 @@ impl Polytope {
         for id in first_new..self.facets.len() as u32 {
             let b = self.facets[id as usize].b;
             if b <= queue_below {
-                self.heap.push(Nearest(b, id));
+                self.heap.push(Nearest::new(b, id));
             }
         }
         self.alive += self.facets.len() as u32 - first_new;
