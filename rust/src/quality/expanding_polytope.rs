@@ -9,10 +9,10 @@
 //! Facets are simplices (6 vertices); geometry that rounding cannot resolve is reported
 //! as `Failed`, and the caller retries on a joggled copy of the input.
 
-use std::cmp::Ordering;
+use std::cell::RefCell;
 use std::collections::BinaryHeap;
 
-use super::linalg::{dot6, hyperplane_normal, norm6, orthogonalize, sub6};
+use super::linalg::{dot6, norm6, orthogonalize, sub6};
 use super::support::SupportSet;
 use super::Wrench;
 
@@ -36,7 +36,8 @@ pub enum Outcome {
     LowerDimensional { rank: usize },
     /// Rounding made the local update inconsistent; the bracket so far (upper only).
     Failed(Bracket),
-    /// The iteration cap was hit (only possible with curved sets, e.g. exact cones).
+    /// The iteration, facet or vertex cap was hit (only possible with curved sets, e.g.
+    /// exact cones).
     MaxIterations(Bracket),
 }
 
@@ -62,20 +63,28 @@ struct Facet {
     alive: bool,
     seen: u32,
     visible: u32,
+    /// n.p - b for the point of the update that last tested the facet (`seen`).
+    dist: f64,
 }
 
-#[derive(PartialEq)]
-struct Nearest(f64, u32);
-impl Eq for Nearest {}
-impl PartialOrd for Nearest {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+/// A queue entry: min-heap on b, ties by facet id, so the order never depends on anything
+/// but input. One integer (b's bits in f64::total_cmp order, then the id) compares fastest.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Nearest(std::cmp::Reverse<u128>);
+
+impl Nearest {
+    fn new(b: f64, id: u32) -> Self {
+        let bits = b.to_bits();
+        let ordered = if bits >> 63 == 1 {
+            !bits
+        } else {
+            bits | 1 << 63
+        };
+        Nearest(std::cmp::Reverse((ordered as u128) << 32 | id as u128))
     }
-}
-impl Ord for Nearest {
-    // Min-heap on b, ties by facet id, so the order never depends on anything but input.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+
+    fn id(&self) -> u32 {
+        self.0 .0 as u32
     }
 }
 
@@ -116,75 +125,112 @@ struct Polytope {
     visible: Vec<u32>,
     horizon: Vec<(u32, u8, u32, u8)>,
     links: LinkTable,
+    residuals: Vec<Wrench>,
 }
+
+thread_local! {
+    // One polytope per thread, reused by every search: a search then allocates nothing once
+    // the buffers have grown to its size (the fc test's whole cost is a few microseconds).
+    static POLYTOPE: RefCell<Polytope> = RefCell::new(Polytope::empty());
+}
+
+/// Buffers above this many facets (~4 MB) are released after the search rather than kept.
+const KEEP_FACETS: usize = 1 << 15;
 
 /// Run the expanding polytope on `set` (see the module doc).
 pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
-    let scale = set.scale().max(f64::MIN_POSITIVE);
-    let simplex = match initial_simplex(set.seed_points(), tol.rank_rel * scale) {
-        Ok(s) => s,
-        Err(rank) => return Outcome::LowerDimensional { rank },
-    };
-    let mut q = match Polytope::new(simplex, tol.gap_rel * scale, tol.rank_rel) {
-        Some(q) => q,
-        None => return Outcome::LowerDimensional { rank: 6 },
-    };
-    let mut best = Bracket {
-        lower: f64::NEG_INFINITY,
-        upper: f64::INFINITY,
-        normal: [0.0; 6],
-        iterations: 0,
-        vertices: 7,
-        facets: 7,
-    };
-    // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
-    for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
-        let f = q.nearest();
-        let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
-        let (p, h) = set.support(&n);
-        best.iterations = it;
-        best.lower = b;
-        best.vertices = q.verts.len() as u32;
-        best.facets = q.alive;
-        if h < best.upper {
-            best.upper = h;
-            best.normal = n;
-        }
-        if let Stop::Threshold(delta) = stop {
-            // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
-            if b > delta && b > 0.0 {
-                return Outcome::Decided {
-                    above: true,
-                    bracket: best,
-                };
+    POLYTOPE.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut q) => {
+            let out = q.search(set, stop, tol);
+            if q.facets.capacity() > KEEP_FACETS {
+                *q = Polytope::empty();
             }
-            if best.upper < delta {
-                return Outcome::Decided {
-                    above: false,
-                    bracket: best,
-                };
+            out
+        }
+        // A support set whose support calls `expand` itself: use a fresh polytope.
+        Err(_) => Polytope::empty().search(set, stop, tol),
+    })
+}
+
+impl Polytope {
+    fn search<S: SupportSet>(&mut self, set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
+        let scale = set.scale().max(f64::MIN_POSITIVE);
+        let (simplex, basis) =
+            match initial_simplex(set.seed_points(), tol.rank_rel * scale, &mut self.residuals) {
+                Ok(s) => s,
+                Err(rank) => return Outcome::LowerDimensional { rank },
+            };
+        if !self.reset(simplex, &basis, tol.gap_rel * scale) {
+            return Outcome::LowerDimensional { rank: 6 };
+        }
+        let q = self;
+        let mut best = Bracket {
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            normal: [0.0; 6],
+            iterations: 0,
+            vertices: 7,
+            facets: 7,
+        };
+        // (Capped at u32::MAX: a larger count must not wrap to zero iterations.)
+        for it in 1..=tol.max_iterations.min(u32::MAX as usize) as u32 {
+            let f = q.nearest();
+            let (n, b) = (q.facets[f as usize].n, q.facets[f as usize].b);
+            let (p, h) = set.support(&n);
+            best.iterations = it;
+            best.lower = b;
+            best.vertices = q.verts.len() as u32;
+            best.facets = q.alive;
+            if h < best.upper {
+                best.upper = h;
+                best.normal = n;
+            }
+            if let Stop::Threshold(delta) = stop {
+                // b is the minimum over Q's facets: b > 0 puts the origin inside Q.
+                if b > delta && b > 0.0 {
+                    return Outcome::Decided {
+                        above: true,
+                        bracket: best,
+                    };
+                }
+                if best.upper < delta {
+                    return Outcome::Decided {
+                        above: false,
+                        bracket: best,
+                    };
+                }
+            }
+            if h - b <= q.eps {
+                return Outcome::Converged(Bracket {
+                    upper: h,
+                    normal: n,
+                    ..best
+                });
+            }
+            if q.verts.len() >= MAX_VERTICES {
+                return Outcome::MaxIterations(best);
+            }
+            if !q.add_point(f, p, best.upper) {
+                return Outcome::Failed(best);
+            }
+            if q.facets.len() > tol.max_facets {
+                return Outcome::MaxIterations(best);
             }
         }
-        if h - b <= q.eps {
-            return Outcome::Converged(Bracket {
-                upper: h,
-                normal: n,
-                ..best
-            });
-        }
-        if !q.add_point(f, p) {
-            return Outcome::Failed(best);
-        }
-        if q.facets.len() > tol.max_facets {
-            return Outcome::MaxIterations(best);
-        }
+        Outcome::MaxIterations(best)
     }
-    Outcome::MaxIterations(best)
 }
 
 /// Greedy simplex of 7 affinely independent seed points (each next point farthest from the
 /// affine hull of the previous ones), or the affine rank reached when there is none.
-fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
+/// Also returns the orthonormal basis of the edges s_k - s_0 (the Q of their QR
+/// factorisation), from which the simplex's facet normals follow without a solve.
+/// `residuals` is scratch space.
+fn initial_simplex(
+    pts: &[Wrench],
+    abs_tol: f64,
+    residuals: &mut Vec<Wrench>,
+) -> Result<([Wrench; 7], [Wrench; 6]), usize> {
     if pts.is_empty() {
         return Err(0);
     }
@@ -206,58 +252,105 @@ fn initial_simplex(pts: &[Wrench], abs_tol: f64) -> Result<[Wrench; 7], usize> {
     };
     let mut chosen = [[0.0; 6]; 7];
     chosen[0] = pts[far(&mean).0];
-    let mut basis: Vec<Wrench> = Vec::with_capacity(6);
+    // Each candidate's residual after one Gram-Schmidt pass over the basis so far, updated
+    // with the newest basis vector only: it ranks the candidates; the chosen one is then
+    // re-orthogonalised from scratch.
+    residuals.clear();
+    residuals.extend(pts.iter().map(|p| sub6(p, &chosen[0])));
+    let mut basis: [Wrench; 6] = [[0.0; 6]; 6];
     for k in 1..7 {
-        let mut best = (0usize, -1.0f64, [0.0; 6]);
-        // One Gram-Schmidt pass ranks the candidates; the chosen one is re-orthogonalised.
-        for (i, p) in pts.iter().enumerate() {
-            let mut e = sub6(p, &chosen[0]);
-            for q in &basis {
-                let c = dot6(&e, q);
+        let mut best = (0usize, -1.0f64);
+        for (i, e) in residuals.iter_mut().enumerate() {
+            if k > 1 {
+                let q = &basis[k - 2];
+                let c = dot6(e, q);
                 for j in 0..6 {
                     e[j] -= c * q[j];
                 }
             }
-            let r = dot6(&e, &e);
+            let r = dot6(e, e);
             if r > best.1 {
-                best = (i, r, e);
+                best = (i, r);
             }
         }
         let mut e = sub6(&pts[best.0], &chosen[0]);
-        orthogonalize(&mut e, &basis);
-        best.1 = norm6(&e);
-        if best.1 <= abs_tol {
+        orthogonalize(&mut e, &basis[..k - 1]);
+        let len = norm6(&e);
+        if len <= abs_tol {
             return Err(k);
         }
         chosen[k] = pts[best.0];
         for c in e.iter_mut() {
-            *c /= best.1;
+            *c /= len;
         }
-        basis.push(e);
+        basis[k - 1] = e;
     }
-    Ok(chosen)
+    Ok((chosen, basis))
 }
 
 impl Polytope {
-    fn new(s: [Wrench; 7], eps: f64, rank_rel: f64) -> Option<Self> {
+    fn empty() -> Self {
+        Polytope {
+            verts: Vec::new(),
+            facets: Vec::new(),
+            heap: BinaryHeap::new(),
+            interior: [0.0; 6],
+            eps: 0.0,
+            epoch: 0,
+            alive: 0,
+            visible: Vec::new(),
+            horizon: Vec::new(),
+            links: LinkTable::new(),
+            residuals: Vec::new(),
+        }
+    }
+
+    /// Start over from the simplex `s` whose edges s_k - s_0 have the orthonormal basis `q`
+    /// (Gram-Schmidt order); false when a facet of it is degenerate.
+    fn reset(&mut self, s: [Wrench; 7], q: &[Wrench; 6], eps: f64) -> bool {
         let mut interior = [0.0; 6];
         for p in &s {
             for k in 0..6 {
                 interior[k] += p[k] / 7.0;
             }
         }
-        let mut q = Polytope {
-            verts: s.to_vec(),
-            facets: Vec::with_capacity(1024),
-            heap: BinaryHeap::with_capacity(1024),
-            interior,
-            eps,
-            epoch: 0,
-            alive: 0,
-            visible: Vec::with_capacity(64),
-            horizon: Vec::with_capacity(64),
-            links: LinkTable::new(),
-        };
+        self.verts.clear();
+        self.verts.extend_from_slice(&s);
+        self.facets.clear();
+        self.heap.clear();
+        self.interior = interior;
+        self.eps = eps;
+        self.epoch = 0;
+        self.alive = 0;
+        // Edges E = Q R with R upper triangular; the rows of E^-1 = R^-1 Q^T are the
+        // gradients of the barycentric coordinates, so row k-1 is normal to the facet
+        // omitting vertex k and minus their sum to the facet omitting vertex 0.
+        let mut r = [[0.0; 6]; 6];
+        for k in 0..6 {
+            let e = sub6(&s[k + 1], &s[0]);
+            for j in 0..=k {
+                r[j][k] = dot6(&q[j], &e);
+            }
+        }
+        let mut rinv = [[0.0; 6]; 6];
+        for i in (0..6).rev() {
+            rinv[i][i] = 1.0 / r[i][i];
+            for k in i + 1..6 {
+                let t: f64 = (i + 1..=k).map(|j| r[i][j] * rinv[j][k]).sum();
+                rinv[i][k] = -t * rinv[i][i];
+            }
+        }
+        let mut grads = [[0.0; 6]; 7];
+        for i in 0..6 {
+            for (j, qj) in q.iter().enumerate().skip(i) {
+                for c in 0..6 {
+                    grads[i + 1][c] += rinv[i][j] * qj[c];
+                }
+            }
+            for c in 0..6 {
+                grads[0][c] -= grads[i + 1][c];
+            }
+        }
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -270,8 +363,10 @@ impl Polytope {
                     m += 1;
                 }
             }
-            let (n, b) = q.plane(&v, rank_rel)?;
-            q.push(Facet {
+            let Some((n, b)) = self.plane(&v, grads[k as usize]) else {
+                return false;
+            };
+            self.push(Facet {
                 v,
                 nb,
                 n,
@@ -279,16 +374,25 @@ impl Polytope {
                 alive: true,
                 seen: 0,
                 visible: 0,
+                dist: 0.0,
             });
         }
-        Some(q)
+        true
     }
 
-    /// Outward unit normal and offset of the hyperplane through a facet's vertices.
-    fn plane(&self, v: &[u32; 6], rank_rel: f64) -> Option<(Wrench, f64)> {
-        let p: [Wrench; 6] = std::array::from_fn(|k| self.verts[v[k] as usize]);
-        let mut n = hyperplane_normal(&p, rank_rel)?;
-        let mut b = p.iter().map(|x| dot6(&n, x)).sum::<f64>() / 6.0;
+    /// Outward unit normal and offset of the hyperplane through a facet's vertices, from a
+    /// normal `g` of either orientation; None when the facet passes through the interior.
+    fn plane(&self, v: &[u32; 6], g: Wrench) -> Option<(Wrench, f64)> {
+        let len = norm6(&g);
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        let mut n = g.map(|c| c / len);
+        let mut b = v
+            .iter()
+            .map(|&x| dot6(&n, &self.verts[x as usize]))
+            .sum::<f64>()
+            / 6.0;
         let side = dot6(&n, &self.interior) - b;
         if side.abs() <= self.eps {
             return None;
@@ -302,7 +406,7 @@ impl Polytope {
 
     fn push(&mut self, f: Facet) -> u32 {
         let id = self.facets.len() as u32;
-        self.heap.push(Nearest(f.b, id));
+        self.heap.push(Nearest::new(f.b, id));
         self.facets.push(f);
         self.alive += 1;
         id
@@ -310,11 +414,13 @@ impl Polytope {
 
     fn nearest(&mut self) -> u32 {
         loop {
-            let top = self
-                .heap
-                .peek()
-                .expect("a closed polytope always has live facets")
-                .1;
+            let Some(top) = self.heap.peek() else {
+                // Only facets within the upper bound are queued (`add_point`); should rounding
+                // ever leave none, queue every live facet again.
+                self.requeue();
+                continue;
+            };
+            let top = top.id();
             if self.facets[top as usize].alive {
                 return top;
             }
@@ -322,10 +428,24 @@ impl Polytope {
         }
     }
 
+    fn requeue(&mut self) {
+        let live = self.facets.iter().enumerate().filter(|(_, f)| f.alive);
+        self.heap
+            .extend(live.map(|(id, f)| Nearest::new(f.b, id as u32)));
+        assert!(
+            !self.heap.is_empty(),
+            "a closed polytope always has live facets"
+        );
+    }
+
     /// Beneath-beyond update with point p, which lies beyond facet `from`. Returns false when
     /// rounding makes the update inconsistent (degenerate new facet, non-convex horizon, or a
     /// horizon that is not a closed 4-manifold); Q is then unusable.
-    fn add_point(&mut self, from: u32, p: Wrench) -> bool {
+    ///
+    /// Only new facets with b <= `upper` (+ the gap tolerance) enter the nearest-facet queue:
+    /// the nearest facet of Q is never farther than eps(W) <= upper, and upper only decreases,
+    /// so a farther facet can never be the one the search takes.
+    fn add_point(&mut self, from: u32, p: Wrench, upper: f64) -> bool {
         self.epoch += 1;
         let ep = self.epoch;
         let pid = self.verts.len() as u32;
@@ -335,31 +455,30 @@ impl Polytope {
         visible.clear();
         horizon.clear();
         visible.push(from);
-        self.facets[from as usize].seen = ep;
-        self.facets[from as usize].visible = ep;
+        let ff = &mut self.facets[from as usize];
+        ff.seen = ep;
+        ff.visible = ep;
+        ff.dist = dot6(&ff.n, &p) - ff.b;
+        // Breadth-first over the visible facets (connected to `from`); the horizon is every
+        // side of a visible facet that faces a hidden one, collected in the same pass (each
+        // neighbour is tested once, before any side facing it is classified).
         let mut i = 0;
         while i < visible.len() {
-            let nb = self.facets[visible[i] as usize].nb;
-            i += 1;
-            for h in nb {
-                let fh = &mut self.facets[h as usize];
-                if fh.seen == ep {
-                    continue;
-                }
-                fh.seen = ep;
-                if dot6(&fh.n, &p) - fh.b > self.eps {
-                    fh.visible = ep;
-                    visible.push(h);
-                }
-            }
-        }
-        // The horizon: sides of visible facets that face a hidden facet.
-        for &g in &visible {
+            let g = visible[i];
             let nb = self.facets[g as usize].nb;
+            i += 1;
             for (m, &h) in nb.iter().enumerate() {
-                let hf = &self.facets[h as usize];
-                if hf.visible != ep {
-                    let Some(j) = hf.nb.iter().position(|&x| x == g) else {
+                let fh = &mut self.facets[h as usize];
+                if fh.seen != ep {
+                    fh.seen = ep;
+                    fh.dist = dot6(&fh.n, &p) - fh.b;
+                    if fh.dist > self.eps {
+                        fh.visible = ep;
+                        visible.push(h);
+                    }
+                }
+                if fh.visible != ep {
+                    let Some(j) = fh.nb.iter().position(|&x| x == g) else {
                         return false;
                     };
                     horizon.push((g, m as u8, h, j as u8));
@@ -374,8 +493,7 @@ impl Polytope {
         let first_new = self.facets.len() as u32;
         for &(g, m, h, j) in &horizon {
             let (gf, hf) = (&self.facets[g as usize], &self.facets[h as usize]);
-            let a = dot6(&gf.n, &p) - gf.b;
-            let c = (dot6(&hf.n, &p) - hf.b).min(0.0);
+            let (a, c) = (gf.dist, hf.dist.min(0.0));
             let mut n: Wrench = std::array::from_fn(|k| a * hf.n[k] - c * gf.n[k]);
             let len = norm6(&n);
             if !(len > 0.0) {
@@ -406,17 +524,12 @@ impl Polytope {
                 alive: true,
                 seen: 0,
                 visible: 0,
+                dist: 0.0,
             });
             self.facets[h as usize].nb[j as usize] = id;
             // The facet's other ridges contain p; each is keyed by its four horizon vertices
             // and must be shared with exactly one other new facet.
-            for k in 0..5 {
-                let mut key = 0u128;
-                for (l, &x) in v[..5].iter().enumerate() {
-                    if l != k {
-                        key = key << 32 | x as u128;
-                    }
-                }
+            for (k, key) in sub_ridge_keys(&v).into_iter().enumerate() {
                 match self.links.insert(key, id, k as u8) {
                     Link::First => {}
                     Link::Pair(other, ok) => {
@@ -434,10 +547,14 @@ impl Polytope {
             self.facets[g as usize].alive = false;
         }
         self.alive -= visible.len() as u32;
+        let queue_below = upper + self.eps;
         for id in first_new..self.facets.len() as u32 {
-            self.heap.push(Nearest(self.facets[id as usize].b, id));
-            self.alive += 1;
+            let b = self.facets[id as usize].b;
+            if b <= queue_below {
+                self.heap.push(Nearest::new(b, id));
+            }
         }
+        self.alive += self.facets.len() as u32 - first_new;
         self.visible = visible;
         self.horizon = horizon;
         true
@@ -450,22 +567,51 @@ enum Link {
     Overfull,
 }
 
-/// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids).
+/// The five sub-ridge keys of a new facet: its sorted horizon vertices v[..5] without v[k],
+/// four 16-bit ids packed in order (prefix and suffix products, no inner loop).
+#[inline]
+fn sub_ridge_keys(v: &[u32; 6]) -> [u64; 5] {
+    let x: [u64; 5] = std::array::from_fn(|k| v[k] as u64);
+    let (pre2, pre3) = (x[0] << 16 | x[1], (x[0] << 32) | (x[1] << 16) | x[2]);
+    let (suf2, suf3) = (x[3] << 16 | x[4], (x[2] << 32) | (x[3] << 16) | x[4]);
+    [
+        x[1] << 48 | suf3,
+        x[0] << 48 | suf3,
+        pre2 << 32 | suf2,
+        pre3 << 16 | x[4],
+        pre3 << 16 | x[3],
+    ]
+}
+
+/// Vertex ids are packed as 16 bits in the sub-ridge keys: the search stops at its bracket
+/// (as at `max_iterations`) before a polytope would have more vertices. The facet cap is
+/// reached long before (every point adds at least six facets).
+const MAX_VERTICES: usize = 1 << 16;
+
+/// Open-addressing table pairing the new facets around each sub-ridge (4 vertex ids). Slots
+/// carry the generation that wrote them, so emptying the table is one increment.
 struct LinkTable {
-    slots: Vec<(u128, u32, u8, u8)>,
+    slots: Vec<Slot>,
     mask: usize,
+    generation: u16,
     unpaired: usize,
 }
 
-impl LinkTable {
-    const EMPTY: u8 = 0;
-    const WAITING: u8 = 1;
-    const PAIRED: u8 = 2;
+#[derive(Clone, Copy)]
+struct Slot {
+    key: u64,
+    facet: u32,
+    k: u8,
+    paired: bool,
+    generation: u16,
+}
 
+impl LinkTable {
     fn new() -> Self {
         LinkTable {
             slots: Vec::new(),
             mask: 0,
+            generation: 0,
             unpaired: 0,
         }
     }
@@ -473,30 +619,45 @@ impl LinkTable {
     /// Empty the table, sized for `n` keys at load factor <= 1/2.
     fn reset(&mut self, n: usize) {
         let cap = (2 * n.max(8)).next_power_of_two();
-        self.slots.clear();
-        self.slots.resize(cap, (0, 0, 0, Self::EMPTY));
+        self.generation = self.generation.wrapping_add(1);
+        if cap > self.slots.len() || self.generation == 0 {
+            let empty = Slot {
+                key: 0,
+                facet: 0,
+                k: 0,
+                paired: false,
+                generation: 0,
+            };
+            self.slots.clear();
+            self.slots.resize(cap.max(self.slots.capacity()), empty);
+            self.generation = 1;
+        }
         self.mask = cap - 1;
         self.unpaired = 0;
     }
 
-    fn insert(&mut self, packed: u128, facet: u32, k: u8) -> Link {
-        let mut i = ((packed as u64 ^ (packed >> 64) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            >> 32) as usize
-            & self.mask;
+    fn insert(&mut self, packed: u64, facet: u32, k: u8) -> Link {
+        let mut i = (packed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & self.mask;
         loop {
             let slot = &mut self.slots[i];
-            if slot.3 == Self::EMPTY {
-                *slot = (packed, facet, k, Self::WAITING);
+            if slot.generation != self.generation {
+                *slot = Slot {
+                    key: packed,
+                    facet,
+                    k,
+                    paired: false,
+                    generation: self.generation,
+                };
                 self.unpaired += 1;
                 return Link::First;
             }
-            if slot.0 == packed {
-                if slot.3 == Self::PAIRED {
+            if slot.key == packed {
+                if slot.paired {
                     return Link::Overfull;
                 }
-                slot.3 = Self::PAIRED;
+                slot.paired = true;
                 self.unpaired -= 1;
-                return Link::Pair(slot.1, slot.2);
+                return Link::Pair(slot.facet, slot.k);
             }
             i = (i + 1) & self.mask;
         }
