@@ -93,6 +93,58 @@ def test_not_force_closure_sign_and_distance_match_clarabel():
     assert checked >= 300
 
 
+def _assert_outside(w):
+    """qhull puts the origin outside w: epsilon is minus Clarabel's distance and neither
+    test says force closure."""
+    q = pfc_rs.grasp_quality(w)
+    assert not q.force_closure and q.epsilon < 0, q
+    assert not pfc_rs.fc(w) and not pfc_rs.fc(w, 0.0)
+    c = pfc_rs.conic_distance(w)
+    assert c["status"] in ("solved", "almost_solved")
+    assert c["lower_bound"] - 1e-9 <= -q.epsilon <= c["distance"] + 1e-9, (q, c)
+
+
+def test_origin_outside_sets_are_not_force_closure():
+    """Sets whose origin is outside the hull, where the search's upper bound turns negative
+    (RELIABILITY.md, finding 20). First two lattice grasps whose cones only just fail to span
+    the forces (force closure, epsilon 0.0212 and 0.0124, before the fix), then force-closure
+    sets moved off the origin by 0.25-4x their epsilon."""
+    corner = [-(3**-0.5)] * 3
+    p = [[0.05, -0.05, -0.05]] + [[-0.05, -0.05, -0.05]] * 5 + [[-0.05, 0.05, -0.05]]
+    n = [corner, [-0.6481350123004975, -0.3998024658008849, -0.6481350123004975]]
+    n += [corner] * 4 + [[-0.5042506548882499, -0.2059332871789948, -0.8386434035252556]]
+    lattice = [
+        (p, n, 2.0, 1.0),
+        (
+            [[-0.05, 0.05, 0.0], [0.0, 0.05, 0.0], [-0.05, -0.05, 0.0]],
+            [
+                [-0.8308199869699842, -0.5238200908203559, -0.18801771646350102],
+                [0.0, -1.0, 0.0],
+                [-0.9070963420783458, -0.41802527668343764, -0.04930612783235259],
+            ],
+            0.2,
+            1.0,
+        ),
+    ]
+    for p, n, mu, radius in lattice:
+        w = pfc_rs.contact_wrenches(p, n, mu=mu, center=[0, 0, 0], radius=radius)
+        assert qhull_epsilon(w) < -1e-9
+        _assert_outside(w)
+    rng = np.random.default_rng(20)
+    checked = 0
+    while checked < 100:
+        w = random_set(rng)
+        ref = qhull_epsilon(w)
+        if ref is None or ref <= 1e-6:
+            continue
+        d = rng.normal(size=6)
+        w = w + rng.uniform(0.25, 4.0) * ref * d / np.linalg.norm(d)
+        ref = qhull_epsilon(w)
+        if ref is not None and ref < -1e-9:
+            _assert_outside(w)
+            checked += 1
+
+
 def test_graspit_convention():
     rng = np.random.default_rng(3)
     for _ in range(200):

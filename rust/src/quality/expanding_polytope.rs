@@ -442,9 +442,12 @@ impl Polytope {
     /// rounding makes the update inconsistent (degenerate new facet, non-convex horizon, or a
     /// horizon that is not a closed 4-manifold); Q is then unusable.
     ///
-    /// Only new facets with b <= `upper` (+ the gap tolerance) enter the nearest-facet queue:
-    /// the nearest facet of Q is never farther than eps(W) <= upper, and upper only decreases,
-    /// so a farther facet can never be the one the search takes.
+    /// Only new facets with b <= max(`upper`, 0) (+ the gap tolerance) enter the nearest-facet
+    /// queue, and a farther facet can never be the one the search takes: with the origin
+    /// inside Q the nearest facet is eps(Q) <= eps(W) <= upper away; with the origin outside
+    /// Q some facet has b < 0; and max(upper, 0) only decreases. (Not `upper` alone: once
+    /// upper < 0 the nearest facet can lie beyond it, and leaving it out of the queue made
+    /// the search converge on a farther facet with b > 0, a false force closure.)
     fn add_point(&mut self, from: u32, p: Wrench, upper: f64) -> bool {
         self.epoch += 1;
         let ep = self.epoch;
@@ -547,7 +550,7 @@ impl Polytope {
             self.facets[g as usize].alive = false;
         }
         self.alive -= visible.len() as u32;
-        let queue_below = upper + self.eps;
+        let queue_below = upper.max(0.0) + self.eps;
         for id in first_new..self.facets.len() as u32 {
             let b = self.facets[id as usize].b;
             if b <= queue_below {
