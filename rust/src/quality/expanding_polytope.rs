@@ -12,7 +12,7 @@
 use std::cell::RefCell;
 use std::collections::BinaryHeap;
 
-use super::linalg::{dot6, norm6, orthogonalize, sub6};
+use super::linalg::{dot6, hyperplane_normal, norm6, orthogonalize, sub6};
 use super::support::SupportSet;
 use super::Wrench;
 
@@ -155,12 +155,12 @@ pub fn expand<S: SupportSet>(set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
 impl Polytope {
     fn search<S: SupportSet>(&mut self, set: &S, stop: Stop, tol: &Tolerances) -> Outcome {
         let scale = set.scale().max(f64::MIN_POSITIVE);
-        let (simplex, basis) =
+        let simplex =
             match initial_simplex(set.seed_points(), tol.rank_rel * scale, &mut self.residuals) {
                 Ok(s) => s,
                 Err(rank) => return Outcome::LowerDimensional { rank },
             };
-        if !self.reset(simplex, &basis, tol.gap_rel * scale) {
+        if !self.reset(simplex, tol.gap_rel * scale, tol.rank_rel) {
             return Outcome::LowerDimensional { rank: 6 };
         }
         let q = self;
@@ -223,14 +223,12 @@ impl Polytope {
 
 /// Greedy simplex of 7 affinely independent seed points (each next point farthest from the
 /// affine hull of the previous ones), or the affine rank reached when there is none.
-/// Also returns the orthonormal basis of the edges s_k - s_0 (the Q of their QR
-/// factorisation), from which the simplex's facet normals follow without a solve.
 /// `residuals` is scratch space.
 fn initial_simplex(
     pts: &[Wrench],
     abs_tol: f64,
     residuals: &mut Vec<Wrench>,
-) -> Result<([Wrench; 7], [Wrench; 6]), usize> {
+) -> Result<[Wrench; 7], usize> {
     if pts.is_empty() {
         return Err(0);
     }
@@ -285,7 +283,7 @@ fn initial_simplex(
         }
         basis[k - 1] = e;
     }
-    Ok((chosen, basis))
+    Ok(chosen)
 }
 
 impl Polytope {
@@ -305,9 +303,9 @@ impl Polytope {
         }
     }
 
-    /// Start over from the simplex `s` whose edges s_k - s_0 have the orthonormal basis `q`
-    /// (Gram-Schmidt order); false when a facet of it is degenerate.
-    fn reset(&mut self, s: [Wrench; 7], q: &[Wrench; 6], eps: f64) -> bool {
+    /// Start over from the simplex `s`; false when a facet of it is degenerate (to within
+    /// `rank_rel`, see [`hyperplane_normal`]).
+    fn reset(&mut self, s: [Wrench; 7], eps: f64, rank_rel: f64) -> bool {
         let mut interior = [0.0; 6];
         for p in &s {
             for k in 0..6 {
@@ -322,35 +320,9 @@ impl Polytope {
         self.eps = eps;
         self.epoch = 0;
         self.alive = 0;
-        // Edges E = Q R with R upper triangular; the rows of E^-1 = R^-1 Q^T are the
-        // gradients of the barycentric coordinates, so row k-1 is normal to the facet
-        // omitting vertex k and minus their sum to the facet omitting vertex 0.
-        let mut r = [[0.0; 6]; 6];
-        for k in 0..6 {
-            let e = sub6(&s[k + 1], &s[0]);
-            for j in 0..=k {
-                r[j][k] = dot6(&q[j], &e);
-            }
-        }
-        let mut rinv = [[0.0; 6]; 6];
-        for i in (0..6).rev() {
-            rinv[i][i] = 1.0 / r[i][i];
-            for k in i + 1..6 {
-                let t: f64 = (i + 1..=k).map(|j| r[i][j] * rinv[j][k]).sum();
-                rinv[i][k] = -t * rinv[i][i];
-            }
-        }
-        let mut grads = [[0.0; 6]; 7];
-        for i in 0..6 {
-            for (j, qj) in q.iter().enumerate().skip(i) {
-                for c in 0..6 {
-                    grads[i + 1][c] += rinv[i][j] * qj[c];
-                }
-            }
-            for c in 0..6 {
-                grads[0][c] -= grads[i + 1][c];
-            }
-        }
+        // Each facet's normal is solved through its own six vertices. (Not the rows of the
+        // edges' R^-1 Q^T, which are cheaper but, on a nearly flat simplex, tilted enough to
+        // make a facet's offset an unsound lower bound: RELIABILITY.md, finding 21.)
         // Facet k omits vertex k; the ridge opposite vertex j is shared with facet j.
         for k in 0..7u32 {
             let mut v = [0u32; 6];
@@ -363,7 +335,9 @@ impl Polytope {
                     m += 1;
                 }
             }
-            let Some((n, b)) = self.plane(&v, grads[k as usize]) else {
+            let p: [Wrench; 6] = std::array::from_fn(|i| self.verts[v[i] as usize]);
+            let Some((n, b)) = hyperplane_normal(&p, rank_rel).and_then(|n| self.plane(&v, n))
+            else {
                 return false;
             };
             self.push(Facet {
@@ -380,14 +354,10 @@ impl Polytope {
         true
     }
 
-    /// Outward unit normal and offset of the hyperplane through a facet's vertices, from a
-    /// normal `g` of either orientation; None when the facet passes through the interior.
-    fn plane(&self, v: &[u32; 6], g: Wrench) -> Option<(Wrench, f64)> {
-        let len = norm6(&g);
-        if !(len > 0.0 && len.is_finite()) {
-            return None;
-        }
-        let mut n = g.map(|c| c / len);
+    /// Outward unit normal and offset of the hyperplane through a facet's vertices, from
+    /// their unit normal `n` of either orientation; None when the facet passes through the
+    /// interior.
+    fn plane(&self, v: &[u32; 6], mut n: Wrench) -> Option<(Wrench, f64)> {
         let mut b = v
             .iter()
             .map(|&x| dot6(&n, &self.verts[x as usize]))
