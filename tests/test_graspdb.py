@@ -234,6 +234,25 @@ def test_truncated_and_non_parquet(tmp_path):
         gdb.read_database(tmp_path / "missing.parquet")
 
 
+def test_corrupt_parquet_footer_is_a_value_error(tmp_path):
+    """Single zeroed bytes at the start of the Parquet footer (the file metadata): polars
+    2.2 panics on some of them (a Rust panic, pyo3's PanicException, not an Exception);
+    every one must be the documented ValueError."""
+    good = tmp_path / "db.parquet"
+    gdb.write_database(good, [_full_grasp(i) for i in range(3)])
+    raw = good.read_bytes()
+    start = len(raw) - 8 - int.from_bytes(raw[-8:-4], "little")
+    bad = tmp_path / "bad.parquet"
+    for pos in range(start, start + 64):
+        b = bytearray(raw)
+        b[pos] = 0
+        bad.write_bytes(bytes(b))
+        try:
+            gdb.read_database(bad)
+        except ValueError:
+            pass
+
+
 def test_parquet_bad_rows_named(tmp_path):
     import polars as pl
 

@@ -599,6 +599,8 @@ def _load_results(path: Path):
     """The results table of a run directory, or a results Parquet/CSV file."""
     import polars as pl
 
+    from pfc_rs import graspdb
+
     if not path.exists():
         raise PfcError(f"results {path}: no such file or directory")
     f = path / RESULTS_FILE if path.is_dir() else path
@@ -611,7 +613,7 @@ def _load_results(path: Path):
         raise PfcError(f"results {path}: not a run directory (no {RESULTS_FILE}; run `pfc evaluate` first)")
     try:
         df = pl.read_csv(f) if f.suffix.lower() == ".csv" else pl.read_parquet(f)
-    except Exception as e:  # noqa: BLE001 - polars raises several types for a bad file
+    except graspdb.PARQUET_READ_ERRORS as e:
         raise PfcError(f"results {f}: not a readable results table ({type(e).__name__})") from None
     missing = [c for c in ("object", "grasp_id", "planned_epsilon", "p_fc") if c not in df.columns]
     if missing:

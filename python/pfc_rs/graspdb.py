@@ -82,6 +82,12 @@ from typing import Any
 import numpy as np
 import polars as pl
 
+# What reading a damaged Parquet file can raise: polars' own errors, OSError, and on some
+# corrupt footers a Rust panic, which reaches Python as pyo3's PanicException (a
+# BaseException, so `except Exception` misses it).
+PARQUET_READ_ERRORS = (Exception, pl.exceptions.PanicException)
+
+
 __all__ = [
     "SCHEMA_VERSION",
     "BARRETT",
@@ -655,7 +661,7 @@ def read_database_frame(path: str | os.PathLike) -> pl.DataFrame:
     try:
         kv = pl.read_parquet_metadata(p) if hasattr(pl, "read_parquet_metadata") else {}
         df = pl.read_parquet(p)
-    except Exception as e:  # polars raises several error types for corrupt files
+    except PARQUET_READ_ERRORS as e:
         raise ValueError(f"not a valid grasp database: {p}: {type(e).__name__}: {e}") from None
     if _KV_KEY in kv:
         _check_version(kv[_KV_KEY], f"grasp database {p}")

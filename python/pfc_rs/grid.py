@@ -541,12 +541,14 @@ def _load_manifest(out: Path) -> dict[str, dict]:
         part = out / _PARTS / e["file"]
         ok = part.exists() and _sha256(part) == e["sha256"]
         if ok:
+            from pfc_rs.graspdb import PARQUET_READ_ERRORS
+
             try:
                 ok = (
                     pl.read_parquet_schema(part) is not None
                     and pl.scan_parquet(part).select(pl.len()).collect().item() == e["rows"]
                 )
-            except Exception:  # noqa: BLE001 - any read failure means "not trusted"
+            except PARQUET_READ_ERRORS:  # any read failure means "not trusted"
                 ok = False
         if ok:
             done[e["key"]] = e

@@ -224,6 +224,8 @@ def lift_grasps(
         errs = perturbations(oid, n_trials, seed)
         for g in grasps:
             tasks.append((task_key(o, obj.loaded, g, errs), oid, obj, g, errs))
+    from pfc_rs.graspdb import PARQUET_READ_ERRORS
+
     done: dict[str, pl.DataFrame] = {}
     todo = []
     for t in tasks:
@@ -232,7 +234,7 @@ def lift_grasps(
             try:
                 done[t[0]] = pl.read_parquet(p)
                 continue
-            except Exception:  # noqa: BLE001 - a damaged part is recomputed
+            except PARQUET_READ_ERRORS:  # a damaged part is recomputed
                 pass
         todo.append(t)
     if executor not in EXECUTORS:
