@@ -57,6 +57,7 @@ import numpy as np
 import polars as pl
 
 from pfc_rs import _core
+from pfc_rs.graspdb import PARQUET_READ_ERRORS
 from pfc_rs.progress import Progress
 
 #: Simulation outcomes, in the order of the core's status codes.
@@ -541,8 +542,6 @@ def _load_manifest(out: Path) -> dict[str, dict]:
         part = out / _PARTS / e["file"]
         ok = part.exists() and _sha256(part) == e["sha256"]
         if ok:
-            from pfc_rs.graspdb import PARQUET_READ_ERRORS
-
             try:
                 ok = (
                     pl.read_parquet_schema(part) is not None

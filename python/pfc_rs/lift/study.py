@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from pfc_rs.graspdb import PARQUET_READ_ERRORS
 from pfc_rs.lift.options import LiftOptions
 
 TRIALS_FILE, GRASPS_FILE, CONFIG_FILE = "trials.parquet", "grasps.parquet", "lift.json"
@@ -224,8 +225,6 @@ def lift_grasps(
         errs = perturbations(oid, n_trials, seed)
         for g in grasps:
             tasks.append((task_key(o, obj.loaded, g, errs), oid, obj, g, errs))
-    from pfc_rs.graspdb import PARQUET_READ_ERRORS
-
     done: dict[str, pl.DataFrame] = {}
     todo = []
     for t in tasks:

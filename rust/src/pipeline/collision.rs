@@ -947,7 +947,7 @@ fn unit(name: &str, v: &Vector<Real>) -> Result<Unit<Vector<Real>>, CollisionErr
 
 /// Runs a query, turning a parry panic (degenerate geometry) into an error instead of unwinding
 /// through a rayon worker.
-fn guarded<T>(
+pub(crate) fn guarded<T>(
     what: &str,
     f: impl FnOnce() -> Result<T, CollisionError>,
 ) -> Result<T, CollisionError> {

@@ -263,6 +263,17 @@ fn gap_eps(_b: f64) -> f64 {
 const LB_NODE_RATIO: f64 = 0.5;
 const EXACT_AXES: usize = 4;
 
+/// How far the triangle lies beyond the plane `u . x = h` along unit `u` (negative when it
+/// crosses it): with the part in `u . x <= h`, a lower bound on their distance.
+#[inline]
+fn beyond(t: &parry3d_f64::shape::Triangle, u: &Vector3<f64>, h: f64) -> f64 {
+    t.a.coords
+        .dot(u)
+        .min(t.b.coords.dot(u))
+        .min(t.c.coords.dot(u))
+        - h
+}
+
 /// Distance (metres) between a convex part at `pose` and an obstacle mesh (0 when they
 /// overlap), by a best-first walk of the mesh's BVH.
 ///
@@ -317,25 +328,13 @@ fn mesh_gap(
         // lies below its own supporting plane there), which spares GJK on the neighbours of
         // the closest triangle that cannot beat it.
         if let Some((u, h)) = axis.get() {
-            let s =
-                t.a.coords
-                    .dot(&u)
-                    .min(t.b.coords.dot(&u))
-                    .min(t.c.coords.dot(&u))
-                    - h;
-            if s + gap_eps(best) >= best {
+            if beyond(&t, &u, h) + gap_eps(best) >= best {
                 return None;
             }
         }
         let r = ring.get();
         for &(u, h) in &r.0[..r.1.min(EXACT_AXES)] {
-            let s =
-                t.a.coords
-                    .dot(&u)
-                    .min(t.b.coords.dot(&u))
-                    .min(t.c.coords.dot(&u))
-                    - h;
-            if s >= best {
+            if beyond(&t, &u, h) >= best {
                 return None;
             }
         }
@@ -874,7 +873,12 @@ pub(crate) fn mesh_toi(
             None => None,
         }
     };
-    let best = mesh.bvh().find_best(s_max, node_cost, tri_cost);
+    // parry's ray cast can panic on a degenerate simplex (point_tetrahedron; fuzz finding 23):
+    // then the caller's advancement steps answer instead, as when the query fails.
+    let best = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        mesh.bvh().find_best(s_max, node_cost, tri_cost)
+    }))
+    .map_err(|_| ())?;
     if failed.get() {
         return Err(());
     }
@@ -1352,6 +1356,18 @@ pub(crate) fn cast_hand_translation(
     dir: &Vector3<f64>,
     max_m: f64,
 ) -> Result<Option<MotionHit>, CollisionError> {
+    // (parry's queries panic on some degenerate geometry: an error, not an unwinding worker)
+    super::collision::guarded("cast_hand_translation", || {
+        hand_translation(scene, state, dir, max_m)
+    })
+}
+
+fn hand_translation(
+    scene: &Scene,
+    state: &HandState,
+    dir: &Vector3<f64>,
+    max_m: f64,
+) -> Result<Option<MotionHit>, CollisionError> {
     let hand = scene.hand;
     let mut best: Option<MotionHit> = None;
     for l in 0..hand.num_links() {
@@ -1428,6 +1444,18 @@ fn chain_link_pose_at(
 /// translation along it (prismatic); one moved by several, by conservative advancement
 /// bounded by `sum |rate_i| * reach_i` (`|rate_i|` for a prismatic joint).
 pub(crate) fn cast_chain_motion(
+    scene: &Scene,
+    state: &HandState,
+    c: usize,
+    rates: &[f64],
+    t_max: f64,
+) -> Result<Option<MotionHit>, CollisionError> {
+    super::collision::guarded("cast_chain_motion", || {
+        chain_motion(scene, state, c, rates, t_max)
+    })
+}
+
+fn chain_motion(
     scene: &Scene,
     state: &HandState,
     c: usize,

@@ -403,7 +403,9 @@ fn simulate_inner(
         let below = table_up
             .and_then(|u| SupportPlane::under(obj, &u))
             .is_some_and(|p| p.hand_penetrates(hand, &state.palm, &state.poses));
-        match hand_touches(&scene, &state, 1).map(|t| t || below) {
+        match collision::guarded("hand_touches", || hand_touches(&scene, &state, 1))
+            .map(|t| t || below)
+        {
             Ok(true) => {
                 let mut r = SimResult::failed(
                     SimStatus::InitialPoseInCollision,
@@ -468,12 +470,12 @@ fn simulate_inner(
     times.phase3_ns = clock.lap();
 
     // Contacts at the final configuration.
-    let contacts = match final_contacts(&scene, &state) {
+    let contacts = match collision::guarded("final_contacts", || final_contacts(&scene, &state)) {
         Ok(c) => c,
         Err(e) => return collision_failed(e),
     };
     let max_penetration_m = if opts.check_penetration {
-        match max_penetration(&scene, &state) {
+        match collision::guarded("max_penetration", || max_penetration(&scene, &state)) {
             Ok(p) => Some(p),
             Err(e) => return collision_failed(e),
         }
