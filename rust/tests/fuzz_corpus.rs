@@ -5,7 +5,7 @@
 //! See RELIABILITY.md for the campaign itself. A plain `cargo test` replays every
 //! reproducer and an even sample of each corpus (see [`DEFAULT_CORPUS_SAMPLE`]).
 
-#[allow(dead_code)]
+#[allow(dead_code, unused_imports)]
 #[path = "../../fuzz/src/lib.rs"]
 mod targets;
 
