@@ -343,13 +343,50 @@ fn mesh_gap(
             // of a part lying over a surface), not parry's default centre-to-centre axis.
             Some(sm) => {
                 use parry3d_f64::query::gjk;
-                let n = (t.b - t.a).cross(&(t.c - t.a));
-                let n = if n.dot(&(pose.translation.vector - t.a.coords)) > 0.0 {
-                    -n
+                let area = (t.b - t.a).cross(&(t.c - t.a));
+                let n = if area.dot(&(pose.translation.vector - t.a.coords)) > 0.0 {
+                    -area
                 } else {
-                    n
+                    area
                 };
                 let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
+                // The triangle's plane first: with the part wholly on one side, its support
+                // toward the plane bounds the distance from below (over the three vertices:
+                // sound whatever the normal's rounding), and is the distance when it projects
+                // into the triangle (then no GJK: a link over a face). Differences first, for
+                // objects far from the origin; slivers (normal ill-defined) take GJK.
+                let span = (t.b - t.a)
+                    .norm_squared()
+                    .max((t.c - t.b).norm_squared())
+                    .max((t.a - t.c).norm_squared());
+                if area.norm() > 1e-6 * span {
+                    let u = n.normalize();
+                    let p = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
+                    let s = u
+                        .dot(&(t.a - p))
+                        .min(u.dot(&(t.b - p)))
+                        .min(u.dot(&(t.c - p)));
+                    if s > 0.0 {
+                        if s + gap_eps(best) >= best {
+                            return None;
+                        }
+                        let q = p + u * s;
+                        let inside = [(t.a, t.b), (t.b, t.c), (t.c, t.a)]
+                            .iter()
+                            .all(|(e0, e1)| (e1 - e0).cross(&(q - e0)).dot(&area) >= 0.0);
+                        if inside {
+                            let h = u.dot(&p.coords);
+                            if s < best {
+                                axis.set(Some((u, h)));
+                            }
+                            let mut r = ring.get();
+                            r.0[r.1 % EXACT_AXES] = (u, h);
+                            r.1 += 1;
+                            ring.set(r);
+                            return Some(s);
+                        }
+                    }
+                }
                 let mut simplex = gjk::VoronoiSimplex::new();
                 simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
                 match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
@@ -928,6 +965,17 @@ pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f6
     }
     let b = mesh_gap(obs, shape, pose, &mut hint, true);
     b - gap_eps(b)
+}
+
+/// The exact walk itself, warm-started from `hint` (tests compare it with parry's distance).
+#[cfg(test)]
+pub(crate) fn exact_gap_walk(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+) -> f64 {
+    mesh_gap(obs, shape, pose, hint, true)
 }
 
 /// Is the part entirely inside the (closed) obstacle? Meaningful when its gap is positive.

@@ -812,6 +812,110 @@ fn hull_gap_bounds_the_mesh_gap() {
     );
 }
 
+/// A box whose faces are each split into `n x n` squares (two coplanar triangles each): a
+/// link lying on a face is over many equally close triangles.
+fn gridded_box(half: [f64; 3], n: usize) -> GraspObject {
+    let (mut v, mut t) = (Vec::new(), Vec::new());
+    for axis in 0..3 {
+        for side in [-1.0, 1.0] {
+            let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = v.len() as u32;
+            for i in 0..=n {
+                for j in 0..=n {
+                    let mut p = [0.0; 3];
+                    p[axis] = side * half[axis];
+                    p[u] = half[u] * (2.0 * i as f64 / n as f64 - 1.0);
+                    p[w] = half[w] * (2.0 * j as f64 / n as f64 - 1.0);
+                    v.push(p);
+                }
+            }
+            let at = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    // outward normal: (u x w) = +axis, so flip on the negative side
+                    if side > 0.0 {
+                        t.extend([[a, b, c], [a, c, d]]);
+                    } else {
+                        t.extend([[a, c, b], [a, d, c]]);
+                    }
+                }
+            }
+        }
+    }
+    GraspObject::new(v, t).unwrap()
+}
+
+/// The exact gap walk (warm-started along a random walk, as in the casts) is within
+/// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
+/// within a millimetre of the surface (where the casts use it): over faces split into many
+/// coplanar triangles, a fine sphere, a tool handle and a non-convex pair of cubes.
+#[test]
+fn exact_gap_walk_matches_parry_distance() {
+    let hand = barrett_bh8_280();
+    let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    let objects = [
+        gridded_box([0.03, 0.02, 0.025], 8),
+        obj(icosphere([0.0; 3], 0.035, 4)),
+        GraspObject::new(hv, ht).unwrap(),
+        two_cubes(),
+    ];
+    let mut seed = 7u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let id = Isometry3::identity();
+    let (mut n, mut near) = (0, 0);
+    for (oi, o) in objects.iter().enumerate() {
+        let (verts, tris) = (o.vertices(), o.triangles());
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                if shape.as_cylinder().is_some() {
+                    continue;
+                }
+                let mut hint = u32::MAX;
+                for _ in 0..25 {
+                    // A random orientation, then the part's lowest point along a random
+                    // triangle's normal put 0-1 mm above that triangle's centroid.
+                    let f = tris[(rnd() * tris.len() as f64) as usize % tris.len()];
+                    let (a, b, c) = (
+                        verts[f[0] as usize],
+                        verts[f[1] as usize],
+                        verts[f[2] as usize],
+                    );
+                    let nrm = (b - a).cross(&(c - a)).normalize();
+                    let centre = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+                    let rot = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    );
+                    let mut pose = Isometry3::from_parts(Translation3::identity(), rot);
+                    let low = pose
+                        * shape
+                            .as_support_map()
+                            .unwrap()
+                            .local_support_point(&(rot.inverse() * -nrm));
+                    let target = centre + nrm * (1e-3 * rnd());
+                    pose = Translation3::from(target - low) * pose;
+                    let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    let g = super::scene::exact_gap_walk(o, shape, &pose, &mut hint);
+                    let g = g.max(0.0);
+                    assert!(
+                        g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
+                        "object {oi} link {l}: walk {g}, parry {d}"
+                    );
+                    n += 1;
+                    near += (d > 0.0 && d < 1e-3) as usize;
+                }
+            }
+        }
+    }
+    assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
+}
+
 /// A flat mesh (an open square): its hull is a flat polygon, still a sound bound; simulated
 /// without failure.
 #[test]
