@@ -14,6 +14,7 @@ const LIMIT_TOLERANCE_RAD: f64 = 1e-9;
 
 /// The DH transform of one joint at `joint_value` (radians, DH offset excluded):
 /// `Rz(theta) * Tz(d) * Tx(a) * Rx(alpha)`, `theta = joint_value + theta_offset`.
+#[inline]
 pub fn dh_transform(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
     let theta = joint_value + dh.theta_offset;
     let (s, c) = theta.sin_cos();
@@ -24,6 +25,7 @@ pub fn dh_transform(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
 
 /// The DH transform of a prismatic joint at `joint_value` (metres): `Rz(theta_offset) *
 /// Tz(d + joint_value) * Tx(a) * Rx(alpha)` (GraspIt!'s prismatic DH joint).
+#[inline]
 pub fn dh_transform_prismatic(dh: &Dh, joint_value: f64) -> Isometry3<f64> {
     let theta = dh.theta_offset;
     let (s, c) = theta.sin_cos();

@@ -292,14 +292,131 @@ fn mesh_gap(
     hint: &mut u32,
     exact: bool,
 ) -> f64 {
+    let part = PartGeom {
+        shape: Some(shape),
+        support: shape.as_support_map(),
+        local: shape.compute_local_aabb(),
+        world: shape.compute_aabb(pose),
+    };
+    mesh_gap_of(obs, &part, pose, hint, exact)
+}
+
+/// What [`mesh_gap`] needs of a convex part: its support map (or the shape, for parry's
+/// distance), its box in its own frame and in the object's.
+struct PartGeom<'a> {
+    shape: Option<&'a dyn Shape>,
+    support: Option<&'a dyn parry3d_f64::shape::SupportMap>,
+    local: Aabb,
+    world: Aabb,
+}
+
+/// A convex part at a few poses along its path (given relative to the first), as one GJK
+/// support map: the convex hull of the copies, which holds the chords between them.
+struct ChordHull<'a> {
+    sm: &'a dyn parry3d_f64::shape::SupportMap,
+    rel: &'a [Isometry3<f64>],
+}
+
+impl parry3d_f64::shape::SupportMap for ChordHull<'_> {
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        let mut best = (f64::NEG_INFINITY, Point3::origin());
+        for r in self.rel {
+            let p = r * self
+                .sm
+                .local_support_point(&r.inverse_transform_vector(dir));
+            let h = p.coords.dot(dir);
+            if h > best.0 {
+                best = (h, p);
+            }
+        }
+        best.1
+    }
+}
+
+/// Exact walks of one turn or chain-path cast before it also tries [`arc_clear`] (shorter
+/// casts are unchanged, bit for bit).
+const ARC_AFTER_EXACT: usize = 4;
+/// Most chords [`arc_clear`] splits an arc into.
+const ARC_MAX_CHORDS: usize = 8;
+
+/// Is the part clear of the obstacle by more than `floor` (metres) all along its turn or
+/// chain path `motion` from `t` to `t + span`? Cut the span into `n` chords: each point's path
+/// strays from its chord by at most the sagitta, `2 lever sin^2(a / (4 n))` for a turn by `a`
+/// (points on circles of radius <= the lever), `accel (span / n)^2 / 8` for a path whose
+/// points accelerate by at most `accel`. So the swept part lies within that of the hull of
+/// the part at the chords' ends, whose exact gap (one walk, [`mesh_gap_of`]) then bounds the
+/// gap along the whole path from below. `n` is the fewest chords (up to [`ARC_MAX_CHORDS`])
+/// whose sagitta is within `sag_max`. Where a plain step moves the fastest point by the gap's
+/// excess, this spans a path whose chords stay clear: far longer for a part moving along the
+/// surface rather than toward it. `false` also for motions without a bound.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn arc_clear(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose0: &Isometry3<f64>,
+    motion: &Motion,
+    t: f64,
+    span: f64,
+    floor: f64,
+    sag_max: f64,
+    hint: u32,
+) -> bool {
+    let Some(sm) = shape.as_support_map() else {
+        return false;
+    };
+    // How far a point's path strays from its chords when the span is cut into n.
+    let sag = |n: usize| match *motion {
+        Motion::Rotate { rate, lever, .. } => {
+            2.0 * lever * ((rate * span).abs() / (4.0 * n as f64)).sin().powi(2)
+        }
+        Motion::Path { accel, .. } => accel * (span / n as f64).powi(2) / 8.0,
+        _ => f64::INFINITY,
+    };
+    let Some(n) = (1..=ARC_MAX_CHORDS).find(|&n| sag(n) <= sag_max) else {
+        return false;
+    };
+    let pose = motion.pose(pose0, t);
+    let inv = pose.inverse();
+    let mut rel = [Isometry3::identity(); ARC_MAX_CHORDS + 1];
+    let (local0, mut world) = (shape.compute_local_aabb(), shape.compute_aabb(&pose));
+    let mut local = local0;
+    for (k, r) in rel.iter_mut().enumerate().take(n + 1).skip(1) {
+        let pk = motion.pose(pose0, t + span * k as f64 / n as f64);
+        *r = inv * pk;
+        local.merge(&local0.transform_by(r));
+        world.merge(&shape.compute_aabb(&pk));
+    }
+    let chord = ChordHull {
+        sm,
+        rel: &rel[..n + 1],
+    };
+    let part = PartGeom {
+        shape: None,
+        support: Some(&chord),
+        local,
+        world,
+    };
+    let mut h = hint;
+    let g = mesh_gap_of(obs, &part, &pose, &mut h, true);
+    g - gap_eps(g) - sag(n) >= floor
+}
+
+fn mesh_gap_of(
+    obs: &GraspObject,
+    part: &PartGeom,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+    exact: bool,
+) -> f64 {
     let mesh = obs.mesh();
-    let aabb = shape.compute_aabb(pose);
+    let aabb = part.world;
     let (shift, margin) = (-aabb.center().coords, aabb.half_extents());
     let inv = pose.inverse();
     let rot = inv.rotation.to_rotation_matrix().into_inner();
-    let local = shape.compute_local_aabb();
+    let local = part.local;
     let id = Isometry3::identity();
-    let support = shape.as_support_map();
+    let support = part.support;
     let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
     let ring = std::cell::Cell::new(([(Vector3::zeros(), 0.0); EXACT_AXES], 0usize));
     let tr = inv.translation.vector;
@@ -411,7 +528,7 @@ fn mesh_gap(
                     _ => Some(0.0),
                 }
             }
-            None => parry3d_f64::query::distance(&id, &t, pose, shape).ok(),
+            None => parry3d_f64::query::distance(&id, &t, pose, part.shape?).ok(),
         }
     };
     let node_bound = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> (f64, f64) {
@@ -1018,6 +1135,8 @@ enum Motion<'m> {
     Path {
         pose_at: &'m dyn Fn(f64) -> Isometry3<f64>,
         speed: f64,
+        /// Bound on point acceleration (metres per unit t squared; infinite: none known).
+        accel: f64,
     },
 }
 
@@ -1213,6 +1332,8 @@ fn cast_part(
     let mut toi_from: Option<f64> = None;
     // Tangent-bound steps: the look-ahead (metres) and the triangle buffer.
     let (mut look, mut tris) = (0.0f64, Vec::new());
+    // Exact walks so far, and the arc (in t) the last arc test spanned or suggests.
+    let (mut exact_walks, mut arc, mut arc_after) = (0usize, 0.0f64, 0.0f64);
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
         hint_slot.set(hint);
         Ok(Some((
@@ -1270,6 +1391,7 @@ fn cast_part(
                 continue;
             }
         }
+        exact_walks += exact.is_some() as usize;
         let g = if let Some(g_hi) = exact {
             // At most gap_eps above the true gap: steps use the lower end, the stop the upper.
             if first_exact {
@@ -1361,6 +1483,55 @@ fn cast_part(
                 if s > dt {
                     (dt, tangent) = (s, true);
                 }
+            }
+        }
+        // A turn or chain path still going after a few exact steps: one walk may clear a whole
+        // arc, up to where the observed closing rate puts the stop (or, not closing, an arc
+        // that doubles while it clears).
+        if let (Motion::Rotate { .. } | Motion::Path { .. }, Some(_), true) = (
+            motion,
+            exact,
+            exact_walks > ARC_AFTER_EXACT && t >= arc_after,
+        ) {
+            // Clear above the stop window, not just the target: a graze that dips into the
+            // window is a stop for the plain steps, so it stays theirs.
+            let floor = o.target_gap_m + o.gap_tolerance_m + slack;
+            let excess = g - floor;
+            let closing = last.and_then(|(tp, gp)| (t > tp && gp > g).then(|| (gp - g) / (t - tp)));
+            // (closing: land where half the excess is left, the sagitta within a quarter of
+            // that; the arc halves after a refusal and doubles after a pass)
+            let grown = if arc > 0.0 { arc } else { 8.0 * dt };
+            let (want, left) = match closing {
+                Some(r) => (
+                    (0.5 * excess / r).min(grown),
+                    excess - r * (0.5 * excess / r).min(grown),
+                ),
+                None => (grown, excess),
+            };
+            let span = want.min(t_max - t);
+            if excess > 0.0 && span > 2.0 * dt {
+                if arc_clear(
+                    obs,
+                    shape,
+                    pose0,
+                    &motion,
+                    t,
+                    span,
+                    floor,
+                    0.25 * left,
+                    hint,
+                ) {
+                    arc = 2.0 * span;
+                    if t + span >= t_max {
+                        hint_slot.set(hint);
+                        return Ok(None);
+                    }
+                    last = Some((t, g));
+                    t += span;
+                    continue;
+                }
+                // (refused: plain steps over half the arc before the next try)
+                (arc, arc_after) = (0.5 * span, t + 0.5 * span);
             }
         }
         if t + dt >= t_max {
@@ -1562,11 +1733,19 @@ fn chain_motion(
                 Motion::Path {
                     pose_at: &pose_at,
                     speed,
+                    accel: f64::INFINITY,
                 }
             } else {
+                // Turns at constant rates w_i: a point's acceleration sums, per joint, w_i
+                // times (the turn of the joint's axis, <= W reach, plus the speeds of the point
+                // and of the joint's origin, each <= S), so |a| <= W (W R + 2 S) <= 3 W^2 R
+                // with W = sum |w_i|, S the speed bound, R the largest reach.
+                let w: f64 = (0..=k).map(|i| rates[i].abs()).sum();
+                let r = (0..=k).map(|i| reach[i]).fold(0.0, f64::max);
                 Motion::Path {
                     pose_at: &pose_at,
                     speed: (0..=k).map(|i| rates[i].abs() * reach[i]).sum(),
+                    accel: 3.0 * w * w * r,
                 }
             };
             for (oi, obs, aabb) in scene.obstacles() {
@@ -1645,5 +1824,165 @@ mod tests {
             separated > 200 && separated < total,
             "{separated} of {total}"
         );
+    }
+
+    /// The chord-hull arc test only clears turns that stay clear: random turns of the Barrett
+    /// parts starting 0-3 mm over a fine sphere, a box and a tool handle, half of them swinging
+    /// through their lowest point over the surface (where the arc dips below its chord: the
+    /// test fails without the sagitta); every cleared arc sampled at 150 poses against parry's
+    /// own mesh distance. Both answers occur.
+    #[test]
+    fn arc_clear_only_clears_arcs_that_stay_clear() {
+        use crate::object::test_meshes::{cuboid, icosphere};
+        let hand = crate::hand::barrett_bh8_280();
+        let (hv, ht) = crate::shapes::tool_handle(30, 15);
+        let objects = [
+            {
+                let (v, t) = icosphere([0.0; 3], 0.035, 4);
+                GraspObject::new(v, t).unwrap()
+            },
+            {
+                let (v, t) = cuboid([0.0; 3], [0.05, 0.02, 0.03]);
+                GraspObject::new(v, t).unwrap()
+            },
+            GraspObject::new(hv, ht).unwrap(),
+        ];
+        let mut seed = 11u64;
+        let id = Isometry3::identity();
+        let floor = 50e-6;
+        let (mut cleared, mut refused) = (0, 0);
+        for o in &objects {
+            let (verts, tris) = (o.vertices(), o.triangles());
+            for l in 0..hand.num_links() {
+                for part in hand.link(l).unwrap().parts() {
+                    let shape = part.collider().as_ref();
+                    let Some(sm) = shape.as_support_map() else {
+                        continue;
+                    };
+                    if shape.as_cylinder().is_some() {
+                        continue;
+                    }
+                    for _ in 0..12 {
+                        let f = tris[(rnd(&mut seed) * tris.len() as f64) as usize % tris.len()];
+                        let (a, b, c) = (
+                            verts[f[0] as usize],
+                            verts[f[1] as usize],
+                            verts[f[2] as usize],
+                        );
+                        let nrm = (b - a).cross(&(c - a)).normalize();
+                        let centre = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+                        let rot = nalgebra::UnitQuaternion::from_scaled_axis(v(&mut seed) * 6.0);
+                        let low = rot * sm.local_support_point(&(rot.inverse() * -nrm));
+                        let lift = 3e-3 * rnd(&mut seed);
+                        let mut pose0 = Isometry3::from_parts(
+                            nalgebra::Translation3::from(centre + nrm * lift - low),
+                            rot,
+                        );
+                        let span = 0.3 * rnd(&mut seed) * rnd(&mut seed);
+                        let pendulum = rnd(&mut seed) < 0.5;
+                        let (pivot, axis) = if pendulum {
+                            // Swinging through its lowest point halfway, above the surface: the
+                            // arc dips below the chord there (the sagitta matters).
+                            let pivot =
+                                pose0 * Point3::origin() + nrm * (0.02 + 0.08 * rnd(&mut seed));
+                            let axis = nrm.cross(&v(&mut seed)).normalize();
+                            let back =
+                                nalgebra::UnitQuaternion::from_scaled_axis(axis * (-0.5 * span));
+                            pose0 = Isometry3::rotation_wrt_point(back, pivot) * pose0;
+                            (pivot, axis)
+                        } else {
+                            // A pivot 2-10 cm away, a random axis.
+                            let pivot = pose0 * Point3::origin()
+                                + v(&mut seed).normalize() * (0.02 + 0.08 * rnd(&mut seed));
+                            (pivot, v(&mut seed).normalize())
+                        };
+                        let local = shape.compute_local_aabb();
+                        let lever = local
+                            .vertices()
+                            .iter()
+                            .map(|q| {
+                                let r = pose0 * q - pivot;
+                                (r - axis * axis.dot(&r)).norm()
+                            })
+                            .fold(0.0, f64::max);
+                        let rate = if pendulum || rnd(&mut seed) < 0.5 {
+                            1.0
+                        } else {
+                            -1.0
+                        };
+                        let motion = Motion::Rotate {
+                            pivot,
+                            axis,
+                            rate,
+                            lever,
+                        };
+                        if !arc_clear(o, shape, &pose0, &motion, 0.0, span, floor, 1e-3, u32::MAX) {
+                            refused += 1;
+                            continue;
+                        }
+                        cleared += 1;
+                        for i in 0..=150 {
+                            let pk = motion.pose(&pose0, span * i as f64 / 150.0);
+                            let d =
+                                parry3d_f64::query::distance(&id, o.mesh(), &pk, shape).unwrap();
+                            assert!(
+                                d >= floor - 1e-12,
+                                "link {l}: arc {span} cleared, gap {d} at {i}/150"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            cleared > 50 && refused > 50,
+            "{cleared} cleared, {refused} refused"
+        );
+    }
+
+    /// The chain paths' acceleration bound `3 W^2 R` holds for the Barrett fingers: central
+    /// second differences of every part vertex along random joint-space paths.
+    #[test]
+    fn chain_path_acceleration_bound_holds() {
+        let hand = crate::hand::barrett_bh8_280();
+        let reach = reach_bounds(&hand);
+        let mut seed = 5u64;
+        let mut checked = 0;
+        for c in 0..hand.chains().len() {
+            let ch = &hand.chains()[c];
+            let n = ch.joints.len();
+            for _ in 0..50 {
+                let start: Vec<f64> = (0..n).map(|_| 2.0 * rnd(&mut seed)).collect();
+                let rates: Vec<f64> = (0..n).map(|_| 4.0 * rnd(&mut seed) - 2.0).collect();
+                for k in 0..n {
+                    let l = hand.link_index(c, k).unwrap();
+                    let w: f64 = (0..=k).map(|i| rates[i].abs()).sum();
+                    let r = (0..=k).map(|i| reach[l][i]).fold(0.0, f64::max);
+                    let bound = 3.0 * w * w * r;
+                    let h = 1e-4;
+                    for part in hand.link(l).unwrap().parts() {
+                        let local = part.collider().compute_local_aabb();
+                        for q in local.vertices() {
+                            let q = part.collider_pose() * q;
+                            for step in 0..20 {
+                                let t = 0.05 * step as f64;
+                                let at =
+                                    |t: f64| chain_link_pose_at(&hand, c, k, &start, &rates, t) * q;
+                                let acc = (at(t + h) - 2.0 * at(t).coords + at(t - h).coords)
+                                    .coords
+                                    / (h * h);
+                                assert!(
+                                    acc.norm() <= bound * (1.0 + 1e-3) + 1e-6,
+                                    "chain {c} link {k}: |a| {} > {bound}",
+                                    acc.norm()
+                                );
+                                checked += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 10_000, "{checked}");
     }
 }
