@@ -420,6 +420,17 @@ fn mesh_gap_of(
     let axis: std::cell::Cell<Option<(Vector3<f64>, f64)>> = std::cell::Cell::new(None);
     let ring = std::cell::Cell::new(([(Vector3::zeros(), 0.0); EXACT_AXES], 0usize));
     let tr = inv.translation.vector;
+    // A closest pair's direction u, with the part in u . x <= h: a separating axis for the
+    // next triangles (the best pair's as `axis`, the last few in the ring).
+    let keep = |u: Vector3<f64>, h: f64, closest: bool| {
+        if closest {
+            axis.set(Some((u, h)));
+        }
+        let mut r = ring.get();
+        r.0[r.1 % EXACT_AXES] = (u, h);
+        r.1 += 1;
+        ring.set(r);
+    };
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
         let v = [
@@ -492,14 +503,7 @@ fn mesh_gap_of(
                             .iter()
                             .all(|(e0, e1)| (e1 - e0).cross(&(q - e0)).dot(&area) >= 0.0);
                         if inside {
-                            let h = u.dot(&p.coords);
-                            if s < best {
-                                axis.set(Some((u, h)));
-                            }
-                            let mut r = ring.get();
-                            r.0[r.1 % EXACT_AXES] = (u, h);
-                            r.1 += 1;
-                            ring.set(r);
+                            keep(u, u.dot(&p.coords), s < best);
                             return Some(s);
                         }
                     }
@@ -514,14 +518,7 @@ fn mesh_gap_of(
                             let u = (p1 - p2) / d;
                             let s =
                                 pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
-                            let h = u.dot(&s.coords);
-                            if d < best {
-                                axis.set(Some((u, h)));
-                            }
-                            let mut r = ring.get();
-                            r.0[r.1 % EXACT_AXES] = (u, h);
-                            r.1 += 1;
-                            ring.set(r);
+                            keep(u, u.dot(&s.coords), d < best);
                         }
                         Some(d)
                     }
@@ -1852,32 +1849,17 @@ mod tests {
         let floor = 50e-6;
         let (mut cleared, mut refused) = (0, 0);
         for o in &objects {
-            let (verts, tris) = (o.vertices(), o.triangles());
             for l in 0..hand.num_links() {
                 for part in hand.link(l).unwrap().parts() {
                     let shape = part.collider().as_ref();
-                    let Some(sm) = shape.as_support_map() else {
-                        continue;
-                    };
-                    if shape.as_cylinder().is_some() {
+                    if shape.as_support_map().is_none() || shape.as_cylinder().is_some() {
                         continue;
                     }
                     for _ in 0..12 {
-                        let f = tris[(rnd(&mut seed) * tris.len() as f64) as usize % tris.len()];
-                        let (a, b, c) = (
-                            verts[f[0] as usize],
-                            verts[f[1] as usize],
-                            verts[f[2] as usize],
-                        );
-                        let nrm = (b - a).cross(&(c - a)).normalize();
-                        let centre = Point3::from((a.coords + b.coords + c.coords) / 3.0);
                         let rot = nalgebra::UnitQuaternion::from_scaled_axis(v(&mut seed) * 6.0);
-                        let low = rot * sm.local_support_point(&(rot.inverse() * -nrm));
-                        let lift = 3e-3 * rnd(&mut seed);
-                        let mut pose0 = Isometry3::from_parts(
-                            nalgebra::Translation3::from(centre + nrm * lift - low),
-                            rot,
-                        );
+                        let (r, lift) = (rnd(&mut seed), 3e-3 * rnd(&mut seed));
+                        let (mut pose0, nrm) =
+                            super::super::tests::part_over_face(o, shape, r, rot, lift);
                         let span = 0.3 * rnd(&mut seed) * rnd(&mut seed);
                         let pendulum = rnd(&mut seed) < 0.5;
                         let (pivot, axis) = if pendulum {

@@ -624,13 +624,7 @@ fn pipeline_random_grasps_sweep() {
         obj(cuboid([0.0; 3], [0.05, 0.02, 0.03])),
         obj(cuboid([0.0; 3], [0.001, 0.06, 0.04])),
     ];
-    let mut seed = 12345u64;
-    let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = uniform(12345);
     let mut counts = std::collections::BTreeMap::new();
     for (oi, o) in objects.iter().enumerate() {
         for _ in 0..per_object {
@@ -736,13 +730,7 @@ fn hull_gap_bounds_the_mesh_gap() {
         (GraspObject::new(hv, ht).unwrap(), true),
         (two_cubes(), false),
     ];
-    let mut seed = 99u64;
-    let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = uniform(99u64);
     let id = Isometry3::identity();
     let (mut n, mut near, mut uppers) = (0, 0, 0);
     for (oi, (o, convex)) in objects.iter().enumerate() {
@@ -846,6 +834,39 @@ fn gridded_box(half: [f64; 3], n: usize) -> GraspObject {
     GraspObject::new(v, t).unwrap()
 }
 
+/// Uniform numbers in [0, 1) from a fixed seed (a 64-bit LCG): the same draws on every run.
+fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A convex part turned by `rot` with its lowest point along the normal of the face that `r`
+/// (in [0, 1)) picks put `lift` metres above that face's centroid: the pose and the unit
+/// normal.
+pub(super) fn part_over_face(
+    o: &GraspObject,
+    shape: &dyn parry3d_f64::shape::Shape,
+    r: f64,
+    rot: UnitQuaternion<f64>,
+    lift: f64,
+) -> (Isometry3<f64>, Vector3<f64>) {
+    let (verts, tris) = (o.vertices(), o.triangles());
+    let f = tris[(r * tris.len() as f64) as usize % tris.len()];
+    let [a, b, c] = f.map(|i| verts[i as usize]);
+    let nrm = (b - a).cross(&(c - a)).normalize();
+    let centre = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+    let sm = shape.as_support_map().expect("a convex part");
+    let low = rot * sm.local_support_point(&(rot.inverse() * -nrm));
+    (
+        Isometry3::from_parts(Translation3::from(centre + nrm * lift - low), rot),
+        nrm,
+    )
+}
+
 /// The exact gap walk (warm-started along a random walk, as in the casts) is within
 /// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
 /// within a millimetre of the surface (where the casts use it): over faces split into many
@@ -860,17 +881,10 @@ fn exact_gap_walk_matches_parry_distance() {
         GraspObject::new(hv, ht).unwrap(),
         two_cubes(),
     ];
-    let mut seed = 7u64;
-    let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = uniform(7u64);
     let id = Isometry3::identity();
     let (mut n, mut near) = (0, 0);
     for (oi, o) in objects.iter().enumerate() {
-        let (verts, tris) = (o.vertices(), o.triangles());
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
                 let shape = part.collider().as_ref();
@@ -879,27 +893,10 @@ fn exact_gap_walk_matches_parry_distance() {
                 }
                 let mut hint = u32::MAX;
                 for _ in 0..25 {
-                    // A random orientation, then the part's lowest point along a random
-                    // triangle's normal put 0-1 mm above that triangle's centroid.
-                    let f = tris[(rnd() * tris.len() as f64) as usize % tris.len()];
-                    let (a, b, c) = (
-                        verts[f[0] as usize],
-                        verts[f[1] as usize],
-                        verts[f[2] as usize],
-                    );
-                    let nrm = (b - a).cross(&(c - a)).normalize();
-                    let centre = Point3::from((a.coords + b.coords + c.coords) / 3.0);
                     let rot = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
-                    let mut pose = Isometry3::from_parts(Translation3::identity(), rot);
-                    let low = pose
-                        * shape
-                            .as_support_map()
-                            .unwrap()
-                            .local_support_point(&(rot.inverse() * -nrm));
-                    let target = centre + nrm * (1e-3 * rnd());
-                    pose = Translation3::from(target - low) * pose;
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 1e-3 * rnd());
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
                     let g = super::scene::exact_gap_walk(o, shape, &pose, &mut hint);
                     let g = g.max(0.0);
