@@ -755,6 +755,40 @@ pub fn max_radius(vertices: &[Point<Real>], center: &Point<Real>) -> f64 {
 /// Small closed meshes for tests: outward counter-clockwise triangles, metres.
 #[cfg(test)]
 pub(crate) mod test_meshes {
+    /// A box whose faces are each split into `n x n` squares (two coplanar triangles each): a
+    /// link lying on a face is over many equally close triangles.
+    pub fn gridded_box(half: [f64; 3], n: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let (mut v, mut t) = (Vec::new(), Vec::new());
+        for axis in 0..3 {
+            for side in [-1.0, 1.0] {
+                let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+                let base = v.len() as u32;
+                for i in 0..=n {
+                    for j in 0..=n {
+                        let mut p = [0.0; 3];
+                        p[axis] = side * half[axis];
+                        p[u] = half[u] * (2.0 * i as f64 / n as f64 - 1.0);
+                        p[w] = half[w] * (2.0 * j as f64 / n as f64 - 1.0);
+                        v.push(p);
+                    }
+                }
+                let at = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
+                for i in 0..n {
+                    for j in 0..n {
+                        let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                        // outward normal: (u x w) = +axis, so flip on the negative side
+                        if side > 0.0 {
+                            t.extend([[a, b, c], [a, c, d]]);
+                        } else {
+                            t.extend([[a, c, b], [a, d, c]]);
+                        }
+                    }
+                }
+            }
+        }
+        (v, t)
+    }
+
     /// Axis-aligned box with the given centre and half extents (12 triangles).
     pub fn cuboid(center: [f64; 3], half: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         let mut v = Vec::with_capacity(8);

@@ -350,7 +350,6 @@ const ARC_MAX_CHORDS: usize = 8;
 /// excess, this spans a path whose chords stay clear: far longer for a part moving along the
 /// surface rather than toward it. `false` also for motions without a bound.
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
 fn arc_clear(
     obs: &GraspObject,
     shape: &dyn Shape,
@@ -488,7 +487,7 @@ fn mesh_gap_of(
                     .max((t.c - t.b).norm_squared())
                     .max((t.a - t.c).norm_squared());
                 if area.norm() > 1e-6 * span {
-                    let u = n.normalize();
+                    let u = dir.into_inner();
                     let p = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
                     let s = u
                         .dot(&(t.a - p))
@@ -1499,10 +1498,10 @@ fn cast_part(
             // that; the arc halves after a refusal and doubles after a pass)
             let grown = if arc > 0.0 { arc } else { 8.0 * dt };
             let (want, left) = match closing {
-                Some(r) => (
-                    (0.5 * excess / r).min(grown),
-                    excess - r * (0.5 * excess / r).min(grown),
-                ),
+                Some(r) => {
+                    let s = (0.5 * excess / r).min(grown);
+                    (s, excess - r * s)
+                }
                 None => (grown, excess),
             };
             let span = want.min(t_max - t);

@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 
 use super::*;
 use crate::hand::barrett_bh8_280;
-use crate::object::test_meshes::{cube, cuboid, icosphere};
+use crate::object::test_meshes::{cube, cuboid, gridded_box, icosphere};
 use crate::object::GraspObject;
 
 fn obj((v, t): (Vec<[f64; 3]>, Vec<[u32; 3]>)) -> GraspObject {
@@ -800,40 +800,6 @@ fn hull_gap_bounds_the_mesh_gap() {
     );
 }
 
-/// A box whose faces are each split into `n x n` squares (two coplanar triangles each): a
-/// link lying on a face is over many equally close triangles.
-fn gridded_box(half: [f64; 3], n: usize) -> GraspObject {
-    let (mut v, mut t) = (Vec::new(), Vec::new());
-    for axis in 0..3 {
-        for side in [-1.0, 1.0] {
-            let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
-            let base = v.len() as u32;
-            for i in 0..=n {
-                for j in 0..=n {
-                    let mut p = [0.0; 3];
-                    p[axis] = side * half[axis];
-                    p[u] = half[u] * (2.0 * i as f64 / n as f64 - 1.0);
-                    p[w] = half[w] * (2.0 * j as f64 / n as f64 - 1.0);
-                    v.push(p);
-                }
-            }
-            let at = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
-            for i in 0..n {
-                for j in 0..n {
-                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-                    // outward normal: (u x w) = +axis, so flip on the negative side
-                    if side > 0.0 {
-                        t.extend([[a, b, c], [a, c, d]]);
-                    } else {
-                        t.extend([[a, c, b], [a, d, c]]);
-                    }
-                }
-            }
-        }
-    }
-    GraspObject::new(v, t).unwrap()
-}
-
 /// Uniform numbers in [0, 1) from a fixed seed (a 64-bit LCG): the same draws on every run.
 fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
     move || {
@@ -867,7 +833,7 @@ pub(super) fn part_over_face(
     )
 }
 
-/// The exact gap walk (warm-started along a random walk, as in the casts) is within
+/// The exact gap walk (warm-started from the previous placement's closest triangle) is within
 /// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
 /// within a millimetre of the surface (where the casts use it): over faces split into many
 /// coplanar triangles, a fine sphere, a tool handle and a non-convex pair of cubes.
@@ -876,7 +842,7 @@ fn exact_gap_walk_matches_parry_distance() {
     let hand = barrett_bh8_280();
     let (hv, ht) = crate::shapes::tool_handle(30, 15);
     let objects = [
-        gridded_box([0.03, 0.02, 0.025], 8),
+        obj(gridded_box([0.03, 0.02, 0.025], 8)),
         obj(icosphere([0.0; 3], 0.035, 4)),
         GraspObject::new(hv, ht).unwrap(),
         two_cubes(),
