@@ -129,6 +129,11 @@ def test_bad_input_raises_value_error():
         pfc_rs.contact_wrenches(np.zeros((1, 3)), np.zeros((1, 3)), radius=1.0)
     with pytest.raises(ValueError, match="delta"):
         pfc_rs.fc(w, float("nan"))
+    with pytest.raises(ValueError, match="delta"):
+        pfc_rs.fc_batch([w], float("-inf"))
+    with pytest.raises(TypeError):
+        pfc_rs.fc(w, "0.001")
+    assert pfc_rs.fc(w, np.float32(0.001)) == pfc_rs.fc(w, 0.001)
     # accepted and converted: float32, non-contiguous, lists
     e = pfc_rs.epsilon(w)
     assert pfc_rs.epsilon(w.astype(np.float32)) == pytest.approx(e, abs=1e-6)

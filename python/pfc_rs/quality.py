@@ -20,6 +20,7 @@ arrays are accepted); wrong shapes, NaN or Inf raise ``ValueError`` naming the a
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -233,7 +234,7 @@ def fc(wrenches, delta: float = FC_DELTA) -> bool:
     Stops as soon as a certified bound decides it, which is what makes it several times
     cheaper than :func:`epsilon`. This is the per-pose test of P(fc).
     """
-    if not np.isfinite(delta):
+    if not math.isfinite(delta):  # (np.isfinite on a scalar costs ~0.7 us, a tenth of fc)
         raise ValueError(f"delta must be finite, got {delta}")
     return _core.force_closure(_wrenches(wrenches), float(delta))
 
@@ -249,7 +250,7 @@ def epsilon_batch(sets: Sequence) -> np.ndarray:
 
 def fc_batch(sets: Sequence, delta: float = FC_DELTA) -> np.ndarray:
     """:func:`fc` of many wrench sets, in parallel (GIL released); bool array."""
-    if not np.isfinite(delta):
+    if not math.isfinite(delta):  # (np.isfinite on a scalar costs ~0.7 us, a tenth of fc)
         raise ValueError(f"delta must be finite, got {delta}")
     return _core.force_closure_batch(_sets(sets), float(delta))
 
