@@ -292,13 +292,16 @@ fn mesh_gap(
     hint: &mut u32,
     exact: bool,
 ) -> f64 {
-    let part = PartGeom {
+    mesh_gap_of(obs, &part_geom(shape, pose), pose, hint, exact)
+}
+
+fn part_geom<'a>(shape: &'a dyn Shape, pose: &Isometry3<f64>) -> PartGeom<'a> {
+    PartGeom {
         shape: Some(shape),
         support: shape.as_support_map(),
         local: shape.compute_local_aabb(),
         world: shape.compute_aabb(pose),
-    };
-    mesh_gap_of(obs, &part, pose, hint, exact)
+    }
 }
 
 /// What [`mesh_gap`] needs of a convex part: its support map (or the shape, for parry's
@@ -407,6 +410,20 @@ fn mesh_gap_of(
     pose: &Isometry3<f64>,
     hint: &mut u32,
     exact: bool,
+) -> f64 {
+    mesh_gap_walk(obs, part, pose, hint, exact, None)
+}
+
+/// [`mesh_gap_of`]; with `below: Some(l)` (exact walks only) it answers only whether the gap
+/// walk's result lies below `l`: the walk starts with `l` as its best (nothing that cannot
+/// beat it is opened) and stops at the first triangle that does, returning its gap (else `l`).
+fn mesh_gap_walk(
+    obs: &GraspObject,
+    part: &PartGeom,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+    exact: bool,
+    below: Option<f64>,
 ) -> f64 {
     let mesh = obs.mesh();
     let aabb = part.world;
@@ -585,6 +602,30 @@ fn mesh_gap_of(
         );
         let best = found.map_or(start, |(_, d)| d).min(stand.get());
         return best.max(0.0);
+    }
+    if let Some(limit) = below {
+        let found = std::cell::Cell::new(None);
+        mesh.bvh().find_best(
+            limit,
+            |node, best| {
+                if found.get().is_some() {
+                    return f64::MAX; // decided: unwind
+                }
+                node_bound(node, best).0 + gap_eps(best)
+            },
+            |tri, best| {
+                let d = tri_cost(tri, best).filter(|&d| d < limit)?;
+                found.set(Some((tri, d)));
+                Some(d)
+            },
+        );
+        return match found.get() {
+            Some((tri, d)) => {
+                *hint = tri;
+                d
+            }
+            None => limit,
+        };
     }
     // Warm start: the previous closest triangle bounds the search from the first node.
     let start = if (*hint as usize) < mesh.indices().len() {
@@ -1070,14 +1111,25 @@ pub(crate) fn triangles_near(
     }
 }
 
-/// Exact gap (metres) of a part to an obstacle (0 when overlapping); see [`mesh_gap`].
-pub(crate) fn part_gap(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> f64 {
+/// Is a part's gap to an obstacle at most `dist_m` (metres; 0: touching or overlapping)?
+/// Exact up to [`GAP_EPS_M`]: true for gaps <= `dist_m`, false beyond `dist_m + GAP_EPS_M`.
+/// The cheap bound first, then a decision walk that opens only what could be within
+/// `dist_m` and stops at the first triangle that is: a walk for the gap itself opened, for a
+/// 90 mm wrist millimetres away whose box bounds are 0, ~100 triangles' GJK runs on a 19k
+/// mesh to find how far it is.
+pub(crate) fn part_within(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    dist_m: f64,
+) -> bool {
     let mut hint = u32::MAX;
-    if mesh_gap(obs, shape, pose, &mut hint, false) > NEAR_M {
-        return NEAR_M; // far: the cheap bound says > 1 mm
+    let part = part_geom(shape, pose);
+    if mesh_gap_of(obs, &part, pose, &mut hint, false) > dist_m {
+        return false;
     }
-    let b = mesh_gap(obs, shape, pose, &mut hint, true);
-    b - gap_eps(b)
+    let limit = dist_m + GAP_EPS_M;
+    mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit)) < limit
 }
 
 /// The exact walk itself, warm-started from `hint` (tests compare it with parry's distance).

@@ -33,7 +33,7 @@ use super::close::{phase3_close, CloseOutcome, FingerStop};
 use super::collision::{self, CollisionOptions, CONTACT_MERGE_DISTANCE_M};
 use super::grasp::{Grasp, Perturbation};
 use super::preshape::phase2a_preshape;
-use super::scene::{part_enclosed, part_gap, triangles_near, HandState, Scene};
+use super::scene::{part_enclosed, part_within, triangles_near, HandState, Scene};
 use super::support::SupportPlane;
 use crate::defaults::{CONE_EDGES, CONTACT_THRESHOLD_M, FC_DELTA, MAX_CONE_EDGES};
 use crate::hand::{static_friction, HandModel, Material};
@@ -649,7 +649,7 @@ fn hand_touches(
                 let pose = lp * part.collider_pose();
                 let shape = part.collider().as_ref();
                 if shape.compute_aabb(&pose).intersects(aabb)
-                    && (part_gap(obs, shape, &pose) <= scene.copts.threshold_m
+                    && (part_within(obs, shape, &pose, scene.copts.threshold_m)
                         || part_enclosed(obs, shape, &pose))
                 {
                     return Ok(true);
@@ -688,7 +688,7 @@ fn final_contacts(
             tris.clear();
             triangles_near(obj, shape.as_ref(), &pose, th + extra, &mut tris);
             // (the exact gap still guards the proxy's construction)
-            if tris.is_empty() || (extra > 0.0 && part_gap(obj, shape.as_ref(), &pose) > th) {
+            if tris.is_empty() || (extra > 0.0 && !part_within(obj, shape.as_ref(), &pose, th)) {
                 continue;
             }
             let mut proxy = None;
@@ -774,7 +774,7 @@ fn max_penetration(scene: &Scene, state: &HandState) -> Result<f64, collision::C
             let pose = lp * part.collider_pose();
             let shape = part.collider();
             if !shape.compute_aabb(&pose).intersects(&aabb)
-                || (part_gap(scene.object, shape.as_ref(), &pose) > 0.0
+                || (!part_within(scene.object, shape.as_ref(), &pose, 0.0)
                     && !part_enclosed(scene.object, shape.as_ref(), &pose))
             {
                 continue;

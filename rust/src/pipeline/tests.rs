@@ -590,8 +590,13 @@ fn pipeline_fast_contacts_match_reference() {
                     CONTACT_THRESHOLD_M,
                     &mut tris,
                 );
-                let gap = super::scene::part_gap(&o, part.collider().as_ref(), &pose);
-                let fast = if gap > CONTACT_THRESHOLD_M {
+                let within = super::scene::part_within(
+                    &o,
+                    part.collider().as_ref(),
+                    &pose,
+                    CONTACT_THRESHOLD_M,
+                );
+                let fast = if !within {
                     vec![]
                 } else {
                     contacts_near_triangles(
@@ -877,6 +882,56 @@ fn exact_gap_walk_matches_parry_distance() {
         }
     }
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
+}
+
+/// `part_within` answers "gap <= d" as parry's distance does, up to GAP_EPS_M: for every
+/// Barrett part (the 90 mm wrist cylinder too) held 0-6 mm over the surface of a gridded
+/// box, a fine sphere, a tool handle and two cubes, at thresholds of 0, 0.1, 1.5 and 4 mm
+/// (the last two beyond the 1 mm of the cheap bound's cut-off: once a part farther than that
+/// counted as within any threshold of at least 1 mm).
+#[test]
+fn part_within_decides_the_gap_like_parry() {
+    let hand = barrett_bh8_280();
+    let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    let objects = [
+        obj(gridded_box([0.03, 0.02, 0.025], 8)),
+        obj(icosphere([0.0; 3], 0.035, 4)),
+        GraspObject::new(hv, ht).unwrap(),
+        two_cubes(),
+    ];
+    let mut rnd = uniform(11u64);
+    let id = Isometry3::identity();
+    let eps = super::scene::GAP_EPS_M;
+    let (mut yes, mut no, mut far_no) = (0, 0, 0);
+    for (oi, o) in objects.iter().enumerate() {
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                for _ in 0..12 {
+                    let rot = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    );
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 6e-3 * rnd());
+                    let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    for th in [0.0, 1e-4, 1.5e-3, 4e-3] {
+                        let w = super::scene::part_within(o, shape, &pose, th);
+                        if d <= th - 1e-12 {
+                            assert!(w, "object {oi} link {l}: gap {d} <= {th} not within");
+                            yes += 1;
+                        } else if d > th + eps + 1e-12 {
+                            assert!(!w, "object {oi} link {l}: gap {d} > {th} within");
+                            no += 1;
+                            far_no += (th >= 1e-3 && d > 1e-3) as usize;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        yes > 300 && no > 300 && far_no > 50,
+        "{yes} within, {no} not, {far_no} far"
+    );
 }
 
 /// A flat mesh (an open square): its hull is a flat polygon, still a sound bound; simulated
