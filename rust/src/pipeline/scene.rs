@@ -992,7 +992,47 @@ pub(crate) fn mesh_toi(
             (enter, exit)
         }
     };
+    // A triangle's earliest possible stop: its box's slab entry, raised to where the part
+    // enters the slab of the triangle's plane (a part sliding along the surface never reaches
+    // the plane of the triangles it passes over). `None`: not before `best - eta`.
+    let tri_bound = |tri: u32, best: f64| -> Option<f64> {
+        let t = mesh.triangle(tri);
+        let (lo, hi) = (
+            t.a.coords.inf(&t.b.coords).inf(&t.c.coords),
+            t.a.coords.sup(&t.b.coords).sup(&t.c.coords),
+        );
+        let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
+        if enter >= best - eta {
+            return None;
+        }
+        let Some(n) = t.normal() else {
+            return Some(enter);
+        };
+        let ext = |u: Vector3<f64>| {
+            u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
+        };
+        let (m_hi, m_lo) = (ext(*n), -ext(-*n));
+        let off = n.dot(&t.a.coords);
+        match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
+            Some((i, _)) if i.max(enter) < best - eta => Some(i.max(enter)),
+            _ => None,
+        }
+    };
+    // Leaves are ranked by that bound, not their box's: the walk takes the nearer of two
+    // sibling leaves first, and a box entry ranks a triangle steep to the motion (tall box)
+    // early while it is hit late: the ray casts then found ever earlier stops, one after
+    // another (20 in a row for the palm over the 19k mallet's head). The two sibling leaves'
+    // bounds are kept for their triangle tests.
+    let leaf_bounds = std::cell::Cell::new([(u32::MAX, 0.0f64); 2]);
     let node_cost = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> f64 {
+        if let Some(tri) = node.leaf_data() {
+            let b = tri_bound(tri, best).unwrap_or(f64::MAX);
+            let mut lb = leaf_bounds.get();
+            lb[1] = lb[0];
+            lb[0] = (tri, b);
+            leaf_bounds.set(lb);
+            return b;
+        }
         let (c, h) = (
             (node.mins().coords + node.maxs().coords) * 0.5,
             (node.maxs() - node.mins()) * 0.5,
@@ -1008,28 +1048,14 @@ pub(crate) fn mesh_toi(
         if failed.get() {
             return None;
         }
-        let t = mesh.triangle(tri);
-        let (lo, hi) = (
-            t.a.coords.inf(&t.b.coords).inf(&t.c.coords),
-            t.a.coords.sup(&t.b.coords).sup(&t.c.coords),
-        );
-        let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
+        let enter = match leaf_bounds.get().iter().find(|(t, _)| *t == tri) {
+            Some(&(_, b)) => b,
+            None => tri_bound(tri, best)?,
+        };
         if enter >= best - eta {
             return None;
         }
-        // One more separating axis, the triangle's normal: a part sliding along the surface
-        // never reaches the plane of the triangles it passes over (no GJK for them).
-        if let Some(n) = t.normal() {
-            let ext = |u: Vector3<f64>| {
-                u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
-            };
-            let (m_hi, m_lo) = (ext(*n), -ext(-*n));
-            let off = n.dot(&t.a.coords);
-            match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
-                Some((i, _)) if i.max(enter) < best - eta => {}
-                _ => return None,
-            }
-        }
+        let t = mesh.triangle(tri);
         let far = dir * best;
         if axes.borrow().separates(&t, c_axis, enter, best) {
             return None;

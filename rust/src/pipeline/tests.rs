@@ -884,6 +884,81 @@ fn exact_gap_walk_matches_parry_distance() {
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
 }
 
+/// The time-of-impact walk stops where parry's own shape cast says, within what its cube
+/// dilation and pruning allow: for every Barrett part translating toward a gridded box, a
+/// fine sphere, a tool handle and two cubes (from 1-20 mm off, up to 60 degrees oblique), the
+/// stop lies between parry's first time at a distance of sqrt(3) c and at c, plus the
+/// pruning's c / 20; a walk that finds no stop is one where parry finds none either.
+#[test]
+fn time_of_impact_walk_matches_parry_shape_cast() {
+    use parry3d_f64::query::{cast_shapes, ShapeCastOptions};
+    let hand = barrett_bh8_280();
+    let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    let objects = [
+        obj(gridded_box([0.03, 0.02, 0.025], 8)),
+        obj(icosphere([0.0; 3], 0.035, 4)),
+        GraspObject::new(hv, ht).unwrap(),
+        two_cubes(),
+    ];
+    let mut rnd = uniform(5u64);
+    let id = Isometry3::identity();
+    let c = 27.5e-6;
+    let (s_max, eta) = (0.05, c / 20.0);
+    let (mut hits, mut misses) = (0, 0);
+    for (oi, o) in objects.iter().enumerate() {
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                for _ in 0..10 {
+                    let rot = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    );
+                    let (pose, nrm) = part_over_face(o, shape, rnd(), rot, 1e-3 + 0.019 * rnd());
+                    let tilt = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize()
+                            * (PI / 3.0 * rnd()),
+                    );
+                    let dir = tilt * -nrm;
+                    let cast = |target: f64| {
+                        let opts = ShapeCastOptions {
+                            max_time_of_impact: s_max,
+                            target_distance: target,
+                            stop_at_penetration: true,
+                            compute_impact_geometry_on_penetration: false,
+                        };
+                        cast_shapes(&id, &Vector3::zeros(), o.mesh(), &pose, &dir, shape, opts)
+                            .unwrap()
+                            .map(|h| h.time_of_impact)
+                    };
+                    let (t_c, t_3) = (cast(c), cast(3f64.sqrt() * c));
+                    let Ok(s) = super::scene::mesh_toi(o, shape, &pose, &dir, s_max, c) else {
+                        continue; // a failed walk falls back to the cast's steps
+                    };
+                    match s {
+                        Some(s) => {
+                            let lo = t_3.unwrap_or(s_max);
+                            let hi = t_c.unwrap_or(s_max);
+                            assert!(
+                                s >= lo - 1e-9 && s <= hi + eta + 1e-9,
+                                "object {oi} link {l}: stop {s}, parry {t_3:?} .. {t_c:?}"
+                            );
+                            hits += 1;
+                        }
+                        None => {
+                            assert!(
+                                t_c.is_none_or(|t| t >= s_max - eta),
+                                "object {oi} link {l}: no stop, parry {t_c:?}"
+                            );
+                            misses += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(hits > 200 && misses > 5, "{hits} stops, {misses} misses");
+}
+
 /// `part_within` answers "gap <= d" as parry's distance does, up to GAP_EPS_M: for every
 /// Barrett part (the 90 mm wrist cylinder too) held 0-6 mm over the surface of a gridded
 /// box, a fine sphere, a tool handle and two cubes, at thresholds of 0, 0.1, 1.5 and 4 mm
