@@ -447,6 +447,32 @@ fn mesh_gap_walk(
         r.1 += 1;
         ring.set(r);
     };
+    // A triangle's cheap bound (no support query): its separation along the part's box axes
+    // and the kept closest-pair directions.
+    let tri_bound = |tri: u32| -> f64 {
+        let t = mesh.triangle(tri);
+        let v = [
+            rot * t.a.coords + tr,
+            rot * t.b.coords + tr,
+            rot * t.c.coords + tr,
+        ];
+        let mut sep: f64 = 0.0;
+        for a in 0..3 {
+            let (lo, hi) = (
+                v[0][a].min(v[1][a]).min(v[2][a]),
+                v[0][a].max(v[1][a]).max(v[2][a]),
+            );
+            sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
+        }
+        if let Some((u, h)) = axis.get() {
+            sep = sep.max(beyond(&t, &u, h));
+        }
+        let r = ring.get();
+        for &(u, h) in &r.0[..r.1.min(EXACT_AXES)] {
+            sep = sep.max(beyond(&t, &u, h));
+        }
+        sep
+    };
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
         let v = [
@@ -638,9 +664,13 @@ fn mesh_gap_walk(
     }
     // Nodes and triangles that cannot beat the best by gap_eps(best) are skipped: the result b
     // is at most gap_eps(b) above the true gap (callers subtract it for a safe lower bound).
+    // Leaves rank by their triangle's cheap bound, sibling against sibling (see mesh_toi).
     let best = mesh.bvh().find_best(
         start,
-        |node, best| node_bound(node, best).0 + gap_eps(best),
+        |node, best| match node.leaf_data() {
+            Some(tri) => tri_bound(tri) + gap_eps(best),
+            None => node_bound(node, best).0 + gap_eps(best),
+        },
         tri_cost,
     );
     match best {
