@@ -447,10 +447,8 @@ fn mesh_gap_walk(
         r.1 += 1;
         ring.set(r);
     };
-    // A triangle's cheap bound (no support query): its separation along the part's box axes
-    // and the kept closest-pair directions.
-    let tri_bound = |tri: u32| -> f64 {
-        let t = mesh.triangle(tri);
+    // A triangle's separation from the part's own box, along its axes (>= 0).
+    let box_sep = |t: &parry3d_f64::shape::Triangle| -> f64 {
         let v = [
             rot * t.a.coords + tr,
             rot * t.b.coords + tr,
@@ -464,6 +462,13 @@ fn mesh_gap_walk(
             );
             sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
         }
+        sep
+    };
+    // A triangle's cheap bound (no support query): that separation and the kept closest-pair
+    // directions.
+    let tri_bound = |tri: u32| -> f64 {
+        let t = mesh.triangle(tri);
+        let mut sep = box_sep(&t);
         if let Some((u, h)) = axis.get() {
             sep = sep.max(beyond(&t, &u, h));
         }
@@ -475,19 +480,7 @@ fn mesh_gap_walk(
     };
     let tri_cost = |tri: u32, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
-        let v = [
-            rot * t.a.coords + tr,
-            rot * t.b.coords + tr,
-            rot * t.c.coords + tr,
-        ];
-        let mut sep: f64 = 0.0;
-        for a in 0..3 {
-            let (lo, hi) = (
-                v[0][a].min(v[1][a]).min(v[2][a]),
-                v[0][a].max(v[1][a]).max(v[2][a]),
-            );
-            sep = sep.max(lo - local.maxs[a]).max(local.mins[a] - hi);
-        }
+        let sep = box_sep(&t);
         if !exact {
             return Some(sep);
         }

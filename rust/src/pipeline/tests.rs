@@ -838,6 +838,18 @@ pub(super) fn part_over_face(
     )
 }
 
+/// The meshes the gap and time-of-impact walks are checked on: faces split into many coplanar
+/// triangles, a fine sphere, a tool handle and a non-convex pair of cubes.
+fn near_surface_objects() -> [GraspObject; 4] {
+    let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    [
+        obj(gridded_box([0.03, 0.02, 0.025], 8)),
+        obj(icosphere([0.0; 3], 0.035, 4)),
+        GraspObject::new(hv, ht).unwrap(),
+        two_cubes(),
+    ]
+}
+
 /// The exact gap walk (warm-started from the previous placement's closest triangle) is within
 /// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
 /// within a millimetre of the surface (where the casts use it): over faces split into many
@@ -845,13 +857,7 @@ pub(super) fn part_over_face(
 #[test]
 fn exact_gap_walk_matches_parry_distance() {
     let hand = barrett_bh8_280();
-    let (hv, ht) = crate::shapes::tool_handle(30, 15);
-    let objects = [
-        obj(gridded_box([0.03, 0.02, 0.025], 8)),
-        obj(icosphere([0.0; 3], 0.035, 4)),
-        GraspObject::new(hv, ht).unwrap(),
-        two_cubes(),
-    ];
+    let objects = near_surface_objects();
     let mut rnd = uniform(7u64);
     let id = Isometry3::identity();
     let (mut n, mut near) = (0, 0);
@@ -893,13 +899,7 @@ fn exact_gap_walk_matches_parry_distance() {
 fn time_of_impact_walk_matches_parry_shape_cast() {
     use parry3d_f64::query::{cast_shapes, ShapeCastOptions};
     let hand = barrett_bh8_280();
-    let (hv, ht) = crate::shapes::tool_handle(30, 15);
-    let objects = [
-        obj(gridded_box([0.03, 0.02, 0.025], 8)),
-        obj(icosphere([0.0; 3], 0.035, 4)),
-        GraspObject::new(hv, ht).unwrap(),
-        two_cubes(),
-    ];
+    let objects = near_surface_objects();
     let mut rnd = uniform(5u64);
     let id = Isometry3::identity();
     let c = 27.5e-6;
@@ -967,13 +967,7 @@ fn time_of_impact_walk_matches_parry_shape_cast() {
 #[test]
 fn part_within_decides_the_gap_like_parry() {
     let hand = barrett_bh8_280();
-    let (hv, ht) = crate::shapes::tool_handle(30, 15);
-    let objects = [
-        obj(gridded_box([0.03, 0.02, 0.025], 8)),
-        obj(icosphere([0.0; 3], 0.035, 4)),
-        GraspObject::new(hv, ht).unwrap(),
-        two_cubes(),
-    ];
+    let objects = near_surface_objects();
     let mut rnd = uniform(11u64);
     let id = Isometry3::identity();
     let eps = super::scene::GAP_EPS_M;
