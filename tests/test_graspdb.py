@@ -253,6 +253,26 @@ def test_corrupt_parquet_footer_is_a_value_error(tmp_path):
             pass
 
 
+def test_a_parquet_file_that_ends_polars_is_a_value_error(tmp_path, monkeypatch):
+    """A grasp database with one byte of a page header changed (tests/data/corrupt, written by
+    write_database, byte 38 set to 53): polars 2.2 asks for 2^61 bytes and aborts the process
+    (found by test_fuzz_properties in CI). read_database reads it in a child process first, so
+    this is the documented ValueError; a reader that crashes or hangs there is one too."""
+    bad = DATA / "corrupt" / "polars_alloc_abort.parquet"
+    with pytest.raises(ValueError, match="not a valid grasp database"):
+        gdb.read_database(bad)
+    good = tmp_path / "db.parquet"
+    gdb.write_database(good, [_full_grasp(i) for i in range(3)])
+    assert len(gdb.read_database(good)) == 3
+    monkeypatch.setattr(gdb, "_PARQUET_PROBE", "import os; os.abort()")
+    with pytest.raises(ValueError, match="crashed"):
+        gdb.read_database(good)
+    monkeypatch.setattr(gdb, "_PARQUET_PROBE", "import time; time.sleep(30)")
+    monkeypatch.setattr(gdb, "PARQUET_PROBE_TIMEOUT_S", 0.5)
+    with pytest.raises(ValueError, match="did not finish"):
+        gdb.read_database(good)
+
+
 def test_parquet_bad_rows_named(tmp_path):
     import polars as pl
 

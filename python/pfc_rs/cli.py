@@ -611,6 +611,9 @@ def _load_results(path: Path):
                 "rerun `pfc evaluate` with the same arguments to resume it"
             )
         raise PfcError(f"results {path}: not a run directory (no {RESULTS_FILE}; run `pfc evaluate` first)")
+    crash = None if f.suffix.lower() == ".csv" else graspdb.parquet_crash(f)
+    if crash is not None:
+        raise PfcError(f"results {f}: not a readable results table ({crash})")
     try:
         df = pl.read_csv(f) if f.suffix.lower() == ".csv" else pl.read_parquet(f)
     except graspdb.PARQUET_READ_ERRORS as e:

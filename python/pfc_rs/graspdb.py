@@ -87,6 +87,39 @@ import polars as pl
 # BaseException, so `except Exception` misses it).
 PARQUET_READ_ERRORS = (Exception, pl.exceptions.PanicException)
 
+# A child process reads the file first: on some corrupt files polars (2.2) does not raise but
+# ends the process (a corrupt page header's size makes it allocate 2^61 bytes; a reader thread
+# panics outside Python), which no `except` can catch.
+_PARQUET_PROBE = "import sys, polars as pl; pl.read_parquet_metadata(sys.argv[1]); pl.read_parquet(sys.argv[1])"
+PARQUET_PROBE_TIMEOUT_S = 300.0
+
+
+def parquet_crash(path: str | os.PathLike) -> str | None:
+    """Why reading this Parquet file would end the process (``None``: it would not).
+
+    Reads it in a child process (~0.2 s): polars raises on most damaged files, which callers
+    catch, but on some it aborts, or hangs. Errors the child raises are left to the caller's
+    own read, which raises them again.
+    """
+    import subprocess
+    import sys
+
+    try:
+        r = subprocess.run(
+            [sys.executable, "-c", _PARQUET_PROBE, os.fspath(path)],
+            capture_output=True,
+            timeout=PARQUET_PROBE_TIMEOUT_S,
+        )
+    except subprocess.TimeoutExpired:
+        return f"the Parquet reader did not finish within {PARQUET_PROBE_TIMEOUT_S:g} s"
+    if r.returncode < 0 or r.returncode >= 128:
+        last = next(
+            (ln for ln in reversed(r.stderr.decode(errors="replace").splitlines()) if ln and not ln.startswith(" ")), ""
+        )
+        detail = "memory allocation failed" if "memory allocation" in r.stderr.decode(errors="replace") else last[:200]
+        return f"the Parquet reader crashed on it (corrupt file: {detail})"
+    return None
+
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -658,6 +691,9 @@ def read_database_frame(path: str | os.PathLike) -> pl.DataFrame:
             else "no Parquet footer (truncated file?)"
         )
         raise ValueError(f"not a valid grasp database: {p}: {why}")
+    crash = parquet_crash(p)
+    if crash is not None:
+        raise ValueError(f"not a valid grasp database: {p}: {crash}")
     try:
         kv = pl.read_parquet_metadata(p) if hasattr(pl, "read_parquet_metadata") else {}
         df = pl.read_parquet(p)
