@@ -670,7 +670,8 @@ def read_database_frame(path: str | os.PathLike) -> pl.DataFrame:
     Checks that the file is Parquet, the schema version is supported and every column is
     present with the right type; row contents are checked by :func:`read_database`.
     Raises ``ValueError("not a valid grasp database: ...")`` for a missing, truncated or
-    non-Parquet file and ``ValueError`` naming the column for a wrong layout.
+    non-Parquet file, or one the Parquet reader crashes on (it is read once in a child process
+    first, see :func:`parquet_crash`), and ``ValueError`` naming the column for a wrong layout.
     """
     p = os.fspath(path)
     try:
