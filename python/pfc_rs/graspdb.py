@@ -112,13 +112,14 @@ def parquet_crash(path: str | os.PathLike) -> str | None:
         )
     except subprocess.TimeoutExpired:
         return f"the Parquet reader did not finish within {PARQUET_PROBE_TIMEOUT_S:g} s"
-    if r.returncode < 0 or r.returncode >= 128:
-        last = next(
-            (ln for ln in reversed(r.stderr.decode(errors="replace").splitlines()) if ln and not ln.startswith(" ")), ""
-        )
-        detail = "memory allocation failed" if "memory allocation" in r.stderr.decode(errors="replace") else last[:200]
-        return f"the Parquet reader crashed on it (corrupt file: {detail})"
-    return None
+    if 0 <= r.returncode < 128:
+        return None
+    err = r.stderr.decode(errors="replace")
+    if "memory allocation" in err:
+        detail = "memory allocation failed"
+    else:  # the last message line, not a backtrace frame
+        detail = next((ln for ln in reversed(err.splitlines()) if ln and not ln.startswith(" ")), "")[:200]
+    return f"the Parquet reader crashed on it (corrupt file: {detail})"
 
 
 __all__ = [
