@@ -4,7 +4,8 @@ on every built-in object kind plus generated hard cases, for several grasp types
     python benches/bench_suite.py [--poses 400] [--mode fc|epsilon] [--grid] [--objects KIND ...] [--json out.json]
 
 Objects: every kind of ``pfc_rs.datasets`` (21) plus a torus (9.2k triangles), the built-in
-mallet subdivided twice (19k triangles) and a thin plate. Grasp types per object: the
+mallet subdivided twice (19k triangles), a thin plate and the mallet meshed as long strips
+(37k triangles, the mallet's grasps). Grasp types per object: the
 Eigengrasp planner's best (usually fingertip), the sampling planner's best (power grasp),
 and an oblique grasp (the sampling planner's best turned 35 deg about the palm's x axis and
 re-aimed at the object centre). For each grasp: ``--poses`` simulations at poses drawn from
@@ -35,7 +36,37 @@ def hard_cases() -> dict[str, trimesh.Trimesh]:
     torus = trimesh.creation.torus(major_radius=0.06, minor_radius=0.018, major_sections=96, minor_sections=48)
     mallet = datasets.get("mallet").mesh.subdivide().subdivide()
     plate = trimesh.creation.box(extents=[0.16, 0.10, 0.006])
-    return {"torus_9k": torus, f"mallet_{len(mallet.faces) // 1000}k": mallet, "thin_plate": plate}
+    # The mallet meshed as CAD exports mesh round parts: 12.5x the segments around, so its
+    # handle and head are 400 strips as long as they are (222 mm by 0.24 mm).
+    strips = datasets.make("mallet", resolution=12.5).mesh
+    return {
+        "torus_9k": torus,
+        f"mallet_{len(mallet.faces) // 1000}k": mallet,
+        "thin_plate": plate,
+        f"mallet_strips_{len(strips.faces) // 1000}k": strips,
+    }
+
+
+# Hard cases that take the grasps planned on another suite object of the same geometry (the
+# planners are slow on meshes of long strips, and the grasps are the same).
+GRASPS_FROM = {"mallet_strips_37k": "mallet"}
+
+
+def suite_grasps(hand, name: str, obj: GraspObject, planned: dict) -> dict:
+    """The suite's grasps of one object: the Eigengrasp planner's best, the sampling planner's
+    best (power) and its oblique turn; ``planned`` holds those of the objects before it."""
+    if name in GRASPS_FROM:
+        return planned[GRASPS_FROM[name]]
+    grasps = {}
+    eg = plan(hand, obj, 1, seed=0, options=EigengraspOptions(), quiet=True)
+    if eg:
+        grasps["eigengrasp"] = eg[0]
+    sp = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)
+    if sp:
+        grasps["power"] = sp[0]
+        grasps["oblique"] = oblique(sp[0], obj)
+    planned[name] = grasps
+    return grasps
 
 
 def oblique(g, obj: GraspObject):
@@ -63,7 +94,8 @@ def main() -> None:
     for n, m in hard_cases().items():
         objs[n] = GraspObject.from_mesh(m, n, up=[0, 0, 1])
     if args.objects:
-        objs = {n: o for n, o in objs.items() if n in args.objects}
+        keep = set(args.objects) | {GRASPS_FROM[n] for n in args.objects if n in GRASPS_FROM}
+        objs = {n: o for n, o in objs.items() if n in keep}
     rng = np.random.default_rng(0)
     lim = np.array(
         [
@@ -74,15 +106,11 @@ def main() -> None:
     )
     perts = rng.uniform(-1, 1, size=(args.poses, 3)) * lim
     rows = []
+    planned: dict = {}
     for name, obj in objs.items():
-        grasps = {}
-        eg = plan(hand, obj, 1, seed=0, options=EigengraspOptions(), quiet=True)
-        if eg:
-            grasps["eigengrasp"] = eg[0]
-        sp = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)
-        if sp:
-            grasps["power"] = sp[0]
-            grasps["oblique"] = oblique(sp[0], obj)
+        grasps = suite_grasps(hand, name, obj, planned)
+        if args.objects and name not in args.objects:
+            continue
         for kind, g in grasps.items():
             t = {k: [] for k in ("closing", "contacts", "quality", "total")}
             for p in perts:

@@ -19,7 +19,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_suite as bs  # noqa: E402
 from pfc_rs import _core, datasets  # noqa: E402
 from pfc_rs.pipeline import GraspObject, Hand  # noqa: E402
-from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan  # noqa: E402
 
 
 def main() -> None:
@@ -45,15 +44,9 @@ def main() -> None:
         out.write(f"poses {len(perts)}\n")
         for p in perts:
             out.write(f(p) + "\n")
+        planned: dict = {}
         for name, obj in objs.items():
-            grasps = {}
-            eg = plan(hand, obj, 1, seed=0, options=EigengraspOptions(), quiet=True)
-            if eg:
-                grasps["eigengrasp"] = eg[0]
-            sp = plan(hand, obj, 1, seed=0, method="sampling", options=PlannerOptions(), quiet=True)
-            if sp:
-                grasps["power"] = sp[0]
-                grasps["oblique"] = bs.oblique(sp[0], obj)
+            grasps = bs.suite_grasps(hand, name, obj, planned)
             v = np.asarray(obj.loaded.vertices, dtype=np.float64)
             t = np.asarray(obj.loaded.faces, dtype=np.int64)
             out.write(f"object {name} {len(v)} {len(t)}\n{f(obj.up)}\n")

@@ -126,6 +126,163 @@ pub struct GraspObject {
     /// Built on first use (the first simulation): it costs about twice the BVH build, which
     /// objects that are only inspected need not pay.
     hull: std::sync::OnceLock<Option<ConvexHull>>,
+    /// Built on first use, as the hull.
+    walk: std::sync::OnceLock<Option<WalkTree>>,
+}
+
+/// Most pieces one triangle is split into.
+const SPLIT_MAX_PIECES: f64 = 64.0;
+/// Most leaves of the split tree per triangle of the mesh.
+const SPLIT_MAX_LEAVES: f64 = 4.0;
+/// Leaves per triangle of the split tree from which exact gap walks take it too.
+pub const EXACT_SPLIT_LEAVES: f64 = 2.0;
+/// A triangle whose box is longer than this many times the median triangle's is split...
+const SPLIT_OVER_MEDIAN: f64 = 8.0;
+/// ... and than this fraction of the object's box diagonal.
+const SPLIT_OVER_DIAGONAL: f64 = 1.0 / 32.0;
+
+/// A BVH over pieces of the mesh's triangles: a triangle much longer than most is cut by
+/// planes across its longest box axis into pieces of at most the split length, each a leaf
+/// with the box of its part of the triangle. A full-length strip of a finely meshed cylinder
+/// has a box spanning the whole cylinder, and every node holding one does too, so a walk
+/// near any part of the cylinder opened them all (4x the instructions per simulation on a
+/// 37k-triangle mallet than on a 19k one). A leaf stands for its piece only: bounds from its
+/// box hold for that piece, and the walk's exact tests take the whole triangle (the same
+/// triangle found twice answers the same).
+#[derive(Clone, Debug)]
+pub(crate) struct WalkTree {
+    bvh: parry3d_f64::partitioning::Bvh,
+    /// Triangle of each leaf, with [`PIECE_BIT`] set for a piece of a split triangle.
+    piece_tri: Vec<u32>,
+}
+
+/// [`GraspObject::walk_tree`]: the BVH and, when its leaves are pieces, each leaf's triangle.
+#[derive(Clone, Copy)]
+pub struct WalkTreeRef<'a> {
+    pub bvh: &'a parry3d_f64::partitioning::Bvh,
+    piece_tri: Option<&'a [u32]>,
+}
+
+const PIECE_BIT: u32 = 1 << 31;
+
+impl WalkTreeRef<'_> {
+    /// The triangle of a leaf.
+    #[inline]
+    pub fn triangle(&self, leaf: u32) -> u32 {
+        self.piece_tri
+            .map_or(leaf, |p| p[leaf as usize] & !PIECE_BIT)
+    }
+
+    /// Is the leaf a piece of a split triangle (which has several leaves)?
+    #[inline]
+    pub fn is_piece(&self, leaf: u32) -> bool {
+        self.piece_tri
+            .is_some_and(|p| p[leaf as usize] & PIECE_BIT != 0)
+    }
+
+    /// Does the tree have pieces (a triangle may come more than once)?
+    #[inline]
+    pub fn split(&self) -> bool {
+        self.piece_tri.is_some()
+    }
+}
+
+impl WalkTree {
+    /// `None`: no triangle needs splitting (the mesh's own BVH serves).
+    fn new(mesh: &TriMesh) -> Option<Self> {
+        use parry3d_f64::bounding_volume::Aabb;
+        let n = mesh.indices().len();
+        if n >= PIECE_BIT as usize {
+            return None;
+        }
+        let long_axis = |tri: u32| {
+            let b = mesh.triangle(tri).local_aabb();
+            let e = b.extents();
+            let a = e.imax();
+            (a, e[a], b)
+        };
+        let mut ext: Vec<f64> = (0..n as u32).map(|t| long_axis(t).1).collect();
+        let mid = n / 2;
+        ext.select_nth_unstable_by(mid, f64::total_cmp);
+        let diag = mesh.local_aabb().extents().norm();
+        let mut len = (SPLIT_OVER_MEDIAN * ext[mid]).max(SPLIT_OVER_DIAGONAL * diag);
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        // At most SPLIT_MAX_LEAVES leaves per triangle in all, and SPLIT_MAX_PIECES per
+        // triangle: a mesh of one huge triangle among tiny ones (fuzzed meshes) gets a longer
+        // split length, not millions of leaves.
+        let pieces = |len: f64, e: f64| (e / len).ceil().clamp(1.0, SPLIT_MAX_PIECES);
+        while ext.iter().map(|&e| pieces(len, e)).sum::<f64>() > SPLIT_MAX_LEAVES * n as f64 {
+            len *= 2.0;
+        }
+        let mut leaves: Vec<(usize, Aabb)> = Vec::with_capacity(n);
+        let mut piece_tri: Vec<u32> = Vec::with_capacity(n);
+        let mut any = false;
+        for tri in 0..n as u32 {
+            let (a, e, b) = long_axis(tri);
+            let k = pieces(len, e);
+            if !(k > 1.0) {
+                leaves.push((piece_tri.len(), b));
+                piece_tri.push(tri);
+                continue;
+            }
+            any = true;
+            let t = mesh.triangle(tri);
+            let k = k as usize;
+            for i in 0..k {
+                let lo = b.mins[a] + e * i as f64 / k as f64;
+                let hi = if i + 1 == k {
+                    b.maxs[a]
+                } else {
+                    b.mins[a] + e * (i + 1) as f64 / k as f64
+                };
+                if let Some(pb) = clipped_box(&[t.a, t.b, t.c], a, lo, hi) {
+                    leaves.push((piece_tri.len(), pb));
+                    piece_tri.push(tri | PIECE_BIT);
+                }
+            }
+        }
+        any.then(|| WalkTree {
+            bvh: parry3d_f64::partitioning::Bvh::from_iter(
+                parry3d_f64::partitioning::BvhBuildStrategy::Binned,
+                leaves,
+            ),
+            piece_tri,
+        })
+    }
+}
+
+/// The box of the part of a triangle within `lo <= x[axis] <= hi` (`None`: empty), loosened by
+/// a rounding margin so that the pieces' boxes cover the triangle.
+fn clipped_box(
+    v: &[Point<Real>; 3],
+    axis: usize,
+    lo: f64,
+    hi: f64,
+) -> Option<parry3d_f64::bounding_volume::Aabb> {
+    let mut pts: Vec<Point<Real>> = Vec::with_capacity(6);
+    for i in 0..3 {
+        let (p, q) = (v[i], v[(i + 1) % 3]);
+        if p[axis] >= lo && p[axis] <= hi {
+            pts.push(p);
+        }
+        // Where the edge crosses each bounding plane.
+        for c in [lo, hi] {
+            if (p[axis] - c) * (q[axis] - c) < 0.0 {
+                let s = (c - p[axis]) / (q[axis] - p[axis]);
+                pts.push(p + (q - p) * s);
+            }
+        }
+    }
+    if pts.is_empty() {
+        return None;
+    }
+    let b = parry3d_f64::bounding_volume::Aabb::from_points(pts.iter().copied());
+    let m = 1e-12 * (1.0 + b.maxs.coords.amax().max(b.mins.coords.amax()));
+    Some(parry3d_f64::bounding_volume::BoundingVolume::loosened(
+        &b, m,
+    ))
 }
 
 /// The object's convex hull as a vertex graph, for support queries by hill climbing: the
@@ -430,6 +587,7 @@ impl GraspObject {
             watertight,
             report,
             hull: std::sync::OnceLock::new(),
+            walk: std::sync::OnceLock::new(),
         })
     }
 
@@ -445,6 +603,43 @@ impl GraspObject {
         self.hull
             .get_or_init(|| ConvexHull::new(self.mesh.vertices()))
             .as_ref()
+    }
+
+    /// The BVH the collision walks descend: the mesh's own, or, when the mesh has triangles
+    /// far longer than most (a cylinder meshed as full-length strips, as CAD exports are), one
+    /// whose leaves are pieces of them (see [`WalkTree`]), built on the first call.
+    pub fn walk_tree(&self) -> WalkTreeRef<'_> {
+        match self.walk.get_or_init(|| WalkTree::new(&self.mesh)).as_ref() {
+            Some(w) => WalkTreeRef {
+                bvh: &w.bvh,
+                piece_tri: Some(&w.piece_tri),
+            },
+            None => WalkTreeRef {
+                bvh: self.mesh.bvh(),
+                piece_tri: None,
+            },
+        }
+    }
+
+    /// The BVH for exact gap walks: [`GraspObject::walk_tree`] where its pieces make at least
+    /// [`EXACT_SPLIT_LEAVES`] leaves per triangle (a mesh mostly of long strips), else the
+    /// mesh's own. Warm-started at the closest triangle, an exact walk opens every leaf within
+    /// the part's gap, and the pieces of the long triangles the part lies over are that many
+    /// more leaves: on a mesh of a few long strips among small triangles (the mug's body)
+    /// they cost more than their tight boxes save (+10 % instructions per simulation), on one
+    /// mostly of strips (a 37k-triangle mallet, 2.3 leaves per triangle) they save 22 %.
+    pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
+        let t = self.walk_tree();
+        if t.split()
+            && t.bvh.leaf_count() as f64 >= EXACT_SPLIT_LEAVES * self.mesh.indices().len() as f64
+        {
+            t
+        } else {
+            WalkTreeRef {
+                bvh: self.mesh.bvh(),
+                piece_tri: None,
+            }
+        }
     }
 
     /// Repaired vertices (object frame, metres).
@@ -896,6 +1091,53 @@ mod tests {
     use super::*;
 
     fn assert_send_sync<T: Send + Sync>() {}
+
+    /// The split tree covers every triangle: any point of a triangle lies in the box of a leaf
+    /// of that triangle (found by the tree's own box walk), and the leaves map to triangles.
+    #[test]
+    fn the_walk_tree_covers_every_triangle_with_its_pieces() {
+        let (v, t) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
+        let o = GraspObject::new(v, t).unwrap();
+        let tree = o.walk_tree();
+        assert!(tree.split());
+        let leaves = tree.bvh.leaf_count() as usize;
+        let n = o.triangles().len();
+        // The 320 side strips (200 mm) in pieces of 8 x the median triangle (the ends' ~4 mm
+        // rings), the rest whole.
+        assert!(
+            leaves > n + 320 * 4 && leaves < n + 320 * 16,
+            "{leaves} leaves"
+        );
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for tri in 0..n as u32 {
+            let tr = o.mesh().triangle(tri);
+            for _ in 0..6 {
+                let (a, b) = (rnd(), rnd());
+                let (a, b) = if a + b > 1.0 {
+                    (1.0 - a, 1.0 - b)
+                } else {
+                    (a, b)
+                };
+                let p = tr.a + (tr.b - tr.a) * a + (tr.c - tr.a) * b;
+                let found = tree
+                    .bvh
+                    .leaves(|node: &parry3d_f64::partitioning::BvhNode| {
+                        p.coords >= node.mins().coords && p.coords <= node.maxs().coords
+                    })
+                    .any(|leaf| tree.triangle(leaf) == tri);
+                assert!(found, "triangle {tri}: point {p:?} in no leaf of its own");
+            }
+        }
+        // A mesh without long triangles keeps the mesh's own tree.
+        let (v, t) = crate::shapes::tool_handle(30, 15);
+        assert!(!GraspObject::new(v, t).unwrap().walk_tree().split());
+    }
 
     #[test]
     fn a_ball_with_one_far_spike_counts_as_a_needle() {

@@ -42,9 +42,93 @@ pub fn tool_handle(nu: usize, nv: usize) -> MeshData {
     (v, t)
 }
 
+/// A cylinder along x (radius and length in metres) meshed as CAD exports mesh one: its side
+/// as `segments` full-length strips (two triangles each, as long as the cylinder and
+/// `2 pi r / segments` wide), each end as `rings` concentric rings of small triangles.
+pub fn strip_cylinder(radius: f64, length: f64, segments: usize, rings: usize) -> MeshData {
+    let (n, k) = (segments, rings.max(1));
+    let mut v = Vec::new();
+    // Per end: the centre, then ring j = 1..=k (j = k: the rim), n vertices each.
+    for end in 0..2 {
+        let x = if end == 0 {
+            -0.5 * length
+        } else {
+            0.5 * length
+        };
+        v.push([x, 0.0, 0.0]);
+        for j in 1..=k {
+            let r = radius * j as f64 / k as f64;
+            for i in 0..n {
+                let a = 2.0 * PI * i as f64 / n as f64;
+                v.push([x, r * a.cos(), r * a.sin()]);
+            }
+        }
+    }
+    let per_end = 1 + k * n;
+    let at = |end: usize, j: usize, i: usize| (end * per_end + 1 + (j - 1) * n + i % n) as u32;
+    let centre = |end: usize| (end * per_end) as u32;
+    let mut t = Vec::new();
+    for end in 0..2 {
+        // Outward: -x at the first end, +x at the second (the rings turn counter-clockwise
+        // about +x).
+        let face = |t: &mut Vec<[u32; 3]>, a: u32, b: u32, c: u32| {
+            t.push(if end == 0 { [a, c, b] } else { [a, b, c] })
+        };
+        for i in 0..n {
+            face(&mut t, centre(end), at(end, 1, i), at(end, 1, i + 1));
+            for j in 1..k {
+                face(
+                    &mut t,
+                    at(end, j, i),
+                    at(end, j + 1, i),
+                    at(end, j + 1, i + 1),
+                );
+                face(
+                    &mut t,
+                    at(end, j, i),
+                    at(end, j + 1, i + 1),
+                    at(end, j, i + 1),
+                );
+            }
+        }
+    }
+    for i in 0..n {
+        let (a, b, c, d) = (at(0, k, i), at(0, k, i + 1), at(1, k, i + 1), at(1, k, i));
+        t.push([a, b, c]);
+        t.push([a, c, d]);
+    }
+    (v, t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn strip_cylinder_is_closed_outward_and_long_stripped() {
+        let (v, t) = strip_cylinder(0.015, 0.2, 40, 3);
+        assert_eq!(t.len(), 2 * 40 * (2 * 3 - 1) + 2 * 40);
+        let mut edges = std::collections::HashMap::new();
+        for tri in &t {
+            for k in 0..3 {
+                *edges.entry((tri[k], tri[(k + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        // Closed and consistently wound: every directed edge once, and its reverse once.
+        assert!(edges
+            .iter()
+            .all(|(&(a, b), &c)| c == 1 && edges.get(&(b, a)) == Some(&1)));
+        // Outward: the signed volume is the cylinder's (up to the polygon's area).
+        let vol: f64 = t
+            .iter()
+            .map(|tri| {
+                let [a, b, c] = tri.map(|i| nalgebra::Vector3::from(v[i as usize]));
+                a.dot(&b.cross(&c)) / 6.0
+            })
+            .sum();
+        let polygon = 0.5 * 40.0 * 0.015f64.powi(2) * (2.0 * PI / 40.0).sin();
+        assert!((vol - polygon * 0.2).abs() < 1e-12, "{vol}");
+    }
 
     #[test]
     fn tool_handle_is_closed_with_the_stated_size() {

@@ -263,6 +263,39 @@ fn gap_eps(_b: f64) -> f64 {
 const LB_NODE_RATIO: f64 = 0.5;
 const EXACT_AXES: usize = 4;
 
+/// The last few triangles a walk of a split tree ([`crate::object::WalkTreeRef::split`]) has
+/// tested: the pieces of one long triangle near the part come in a row, and each would rerun
+/// the same exact test on the whole triangle.
+#[derive(Default)]
+struct Tested {
+    ring: std::cell::Cell<[u32; TESTED_RING]>,
+    next: std::cell::Cell<usize>,
+}
+
+const TESTED_RING: usize = 8;
+
+impl Tested {
+    /// Has `tri` been recorded (within the ring)?
+    #[inline]
+    fn seen(&self, tri: u32) -> bool {
+        self.ring.get().contains(&(tri + 1))
+    }
+
+    /// True the first time `tri` comes (within the ring); records it.
+    #[inline]
+    fn first(&self, tri: u32) -> bool {
+        let mut r = self.ring.get();
+        if r.contains(&(tri + 1)) {
+            return false;
+        }
+        let k = self.next.get();
+        r[k % TESTED_RING] = tri + 1; // (0: empty slot)
+        self.ring.set(r);
+        self.next.set(k + 1);
+        true
+    }
+}
+
 /// How far the triangle lies beyond the plane `u . x = h` along unit `u` (negative when it
 /// crosses it): with the part in `u . x <= h`, a lower bound on their distance.
 #[inline]
@@ -426,6 +459,12 @@ fn mesh_gap_walk(
     below: Option<f64>,
 ) -> f64 {
     let mesh = obs.mesh();
+    // (the bounds and decisions take the split tree: its pieces' boxes are tight)
+    let tree = if exact && below.is_none() {
+        obs.exact_walk_tree()
+    } else {
+        obs.walk_tree()
+    };
     let aabb = part.world;
     let (shift, margin) = (-aabb.center().coords, aabb.half_extents());
     let inv = pose.inverse();
@@ -603,7 +642,7 @@ fn mesh_gap_walk(
             return 0.0;
         }
         let stand = std::cell::Cell::new(f64::MAX);
-        let found = mesh.bvh().find_best(
+        let found = tree.bvh.find_best(
             start,
             |node, best| {
                 let best = best.min(stand.get());
@@ -617,14 +656,14 @@ fn mesh_gap_walk(
                 }
                 b
             },
-            |tri, best| tri_cost(tri, best.min(stand.get())),
+            |leaf, best| tri_cost(tree.triangle(leaf), best.min(stand.get())),
         );
         let best = found.map_or(start, |(_, d)| d).min(stand.get());
         return best.max(0.0);
     }
     if let Some(limit) = below {
         let found = std::cell::Cell::new(None);
-        mesh.bvh().find_best(
+        tree.bvh.find_best(
             limit,
             |node, best| {
                 if found.get().is_some() {
@@ -632,7 +671,8 @@ fn mesh_gap_walk(
                 }
                 node_bound(node, best).0 + gap_eps(best)
             },
-            |tri, best| {
+            |leaf, best| {
+                let tri = tree.triangle(leaf);
                 let d = tri_cost(tri, best).filter(|&d| d < limit)?;
                 found.set(Some((tri, d)));
                 Some(d)
@@ -658,17 +698,35 @@ fn mesh_gap_walk(
     // Nodes and triangles that cannot beat the best by gap_eps(best) are skipped: the result b
     // is at most gap_eps(b) above the true gap (callers subtract it for a safe lower bound).
     // Leaves rank by their triangle's cheap bound, sibling against sibling (see mesh_toi).
-    let best = mesh.bvh().find_best(
+    // (A piece's box bounds its part of the triangle: the larger of the two counts. A
+    // triangle already tested through another piece cannot beat the best again.)
+    let tested = Tested::default();
+    if tree.split() && (*hint as usize) < mesh.indices().len() {
+        tested.first(*hint);
+    }
+    let best = tree.bvh.find_best(
         start,
         |node, best| match node.leaf_data() {
-            Some(tri) => tri_bound(tri) + gap_eps(best),
+            Some(leaf) if tree.is_piece(leaf) => {
+                let tri = tree.triangle(leaf);
+                if tested.seen(tri) {
+                    return f64::MAX;
+                }
+                tri_bound(tri).max(node_bound(node, best).0) + gap_eps(best)
+            }
+            Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
             None => node_bound(node, best).0 + gap_eps(best),
         },
-        tri_cost,
+        |leaf, best| {
+            let tri = tree.triangle(leaf);
+            (!tree.is_piece(leaf) || tested.first(tri))
+                .then(|| tri_cost(tri, best))
+                .flatten()
+        },
     );
     match best {
-        Some((tri, d)) => {
-            *hint = tri;
+        Some((leaf, d)) => {
+            *hint = tree.triangle(leaf);
             d
         }
         None => start,
@@ -803,14 +861,51 @@ pub(crate) struct HullGap {
 /// walks). `None` when it is not within [`GAP_EPS_M`] of the lower bound: then the mesh
 /// walk decides, as for a non-convex object.
 pub(crate) fn hull_upper(obs: &GraspObject, hg: &HullGap) -> Option<(f64, u32)> {
-    use parry3d_f64::query::PointQueryWithLocation;
     let (ph, pp) = hg.closest?;
     if hg.lower <= 0.0 {
         return None;
     }
-    let (proj, (tri, _)) = obs.mesh().project_local_point_and_get_location(&ph, false);
-    let upper = (pp - ph).norm() + (proj.point - ph).norm();
+    // Only a mesh point within `slack` of the hull's closest point can give the bound: a walk
+    // that opens nothing farther (parry's projection walks its own tree to the closest
+    // triangle wherever it is: 110 k instructions a call on a mesh of long strips).
+    let hull_pair = (pp - ph).norm();
+    let slack = GAP_EPS_M + hg.lower - hull_pair;
+    let (d, tri) = mesh_point_within(obs, &ph, slack)?;
+    let upper = hull_pair + d;
     (upper - hg.lower <= GAP_EPS_M).then_some((upper, tri))
+}
+
+/// The mesh's closest point to `p` (object frame) if it lies within `dist_m`: its distance
+/// and triangle (of equally close ones, the first the walk meets), by a walk of
+/// [`GraspObject::walk_tree`].
+pub(crate) fn mesh_point_within(
+    obs: &GraspObject,
+    p: &Point3<f64>,
+    dist_m: f64,
+) -> Option<(f64, u32)> {
+    use parry3d_f64::query::PointQuery;
+    if !(dist_m >= 0.0) {
+        return None;
+    }
+    let (mesh, tree) = (obs.mesh(), obs.walk_tree());
+    // (just above dist_m: a point exactly at dist_m counts)
+    let limit = (dist_m + f64::EPSILON * (1.0 + dist_m)).min(f64::MAX);
+    tree.bvh
+        .find_best(
+            limit,
+            |node, _| {
+                Aabb {
+                    mins: node.mins(),
+                    maxs: node.maxs(),
+                }
+                .distance_to_local_point(p, true)
+            },
+            |leaf, _| {
+                let tri = tree.triangle(leaf);
+                Some(mesh.triangle(tri).distance_to_local_point(p, true))
+            },
+        )
+        .map(|(leaf, d)| (d, tree.triangle(leaf)))
 }
 
 /// Warm start of [`hull_gap`] for one (part, obstacle), from its last query: the best
@@ -966,6 +1061,7 @@ pub(crate) fn mesh_toi(
         return Err(());
     };
     let mesh = obs.mesh();
+    let tree = obs.walk_tree();
     // The dilation reaches c along the object axes and at most sqrt(3) c along any other.
     let (c_axis, c_any) = (c_m, 3f64.sqrt() * c_m);
     // A candidate that cannot beat the best by this much is skipped: it could only move the
@@ -1018,41 +1114,47 @@ pub(crate) fn mesh_toi(
     // A triangle's earliest possible stop: its box's slab entry, raised to where the part
     // enters the slab of the triangle's plane (a part sliding along the surface never reaches
     // the plane of the triangles it passes over). `None`: not before `best - eta`.
-    let tri_bound = |tri: u32, best: f64| -> Option<f64> {
-        let t = mesh.triangle(tri);
-        let (lo, hi) = (
-            t.a.coords.inf(&t.b.coords).inf(&t.c.coords),
-            t.a.coords.sup(&t.b.coords).sup(&t.c.coords),
-        );
-        let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
-        if enter >= best - eta {
-            return None;
-        }
-        let Some(n) = t.normal() else {
-            return Some(enter);
+    // (`piece`: the box of a piece of a split triangle, which bounds that part of it)
+    let tri_bound =
+        |tri: u32, piece: Option<(Vector3<f64>, Vector3<f64>)>, best: f64| -> Option<f64> {
+            let t = mesh.triangle(tri);
+            let (lo, hi) = piece.unwrap_or((
+                t.a.coords.inf(&t.b.coords).inf(&t.c.coords),
+                t.a.coords.sup(&t.b.coords).sup(&t.c.coords),
+            ));
+            let (enter, exit) = box_toi((lo + hi) * 0.5, (hi - lo) * 0.5, best);
+            if enter >= best - eta {
+                return None;
+            }
+            let Some(n) = t.normal() else {
+                return Some(enter);
+            };
+            let ext = |u: Vector3<f64>| {
+                u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
+            };
+            let (m_hi, m_lo) = (ext(*n), -ext(-*n));
+            let off = n.dot(&t.a.coords);
+            match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
+                Some((i, _)) if i.max(enter) < best - eta => Some(i.max(enter)),
+                _ => None,
+            }
         };
-        let ext = |u: Vector3<f64>| {
-            u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
-        };
-        let (m_hi, m_lo) = (ext(*n), -ext(-*n));
-        let off = n.dot(&t.a.coords);
-        match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
-            Some((i, _)) if i.max(enter) < best - eta => Some(i.max(enter)),
-            _ => None,
-        }
-    };
     // Leaves are ranked by that bound, not their box's: the walk takes the nearer of two
     // sibling leaves first, and a box entry ranks a triangle steep to the motion (tall box)
     // early while it is hit late: the ray casts then found ever earlier stops, one after
     // another (20 in a row for the palm over the 19k mallet's head). The two sibling leaves'
     // bounds are kept for their triangle tests.
     let leaf_bounds = std::cell::Cell::new([(u32::MAX, 0.0f64); 2]);
+    let tested = Tested::default();
     let node_cost = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> f64 {
-        if let Some(tri) = node.leaf_data() {
-            let b = tri_bound(tri, best).unwrap_or(f64::MAX);
+        if let Some(leaf) = node.leaf_data() {
+            let piece = tree
+                .is_piece(leaf)
+                .then(|| (node.mins().coords, node.maxs().coords));
+            let b = tri_bound(tree.triangle(leaf), piece, best).unwrap_or(f64::MAX);
             let mut lb = leaf_bounds.get();
             lb[1] = lb[0];
-            lb[0] = (tri, b);
+            lb[0] = (leaf, b);
             leaf_bounds.set(lb);
             return b;
         }
@@ -1067,17 +1169,27 @@ pub(crate) fn mesh_toi(
             enter
         }
     };
-    let tri_cost = |tri: u32, best: f64| -> Option<f64> {
+    let tri_cost = |leaf: u32, best: f64| -> Option<f64> {
         if failed.get() {
             return None;
         }
-        let enter = match leaf_bounds.get().iter().find(|(t, _)| *t == tri) {
-            Some(&(_, b)) => b,
-            None => tri_bound(tri, best)?,
-        };
+        // (every leaf's bound was computed by node_cost just before its test: parry's walk
+        // ranks a node's children before it tests them)
+        let &(_, enter) = leaf_bounds.get().iter().find(|(t, _)| *t == leaf)?;
         if enter >= best - eta {
             return None;
         }
+        let tri = tree.triangle(leaf);
+        // A piece ranks by its own bound, but the tests below take the whole triangle from
+        // the whole triangle's bound: then one test answers for all its pieces.
+        let enter = if tree.is_piece(leaf) {
+            if !tested.first(tri) {
+                return None;
+            }
+            tri_bound(tri, None, best)?
+        } else {
+            enter
+        };
         let t = mesh.triangle(tri);
         let far = dir * best;
         if axes.borrow().separates(&t, c_axis, enter, best) {
@@ -1116,7 +1228,7 @@ pub(crate) fn mesh_toi(
     // parry's ray cast can panic on a degenerate simplex (point_tetrahedron; fuzz finding 23):
     // then the caller's advancement steps answer instead, as when the query fails.
     let best = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        mesh.bvh().find_best(s_max, node_cost, tri_cost)
+        tree.bvh.find_best(s_max, node_cost, tri_cost)
     }))
     .map_err(|_| ())?;
     if failed.get() {
@@ -1134,7 +1246,6 @@ pub(crate) fn triangles_near(
     dist_m: f64,
     out: &mut Vec<u32>,
 ) {
-    let mesh = obs.mesh();
     let aabb = shape.compute_aabb(pose).loosened(dist_m);
     let inv = pose.inverse();
     let rot = inv.rotation.to_rotation_matrix().into_inner();
@@ -1146,8 +1257,10 @@ pub(crate) fn triangles_near(
             cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
         })
     };
-    for tri in mesh
-        .bvh()
+    let tree = obs.walk_tree();
+    let from = out.len();
+    for leaf in tree
+        .bvh
         .leaves(|node: &parry3d_f64::partitioning::BvhNode| {
             let nb = Aabb {
                 mins: node.mins(),
@@ -1156,7 +1269,19 @@ pub(crate) fn triangles_near(
             nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
         })
     {
-        out.push(tri);
+        out.push(tree.triangle(leaf));
+    }
+    if tree.split() {
+        // (each triangle once, by index: its pieces may come in any order)
+        out[from..].sort_unstable();
+        let mut k = from;
+        for i in from..out.len() {
+            if i == from || out[i] != out[k - 1] {
+                out[k] = out[i];
+                k += 1;
+            }
+        }
+        out.truncate(k);
     }
 }
 
@@ -1199,7 +1324,6 @@ pub(crate) fn part_enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometr
 
 /// Is a convex part with a positive gap entirely inside a closed obstacle? One surface point decides.
 fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool {
-    use parry3d_f64::query::PointQueryWithLocation;
     if !obs.is_watertight() {
         return false;
     }
@@ -1207,10 +1331,39 @@ fn enclosed(obs: &GraspObject, shape: &dyn Shape, pose: &Isometry3<f64>) -> bool
         return false;
     };
     let p = pose * sm.local_support_point(&Vector3::x());
-    obs.mesh()
-        .project_local_point_and_get_location(&p, true)
-        .0
-        .is_inside
+    mesh_point_inside(obs, &p)
+}
+
+/// Is `p` (object frame) inside the closed mesh? parry's solid point projection (the closest
+/// feature's pseudo-normal decides), on [`GraspObject::walk_tree`] instead of the mesh's own
+/// tree (87 k instructions a call on a mesh of long strips).
+pub(crate) fn mesh_point_inside(obs: &GraspObject, p: &Point3<f64>) -> bool {
+    use parry3d_f64::query::PointQueryWithLocation;
+    use parry3d_f64::shape::TrianglePointLocation;
+    let mesh = obs.mesh();
+    let Some((_, tri)) = mesh_point_within(obs, p, f64::MAX) else {
+        return false;
+    };
+    let (proj, loc) = mesh
+        .triangle(tri)
+        .project_local_point_and_get_location(p, true);
+    let Some(pn) = mesh.pseudo_normals_if_oriented() else {
+        return proj.is_inside;
+    };
+    let normal = match loc {
+        TrianglePointLocation::OnFace(..) | TrianglePointLocation::OnSolid => {
+            Some(mesh.triangle(tri).scaled_normal())
+        }
+        TrianglePointLocation::OnEdge(i, _) => pn
+            .edges_pseudo_normal
+            .get(tri as usize)
+            .map(|e| e[i as usize]),
+        TrianglePointLocation::OnVertex(i) => pn
+            .vertices_pseudo_normal
+            .get(mesh.indices()[tri as usize][i as usize] as usize)
+            .copied(),
+    };
+    normal.map_or(proj.is_inside, |n| (p - proj.point).dot(&n) <= 0.0)
 }
 
 /// How a part moves with the parameter `t` (object frame).

@@ -839,21 +839,27 @@ pub(super) fn part_over_face(
 }
 
 /// The meshes the gap and time-of-impact walks are checked on: faces split into many coplanar
-/// triangles, a fine sphere, a tool handle and a non-convex pair of cubes.
-fn near_surface_objects() -> [GraspObject; 4] {
+/// triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder of
+/// full-length strips (whose walk tree is split into pieces).
+fn near_surface_objects() -> [GraspObject; 5] {
     let (hv, ht) = crate::shapes::tool_handle(30, 15);
+    let (cv, ct) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
+    let strips = GraspObject::new(cv, ct).unwrap();
+    assert!(strips.walk_tree().split());
     [
         obj(gridded_box([0.03, 0.02, 0.025], 8)),
         obj(icosphere([0.0; 3], 0.035, 4)),
         GraspObject::new(hv, ht).unwrap(),
         two_cubes(),
+        strips,
     ]
 }
 
 /// The exact gap walk (warm-started from the previous placement's closest triangle) is within
 /// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
 /// within a millimetre of the surface (where the casts use it): over faces split into many
-/// coplanar triangles, a fine sphere, a tool handle and a non-convex pair of cubes.
+/// coplanar triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder
+/// of full-length strips (split into pieces in the walk tree).
 #[test]
 fn exact_gap_walk_matches_parry_distance() {
     let hand = barrett_bh8_280();
@@ -1192,4 +1198,57 @@ fn pipeline_gripper_closes_on_box_with_exact_stops() {
         .fingers
         .iter()
         .all(|f| f.stop == close::FingerStop::JointLimit));
+}
+
+/// The point queries on the walk tree answer as parry's own projection on the mesh: the
+/// closest distance (and nothing when it is beyond the limit) and inside or not, at points
+/// near and on the surfaces of the walk meshes (pieces of long strips included) and far off.
+#[test]
+fn point_queries_on_the_walk_tree_match_parry_projection() {
+    use parry3d_f64::query::PointQueryWithLocation;
+    let mut rnd = uniform(11u64);
+    let mut inside = 0;
+    for (oi, o) in near_surface_objects().iter().enumerate() {
+        let b = o.mesh().local_aabb();
+        let n = o.triangles().len() as u32;
+        for k in 0..400 {
+            // Half near a surface point (within 3 mm, either side), half anywhere in the box
+            // grown by half its size.
+            let p = if k % 2 == 0 {
+                let t = o.mesh().triangle((rnd() * n as f64) as u32 % n);
+                let (u, v) = (rnd(), rnd());
+                let (u, v) = if u + v > 1.0 {
+                    (1.0 - u, 1.0 - v)
+                } else {
+                    (u, v)
+                };
+                let q = t.a + (t.b - t.a) * u + (t.c - t.a) * v;
+                let off = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6e-3;
+                q + off * (k % 4) as f64 / 3.0
+            } else {
+                let c = b.center();
+                let e = b.half_extents() * 1.5;
+                c + Vector3::new(
+                    (2.0 * rnd() - 1.0) * e.x,
+                    (2.0 * rnd() - 1.0) * e.y,
+                    (2.0 * rnd() - 1.0) * e.z,
+                )
+            };
+            let (proj, _) = o.mesh().project_local_point_and_get_location(&p, true);
+            let d = (proj.point - p).norm();
+            let (dw, _) = super::scene::mesh_point_within(o, &p, f64::MAX).unwrap();
+            assert!((dw - d).abs() <= 1e-12, "object {oi}: walk {dw}, parry {d}");
+            let lim = d * (0.5 + rnd());
+            match super::scene::mesh_point_within(o, &p, lim) {
+                Some((dl, _)) => assert!(lim >= d - 1e-12 && (dl - d).abs() <= 1e-12),
+                None => assert!(lim < d + 1e-12),
+            }
+            if o.is_watertight() {
+                let ins = super::scene::mesh_point_inside(o, &p);
+                assert_eq!(ins, proj.is_inside, "object {oi} at {p:?} ({d} m off)");
+                inside += ins as usize;
+            }
+        }
+    }
+    assert!(inside > 300, "{inside} points inside");
 }
