@@ -621,6 +621,12 @@ impl GraspObject {
         }
     }
 
+    /// Has [`GraspObject::walk_tree`] been built (tests: the walks used it)?
+    #[cfg(test)]
+    pub(crate) fn walk_tree_built(&self) -> bool {
+        self.walk.get().is_some()
+    }
+
     /// The BVH for exact gap walks: [`GraspObject::walk_tree`] where its pieces make at least
     /// [`EXACT_SPLIT_LEAVES`] leaves per triangle (a mesh mostly of long strips), else the
     /// mesh's own. Warm-started at the closest triangle, an exact walk opens every leaf within

@@ -99,6 +99,55 @@ fn grid_unperturbed_pose_equals_simulate() {
     }
 }
 
+/// The same on two parallel cylinders meshed as full-length strips (their hull bridges the
+/// gap, so the casts walk the mesh), whose walks take the split walk tree (built once, on
+/// first use, by whichever thread comes first).
+#[test]
+fn grid_on_a_split_walk_tree_is_deterministic_across_thread_counts() {
+    let hand = barrett_bh8_280();
+    let model = ErrorModel {
+        x_mm: GridAxis::symmetric(10.0, 10.0),
+        y_mm: GridAxis::symmetric(10.0, 10.0),
+        theta_deg: GridAxis::symmetric(20.0, 20.0),
+        sampling: Sampling::Grid,
+    };
+    let grasp = Grasp {
+        pregrasp_pose: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.06),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+        ),
+        pregrasp_dofs: vec![0.0; 4],
+        final_dofs: None,
+        planned_contacts: vec![],
+    };
+    for mode in [EvalMode::Fc, EvalMode::Epsilon] {
+        let opts = EvalOptions {
+            mode,
+            ..Default::default()
+        };
+        let run = |threads: usize| {
+            // (a fresh object each time: the tree is built inside the run)
+            let (v, t) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
+            let n = v.len() as u32;
+            let shift = |dy: f64| v.iter().map(move |p| [p[0], p[1] + dy, p[2]]);
+            let vs: Vec<[f64; 3]> = shift(-0.02).chain(shift(0.02)).collect();
+            let ts: Vec<[u32; 3]> = t
+                .iter()
+                .copied()
+                .chain(t.iter().map(|f| f.map(|i| i + n)))
+                .collect();
+            let obj = GraspObject::new(vs, ts).unwrap();
+            let e = pool(threads).install(|| evaluate_grasp(&hand, &obj, &grasp, &model, &opts));
+            assert!(obj.walk_tree_built() && obj.walk_tree().split());
+            e.unwrap()
+        };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(bits(&a), bits(&b));
+        assert_eq!(format!("{:?}", a.summary), format!("{:?}", b.summary));
+        assert!(a.summary.p_fc > 0.0, "{:?}", a.summary);
+    }
+}
+
 #[test]
 fn grid_is_deterministic_across_thread_counts_and_pfc_is_mean_of_fc() {
     let (hand, obj, grasp) = setup();
