@@ -154,6 +154,8 @@ pub(crate) struct WalkTree {
     bvh: parry3d_f64::partitioning::Bvh,
     /// Triangle of each leaf, with [`PIECE_BIT`] set for a piece of a split triangle.
     piece_tri: Vec<u32>,
+    /// Do exact gap walks take it too ([`GraspObject::exact_walk_tree`])?
+    for_exact: bool,
 }
 
 /// [`GraspObject::walk_tree`]: the BVH and, when its leaves are pieces, each leaf's triangle.
@@ -248,6 +250,7 @@ impl WalkTree {
                 parry3d_f64::partitioning::BvhBuildStrategy::Binned,
                 leaves,
             ),
+            for_exact: piece_tri.len() as f64 >= EXACT_SPLIT_LEAVES * n as f64,
             piece_tri,
         })
     }
@@ -261,24 +264,25 @@ fn clipped_box(
     lo: f64,
     hi: f64,
 ) -> Option<parry3d_f64::bounding_volume::Aabb> {
-    let mut pts: Vec<Point<Real>> = Vec::with_capacity(6);
+    // (at most 3 vertices and 2 crossings per edge; 5 in fact)
+    let (mut pts, mut n) = ([Point::origin(); 9], 0);
     for i in 0..3 {
         let (p, q) = (v[i], v[(i + 1) % 3]);
         if p[axis] >= lo && p[axis] <= hi {
-            pts.push(p);
+            (pts[n], n) = (p, n + 1);
         }
         // Where the edge crosses each bounding plane.
         for c in [lo, hi] {
             if (p[axis] - c) * (q[axis] - c) < 0.0 {
                 let s = (c - p[axis]) / (q[axis] - p[axis]);
-                pts.push(p + (q - p) * s);
+                (pts[n], n) = (p + (q - p) * s, n + 1);
             }
         }
     }
-    if pts.is_empty() {
+    if n == 0 {
         return None;
     }
-    let b = parry3d_f64::bounding_volume::Aabb::from_points(pts.iter().copied());
+    let b = parry3d_f64::bounding_volume::Aabb::from_points(pts[..n].iter().copied());
     let m = 1e-12 * (1.0 + b.maxs.coords.amax().max(b.mins.coords.amax()));
     Some(parry3d_f64::bounding_volume::BoundingVolume::loosened(
         &b, m,
@@ -636,15 +640,12 @@ impl GraspObject {
     /// mostly of strips (a 37k-triangle mallet, 2.3 leaves per triangle) they save 22 %.
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
-        if t.split()
-            && t.bvh.leaf_count() as f64 >= EXACT_SPLIT_LEAVES * self.mesh.indices().len() as f64
-        {
-            t
-        } else {
-            WalkTreeRef {
+        match self.walk.get() {
+            Some(Some(w)) if w.for_exact => t,
+            _ => WalkTreeRef {
                 bvh: self.mesh.bvh(),
                 piece_tri: None,
-            }
+            },
         }
     }
 

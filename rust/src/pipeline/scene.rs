@@ -284,10 +284,10 @@ impl Tested {
     /// True the first time `tri` comes (within the ring); records it.
     #[inline]
     fn first(&self, tri: u32) -> bool {
-        let mut r = self.ring.get();
-        if r.contains(&(tri + 1)) {
+        if self.seen(tri) {
             return false;
         }
+        let mut r = self.ring.get();
         let k = self.next.get();
         r[k % TESTED_RING] = tri + 1; // (0: empty slot)
         self.ring.set(r);
