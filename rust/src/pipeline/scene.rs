@@ -642,6 +642,11 @@ fn mesh_gap_walk(
             return 0.0;
         }
         let stand = std::cell::Cell::new(f64::MAX);
+        // A piece's box bounds its part of the triangle, and the pieces cover it: the larger
+        // of the box's bound and the whole triangle's separation stands for the piece (a long
+        // strip's own separation from a link across it is far below its gap). The two
+        // sibling leaves' box bounds are kept for their tests, as in `mesh_toi`.
+        let piece_bounds = std::cell::Cell::new([(u32::MAX, 0.0f64); 2]);
         let found = tree.bvh.find_best(
             start,
             |node, best| {
@@ -650,13 +655,34 @@ fn mesh_gap_walk(
                 if b >= best {
                     return f64::MAX;
                 }
-                if !node.is_leaf() && r <= LB_NODE_RATIO * b {
-                    stand.set(b);
-                    return f64::MAX;
+                match node.leaf_data() {
+                    Some(leaf) if tree.is_piece(leaf) => {
+                        let mut pb = piece_bounds.get();
+                        pb[1] = pb[0];
+                        pb[0] = (leaf, b);
+                        piece_bounds.set(pb);
+                    }
+                    Some(_) => {}
+                    None if r <= LB_NODE_RATIO * b => {
+                        stand.set(b);
+                        return f64::MAX;
+                    }
+                    None => {}
                 }
                 b
             },
-            |leaf, best| tri_cost(tree.triangle(leaf), best.min(stand.get())),
+            |leaf, best| {
+                let sep = tri_cost(tree.triangle(leaf), best.min(stand.get()))?;
+                if !tree.is_piece(leaf) {
+                    return Some(sep);
+                }
+                let pb = piece_bounds.get();
+                Some(
+                    pb.iter()
+                        .find(|(l, _)| *l == leaf)
+                        .map_or(sep, |&(_, b)| sep.max(b)),
+                )
+            },
         );
         let best = found.map_or(start, |(_, d)| d).min(stand.get());
         return best.max(0.0);
@@ -1111,6 +1137,23 @@ pub(crate) fn mesh_toi(
             (enter, exit)
         }
     };
+    // The part's extent along a triangle's normal: two support queries, kept for the last
+    // two triangles (a split triangle's pieces and its own test come in a row).
+    let extents = std::cell::Cell::new([(u32::MAX, 0.0f64, 0.0f64); 2]);
+    let part_extent = |tri: u32, n: &Vector3<f64>| -> (f64, f64) {
+        let mut e = extents.get();
+        if let Some(&(_, hi, lo)) = e.iter().find(|x| x.0 == tri) {
+            return (hi, lo);
+        }
+        let ext = |u: Vector3<f64>| {
+            u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
+        };
+        let (hi, lo) = (ext(*n), -ext(-*n));
+        e[1] = e[0];
+        e[0] = (tri, hi, lo);
+        extents.set(e);
+        (hi, lo)
+    };
     // A triangle's earliest possible stop: its box's slab entry, raised to where the part
     // enters the slab of the triangle's plane (a part sliding along the surface never reaches
     // the plane of the triangles it passes over). `None`: not before `best - eta`.
@@ -1129,10 +1172,7 @@ pub(crate) fn mesh_toi(
             let Some(n) = t.normal() else {
                 return Some(enter);
             };
-            let ext = |u: Vector3<f64>| {
-                u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
-            };
-            let (m_hi, m_lo) = (ext(*n), -ext(-*n));
+            let (m_hi, m_lo) = part_extent(tri, &n);
             let off = n.dot(&t.a.coords);
             match slab(off - c_any - m_hi, off + c_any - m_lo, n.dot(dir), exit) {
                 Some((i, _)) if i.max(enter) < best - eta => Some(i.max(enter)),
@@ -1304,6 +1344,18 @@ pub(crate) fn part_within(
     }
     let limit = dist_m + GAP_EPS_M;
     mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit)) < limit
+}
+
+/// The cheap lower-bound walk, warm-started from `hint` (tests compare it with parry's
+/// distance).
+#[cfg(test)]
+pub(crate) fn cheap_gap_walk(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+) -> f64 {
+    mesh_gap(obs, shape, pose, hint, false)
 }
 
 /// The exact walk itself, warm-started from `hint` (tests compare it with parry's distance).

@@ -896,6 +896,62 @@ fn exact_gap_walk_matches_parry_distance() {
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
 }
 
+/// The cheap lower-bound walk never exceeds parry's mesh distance, for Barrett parts held
+/// up to 5 mm off the surface of the same meshes; and over the cylinder of full-length
+/// strips it stays useful: a strip's own box-axis separation from a link lying across it is
+/// near zero whatever the gap, and the casts then take an exact walk at every step, so each
+/// piece of a split triangle stands for itself with its own box's bound.
+#[test]
+fn cheap_gap_walk_bounds_parry_distance_from_below() {
+    let hand = barrett_bh8_280();
+    let objects = near_surface_objects();
+    let mut rnd = uniform(11u64);
+    let id = Isometry3::identity();
+    let (mut n, mut ratios) = (0, Vec::new());
+    for (oi, o) in objects.iter().enumerate() {
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                if shape.as_cylinder().is_some() {
+                    continue;
+                }
+                let mut hint = u32::MAX;
+                for _ in 0..25 {
+                    let rot = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    );
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 5e-3 * rnd());
+                    let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    let lb = super::scene::cheap_gap_walk(o, shape, &pose, &mut hint);
+                    assert!(
+                        lb <= d + 1e-12,
+                        "object {oi} link {l}: bound {lb}, parry {d}"
+                    );
+                    if oi == 4 && d > 1e-3 {
+                        ratios.push(lb / d);
+                    }
+                    n += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        n > 500 && ratios.len() > 100,
+        "{n} poses, {} over strips",
+        ratios.len()
+    );
+    // (with the strips' own separation alone: 25 of 239 zero, median bound / gap 0.94; with
+    // the pieces' bounds: 9, 0.98)
+    let zero = ratios.iter().filter(|&&r| r <= 0.0).count();
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    assert!(
+        zero * 100 <= 6 * ratios.len() && median >= 0.96,
+        "strips 1-5 mm off: {zero} of {} bounds zero, median bound / gap {median}",
+        ratios.len()
+    );
+}
+
 /// The time-of-impact walk stops where parry's own shape cast says, within what its cube
 /// dilation and pruning allow: for every Barrett part translating toward a gridded box, a
 /// fine sphere, a tool handle and two cubes (from 1-20 mm off, up to 60 degrees oblique), the
