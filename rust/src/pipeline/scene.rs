@@ -1077,6 +1077,7 @@ pub(crate) fn mesh_toi(
     dir: &Vector3<f64>,
     s_max: f64,
     c_m: f64,
+    hint: u32,
 ) -> Result<Option<f64>, ()> {
     use nalgebra::Unit;
     use parry3d_f64::query::gjk::{
@@ -1209,27 +1210,8 @@ pub(crate) fn mesh_toi(
             enter
         }
     };
-    let tri_cost = |leaf: u32, best: f64| -> Option<f64> {
-        if failed.get() {
-            return None;
-        }
-        // (every leaf's bound was computed by node_cost just before its test: parry's walk
-        // ranks a node's children before it tests them)
-        let &(_, enter) = leaf_bounds.get().iter().find(|(t, _)| *t == leaf)?;
-        if enter >= best - eta {
-            return None;
-        }
-        let tri = tree.triangle(leaf);
-        // A piece ranks by its own bound, but the tests below take the whole triangle from
-        // the whole triangle's bound: then one test answers for all its pieces.
-        let enter = if tree.is_piece(leaf) {
-            if !tested.first(tri) {
-                return None;
-            }
-            tri_bound(tri, None, best)?
-        } else {
-            enter
-        };
+    // The triangle's stop, when before `best`, with the part's travel from `enter` on.
+    let hit_test = |tri: u32, enter: f64, best: f64| -> Option<f64> {
         let t = mesh.triangle(tri);
         let far = dir * best;
         if axes.borrow().separates(&t, c_axis, enter, best) {
@@ -1267,14 +1249,52 @@ pub(crate) fn mesh_toi(
     };
     // parry's ray cast can panic on a degenerate simplex (point_tetrahedron; fuzz finding 23):
     // then the caller's advancement steps answer instead, as when the query fails.
+    let tri_cost = |leaf: u32, best: f64| -> Option<f64> {
+        if failed.get() {
+            return None;
+        }
+        // (every leaf's bound was computed by node_cost just before its test: parry's walk
+        // ranks a node's children before it tests them)
+        let &(_, enter) = leaf_bounds.get().iter().find(|(t, _)| *t == leaf)?;
+        if enter >= best - eta {
+            return None;
+        }
+        let tri = tree.triangle(leaf);
+        // A piece ranks by its own bound, but the tests below take the whole triangle from
+        // the whole triangle's bound: then one test answers for all its pieces.
+        let enter = if tree.is_piece(leaf) {
+            if !tested.first(tri) {
+                return None;
+            }
+            tri_bound(tri, None, best)?
+        } else if tri == hint {
+            return None; // (tested before the walk)
+        } else {
+            enter
+        };
+        hit_test(tri, enter, best)
+    };
+    // The cast's last closest triangle first: it is mostly the one hit, and the walk then
+    // prunes with its stop from the start rather than finding ever earlier stops in turn.
     let best = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        tree.bvh.find_best(s_max, node_cost, tri_cost)
+        let first = ((hint as usize) < mesh.indices().len())
+            .then(|| {
+                if tree.split() {
+                    tested.first(hint);
+                }
+                hit_test(hint, tri_bound(hint, None, s_max)?, s_max)
+            })
+            .flatten();
+        tree.bvh
+            .find_best(first.unwrap_or(s_max), node_cost, tri_cost)
+            .map(|(_, s)| s)
+            .or(first)
     }))
     .map_err(|_| ())?;
     if failed.get() {
         return Err(());
     }
-    Ok(best.map(|(_, s)| s))
+    Ok(best)
 }
 
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
@@ -1752,6 +1772,7 @@ fn cast_part(
                 &dir,
                 t_max - t,
                 o.target_gap_m + 0.1 * o.gap_tolerance_m,
+                hint,
             ) {
                 Ok(None) => {
                     hint_slot.set(hint);

@@ -971,11 +971,13 @@ fn time_of_impact_walk_matches_parry_shape_cast() {
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
                 let shape = part.collider().as_ref();
-                for _ in 0..10 {
+                for k in 0..10 {
                     let rot = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
-                    let (pose, nrm) = part_over_face(o, shape, rnd(), rot, 1e-3 + 0.019 * rnd());
+                    let r = rnd();
+                    let face = (r * o.triangles().len() as f64) as u32 % o.triangles().len() as u32;
+                    let (pose, nrm) = part_over_face(o, shape, r, rot, 1e-3 + 0.019 * rnd());
                     let tilt = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize()
                             * (PI / 3.0 * rnd()),
@@ -993,7 +995,15 @@ fn time_of_impact_walk_matches_parry_shape_cast() {
                             .map(|h| h.time_of_impact)
                     };
                     let (t_c, t_3) = (cast(c), cast(3f64.sqrt() * c));
-                    let Ok(s) = super::scene::mesh_toi(o, shape, &pose, &dir, s_max, c) else {
+                    // (any triangle may come as the hint: none, one at random, the one the
+                    // part was placed over)
+                    let hint = match k % 3 {
+                        0 => u32::MAX,
+                        1 => (rnd() * o.triangles().len() as f64) as u32,
+                        _ => face,
+                    };
+                    let Ok(s) = super::scene::mesh_toi(o, shape, &pose, &dir, s_max, c, hint)
+                    else {
                         continue; // a failed walk falls back to the cast's steps
                     };
                     match s {
