@@ -689,8 +689,11 @@ fn mesh_gap_walk(
     }
     if let Some(limit) = below {
         let found = std::cell::Cell::new(None);
+        // (from limit + gap_eps: the walk skips what cannot beat its best by gap_eps, and from
+        // the limit itself it skipped every node and triangle with a bound of 0, so a part
+        // overlapping the mesh was never within a limit of gap_eps, i.e. a distance of 0)
         tree.bvh.find_best(
-            limit,
+            limit + gap_eps(limit),
             |node, best| {
                 if found.get().is_some() {
                     return f64::MAX; // decided: unwind
@@ -1387,6 +1390,15 @@ pub(crate) fn exact_gap_walk(
     hint: &mut u32,
 ) -> f64 {
     mesh_gap(obs, shape, pose, hint, true)
+}
+
+/// The mesh's closest point to `p` (object frame), as parry's `project_point` on the mesh
+/// (not solid) but by a walk of [`GraspObject::walk_tree`]: on a mesh of long strips parry's
+/// walk of its own tree opens every strip near the point. `None` for an empty mesh.
+pub(crate) fn mesh_closest_point(obs: &GraspObject, p: &Point3<f64>) -> Option<Point3<f64>> {
+    use parry3d_f64::query::PointQuery;
+    let (_, tri) = mesh_point_within(obs, p, f64::MAX)?;
+    Some(obs.mesh().triangle(tri).project_local_point(p, false).point)
 }
 
 /// Is the part entirely inside the (closed) obstacle? Meaningful when its gap is positive.

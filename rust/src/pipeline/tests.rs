@@ -1032,7 +1032,8 @@ fn time_of_impact_walk_matches_parry_shape_cast() {
 }
 
 /// `part_within` answers "gap <= d" as parry's distance does, up to GAP_EPS_M: for every
-/// Barrett part (the 90 mm wrist cylinder too) held 0-6 mm over the surface of a gridded
+/// Barrett part (the 90 mm wrist cylinder too) held from 1 mm into (overlapping: within any
+/// threshold, 0 too) to 6 mm over the surface of a gridded
 /// box, a fine sphere, a tool handle and two cubes, at thresholds of 0, 0.1, 1.5 and 4 mm
 /// (the last two beyond the 1 mm of the cheap bound's cut-off: once a part farther than that
 /// counted as within any threshold of at least 1 mm).
@@ -1043,7 +1044,7 @@ fn part_within_decides_the_gap_like_parry() {
     let mut rnd = uniform(11u64);
     let id = Isometry3::identity();
     let eps = super::scene::GAP_EPS_M;
-    let (mut yes, mut no, mut far_no) = (0, 0, 0);
+    let (mut yes, mut no, mut far_no, mut overlap) = (0, 0, 0, 0);
     for (oi, o) in objects.iter().enumerate() {
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
@@ -1052,11 +1053,13 @@ fn part_within_decides_the_gap_like_parry() {
                     let rot = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
-                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 6e-3 * rnd());
+                    // (from 1 mm into the surface, overlapping it, to 6 mm off)
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 7e-3 * rnd() - 1e-3);
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                    overlap += (d == 0.0) as usize;
                     for th in [0.0, 1e-4, 1.5e-3, 4e-3] {
                         let w = super::scene::part_within(o, shape, &pose, th);
-                        if d <= th - 1e-12 {
+                        if d <= th - 1e-12 || d == 0.0 {
                             assert!(w, "object {oi} link {l}: gap {d} <= {th} not within");
                             yes += 1;
                         } else if d > th + eps + 1e-12 {
@@ -1070,8 +1073,8 @@ fn part_within_decides_the_gap_like_parry() {
         }
     }
     assert!(
-        yes > 300 && no > 300 && far_no > 50,
-        "{yes} within, {no} not, {far_no} far"
+        yes > 300 && no > 300 && far_no > 50 && overlap > 50,
+        "{yes} within, {no} not, {far_no} far, {overlap} overlapping"
     );
 }
 
@@ -1304,6 +1307,13 @@ fn point_queries_on_the_walk_tree_match_parry_projection() {
             let d = (proj.point - p).norm();
             let (dw, _) = super::scene::mesh_point_within(o, &p, f64::MAX).unwrap();
             assert!((dw - d).abs() <= 1e-12, "object {oi}: walk {dw}, parry {d}");
+            // (the planner's closest point: parry's, not solid)
+            let q = super::scene::mesh_closest_point(o, &p).unwrap();
+            let qp = parry3d_f64::query::PointQuery::project_local_point(o.mesh(), &p, false).point;
+            assert!(
+                (q - qp).norm() <= 1e-9,
+                "object {oi}: closest {q:?}, parry {qp:?}"
+            );
             let lim = d * (0.5 + rnd());
             match super::scene::mesh_point_within(o, &p, lim) {
                 Some((dl, _)) => assert!(lim >= d - 1e-12 && (dl - d).abs() <= 1e-12),

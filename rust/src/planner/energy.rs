@@ -24,7 +24,7 @@ use parry3d_f64::query::{intersection_test, PointQuery};
 
 use crate::hand::HandModel;
 use crate::object::GraspObject;
-use crate::pipeline::scene::part_enclosed;
+use crate::pipeline::scene::{mesh_closest_point, part_enclosed, part_within};
 use crate::pipeline::SupportPlane;
 
 /// GraspIt!'s potential-quality cut-off distance (mm).
@@ -119,7 +119,6 @@ pub fn hand_collides(
     poses: &[Isometry3<f64>],
 ) -> bool {
     let aabb = obj.mesh().local_aabb();
-    let id = Isometry3::identity();
     let probe = obj.vertices().first().copied();
     for (l, lp) in poses.iter().enumerate() {
         let lp = palm * lp;
@@ -129,8 +128,17 @@ pub fn hand_collides(
             if !shape.compute_aabb(&pose).intersects(&aabb) {
                 continue;
             }
-            // A query parry cannot answer counts as a collision: never accept what is unchecked.
-            if intersection_test(&pose, shape, &id, obj.mesh()).unwrap_or(true)
+            // Touching (to within GAP_EPS_M) by the collision walks, which on a mesh of long
+            // strips open what the part nearly touches where parry's intersection test runs
+            // GJK on every strip whose box meets the part's. A part that is no support map
+            // takes parry's test, and a query parry cannot answer counts as a collision:
+            // never accept what is unchecked.
+            let touches = if shape.as_support_map().is_some() {
+                part_within(obj, shape, &pose, 0.0)
+            } else {
+                intersection_test(&pose, shape, &Isometry3::identity(), obj.mesh()).unwrap_or(true)
+            };
+            if touches
                 || part_enclosed(obj, shape, &pose)
                 || probe.is_some_and(|p| shape.contains_point(&pose, &p))
             {
@@ -155,7 +163,9 @@ pub fn contact_terms(
             let at = palm * poses[vc.link];
             let point = at * vc.point;
             let normal = at.rotation * vc.normal.into_inner();
-            let d = obj.mesh().project_point(&id, &point, false).point - point;
+            let closest = mesh_closest_point(obj, &point)
+                .unwrap_or_else(|| obj.mesh().project_point(&id, &point, false).point);
+            let d = closest - point;
             let dist = d.norm();
             // Eigen's normalized() leaves a zero vector zero: cos_theta 0 at distance 0.
             let cos_theta = if dist > 0.0 {
