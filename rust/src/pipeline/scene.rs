@@ -689,11 +689,17 @@ fn mesh_gap_walk(
     }
     if let Some(limit) = below {
         let found = std::cell::Cell::new(None);
-        // (from limit + gap_eps: the walk skips what cannot beat its best by gap_eps, and from
-        // the limit itself it skipped every node and triangle with a bound of 0, so a part
-        // overlapping the mesh was never within a limit of gap_eps, i.e. a distance of 0)
+        // From just above the limit: the walk skips what cannot beat its best by gap_eps,
+        // i.e. bounds >= the distance asked, and from the limit itself it skipped bounds equal
+        // to it, every bound of 0 for a distance of 0: a part overlapping the mesh was never
+        // within 0.
+        let above = if limit.is_finite() && limit > 0.0 {
+            f64::from_bits(limit.to_bits() + 1)
+        } else {
+            limit
+        };
         tree.bvh.find_best(
-            limit + gap_eps(limit),
+            above,
             |node, best| {
                 if found.get().is_some() {
                     return f64::MAX; // decided: unwind
