@@ -1,7 +1,11 @@
 """The Eigengrasp planner: seconds per object, state evaluations per second, and how the
 best grasp's epsilon grows with the annealing budget.
 
-    python benches/bench_planner.py [--objects mug hammer drill ...] [--seeds 0 1 2] [--json out.json]
+    python benches/bench_planner.py [--objects mug hammer drill ...] [--seeds 0 1 2]
+        [--budgets 70000 ...] [--json out.json]
+
+Objects: built-in names, or the hard cases of ``bench_suite.py`` (``mallet_strips_37k``: the
+mallet meshed as CAD exports mesh round parts, 400 full-length strips).
 
 For each object and seed: one planning call with K = 5 at each budget (the run's last step;
 every run starts at step 30,000, so 70,000 is GraspIt!'s default of 40,000 steps), single
@@ -29,12 +33,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", nargs="+", default=["mug", "hammer", "drill", "screwdriver", "wrench", "box"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    ap.add_argument("--budgets", nargs="+", type=int, default=list(BUDGETS))
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     hand = Hand.barrett()
-    objs = {n: GraspObject.from_mesh(datasets.get(n).mesh, n, up=datasets.get(n).up) for n in args.objects}
+    hard = {}
+    if set(args.objects) - set(datasets.KINDS):
+        from bench_suite import hard_cases
+
+        hard = hard_cases()
+
+    def load(n: str) -> GraspObject:
+        if n in hard:
+            return GraspObject.from_mesh(hard[n], n)
+        return GraspObject.from_mesh(datasets.get(n).mesh, n, up=datasets.get(n).up)
+
+    objs = {n: load(n) for n in args.objects}
     rows = []
-    for budget in BUDGETS:
+    for budget in args.budgets:
         secs, rates, best, fifth, found = [], [], [], [], []
         for _name, obj in objs.items():
             for seed in args.seeds:

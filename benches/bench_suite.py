@@ -2,6 +2,7 @@
 on every built-in object kind plus generated hard cases, for several grasp types.
 
     python benches/bench_suite.py [--poses 400] [--mode fc|epsilon] [--grid] [--objects KIND ...] [--json out.json]
+        [--grasps grasps.json]
 
 Objects: every kind of ``pfc_rs.datasets`` (21) plus a torus (9.2k triangles), the built-in
 mallet subdivided twice (19k triangles), a thin plate and the mallet meshed as long strips
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
@@ -28,6 +30,7 @@ import numpy as np
 import pfc_rs
 import trimesh
 from pfc_rs import _core, datasets, grid
+from pfc_rs.graspdb import Grasp
 from pfc_rs.pipeline import GraspObject, Hand
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan
 
@@ -86,6 +89,12 @@ def main() -> None:
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--objects", nargs="*", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--grasps",
+        default=None,
+        help="JSON file of the suite's grasps: read when it exists (two builds then evaluate the "
+        "same grasps, whatever their planners make), else written after planning",
+    )
     args = ap.parse_args()
     hand = Hand.barrett()
     hand_mu = 2.0  # the Barrett's friction on every link (Friction::Hand), as the grid uses it
@@ -107,8 +116,13 @@ def main() -> None:
     perts = rng.uniform(-1, 1, size=(args.poses, 3)) * lim
     rows = []
     planned: dict = {}
+    stored = None
+    if args.grasps and os.path.exists(args.grasps):
+        with open(args.grasps) as f:
+            stored = {n: {k: Grasp.from_dict(d) for k, d in gs.items()} for n, gs in json.load(f).items()}
     for name, obj in objs.items():
-        grasps = suite_grasps(hand, name, obj, planned)
+        grasps = stored[name] if stored and name in stored else suite_grasps(hand, name, obj, planned)
+        planned[name] = grasps
         if args.objects and name not in args.objects:
             continue
         for kind, g in grasps.items():
@@ -148,6 +162,9 @@ def main() -> None:
                 row["grid_fc_s"] = time.perf_counter() - t0
             rows.append(row)
             print(json.dumps(row), flush=True)
+    if args.grasps and stored is None:
+        with open(args.grasps, "w") as f:
+            json.dump({n: {k: g.to_dict() for k, g in gs.items()} for n, gs in planned.items()}, f)
     tot = np.array([r["total_us"] for r in rows])
     print(
         f"simulation (median over poses, {args.mode} mode): median {np.median(tot):.0f} us, worst {tot.max():.0f} us "
