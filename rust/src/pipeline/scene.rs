@@ -1079,6 +1079,8 @@ impl SweptAxes {
 /// axes and, for a triangle, the triangle's normal) meet it before the best time so far;
 /// then GJK's ray cast on the (polyhedral) dilated triangle. It replaces the tens of
 /// advancement steps of a part that slides along the surface (each only as long as the gap).
+/// `hint`: a triangle tested before the walk (any index; out of range: none), whose stop then
+/// prunes the walk from its start.
 pub(crate) fn mesh_toi(
     obs: &GraspObject,
     shape: &dyn Shape,
@@ -1283,8 +1285,9 @@ pub(crate) fn mesh_toi(
         };
         hit_test(tri, enter, best)
     };
-    // The cast's last closest triangle first: it is mostly the one hit, and the walk then
-    // prunes with its stop from the start rather than finding ever earlier stops in turn.
+    // The cast's last closest triangle first: when it is the one hit, the walk prunes with its
+    // stop from the start instead of finding ever earlier stops in turn (on the strip mallet
+    // a walk ran up to 110 ray casts; this saved 0.5-2 % of the instructions).
     let best = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let first = ((hint as usize) < mesh.indices().len())
             .then(|| {
