@@ -104,20 +104,24 @@ pub fn strip_cylinder(radius: f64, length: f64, segments: usize, rings: usize) -
 mod tests {
     use super::*;
 
-    #[test]
-    fn strip_cylinder_is_closed_outward_and_long_stripped() {
-        let (v, t) = strip_cylinder(0.015, 0.2, 40, 3);
-        assert_eq!(t.len(), 2 * 40 * (2 * 3 - 1) + 2 * 40);
+    /// Every directed edge comes once, and its reverse once.
+    fn closed_and_consistently_wound(t: &[[u32; 3]]) -> bool {
         let mut edges = std::collections::HashMap::new();
-        for tri in &t {
+        for tri in t {
             for k in 0..3 {
                 *edges.entry((tri[k], tri[(k + 1) % 3])).or_insert(0) += 1;
             }
         }
-        // Closed and consistently wound: every directed edge once, and its reverse once.
-        assert!(edges
+        edges
             .iter()
-            .all(|(&(a, b), &c)| c == 1 && edges.get(&(b, a)) == Some(&1)));
+            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1))
+    }
+
+    #[test]
+    fn strip_cylinder_is_closed_outward_and_long_stripped() {
+        let (v, t) = strip_cylinder(0.015, 0.2, 40, 3);
+        assert_eq!(t.len(), 2 * 40 * (2 * 3 - 1) + 2 * 40);
+        assert!(closed_and_consistently_wound(&t));
         // Outward: the signed volume is the cylinder's (up to the polygon's area).
         let vol: f64 = t
             .iter()
@@ -134,16 +138,7 @@ mod tests {
     fn tool_handle_is_closed_with_the_stated_size() {
         let (v, t) = tool_handle(100, 50);
         assert_eq!(t.len(), 9800);
-        let mut edges = std::collections::HashMap::new();
-        for tri in &t {
-            for k in 0..3 {
-                *edges.entry((tri[k], tri[(k + 1) % 3])).or_insert(0) += 1;
-            }
-        }
-        // closed and consistently wound: every directed edge once, its reverse once
-        assert!(edges
-            .iter()
-            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
+        assert!(closed_and_consistently_wound(&t));
         let xmax = v.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
         assert!((xmax - 0.12).abs() < 1e-12);
     }

@@ -296,6 +296,42 @@ impl Tested {
     }
 }
 
+/// The next float above `x` (>= 0) as a walk's starting best, so that costs equal to `x` are
+/// still taken (parry's walks take only costs below their best); `x` itself when infinite.
+#[inline]
+fn just_above(x: f64) -> f64 {
+    if x.is_finite() && x >= 0.0 {
+        f64::from_bits(x.to_bits() + 1)
+    } else {
+        x
+    }
+}
+
+/// The values of the last two keys put (a walk's two sibling leaves, whose bounds parry's
+/// walk computes before it tests either; the pieces of one triangle, which come in a row).
+struct LastTwo<V: Copy>(std::cell::Cell<[(u32, V); 2]>);
+
+impl<V: Copy + Default> LastTwo<V> {
+    fn new() -> Self {
+        LastTwo(std::cell::Cell::new([(u32::MAX, V::default()); 2]))
+    }
+
+    #[inline]
+    fn put(&self, key: u32, v: V) {
+        let [a, _] = self.0.get();
+        self.0.set([(key, v), a]);
+    }
+
+    #[inline]
+    fn get(&self, key: u32) -> Option<V> {
+        self.0
+            .get()
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|&(_, v)| v)
+    }
+}
+
 /// How far the triangle lies beyond the plane `u . x = h` along unit `u` (negative when it
 /// crosses it): with the part in `u . x <= h`, a lower bound on their distance.
 #[inline]
@@ -646,7 +682,7 @@ fn mesh_gap_walk(
         // of the box's bound and the whole triangle's separation stands for the piece (a long
         // strip's own separation from a link across it is far below its gap). The two
         // sibling leaves' box bounds are kept for their tests, as in `mesh_toi`.
-        let piece_bounds = std::cell::Cell::new([(u32::MAX, 0.0f64); 2]);
+        let piece_bounds = LastTwo::<f64>::new();
         let found = tree.bvh.find_best(
             start,
             |node, best| {
@@ -656,12 +692,7 @@ fn mesh_gap_walk(
                     return f64::MAX;
                 }
                 match node.leaf_data() {
-                    Some(leaf) if tree.is_piece(leaf) => {
-                        let mut pb = piece_bounds.get();
-                        pb[1] = pb[0];
-                        pb[0] = (leaf, b);
-                        piece_bounds.set(pb);
-                    }
+                    Some(leaf) if tree.is_piece(leaf) => piece_bounds.put(leaf, b),
                     Some(_) => {}
                     None if r <= LB_NODE_RATIO * b => {
                         stand.set(b);
@@ -676,12 +707,7 @@ fn mesh_gap_walk(
                 if !tree.is_piece(leaf) {
                     return Some(sep);
                 }
-                let pb = piece_bounds.get();
-                Some(
-                    pb.iter()
-                        .find(|(l, _)| *l == leaf)
-                        .map_or(sep, |&(_, b)| sep.max(b)),
-                )
+                Some(piece_bounds.get(leaf).map_or(sep, |b| sep.max(b)))
             },
         );
         let best = found.map_or(start, |(_, d)| d).min(stand.get());
@@ -693,13 +719,8 @@ fn mesh_gap_walk(
         // i.e. bounds >= the distance asked, and from the limit itself it skipped bounds equal
         // to it, every bound of 0 for a distance of 0: a part overlapping the mesh was never
         // within 0.
-        let above = if limit.is_finite() && limit > 0.0 {
-            f64::from_bits(limit.to_bits() + 1)
-        } else {
-            limit
-        };
         tree.bvh.find_best(
-            above,
+            just_above(limit),
             |node, best| {
                 if found.get().is_some() {
                     return f64::MAX; // decided: unwind
@@ -923,8 +944,8 @@ pub(crate) fn mesh_point_within(
         return None;
     }
     let (mesh, tree) = (obs.mesh(), obs.walk_tree());
-    // (just above dist_m: a point exactly at dist_m counts)
-    let limit = (dist_m + f64::EPSILON * (1.0 + dist_m)).min(f64::MAX);
+    // (a point exactly at dist_m counts)
+    let limit = just_above(dist_m);
     tree.bvh
         .find_best(
             limit,
@@ -1151,20 +1172,17 @@ pub(crate) fn mesh_toi(
     };
     // The part's extent along a triangle's normal: two support queries, kept for the last
     // two triangles (a split triangle's pieces and its own test come in a row).
-    let extents = std::cell::Cell::new([(u32::MAX, 0.0f64, 0.0f64); 2]);
+    let extents = LastTwo::<(f64, f64)>::new();
     let part_extent = |tri: u32, n: &Vector3<f64>| -> (f64, f64) {
-        let mut e = extents.get();
-        if let Some(&(_, hi, lo)) = e.iter().find(|x| x.0 == tri) {
-            return (hi, lo);
+        if let Some(e) = extents.get(tri) {
+            return e;
         }
         let ext = |u: Vector3<f64>| {
             u.dot(&(pose * sm.local_support_point(&inv.rotation.transform_vector(&u))).coords)
         };
-        let (hi, lo) = (ext(*n), -ext(-*n));
-        e[1] = e[0];
-        e[0] = (tri, hi, lo);
-        extents.set(e);
-        (hi, lo)
+        let e = (ext(*n), -ext(-*n));
+        extents.put(tri, e);
+        e
     };
     // A triangle's earliest possible stop: its box's slab entry, raised to where the part
     // enters the slab of the triangle's plane (a part sliding along the surface never reaches
@@ -1196,7 +1214,7 @@ pub(crate) fn mesh_toi(
     // early while it is hit late: the ray casts then found ever earlier stops, one after
     // another (20 in a row for the palm over the 19k mallet's head). The two sibling leaves'
     // bounds are kept for their triangle tests.
-    let leaf_bounds = std::cell::Cell::new([(u32::MAX, 0.0f64); 2]);
+    let leaf_bounds = LastTwo::<f64>::new();
     let tested = Tested::default();
     let node_cost = |node: &parry3d_f64::partitioning::BvhNode, best: f64| -> f64 {
         if let Some(leaf) = node.leaf_data() {
@@ -1204,10 +1222,7 @@ pub(crate) fn mesh_toi(
                 .is_piece(leaf)
                 .then(|| (node.mins().coords, node.maxs().coords));
             let b = tri_bound(tree.triangle(leaf), piece, best).unwrap_or(f64::MAX);
-            let mut lb = leaf_bounds.get();
-            lb[1] = lb[0];
-            lb[0] = (leaf, b);
-            leaf_bounds.set(lb);
+            leaf_bounds.put(leaf, b);
             return b;
         }
         let (c, h) = (
@@ -1266,7 +1281,7 @@ pub(crate) fn mesh_toi(
         }
         // (every leaf's bound was computed by node_cost just before its test: parry's walk
         // ranks a node's children before it tests them)
-        let &(_, enter) = leaf_bounds.get().iter().find(|(t, _)| *t == leaf)?;
+        let enter = leaf_bounds.get(leaf)?;
         if enter >= best - eta {
             return None;
         }
@@ -1378,27 +1393,17 @@ pub(crate) fn part_within(
     mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit)) < limit
 }
 
-/// The cheap lower-bound walk, warm-started from `hint` (tests compare it with parry's
-/// distance).
+/// The exact gap walk (`exact`) or the cheap lower-bound walk itself, warm-started from
+/// `hint` (tests compare them with parry's distance).
 #[cfg(test)]
-pub(crate) fn cheap_gap_walk(
+pub(crate) fn gap_walk(
     obs: &GraspObject,
     shape: &dyn Shape,
     pose: &Isometry3<f64>,
     hint: &mut u32,
+    exact: bool,
 ) -> f64 {
-    mesh_gap(obs, shape, pose, hint, false)
-}
-
-/// The exact walk itself, warm-started from `hint` (tests compare it with parry's distance).
-#[cfg(test)]
-pub(crate) fn exact_gap_walk(
-    obs: &GraspObject,
-    shape: &dyn Shape,
-    pose: &Isometry3<f64>,
-    hint: &mut u32,
-) -> f64 {
-    mesh_gap(obs, shape, pose, hint, true)
+    mesh_gap(obs, shape, pose, hint, exact)
 }
 
 /// The mesh's closest point to `p` (object frame), as parry's `project_point` on the mesh

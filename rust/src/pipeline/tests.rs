@@ -855,19 +855,20 @@ fn near_surface_objects() -> [GraspObject; 5] {
     ]
 }
 
-/// The exact gap walk (warm-started from the previous placement's closest triangle) is within
-/// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
-/// within a millimetre of the surface (where the casts use it): over faces split into many
-/// coplanar triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder
-/// of full-length strips (split into pieces in the walk tree).
-#[test]
-fn exact_gap_walk_matches_parry_distance() {
+/// Every gap walk of one kind (`exact` or the cheap bound) over every Barrett part but the
+/// cylinders, 25 placements each within `max_lift_m` of a random face of each of the
+/// near-surface objects, warm-started from the part's previous placement: calls
+/// `check(object index, link, walk's gap, parry's distance)`.
+fn gap_walks_against_parry(
+    seed: u64,
+    max_lift_m: f64,
+    exact: bool,
+    mut check: impl FnMut(usize, usize, f64, f64),
+) {
     let hand = barrett_bh8_280();
-    let objects = near_surface_objects();
-    let mut rnd = uniform(7u64);
+    let mut rnd = uniform(seed);
     let id = Isometry3::identity();
-    let (mut n, mut near) = (0, 0);
-    for (oi, o) in objects.iter().enumerate() {
+    for (oi, o) in near_surface_objects().iter().enumerate() {
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
                 let shape = part.collider().as_ref();
@@ -879,20 +880,33 @@ fn exact_gap_walk_matches_parry_distance() {
                     let rot = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
-                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 1e-3 * rnd());
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, max_lift_m * rnd());
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
-                    let g = super::scene::exact_gap_walk(o, shape, &pose, &mut hint);
-                    let g = g.max(0.0);
-                    assert!(
-                        g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
-                        "object {oi} link {l}: walk {g}, parry {d}"
-                    );
-                    n += 1;
-                    near += (d > 0.0 && d < 1e-3) as usize;
+                    let g = super::scene::gap_walk(o, shape, &pose, &mut hint, exact);
+                    check(oi, l, g, d);
                 }
             }
         }
     }
+}
+
+/// The exact gap walk (warm-started from the previous placement's closest triangle) is within
+/// [GAP_EPS_M] above parry's own mesh distance and never below it, for Barrett parts held
+/// within a millimetre of the surface (where the casts use it): over faces split into many
+/// coplanar triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder
+/// of full-length strips (split into pieces in the walk tree).
+#[test]
+fn exact_gap_walk_matches_parry_distance() {
+    let (mut n, mut near) = (0, 0);
+    gap_walks_against_parry(7, 1e-3, true, |oi, l, g, d| {
+        let g = g.max(0.0);
+        assert!(
+            g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
+            "object {oi} link {l}: walk {g}, parry {d}"
+        );
+        n += 1;
+        near += (d > 0.0 && d < 1e-3) as usize;
+    });
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
 }
 
@@ -903,38 +917,17 @@ fn exact_gap_walk_matches_parry_distance() {
 /// piece of a split triangle stands for itself with its own box's bound.
 #[test]
 fn cheap_gap_walk_bounds_parry_distance_from_below() {
-    let hand = barrett_bh8_280();
-    let objects = near_surface_objects();
-    let mut rnd = uniform(11u64);
-    let id = Isometry3::identity();
     let (mut n, mut ratios) = (0, Vec::new());
-    for (oi, o) in objects.iter().enumerate() {
-        for l in 0..hand.num_links() {
-            for part in hand.link(l).unwrap().parts() {
-                let shape = part.collider().as_ref();
-                if shape.as_cylinder().is_some() {
-                    continue;
-                }
-                let mut hint = u32::MAX;
-                for _ in 0..25 {
-                    let rot = UnitQuaternion::from_scaled_axis(
-                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
-                    );
-                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 5e-3 * rnd());
-                    let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
-                    let lb = super::scene::cheap_gap_walk(o, shape, &pose, &mut hint);
-                    assert!(
-                        lb <= d + 1e-12,
-                        "object {oi} link {l}: bound {lb}, parry {d}"
-                    );
-                    if oi == 4 && d > 1e-3 {
-                        ratios.push(lb / d);
-                    }
-                    n += 1;
-                }
-            }
+    gap_walks_against_parry(11, 5e-3, false, |oi, l, lb, d| {
+        assert!(
+            lb <= d + 1e-12,
+            "object {oi} link {l}: bound {lb}, parry {d}"
+        );
+        if oi == 4 && d > 1e-3 {
+            ratios.push(lb / d);
         }
-    }
+        n += 1;
+    });
     assert!(
         n > 500 && ratios.len() > 100,
         "{n} poses, {} over strips",
