@@ -11,6 +11,9 @@ use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 
 use crate::quality::TorqueScale;
 
+mod obb;
+pub(crate) use obb::{Obb, ObbTree};
+
 /// Why an object mesh was rejected. Messages name the offending vertex or triangle.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ObjectError {
@@ -154,8 +157,9 @@ pub(crate) struct WalkTree {
     bvh: parry3d_f64::partitioning::Bvh,
     /// Triangle of each leaf, with [`PIECE_BIT`] set for a piece of a split triangle.
     piece_tri: Vec<u32>,
-    /// Do exact gap walks take it too ([`GraspObject::exact_walk_tree`])?
-    for_exact: bool,
+    /// For exact gap walks ([`GraspObject::exact_walk_tree`]): an OBB tree over the same
+    /// leaves, when the pieces make at least [`EXACT_SPLIT_LEAVES`] leaves per triangle.
+    exact: Option<ObbTree>,
 }
 
 /// [`GraspObject::walk_tree`]: the BVH and, when its leaves are pieces, each leaf's triangle.
@@ -163,6 +167,8 @@ pub(crate) struct WalkTree {
 pub struct WalkTreeRef<'a> {
     pub bvh: &'a parry3d_f64::partitioning::Bvh,
     piece_tri: Option<&'a [u32]>,
+    /// The OBB tree over the same leaves (exact walks of a mesh mostly of strips).
+    pub(crate) obb: Option<&'a ObbTree>,
 }
 
 const PIECE_BIT: u32 = 1 << 31;
@@ -219,12 +225,17 @@ impl WalkTree {
             len *= 2.0;
         }
         let mut leaves: Vec<(usize, Aabb)> = Vec::with_capacity(n);
+        // Each leaf's points (a triangle, or the polygon of its piece), for the OBB tree.
+        let (mut starts, mut points) = (vec![0u32], Vec::with_capacity(3 * n));
         let mut piece_tri: Vec<u32> = Vec::with_capacity(n);
         let mut any = false;
         for tri in 0..n as u32 {
             let (a, e, b) = long_axis(tri);
             let k = pieces(len, e);
             if !(k > 1.0) {
+                let t = mesh.triangle(tri);
+                points.extend([t.a.coords, t.b.coords, t.c.coords]);
+                starts.push(points.len() as u32);
                 leaves.push((piece_tri.len(), b));
                 piece_tri.push(tri);
                 continue;
@@ -239,31 +250,37 @@ impl WalkTree {
                 } else {
                     b.mins[a] + e * (i + 1) as f64 / k as f64
                 };
-                if let Some(pb) = clipped_box(&[t.a, t.b, t.c], a, lo, hi) {
+                let (pts, m) = clipped_polygon(&[t.a, t.b, t.c], a, lo, hi);
+                if let Some(pb) = polygon_box(&pts[..m]) {
+                    points.extend(pts[..m].iter().map(|p| p.coords));
+                    starts.push(points.len() as u32);
                     leaves.push((piece_tri.len(), pb));
                     piece_tri.push(tri | PIECE_BIT);
                 }
             }
         }
-        any.then(|| WalkTree {
+        if !any {
+            return None;
+        }
+        let for_exact = piece_tri.len() as f64 >= EXACT_SPLIT_LEAVES * n as f64;
+        Some(WalkTree {
             bvh: parry3d_f64::partitioning::Bvh::from_iter(
                 parry3d_f64::partitioning::BvhBuildStrategy::Binned,
                 leaves,
             ),
-            for_exact: piece_tri.len() as f64 >= EXACT_SPLIT_LEAVES * n as f64,
+            exact: for_exact.then(|| ObbTree::new(&starts, &points)).flatten(),
             piece_tri,
         })
     }
 }
 
-/// The box of the part of a triangle within `lo <= x[axis] <= hi` (`None`: empty), loosened by
-/// a rounding margin so that the pieces' boxes cover the triangle.
-fn clipped_box(
+/// The polygon of the part of a triangle within `lo <= x[axis] <= hi` (`m` points; 0: empty).
+fn clipped_polygon(
     v: &[Point<Real>; 3],
     axis: usize,
     lo: f64,
     hi: f64,
-) -> Option<parry3d_f64::bounding_volume::Aabb> {
+) -> ([Point<Real>; 9], usize) {
     // (at most 3 vertices and 2 crossings per edge; 5 in fact)
     let (mut pts, mut n) = ([Point::origin(); 9], 0);
     for i in 0..3 {
@@ -279,10 +296,16 @@ fn clipped_box(
             }
         }
     }
-    if n == 0 {
+    (pts, n)
+}
+
+/// The box of a clipped polygon (`None`: empty), loosened by a rounding margin so that the
+/// pieces' boxes cover the triangle.
+fn polygon_box(pts: &[Point<Real>]) -> Option<parry3d_f64::bounding_volume::Aabb> {
+    if pts.is_empty() {
         return None;
     }
-    let b = parry3d_f64::bounding_volume::Aabb::from_points(pts[..n].iter().copied());
+    let b = parry3d_f64::bounding_volume::Aabb::from_points(pts.iter().copied());
     let m = 1e-12 * (1.0 + b.maxs.coords.amax().max(b.mins.coords.amax()));
     Some(parry3d_f64::bounding_volume::BoundingVolume::loosened(
         &b, m,
@@ -617,10 +640,12 @@ impl GraspObject {
             Some(w) => WalkTreeRef {
                 bvh: &w.bvh,
                 piece_tri: Some(&w.piece_tri),
+                obb: None,
             },
             None => WalkTreeRef {
                 bvh: self.mesh.bvh(),
                 piece_tri: None,
+                obb: None,
             },
         }
     }
@@ -631,20 +656,26 @@ impl GraspObject {
         self.walk.get().is_some()
     }
 
-    /// The BVH for exact gap walks: [`GraspObject::walk_tree`] where its pieces make at least
-    /// [`EXACT_SPLIT_LEAVES`] leaves per triangle (a mesh mostly of long strips), else the
-    /// mesh's own. Warm-started at the closest triangle, an exact walk opens every leaf within
-    /// the part's gap, and the pieces of the long triangles the part lies over are that many
-    /// more leaves: on a mesh of a few long strips among small triangles (the mug's body)
-    /// they cost more than their tight boxes save (+10 % instructions per simulation), on one
-    /// mostly of strips (a 37k-triangle mallet, 2.3 leaves per triangle) they save 22 %.
+    /// The tree for exact gap walks: [`GraspObject::walk_tree`]'s leaves under its OBB tree
+    /// where its pieces make at least [`EXACT_SPLIT_LEAVES`] leaves per triangle (a mesh
+    /// mostly of long strips), else the mesh's own BVH. Warm-started at the closest triangle,
+    /// an exact walk opens every leaf within the part's gap, and the pieces of the long
+    /// triangles the part lies over are that many more leaves: on a mesh of a few long strips
+    /// among small triangles (the mug's body) they cost more than their tight boxes save
+    /// (+10 % instructions per simulation), on one mostly of strips (a 37k-triangle mallet,
+    /// 2.3 leaves per triangle) they save 22 %, and the oriented boxes of its curved patches
+    /// 1-19 % more (BENCHMARKS.md).
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {
-            Some(Some(w)) if w.for_exact => t,
+            Some(Some(w)) if w.exact.is_some() => WalkTreeRef {
+                obb: w.exact.as_ref(),
+                ..t
+            },
             _ => WalkTreeRef {
                 bvh: self.mesh.bvh(),
                 piece_tri: None,
+                obb: None,
             },
         }
     }

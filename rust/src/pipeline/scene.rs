@@ -760,26 +760,79 @@ fn mesh_gap_walk(
     if tree.split() && (*hint as usize) < mesh.indices().len() {
         tested.first(*hint);
     }
-    let best = tree.bvh.find_best(
-        start,
-        |node, best| match node.leaf_data() {
-            Some(leaf) if tree.is_piece(leaf) => {
-                let tri = tree.triangle(leaf);
-                if tested.seen(tri) {
-                    return f64::MAX;
+    let leaf_test = |leaf: u32, best: f64| {
+        let tri = tree.triangle(leaf);
+        (!tree.is_piece(leaf) || tested.first(tri))
+            .then(|| tri_cost(tri, best))
+            .flatten()
+    };
+    let best = match tree.obb {
+        Some(obb) => {
+            // An oriented box against the part: the world boxes' distance, the separations
+            // along the part's box axes and along the node's axes (the two boxes' face axes),
+            // and the closest pair's plane.
+            let (pc, ph) = (pose * local.center(), local.half_extents());
+            let obb_bound = |o: &crate::object::Obb, best: f64| -> f64 {
+                let e = o.aabb_half_extents();
+                let g = (o.c + shift).abs() - e - margin;
+                let box_d = g.sup(&Vector3::zeros()).norm();
+                if box_d >= best {
+                    return box_d;
                 }
-                tri_bound(tri).max(node_bound(node, best).0) + gap_eps(best)
-            }
-            Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
-            None => node_bound(node, best).0 + gap_eps(best),
-        },
-        |leaf, best| {
-            let tri = tree.triangle(leaf);
-            (!tree.is_piece(leaf) || tested.first(tri))
-                .then(|| tri_cost(tri, best))
-                .flatten()
-        },
-    );
+                // m[(k, j)]: the part's axis k along the node's axis j
+                let m = rot * o.axes.transpose();
+                let cl = rot * o.c + tr;
+                let mut sep = box_d;
+                for k in 0..3 {
+                    let e =
+                        m[(k, 0)].abs() * o.h.x + m[(k, 1)].abs() * o.h.y + m[(k, 2)].abs() * o.h.z;
+                    sep = sep
+                        .max(cl[k] - e - local.maxs[k])
+                        .max(local.mins[k] - cl[k] - e);
+                }
+                let d = o.axes * (o.c - pc.coords);
+                for j in 0..3 {
+                    let e =
+                        m[(0, j)].abs() * ph.x + m[(1, j)].abs() * ph.y + m[(2, j)].abs() * ph.z;
+                    sep = sep.max(d[j].abs() - o.h[j] - e);
+                }
+                if let Some((u, hu)) = axis.get() {
+                    sep = sep.max(o.min_along(&u) - hu);
+                }
+                sep
+            };
+            obb.find_best(
+                start,
+                |node, best| match node.leaf() {
+                    Some(leaf) if tree.is_piece(leaf) => {
+                        let tri = tree.triangle(leaf);
+                        if tested.seen(tri) {
+                            return f64::MAX;
+                        }
+                        tri_bound(tri).max(obb_bound(&node.obb, best)) + gap_eps(best)
+                    }
+                    Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
+                    None => obb_bound(&node.obb, best) + gap_eps(best),
+                },
+                leaf_test,
+            )
+        }
+        None => tree.bvh.find_best(
+            start,
+            |node, best| match node.leaf_data() {
+                Some(leaf) if tree.is_piece(leaf) => {
+                    let tri = tree.triangle(leaf);
+                    if tested.seen(tri) {
+                        return f64::MAX;
+                    }
+                    tri_bound(tri).max(node_bound(node, best).0) + gap_eps(best)
+                }
+                Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
+                None => node_bound(node, best).0 + gap_eps(best),
+            },
+            leaf_test,
+        ),
+    };
     match best {
         Some((leaf, d)) => {
             *hint = tree.triangle(leaf);

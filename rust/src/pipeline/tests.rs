@@ -841,7 +841,7 @@ pub(super) fn part_over_face(
 /// The meshes the gap and time-of-impact walks are checked on: faces split into many coplanar
 /// triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder of
 /// full-length strips (whose walk tree is split into pieces).
-fn near_surface_objects() -> [GraspObject; 5] {
+fn near_surface_objects() -> [GraspObject; 6] {
     let (hv, ht) = crate::shapes::tool_handle(30, 15);
     let (cv, ct) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
     let strips = GraspObject::new(cv, ct).unwrap();
@@ -852,7 +852,27 @@ fn near_surface_objects() -> [GraspObject; 5] {
         GraspObject::new(hv, ht).unwrap(),
         two_cubes(),
         strips,
+        tilted_strips_and_ball(),
     ]
+}
+
+/// A cylinder of 200 mm strips tilted off the object's axes, beside a fine ball whose small
+/// triangles make the strips 13 pieces each: a mesh mostly of pieces, whose exact walks take
+/// the OBB tree (an axis-aligned box of a patch of the tilted strips is thick).
+fn tilted_strips_and_ball() -> GraspObject {
+    let (mut v, mut t) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 1);
+    let (bv, bt) = icosphere([0.16, 0.0, 0.0], 0.01, 3);
+    let off = v.len() as u32;
+    v.extend(bv);
+    t.extend(bt.into_iter().map(|f| [f[0] + off, f[1] + off, f[2] + off]));
+    let r = UnitQuaternion::from_euler_angles(0.3, 0.5, 0.7);
+    let v = v
+        .into_iter()
+        .map(|p| (r * Point3::from(p)).coords.into())
+        .collect();
+    let o = GraspObject::new(v, t).unwrap();
+    assert!(o.walk_tree().split() && o.exact_walk_tree().obb.is_some());
+    o
 }
 
 /// Every gap walk of one kind (`exact` or the cheap bound) over every Barrett part but the
