@@ -61,13 +61,17 @@ pub(crate) struct ObbTree {
     nodes: Vec<ObbNode>,
 }
 
-/// Depth bound of the traversal stack: median splits give depth <= log2(leaves) + 1.
-const MAX_DEPTH: usize = 64;
+/// Depth of the tree and bound of the traversal stack: surface-area splits down to
+/// [`SAH_DEPTH`], median splits below (depth <= log2(leaves) + 1 more, leaves < 2^31).
+const MAX_DEPTH: usize = 96;
+const SAH_DEPTH: usize = 48;
 
 impl ObbTree {
     /// Build over items: item `i` is the convex hull of `points[starts[i]..starts[i + 1]]`
-    /// (at least one point each) and stands for walk-tree leaf `i`. Median splits along the
-    /// node box's longest axis, ties by item. Deterministic. `None` for no items.
+    /// (at least one point each) and stands for walk-tree leaf `i`. Binned surface-area
+    /// splits of the items' centroids, as parry builds its BVH (median splits along the box's
+    /// longest axis opened 7-70 % more nodes on the strip mallet); the median where every
+    /// centroid falls in one bin. Deterministic. `None` for no items.
     pub fn new(starts: &[u32], points: &[Vector3<f64>]) -> Option<Self> {
         let n = starts.len().checked_sub(1)?;
         if n == 0 || n >= INTERNAL as usize {
@@ -80,6 +84,14 @@ impl ObbTree {
         let margin = 1e-12 * scale;
         let centroids: Vec<Vector3<f64>> = (0..n as u32)
             .map(|i| item(i).iter().sum::<Vector3<f64>>() / item(i).len() as f64)
+            .collect();
+        let boxes: Vec<(Vector3<f64>, Vector3<f64>)> = (0..n as u32)
+            .map(|i| {
+                item(i).iter().fold(
+                    (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN)),
+                    |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+                )
+            })
             .collect();
         let fit = |ids: &[u32]| -> Obb {
             // (a leaf: its polygon's own frame, no eigen decomposition)
@@ -117,19 +129,25 @@ impl ObbTree {
             leaf: INTERNAL,
         });
         // (node, first, end) ranges of `ids` still to split
-        let mut todo = vec![(0usize, 0usize, n)];
-        while let Some((node, first, end)) = todo.pop() {
+        let mut todo = vec![(0usize, 0usize, n, 0usize)];
+        while let Some((node, first, end, depth)) = todo.pop() {
             if end - first == 1 {
                 nodes[node].leaf = ids[first];
                 continue;
             }
-            let obb = nodes[node].obb;
-            let axis = obb.axes.row(obb.h.imax()).transpose();
-            let half = (end - first) / 2;
-            ids[first..end].select_nth_unstable_by(half, |&a, &b| {
-                axis.dot(&centroids[a as usize])
-                    .total_cmp(&axis.dot(&centroids[b as usize]))
-                    .then(a.cmp(&b))
+            let sah = (depth < SAH_DEPTH)
+                .then(|| sah_split(&mut ids[first..end], &centroids, &boxes))
+                .flatten();
+            let half = sah.unwrap_or_else(|| {
+                let obb = nodes[node].obb;
+                let axis = obb.axes.row(obb.h.imax()).transpose();
+                let half = (end - first) / 2;
+                ids[first..end].select_nth_unstable_by(half, |&a, &b| {
+                    axis.dot(&centroids[a as usize])
+                        .total_cmp(&axis.dot(&centroids[b as usize]))
+                        .then(a.cmp(&b))
+                });
+                half
             });
             let kid = nodes.len();
             nodes[node].kid = kid as u32;
@@ -140,8 +158,8 @@ impl ObbTree {
                     leaf: INTERNAL,
                 });
             }
-            todo.push((kid + 1, first + half, end));
-            todo.push((kid, first, first + half));
+            todo.push((kid + 1, first + half, end, depth + 1));
+            todo.push((kid, first, first + half, depth + 1));
         }
         Some(ObbTree { nodes })
     }
@@ -223,6 +241,71 @@ impl ObbTree {
             };
         }
     }
+}
+
+/// A binned surface-area-heuristic split of `ids` (16 bins of the centroids' longest axis):
+/// reorders `ids` and returns the size of the first part, `None` when every centroid falls
+/// in one bin.
+fn sah_split(
+    ids: &mut [u32],
+    centroids: &[Vector3<f64>],
+    boxes: &[(Vector3<f64>, Vector3<f64>)],
+) -> Option<usize> {
+    const BINS: usize = 16;
+    let (lo, hi) = ids.iter().fold(
+        (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN)),
+        |(lo, hi), &i| {
+            (
+                lo.inf(&centroids[i as usize]),
+                hi.sup(&centroids[i as usize]),
+            )
+        },
+    );
+    let a = (hi - lo).imax();
+    let span = hi[a] - lo[a];
+    if !(span > 0.0) {
+        return None;
+    }
+    let bin =
+        |i: u32| (((centroids[i as usize][a] - lo[a]) / span * BINS as f64) as usize).min(BINS - 1);
+    let empty = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN), 0usize);
+    let mut bins = [empty; BINS];
+    for &i in ids.iter() {
+        let (b, (l, h)) = (bin(i), boxes[i as usize]);
+        bins[b] = (bins[b].0.inf(&l), bins[b].1.sup(&h), bins[b].2 + 1);
+    }
+    let area = |(l, h, n): (Vector3<f64>, Vector3<f64>, usize)| {
+        if n == 0 {
+            return 0.0;
+        }
+        let e = h - l;
+        (e.x * e.y + e.y * e.z + e.z * e.x) * n as f64
+    };
+    let merge = |x: (Vector3<f64>, Vector3<f64>, usize), y: (Vector3<f64>, Vector3<f64>, usize)| {
+        (x.0.inf(&y.0), x.1.sup(&y.1), x.2 + y.2)
+    };
+    let mut right = [empty; BINS];
+    for k in (0..BINS - 1).rev() {
+        right[k] = merge(right[k + 1], bins[k + 1]);
+    }
+    let (mut left, mut best) = (empty, None::<(f64, usize)>);
+    for k in 0..BINS - 1 {
+        left = merge(left, bins[k]);
+        if left.2 == 0 || right[k].2 == 0 {
+            continue;
+        }
+        let cost = area(left) + area(right[k]);
+        if best.is_none_or(|(c, _)| cost < c) {
+            best = Some((cost, k));
+        }
+    }
+    let (_, k) = best?;
+    // (a stable partition: the same input gives the same order)
+    let (mut l, mut r): (Vec<u32>, Vec<u32>) = ids.iter().partition(|&&i| bin(i) <= k);
+    let m = l.len();
+    l.append(&mut r);
+    ids.copy_from_slice(&l);
+    Some(m)
 }
 
 /// A planar polygon's frame (rows): its longest chord from the first point, the in-plane
@@ -361,6 +444,24 @@ mod tests {
             }
         }
         assert!(thin > 100, "{thin}");
+        // The depth stays within the traversal stack on a lopsided set (points at 2^-k:
+        // a surface-area split cuts off the few largest, 100 levels for 400 points).
+        let (mut st, mut pts) = (vec![0u32], Vec::new());
+        for k in 0..400 {
+            pts.push(Vector3::new(0.5f64.powi(k), 0.0, 0.0));
+            st.push(pts.len() as u32);
+        }
+        let t = ObbTree::new(&st, &pts).unwrap();
+        fn depth(t: &[ObbNode], i: usize) -> usize {
+            match t[i].leaf() {
+                Some(_) => 1,
+                None => 1 + depth(t, t[i].kid as usize).max(depth(t, t[i].kid as usize + 1)),
+            }
+        }
+        let d = depth(t.nodes(), 0);
+        assert!(d <= MAX_DEPTH && d > SAH_DEPTH, "depth {d}");
+        let hit = t.find_best(f64::MAX, |_, _| 0.0, |l, _| Some(l as f64));
+        assert_eq!(hit, Some((0, 0.0)));
         // a point query by find_best: the nearest item centroid's box, against brute force
         let q = Vector3::new(0.41, -0.08, 0.21);
         let cost = |l: u32| {
