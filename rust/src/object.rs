@@ -664,7 +664,7 @@ impl GraspObject {
     /// among small triangles (the mug's body) they cost more than their tight boxes save
     /// (+10 % instructions per simulation), on one mostly of strips (a 37k-triangle mallet,
     /// 2.3 leaves per triangle) they save 22 %, and the oriented boxes of its curved patches
-    /// 1-19 % more (BENCHMARKS.md).
+    /// 15-25 % more (BENCHMARKS.md).
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {

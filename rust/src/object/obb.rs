@@ -100,11 +100,15 @@ impl ObbTree {
                 _ => None,
             }
             .unwrap_or_else(|| {
+                // (moments about the node's first point: an object far from the origin would
+                // lose the covariance to cancellation)
+                let o = item(ids[0])[0];
                 let (mut k, mut sum, mut sq) = (0.0, Vector3::zeros(), Matrix3::zeros());
                 for p in ids.iter().flat_map(|&i| item(i)) {
+                    let d = p - o;
                     k += 1.0;
-                    sum += p;
-                    sq += p * p.transpose();
+                    sum += d;
+                    sq += d * d.transpose();
                 }
                 let mean = sum / k;
                 principal_axes(&(sq / k - mean * mean.transpose()))
@@ -128,7 +132,7 @@ impl ObbTree {
             kid: INTERNAL,
             leaf: INTERNAL,
         });
-        // (node, first, end) ranges of `ids` still to split
+        // (node, first, end, depth): ranges of `ids` still to split
         let mut todo = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, first, end, depth)) = todo.pop() {
             if end - first == 1 {

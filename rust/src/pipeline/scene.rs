@@ -766,6 +766,20 @@ fn mesh_gap_walk(
             .then(|| tri_cost(tri, best))
             .flatten()
     };
+    // A node's rank from its box's bound (either tree's), a leaf's from its triangle's.
+    let rank = |leaf: Option<u32>, best: f64, box_bound: &dyn Fn() -> f64| -> f64 {
+        match leaf {
+            Some(leaf) if tree.is_piece(leaf) => {
+                let tri = tree.triangle(leaf);
+                if tested.seen(tri) {
+                    return f64::MAX;
+                }
+                tri_bound(tri).max(box_bound()) + gap_eps(best)
+            }
+            Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
+            None => box_bound() + gap_eps(best),
+        }
+    };
     let best = match tree.obb {
         Some(obb) => {
             // An oriented box against the part: the world boxes' distance, the separations
@@ -803,33 +817,13 @@ fn mesh_gap_walk(
             };
             obb.find_best(
                 start,
-                |node, best| match node.leaf() {
-                    Some(leaf) if tree.is_piece(leaf) => {
-                        let tri = tree.triangle(leaf);
-                        if tested.seen(tri) {
-                            return f64::MAX;
-                        }
-                        tri_bound(tri).max(obb_bound(&node.obb, best)) + gap_eps(best)
-                    }
-                    Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
-                    None => obb_bound(&node.obb, best) + gap_eps(best),
-                },
+                |node, best| rank(node.leaf(), best, &|| obb_bound(&node.obb, best)),
                 leaf_test,
             )
         }
         None => tree.bvh.find_best(
             start,
-            |node, best| match node.leaf_data() {
-                Some(leaf) if tree.is_piece(leaf) => {
-                    let tri = tree.triangle(leaf);
-                    if tested.seen(tri) {
-                        return f64::MAX;
-                    }
-                    tri_bound(tri).max(node_bound(node, best).0) + gap_eps(best)
-                }
-                Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
-                None => node_bound(node, best).0 + gap_eps(best),
-            },
+            |node, best| rank(node.leaf_data(), best, &|| node_bound(node, best).0),
             leaf_test,
         ),
     };
