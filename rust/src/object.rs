@@ -6,7 +6,9 @@
 
 use std::collections::HashMap;
 
+use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::{Point, Real};
+use parry3d_f64::partitioning::TraversalAction;
 use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 
 use crate::quality::TorqueScale;
@@ -131,7 +133,12 @@ pub struct GraspObject {
     hull: std::sync::OnceLock<Option<ConvexHull>>,
     /// Built on first use, as the hull.
     walk: std::sync::OnceLock<Option<WalkTree>>,
+    /// Built on first use, as the hull.
+    coarse: std::sync::OnceLock<Vec<Aabb>>,
 }
+
+/// Most boxes of [`GraspObject::coarse_boxes`].
+pub const COARSE_BOXES: usize = 16;
 
 /// Most pieces one triangle is split into.
 const SPLIT_MAX_PIECES: f64 = 64.0;
@@ -615,6 +622,7 @@ impl GraspObject {
             report,
             hull: std::sync::OnceLock::new(),
             walk: std::sync::OnceLock::new(),
+            coarse: std::sync::OnceLock::new(),
         })
     }
 
@@ -648,6 +656,38 @@ impl GraspObject {
                 obb: None,
             },
         }
+    }
+
+    /// A few boxes that together hold the mesh, tighter than its one box (a mallet's head and
+    /// handle apart): the boxes of the highest nodes of [`GraspObject::walk_tree`] at most
+    /// 1/k as wide as the whole (box diagonals), for the largest k that keeps them to at
+    /// most [`COARSE_BOXES`]; built on the first call.
+    pub fn coarse_boxes(&self) -> &[Aabb] {
+        self.coarse.get_or_init(|| {
+            let bvh = self.walk_tree().bvh;
+            let cut = |k: f64| {
+                let small = bvh.root_aabb().extents().norm() / k;
+                let mut boxes = Vec::new();
+                bvh.traverse(|node| {
+                    if node.is_leaf() || (node.maxs() - node.mins()).norm() <= small {
+                        boxes.push(node.aabb());
+                        TraversalAction::Prune
+                    } else {
+                        TraversalAction::Continue
+                    }
+                });
+                boxes
+            };
+            let mut best = vec![self.mesh.local_aabb()];
+            for k in 2..=64 {
+                let boxes = cut(k as f64);
+                if boxes.len() > COARSE_BOXES {
+                    break;
+                }
+                best = boxes;
+            }
+            best
+        })
     }
 
     /// Has [`GraspObject::walk_tree`] been built (tests: the walks used it)?

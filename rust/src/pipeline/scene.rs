@@ -1984,41 +1984,91 @@ fn hand_translation(
     max_m: f64,
 ) -> Result<Option<MotionHit>, CollisionError> {
     let hand = scene.hand;
-    let mut best: Option<MotionHit> = None;
+    // Every (part, obstacle) pair, the soonest predicted stop first. A cast whose limit is an
+    // earlier stop mostly runs on the hull bound, while one cast before the winner runs to its
+    // own stop: in link order, on the 19k mallet's oblique grasp, those took more than the
+    // winner itself. The prediction: the earliest slab entry of the part's box into the
+    // obstacle's coarse boxes (both within the contact threshold), a lower bound on the stop.
+    let mut order: Vec<(f64, usize, usize, usize, Isometry3<f64>, Aabb)> = Vec::new();
     for l in 0..hand.num_links() {
         let lp = state.link_pose(l);
         for (pi, part) in hand.link(l).expect("link").parts().iter().enumerate() {
             let pose = lp * part.collider_pose();
-            let shape = part.collider();
-            let far = best.map_or(max_m, |b| b.t);
-            let a0 = shape.compute_aabb(&pose);
-            let swept = a0.merged(&a0.transform_by(&Isometry3::translation(
-                dir.x * far,
-                dir.y * far,
-                dir.z * far,
-            )));
-            for (oi, obs, aabb) in scene.obstacles() {
-                if !swept.intersects(aabb) {
-                    continue;
-                }
-                let limit = best.map_or(max_m, |b| b.t);
-                let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
-                if let Some((h, t)) = cast_part(
-                    scene,
-                    obs,
-                    slot,
-                    hull_slot,
-                    shape,
-                    &pose,
-                    Motion::Translate { dir: *dir },
-                    limit,
-                )? {
-                    take_min(&mut best, h, t, l, oi);
-                }
+            let a0 = part.collider().compute_aabb(&pose);
+            let reach = a0.loosened(scene.copts.threshold_m);
+            for (oi, obs, _) in scene.obstacles() {
+                let soon = obs
+                    .coarse_boxes()
+                    .iter()
+                    .map(|b| box_translation_toi(&reach, b, dir))
+                    .fold(f64::INFINITY, f64::min);
+                order.push((soon, l, pi, oi, pose, a0));
             }
         }
     }
-    Ok(best)
+    // (equal predictions in link order)
+    order.sort_by(|a, b| {
+        a.0.total_cmp(&b.0)
+            .then((a.1, a.2, a.3).cmp(&(b.1, b.2, b.3)))
+    });
+    let mut best: Option<(MotionHit, (usize, usize, usize))> = None;
+    for &(_, l, pi, oi, pose, a0) in &order {
+        let far = best.map_or(max_m, |b| b.0.t);
+        let (_, obs, aabb) = scene.obstacles().nth(oi).expect("obstacle");
+        let shape = hand.link(l).expect("link").parts()[pi].collider();
+        let swept = a0.merged(&a0.transform_by(&Isometry3::translation(
+            dir.x * far,
+            dir.y * far,
+            dir.z * far,
+        )));
+        if !swept.intersects(aabb) {
+            continue;
+        }
+        let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
+        let motion = Motion::Translate { dir: *dir };
+        let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose, motion, far)?
+        else {
+            continue;
+        };
+        // The first stop; of equal stops the pair first in link order, as when cast in it.
+        if best.map_or(true, |(b, k)| t < b.t || (t == b.t && (l, pi, oi) < k)) {
+            let hit = MotionHit {
+                t,
+                link: l,
+                obstacle: oi,
+                converged: h.converged,
+                start: h.start,
+            };
+            best = Some((hit, (l, pi, oi)));
+        }
+    }
+    Ok(best.map(|b| b.0))
+}
+
+/// How far (metres) box `part` moves along the unit `dir` before it first meets box `obs`
+/// (slabs; 0 when they overlap, infinity when it never does).
+pub(crate) fn box_translation_toi(part: &Aabb, obs: &Aabb, dir: &Vector3<f64>) -> f64 {
+    let (mut enter, mut exit) = (0.0f64, f64::INFINITY);
+    for k in 0..3 {
+        // Along axis k the boxes overlap while part.mins + t d <= obs.maxs and
+        // part.maxs + t d >= obs.mins.
+        let (lo, hi) = (obs.mins[k] - part.maxs[k], obs.maxs[k] - part.mins[k]);
+        let d = dir[k];
+        if d == 0.0 {
+            if lo > 0.0 || hi < 0.0 {
+                return f64::INFINITY;
+            }
+            continue;
+        }
+        let (a, b) = (lo / d, hi / d);
+        enter = enter.max(a.min(b));
+        exit = exit.min(a.max(b));
+    }
+    if enter <= exit {
+        enter
+    } else {
+        f64::INFINITY
+    }
 }
 
 fn take_min(best: &mut Option<MotionHit>, h: CastHit, t: f64, link: usize, obstacle: usize) {

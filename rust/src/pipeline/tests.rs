@@ -1341,3 +1341,156 @@ fn point_queries_on_the_walk_tree_match_parry_projection() {
     }
     assert!(inside > 300, "{inside} points inside");
 }
+
+/// The slab time of two boxes is the first travel at which they overlap: they overlap there
+/// (to rounding) and not 1 um of travel before; a miss never overlaps over a long range.
+#[test]
+fn box_translation_toi_is_the_first_overlap() {
+    use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+    let mut rnd = uniform(11u64);
+    let (mut hits, mut misses) = (0, 0);
+    for _ in 0..2000 {
+        let mut pt = |s: f64| Point3::new(s * (rnd() - 0.5), s * (rnd() - 0.5), s * (rnd() - 0.5));
+        let (a, b) = (pt(0.2), pt(0.02));
+        let part = Aabb::new(a, a + (pt(0.04) - Point3::origin()).abs());
+        let c = pt(0.2);
+        let obs = Aabb::new(c, c + (pt(0.1) - Point3::origin()).abs());
+        // Half aimed near the obstacle, half anywhere; axis-aligned ones too (their zero
+        // components take the other branch).
+        let towards = obs.center() - part.center() + 5.0 * (b - Point3::origin());
+        let d = if rnd() < 0.5 {
+            towards
+        } else {
+            b - Point3::origin()
+        }
+        .normalize();
+        let dir = if rnd() < 0.15 {
+            Vector3::new(d.x.signum(), 0.0, 0.0)
+        } else {
+            d
+        };
+        let at = |t: f64| Aabb::new(part.mins + dir * t, part.maxs + dir * t);
+        let t = scene::box_translation_toi(&part, &obs, &dir);
+        if t.is_finite() {
+            hits += 1;
+            assert!(t >= 0.0);
+            assert!(at(t).loosened(1e-12).intersects(&obs), "no overlap at {t}");
+            if t > 1e-6 {
+                assert!(!at(t - 1e-6).intersects(&obs), "overlap before {t}");
+            } else {
+                assert!(part.loosened(1e-6).intersects(&obs));
+            }
+        } else {
+            misses += 1;
+            assert!((0..=1000).all(|k| !at(k as f64 * 1e-3).intersects(&obs)));
+        }
+    }
+    assert!(hits > 200 && misses > 200, "{hits} hits, {misses} misses");
+}
+
+/// The coarse boxes hold every triangle, are at most `COARSE_BOXES`, and keep two cubes
+/// 30 mm apart in separate boxes (the gap between them is in none).
+#[test]
+fn coarse_boxes_hold_the_mesh_and_keep_parts_apart() {
+    use parry3d_f64::bounding_volume::BoundingVolume;
+    for o in [
+        two_cubes(),
+        obj(icosphere([0.0; 3], 0.05, 3)),
+        obj(gridded_box([0.05, 0.03, 0.01], 8)),
+    ] {
+        let boxes = o.coarse_boxes();
+        assert!(!boxes.is_empty() && boxes.len() <= crate::object::COARSE_BOXES);
+        for i in 0..o.triangles().len() as u32 {
+            let a = o.mesh().triangle(i).local_aabb();
+            assert!(
+                boxes.iter().any(|b| b.loosened(1e-12).contains(&a)),
+                "triangle {i} is in no coarse box"
+            );
+        }
+    }
+    let o = two_cubes();
+    let gap = Point3::new(0.0, 0.0, 0.0);
+    assert!(o
+        .coarse_boxes()
+        .iter()
+        .all(|b| !b.contains_local_point(&gap)));
+}
+
+/// The whole hand's translation stops at the first stop of any of its parts, whichever part
+/// is cast first: at the stop no part is closer to the object than the target gap (parry's
+/// distance), one is within the stop window, and no part came closer on the way there.
+#[test]
+fn hand_translation_stops_at_the_first_part() {
+    use parry3d_f64::query::distance;
+    use scene::{cast_hand_translation, HandState, Scene};
+    let hand = barrett_bh8_280();
+    let copts = crate::pipeline::collision::CollisionOptions::default();
+    let mut rnd = uniform(17u64);
+    let mut stops = 0;
+    for o in [two_cubes(), obj(icosphere([0.0; 3], 0.04, 3))] {
+        let scene = Scene::new(&hand, &o, copts, None).unwrap();
+        for _ in 0..12 {
+            let tilt =
+                UnitQuaternion::from_scaled_axis(Vector3::new(rnd() - 0.5, rnd() - 0.5, 0.0) * 1.2);
+            let palm = Isometry3::from_parts(
+                Translation3::new(0.04 * (rnd() - 0.5), 0.04 * (rnd() - 0.5), 0.0),
+                tilt * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+            );
+            let a = palm.rotation * hand.approach();
+            let palm = Translation3::from(-a * 0.2) * palm;
+            let joints: Vec<f64> = vec![PI * rnd() / 2.0, 0.3 * rnd(), 0.3 * rnd(), 0.3 * rnd()];
+            let Ok(state) = hand
+                .joint_values(&joints)
+                .and_then(|j| HandState::new(&hand, palm, j))
+            else {
+                continue;
+            };
+            let gaps = |t: f64| -> Vec<f64> {
+                let mut s = HandState::new(
+                    &hand,
+                    Translation3::from(a * t) * palm,
+                    state.joints.clone(),
+                )
+                .unwrap();
+                s.refresh(&hand).unwrap();
+                (0..hand.num_links())
+                    .flat_map(|l| {
+                        let lp = s.link_pose(l);
+                        hand.link(l).unwrap().parts().iter().map(move |p| (lp, p))
+                    })
+                    .map(|(lp, p)| {
+                        let pose = lp * p.collider_pose();
+                        distance(
+                            &pose,
+                            p.collider().as_ref(),
+                            &Isometry3::identity(),
+                            o.mesh(),
+                        )
+                        .unwrap()
+                    })
+                    .collect()
+            };
+            let Some(hit) = cast_hand_translation(&scene, &state, &a, 0.4).unwrap() else {
+                continue;
+            };
+            stops += 1;
+            let slack = 1e-7;
+            let at = gaps(hit.t);
+            let least = at.iter().cloned().fold(f64::INFINITY, f64::min);
+            assert!(
+                least >= copts.target_gap_m - slack,
+                "a part is {least} m away at the stop"
+            );
+            assert!(
+                least <= copts.target_gap_m + copts.gap_tolerance_m + slack,
+                "no part in the stop window at the stop: {least} m"
+            );
+            for k in 0..50 {
+                let t = hit.t * k as f64 / 50.0;
+                let g = gaps(t).into_iter().fold(f64::INFINITY, f64::min);
+                assert!(g >= copts.target_gap_m - slack, "{g} m at {t} of {}", hit.t);
+            }
+        }
+    }
+    assert!(stops >= 10, "{stops} stops");
+}
