@@ -665,26 +665,31 @@ impl GraspObject {
     pub fn coarse_boxes(&self) -> &[Aabb] {
         self.coarse.get_or_init(|| {
             let bvh = self.walk_tree().bvh;
+            // (the boxes, and whether they are all leaves: then no larger k changes them)
             let cut = |k: f64| {
                 let small = bvh.root_aabb().extents().norm() / k;
-                let mut boxes = Vec::new();
+                let (mut boxes, mut leaves) = (Vec::new(), true);
                 bvh.traverse(|node| {
                     if node.is_leaf() || (node.maxs() - node.mins()).norm() <= small {
                         boxes.push(node.aabb());
+                        leaves &= node.is_leaf();
                         TraversalAction::Prune
                     } else {
                         TraversalAction::Continue
                     }
                 });
-                boxes
+                (boxes, leaves)
             };
             let mut best = vec![self.mesh.local_aabb()];
             for k in 2..=64 {
-                let boxes = cut(k as f64);
+                let (boxes, leaves) = cut(k as f64);
                 if boxes.len() > COARSE_BOXES {
                     break;
                 }
                 best = boxes;
+                if leaves {
+                    break;
+                }
             }
             best
         })

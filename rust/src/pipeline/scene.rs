@@ -2006,11 +2006,8 @@ fn hand_translation(
             }
         }
     }
-    // (equal predictions in link order)
-    order.sort_by(|a, b| {
-        a.0.total_cmp(&b.0)
-            .then((a.1, a.2, a.3).cmp(&(b.1, b.2, b.3)))
-    });
+    // (a stable sort: equal predictions stay in link order)
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut best: Option<(MotionHit, (usize, usize, usize))> = None;
     for &(_, l, pi, oi, pose, a0) in &order {
         let far = best.map_or(max_m, |b| b.0.t);
@@ -2032,14 +2029,7 @@ fn hand_translation(
         };
         // The first stop; of equal stops the pair first in link order, as when cast in it.
         if best.map_or(true, |(b, k)| t < b.t || (t == b.t && (l, pi, oi) < k)) {
-            let hit = MotionHit {
-                t,
-                link: l,
-                obstacle: oi,
-                converged: h.converged,
-                start: h.start,
-            };
-            best = Some((hit, (l, pi, oi)));
+            best = Some((motion_hit(h, t, l, oi), (l, pi, oi)));
         }
     }
     Ok(best.map(|b| b.0))
@@ -2050,19 +2040,11 @@ fn hand_translation(
 pub(crate) fn box_translation_toi(part: &Aabb, obs: &Aabb, dir: &Vector3<f64>) -> f64 {
     let (mut enter, mut exit) = (0.0f64, f64::INFINITY);
     for k in 0..3 {
-        // Along axis k the boxes overlap while part.mins + t d <= obs.maxs and
-        // part.maxs + t d >= obs.mins.
-        let (lo, hi) = (obs.mins[k] - part.maxs[k], obs.maxs[k] - part.mins[k]);
-        let d = dir[k];
-        if d == 0.0 {
-            if lo > 0.0 || hi < 0.0 {
-                return f64::INFINITY;
-            }
-            continue;
-        }
-        let (a, b) = (lo / d, hi / d);
-        enter = enter.max(a.min(b));
-        exit = exit.min(a.max(b));
+        let lo_hi = (obs.mins[k] - part.maxs[k], obs.maxs[k] - part.mins[k]);
+        let Some((i, o)) = slab(lo_hi.0, lo_hi.1, dir[k], exit) else {
+            return f64::INFINITY;
+        };
+        (enter, exit) = (enter.max(i), exit.min(o));
     }
     if enter <= exit {
         enter
@@ -2073,13 +2055,17 @@ pub(crate) fn box_translation_toi(part: &Aabb, obs: &Aabb, dir: &Vector3<f64>) -
 
 fn take_min(best: &mut Option<MotionHit>, h: CastHit, t: f64, link: usize, obstacle: usize) {
     if best.map_or(true, |b| t < b.t) {
-        *best = Some(MotionHit {
-            t,
-            link,
-            obstacle,
-            converged: h.converged,
-            start: h.start,
-        });
+        *best = Some(motion_hit(h, t, link, obstacle));
+    }
+}
+
+fn motion_hit(h: CastHit, t: f64, link: usize, obstacle: usize) -> MotionHit {
+    MotionHit {
+        t,
+        link,
+        obstacle,
+        converged: h.converged,
+        start: h.start,
     }
 }
 
