@@ -468,7 +468,14 @@ fn contacts_impl(
         // cannot give a candidate, so its projection / contact query is skipped.
         let local = shape.compute_local_aabb().loosened(threshold_m);
         let inv = pose.inverse();
-        let mut seen_vertex = std::collections::HashSet::new();
+        let (rot_inv, tr_inv) = (
+            inv.rotation.to_rotation_matrix().into_inner(),
+            inv.translation.vector,
+        );
+        // Each mesh vertex projected once; for a separated one within the threshold (a class-1
+        // candidate), the unit direction from its link point to it.
+        let mut seen_vertex: std::collections::HashMap<u32, Option<Vector<Real>>> =
+            std::collections::HashMap::new();
         // (balls take parry's dedicated contact query, not the GJK below)
         let support = shape
             .as_ball()
@@ -478,16 +485,24 @@ fn contacts_impl(
         let mut beyond = SeparatingAxes::default();
         for &ti in &tris {
             let idx = mesh.indices()[ti as usize];
-            let vl = idx.map(|vi| inv * mesh.vertices()[vi as usize]);
+            // (a rotation matrix: a quaternion turn of each vertex cost 4x the instructions)
+            let to_local =
+                |vi: u32| Point::from(rot_inv * mesh.vertices()[vi as usize].coords + tr_inv);
+            let vl = [to_local(idx[0]), to_local(idx[1]), to_local(idx[2])];
             for (k, &vi) in idx.iter().enumerate() {
-                if !local.contains_local_point(&vl[k]) || !seen_vertex.insert(vi) {
+                if !local.contains_local_point(&vl[k]) || seen_vertex.contains_key(&vi) {
                     continue;
                 }
                 let q = mesh.vertices()[vi as usize];
                 let proj = shape.project_point(&pose, &q, false);
                 let dist = (proj.point - q).norm();
                 let g = if proj.is_inside { -dist } else { dist };
-                if g <= threshold_m {
+                let within = g <= threshold_m;
+                seen_vertex.insert(
+                    vi,
+                    (within && g > SEPARATED_GAP_M).then(|| (q - proj.point) / dist),
+                );
+                if within {
                     let loc = TrianglePointLocation::OnVertex(k as u32);
                     cands.push(Candidate {
                         obj_pt: q,
@@ -514,6 +529,9 @@ fn contacts_impl(
             let mut pair = None;
             if let Some(sm) = support {
                 if beyond.separates(&tri, threshold_m) {
+                    continue;
+                }
+                if closest_at_vertex(&tri, &idx, &seen_vertex) {
                     continue;
                 }
                 // What `query::contact` computes for this pair, step for step (the same GJK
@@ -577,6 +595,35 @@ fn contacts_impl(
             });
         }
         Ok(out)
+    })
+}
+
+/// Least slope (metres of gap per metre along an edge) that makes a triangle vertex its unique
+/// closest point to the link in [`closest_at_vertex`]: far above GJK's tolerance, so the GJK
+/// pair of the triangle is that vertex's own to rounding.
+const VERTEX_MIN_SLOPE: f64 = 1e-3;
+
+/// Is the triangle's closest point to the (convex) link one of its vertices, already a class-1
+/// candidate? The gap to a convex set is convex, with gradient `n` (the unit direction from
+/// the vertex's link point to it) outside the set: a vertex whose gap rises along both edges
+/// (`n . (w - v) > 0`) is the triangle's unique closest point. The triangle's own candidate
+/// would then be that vertex's pair again, at the same gap, and sort after it (class 1 before
+/// 2), so it is never kept: its search (a GJK run) is skipped. On a finely meshed curved
+/// surface under a link this is a third to a half of the triangles within the threshold.
+fn closest_at_vertex(
+    tri: &parry3d_f64::shape::Triangle,
+    idx: &[u32; 3],
+    seen: &std::collections::HashMap<u32, Option<Vector<Real>>>,
+) -> bool {
+    let v = [tri.a, tri.b, tri.c];
+    (0..3).any(|k| {
+        let Some(Some(n)) = seen.get(&idx[k]) else {
+            return false;
+        };
+        [(k + 1) % 3, (k + 2) % 3].iter().all(|&j| {
+            let e = v[j] - v[k];
+            n.dot(&e) > VERTEX_MIN_SLOPE * e.norm()
+        })
     })
 }
 
@@ -1114,6 +1161,64 @@ mod tests {
             }
         }
         assert!(skipped > 100 && near > 20, "skipped {skipped}, near {near}");
+    }
+
+    #[test]
+    fn a_triangle_skipped_for_its_vertex_has_its_closest_point_there() {
+        // Finely meshed convex and concave objects, a prism and a box just off them: where
+        // `closest_at_vertex` skips a triangle, parry's closest pair of that triangle and the
+        // link is at the vertex, at the vertex's own gap.
+        let objects = [torus(0.05, 0.02, 96, 48), {
+            let (v, t) = icosphere([0.0; 3], 0.04, 4);
+            GraspObject::new(v, t).unwrap()
+        }];
+        let shapes = [finger_prism(), SharedShape::cuboid(0.03, 0.01, 0.012)];
+        let id = Isometry::identity();
+        let (mut skipped, mut kept) = (0, 0);
+        for (oi, obj) in objects.iter().enumerate() {
+            for (si, shape) in shapes.iter().enumerate() {
+                for pose in near_poses(obj, shape, 6, (oi * 5 + si + 40) as u64) {
+                    let mut seen = std::collections::HashMap::new();
+                    for (vi, q) in obj.vertices().iter().enumerate() {
+                        let proj = shape.project_point(&pose, q, false);
+                        let dist = (proj.point - q).norm();
+                        if !proj.is_inside && dist > SEPARATED_GAP_M && dist < 3e-3 {
+                            seen.insert(vi as u32, Some((q - proj.point) / dist));
+                        }
+                    }
+                    for (ti, idx) in obj.triangles().iter().enumerate() {
+                        let tri = obj.mesh().triangle(ti as u32);
+                        if !closest_at_vertex(&tri, idx, &seen) {
+                            kept += 1;
+                            continue;
+                        }
+                        skipped += 1;
+                        let Ok(query::ClosestPoints::WithinMargin(p1, p2)) =
+                            query::closest_points(&id, &tri, &pose, shape.as_ref(), 1.0)
+                        else {
+                            panic!("triangle {ti}: no closest pair");
+                        };
+                        let (k, v) = idx
+                            .iter()
+                            .map(|&vi| obj.vertices()[vi as usize])
+                            .enumerate()
+                            .min_by(|a, b| (a.1 - p1).norm().total_cmp(&(b.1 - p1).norm()))
+                            .unwrap();
+                        let gap_v = (shape.project_point(&pose, &v, false).point - v).norm();
+                        assert!(
+                            (v - p1).norm() < 1e-7 && ((p2 - p1).norm() - gap_v).abs() < 1e-10,
+                            "triangle {ti}: closest point {:?} is {} m from vertex {k}",
+                            p1,
+                            (v - p1).norm()
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            skipped > 200 && kept > skipped,
+            "skipped {skipped}, kept {kept}"
+        );
     }
 
     #[test]

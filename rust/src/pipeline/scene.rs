@@ -1384,8 +1384,9 @@ pub(crate) fn triangles_near(
     let inv = pose.inverse();
     let rot = inv.rotation.to_rotation_matrix().into_inner();
     let local = shape.compute_local_aabb().loosened(dist_m);
+    let tr = inv.translation.vector;
     let sep_ok = |c: Point3<f64>, h: Vector3<f64>| {
-        let cl = inv.transform_point(&c);
+        let cl = rot * c.coords + tr;
         (0..3).all(|a| {
             let e = rot[(a, 0)].abs() * h.x + rot[(a, 1)].abs() * h.y + rot[(a, 2)].abs() * h.z;
             cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
