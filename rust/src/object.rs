@@ -135,7 +135,15 @@ pub struct GraspObject {
     walk: std::sync::OnceLock<Option<WalkTree>>,
     /// Built on first use, as the hull.
     coarse: std::sync::OnceLock<Vec<Aabb>>,
+    /// Built on first use, as the hull: an OBB tree over the triangles of a large mesh that
+    /// has no split tree (see [`GraspObject::exact_walk_tree`]).
+    plain_obb: std::sync::OnceLock<Option<ObbTree>>,
 }
+
+/// Triangles from which a mesh without long strips gets an OBB tree for its exact walks
+/// (BENCHMARKS.md: -19 to -23 % instructions per simulation on an 82k-triangle bumpy ball,
+/// -3 % on a 37k torus, +1.5 to +3 % on a 17k torus knot, whose triangles are larger).
+pub const PLAIN_OBB_MIN_TRIANGLES: usize = 10_000;
 
 /// Most boxes of [`GraspObject::coarse_boxes`].
 pub const COARSE_BOXES: usize = 16;
@@ -623,6 +631,7 @@ impl GraspObject {
             hull: std::sync::OnceLock::new(),
             walk: std::sync::OnceLock::new(),
             coarse: std::sync::OnceLock::new(),
+            plain_obb: std::sync::OnceLock::new(),
         })
     }
 
@@ -709,13 +718,32 @@ impl GraspObject {
     /// among small triangles (the mug's body) they cost more than their tight boxes save
     /// (+10 % instructions per simulation), on one mostly of strips (a 37k-triangle mallet,
     /// 2.3 leaves per triangle) they save 22 %, and the oriented boxes of its curved patches
-    /// 15-25 % more (BENCHMARKS.md).
+    /// 15-25 % more (BENCHMARKS.md). A mesh of at least [`PLAIN_OBB_MIN_TRIANGLES`] without a
+    /// split tree gets an OBB tree over its own triangles (built on the first call): a finger
+    /// over an 82k-triangle bumpy ball opens hundreds of axis-aligned boxes per walk, as thick
+    /// as they are wide where the surface is off the axes.
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {
             Some(Some(w)) if w.exact.is_some() => WalkTreeRef {
                 obb: w.exact.as_ref(),
                 ..t
+            },
+            Some(None) if self.mesh.indices().len() >= PLAIN_OBB_MIN_TRIANGLES => WalkTreeRef {
+                bvh: self.mesh.bvh(),
+                piece_tri: None,
+                obb: self
+                    .plain_obb
+                    .get_or_init(|| {
+                        let (v, idx) = (self.mesh.vertices(), self.mesh.indices());
+                        let starts: Vec<u32> = (0..=idx.len() as u32).map(|i| 3 * i).collect();
+                        let points: Vec<_> = idx
+                            .iter()
+                            .flat_map(|t| t.map(|i| v[i as usize].coords))
+                            .collect();
+                        ObbTree::new(&starts, &points)
+                    })
+                    .as_ref(),
             },
             _ => WalkTreeRef {
                 bvh: self.mesh.bvh(),

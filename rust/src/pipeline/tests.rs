@@ -838,10 +838,26 @@ pub(super) fn part_over_face(
     )
 }
 
+/// A bumpy ball of 20k small triangles (no long strips): its exact walks take the OBB tree
+/// over its own triangles.
+fn bumpy_ball() -> GraspObject {
+    let (v, t) = icosphere([0.0; 3], 1.0, 5);
+    let v = v
+        .into_iter()
+        .map(|p| {
+            let r = 0.04 * (1.0 + 0.1 * (5.0 * p[2].acos()).sin() * (4.0 * p[1].atan2(p[0])).sin());
+            [p[0] * r, p[1] * r, p[2] * r]
+        })
+        .collect();
+    let o = GraspObject::new(v, t).unwrap();
+    assert!(!o.walk_tree().split() && o.exact_walk_tree().obb.is_some());
+    o
+}
+
 /// The meshes the gap and time-of-impact walks are checked on: faces split into many coplanar
-/// triangles, a fine sphere, a tool handle, a non-convex pair of cubes and a cylinder of
-/// full-length strips (whose walk tree is split into pieces).
-fn near_surface_objects() -> [GraspObject; 6] {
+/// triangles, a fine sphere, a tool handle, a non-convex pair of cubes, a cylinder of
+/// full-length strips (whose walk tree is split into pieces) and a fine bumpy ball.
+fn near_surface_objects() -> [GraspObject; 7] {
     let (hv, ht) = crate::shapes::tool_handle(30, 15);
     let (cv, ct) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
     let strips = GraspObject::new(cv, ct).unwrap();
@@ -853,6 +869,7 @@ fn near_surface_objects() -> [GraspObject; 6] {
         two_cubes(),
         strips,
         tilted_strips_and_ball(),
+        bumpy_ball(),
     ]
 }
 
