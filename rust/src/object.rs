@@ -135,14 +135,15 @@ pub struct GraspObject {
     walk: std::sync::OnceLock<Option<WalkTree>>,
     /// Built on first use, as the hull.
     coarse: std::sync::OnceLock<Vec<Aabb>>,
-    /// Built on first use, as the hull: an OBB tree over the triangles of a large mesh that
-    /// has no split tree (see [`GraspObject::exact_walk_tree`]).
+    /// Built on first use, as the hull: an OBB tree over the triangles of a large mesh whose
+    /// split tree has none (see [`GraspObject::exact_walk_tree`]).
     plain_obb: std::sync::OnceLock<Option<ObbTree>>,
 }
 
-/// Triangles from which a mesh without long strips gets an OBB tree for its exact walks
-/// (BENCHMARKS.md: -19 to -23 % instructions per simulation on an 82k-triangle bumpy ball,
-/// -3 % on a 37k torus, +1.5 to +3 % on a 17k torus knot, whose triangles are larger).
+/// Triangles from which a mesh not mostly of strips gets an OBB tree for its exact walks
+/// (BENCHMARKS.md, instructions per simulation: -13 to -23 % on the 19k and 78k mallets and
+/// an 82k bumpy ball, -3 % on a 37k torus, +1.5 to +3 % on a 17k torus knot; from 1k, +1 to
+/// +5 % on the suite's 2k-9k meshes).
 pub const PLAIN_OBB_MIN_TRIANGLES: usize = 10_000;
 
 /// Most boxes of [`GraspObject::coarse_boxes`].
@@ -718,10 +719,10 @@ impl GraspObject {
     /// among small triangles (the mug's body) they cost more than their tight boxes save
     /// (+10 % instructions per simulation), on one mostly of strips (a 37k-triangle mallet,
     /// 2.3 leaves per triangle) they save 22 %, and the oriented boxes of its curved patches
-    /// 15-25 % more (BENCHMARKS.md). A mesh of at least [`PLAIN_OBB_MIN_TRIANGLES`] without a
-    /// split tree gets an OBB tree over its own triangles (built on the first call): a finger
-    /// over an 82k-triangle bumpy ball opens hundreds of axis-aligned boxes per walk, as thick
-    /// as they are wide where the surface is off the axes.
+    /// 15-25 % more (BENCHMARKS.md). Any other mesh of at least [`PLAIN_OBB_MIN_TRIANGLES`]
+    /// gets an OBB tree over its own triangles (built on the first call): a finger over an
+    /// 82k-triangle bumpy ball opened hundreds of axis-aligned boxes per walk, as thick as they
+    /// are wide where the surface is off the axes.
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {
@@ -729,7 +730,7 @@ impl GraspObject {
                 obb: w.exact.as_ref(),
                 ..t
             },
-            Some(None) if self.mesh.indices().len() >= PLAIN_OBB_MIN_TRIANGLES => WalkTreeRef {
+            _ if self.mesh.indices().len() >= PLAIN_OBB_MIN_TRIANGLES => WalkTreeRef {
                 bvh: self.mesh.bvh(),
                 piece_tri: None,
                 obb: self
