@@ -5,8 +5,9 @@ on every built-in object kind plus generated hard cases, for several grasp types
         [--grasps grasps.json]
 
 Objects: every kind of ``pfc_rs.datasets`` (21) plus a torus (9.2k triangles), the built-in
-mallet subdivided twice (19k triangles), a thin plate and the mallet meshed as long strips
-(37k triangles, the mallet's grasps). Grasp types per object: the
+mallet subdivided twice (19k triangles), a thin plate, the mallet meshed as long strips
+(37k triangles, the mallet's grasps), a torus knot (17k), a bumpy ball (82k small triangles)
+and an ellipsoid of long tilted bands (34k). Grasp types per object: the
 Eigengrasp planner's best (usually fingertip), the sampling planner's best (power grasp),
 and an oblique grasp (the sampling planner's best turned 35 deg about the palm's x axis and
 re-aimed at the object centre). For each grasp: ``--poses`` simulations at poses drawn from
@@ -35,6 +36,44 @@ from pfc_rs.pipeline import GraspObject, Hand
 from pfc_rs.planner import EigengraspOptions, PlannerOptions, plan
 
 
+def torus_knot(p: int = 2, q: int = 3, n: int = 360, m: int = 24) -> trimesh.Trimesh:
+    """A (p, q) torus knot (ring 50 mm, swing 20 mm) as a tube of radius 9 mm: curved, closed,
+    passing near itself."""
+    big, small, tube = 0.05, 0.02, 0.009
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+
+    def curve(t):
+        r = big + small * np.cos(q * t)
+        return np.stack([r * np.cos(p * t), r * np.sin(p * t), small * np.sin(q * t)], -1)
+
+    c = curve(t)
+    tangent = curve(t + 1e-4) - curve(t - 1e-4)
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    normal = np.cross(tangent, [0.0, 0.0, 1.0])
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    binormal = np.cross(tangent, normal)
+    a = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    ring = np.cos(a)[None, :, None] * normal[:, None, :] + np.sin(a)[None, :, None] * binormal[:, None, :]
+    v = (c[:, None, :] + tube * ring).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a0, a1 = i * m + j, i * m + (j + 1) % m
+    b0, b1 = ((i + 1) % n) * m + j, ((i + 1) % n) * m + (j + 1) % m
+    f = np.concatenate([np.stack([a0, b0, a1], -1).reshape(-1, 3), np.stack([a1, b0, b1], -1).reshape(-1, 3)])
+    mesh = trimesh.Trimesh(v, f, process=True)
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def bumpy_ball(subdivisions: int = 6) -> trimesh.Trimesh:
+    """A 45 mm ball with +-10 % bumps, finely meshed (82k triangles of ~1 mm at 6 subdivisions)."""
+    s = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+    v = s.vertices
+    theta, phi = np.arccos(np.clip(v[:, 2], -1, 1)), np.arctan2(v[:, 1], v[:, 0])
+    r = 0.045 * (1 + 0.10 * np.sin(5 * theta) * np.sin(4 * phi))
+    return trimesh.Trimesh(v * r[:, None], s.faces)
+
+
 def hard_cases() -> dict[str, trimesh.Trimesh]:
     torus = trimesh.creation.torus(major_radius=0.06, minor_radius=0.018, major_sections=96, minor_sections=48)
     mallet = datasets.get("mallet").mesh.subdivide().subdivide()
@@ -42,11 +81,19 @@ def hard_cases() -> dict[str, trimesh.Trimesh]:
     # The mallet meshed as CAD exports mesh round parts: 12.5x the segments around, so its
     # handle and head are 400 strips as long as they are (222 mm by 0.24 mm).
     strips = datasets.make("mallet", resolution=12.5).mesh
+    # An ellipsoid (30 x 50 x 80 mm) of 16 bands by 600 sectors: long thin triangles that no
+    # triangle is much longer than (so none is split), tilted off the axes all around.
+    band = trimesh.creation.uv_sphere(radius=1.0, count=[16, 600])
+    ellipsoid = trimesh.Trimesh(band.vertices * [0.03, 0.05, 0.08], band.faces)
+    knot, bumpy = torus_knot(), bumpy_ball()
     return {
         "torus_9k": torus,
         f"mallet_{len(mallet.faces) // 1000}k": mallet,
         "thin_plate": plate,
         f"mallet_strips_{len(strips.faces) // 1000}k": strips,
+        f"knot_{len(knot.faces) // 1000}k": knot,
+        f"bumpy_{len(bumpy.faces) // 1000}k": bumpy,
+        f"ellipsoid_strips_{len(ellipsoid.faces) // 1000}k": ellipsoid,
     }
 
 
