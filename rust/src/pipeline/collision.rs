@@ -1112,17 +1112,26 @@ mod tests {
         out
     }
 
+    /// A concave and a finely meshed convex object (torus, sphere), and two links (a finger
+    /// prism, a box): the contact search's test cases.
+    fn fine_objects_and_links() -> ([GraspObject; 2], [SharedShape; 2]) {
+        let sphere = icosphere([0.0; 3], 0.04, 4);
+        (
+            [
+                torus(0.05, 0.02, 96, 48),
+                GraspObject::new(sphere.0, sphere.1).unwrap(),
+            ],
+            [finger_prism(), SharedShape::cuboid(0.03, 0.01, 0.012)],
+        )
+    }
+
     #[test]
     fn contact_search_skips_only_triangles_beyond_the_threshold() {
         // Concave and finely meshed objects; the cached separating axes may skip a triangle
         // only when parry's exact distance to it exceeds the threshold, and every triangle
         // within the threshold still yields a contact near its closest point.
         let th = 2e-4;
-        let objects = [torus(0.05, 0.02, 96, 48), {
-            let (v, t) = icosphere([0.0; 3], 0.04, 4);
-            GraspObject::new(v, t).unwrap()
-        }];
-        let shapes = [finger_prism(), SharedShape::cuboid(0.03, 0.01, 0.012)];
+        let (objects, shapes) = fine_objects_and_links();
         let id = Isometry::identity();
         let (mut skipped, mut near) = (0, 0);
         for (oi, obj) in objects.iter().enumerate() {
@@ -1168,11 +1177,7 @@ mod tests {
         // Finely meshed convex and concave objects, a prism and a box just off them: where
         // `closest_at_vertex` skips a triangle, parry's closest pair of that triangle and the
         // link is at the vertex, at the vertex's own gap.
-        let objects = [torus(0.05, 0.02, 96, 48), {
-            let (v, t) = icosphere([0.0; 3], 0.04, 4);
-            GraspObject::new(v, t).unwrap()
-        }];
-        let shapes = [finger_prism(), SharedShape::cuboid(0.03, 0.01, 0.012)];
+        let (objects, shapes) = fine_objects_and_links();
         let id = Isometry::identity();
         let (mut skipped, mut kept) = (0, 0);
         for (oi, obj) in objects.iter().enumerate() {
