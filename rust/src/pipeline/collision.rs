@@ -485,7 +485,8 @@ fn contacts_impl(
         let mut beyond = SeparatingAxes::default();
         for &ti in &tris {
             let idx = mesh.indices()[ti as usize];
-            // (a rotation matrix: a quaternion turn of each vertex cost 4x the instructions)
+            // (a rotation matrix, not a quaternion turn per vertex: on a mesh of long bands the
+            // turns of the ~600 candidate triangles per link were a quarter of the search)
             let to_local =
                 |vi: u32| Point::from(rot_inv * mesh.vertices()[vi as usize].coords + tr_inv);
             let vl = [to_local(idx[0]), to_local(idx[1]), to_local(idx[2])];
