@@ -1,13 +1,14 @@
 //! Replays the cases of `benches/bench_suite.py` (exported by `benches/export_suite.py`) in
 //! Rust, for per-phase timing and for instruction counts under callgrind:
 //! `cargo run --release -p pfc_rs --example profile_suite -- FILE [poses=N] [only=SUBSTR]
-//! [eps] [detail] [reps=R]`.
+//! [eps] [detail] [reps=R] [slow=US]`.
 //!
 //! Default: fc mode as the grid runs it (simulation without epsilon, then the certified fc
 //! test); `eps`: the exact epsilon instead. Prints per case the median and worst per phase
 //! (closing = phases 1a-3, contacts, quality) in us, the fc count, the contact count and a
 //! checksum of the contact points (compare outcomes between builds); `detail`: one line per
-//! pose. Instruction counts per simulation: (count at reps=3 - at reps=1) / (2 * poses * cases).
+//! pose; `slow`: the phases of every pose slower than US microseconds. Instruction counts per
+//! simulation: (count at reps=3 - at reps=1) / (2 * poses * cases).
 
 use nalgebra::{Point3, Vector3};
 use pfc_rs::hand::barrett_bh8_280;
@@ -27,9 +28,9 @@ struct Case {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let file = args
-        .first()
-        .expect("usage: profile_suite FILE [poses=N] [only=SUBSTR] [eps] [detail] [reps=R]");
+    let file = args.first().expect(
+        "usage: profile_suite FILE [poses=N] [only=SUBSTR] [eps] [detail] [reps=R] [slow=US]",
+    );
     let kv = |k: &str| {
         args.iter()
             .find_map(|a| a.strip_prefix(&format!("{k}=")).map(str::to_string))
@@ -38,6 +39,7 @@ fn main() {
     let detail = args.iter().any(|a| a == "detail");
     let reps: usize = kv("reps").and_then(|s| s.parse().ok()).unwrap_or(1);
     let only = kv("only");
+    let slow_us: Option<f64> = kv("slow").and_then(|s| s.parse().ok());
     let text = std::fs::read_to_string(file).expect("read the case file");
     let mut lines = text.lines();
     let nums = |l: &str| -> Vec<f64> {
@@ -157,6 +159,7 @@ fn main() {
             &link_mu,
             eps_mode,
             detail,
+            slow_us,
             &label,
         );
         let meds: Vec<f64> = (0..4).map(|k| med(&mut t[k])).collect();
@@ -209,6 +212,7 @@ fn run_case(
     link_mu: &[f64],
     eps_mode: bool,
     detail: bool,
+    slow_us: Option<f64>,
     label: &str,
 ) -> ([Vec<f64>; 4], usize, usize, f64) {
     let frame = ErrorFrame::for_grasp(grasp, up, obj.center_of_gravity()).expect("frame");
@@ -254,6 +258,13 @@ fn run_case(
             ];
             for k in 0..4 {
                 t[k].push(row[k]);
+            }
+            if slow_us.is_some_and(|s| row[3] > s) {
+                println!(
+                    "{label} slow {:?} closing {:.0} contacts {:.0} us (1a {:.0} 1b {:.0} 2a {:.0} 2b {:.0} 3 {:.0})",
+                    p, row[0], row[1], ts.phase1a_ns as f64 / 1e3, ts.phase1b_ns as f64 / 1e3,
+                    ts.phase2a_ns as f64 / 1e3, ts.phase2b_ns as f64 / 1e3, ts.phase3_ns as f64 / 1e3
+                );
             }
             if detail {
                 println!(

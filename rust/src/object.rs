@@ -138,6 +138,8 @@ pub struct GraspObject {
     /// Built on first use, as the hull: an OBB tree over the triangles of a large mesh whose
     /// split tree has none (see [`GraspObject::exact_walk_tree`]).
     plain_obb: std::sync::OnceLock<Option<ObbTree>>,
+    /// Decided on first use: is the mesh one of long triangles ([`GraspObject::near_obb`])?
+    long_triangles: std::sync::OnceLock<bool>,
 }
 
 /// Triangles from which a mesh not mostly of strips gets an OBB tree for its exact walks
@@ -211,25 +213,36 @@ impl WalkTreeRef<'_> {
     }
 }
 
+/// A triangle's longest box axis, its extent there (metres) and its box.
+fn long_axis(mesh: &TriMesh, tri: u32) -> (usize, f64, Aabb) {
+    let b = mesh.triangle(tri).local_aabb();
+    let e = b.extents();
+    let a = e.imax();
+    (a, e[a], b)
+}
+
+/// Every triangle's longest box extent, partly reordered, and their median (metres).
+fn longest_extents(mesh: &TriMesh) -> (Vec<f64>, f64) {
+    let n = mesh.indices().len() as u32;
+    let mut ext: Vec<f64> = (0..n).map(|t| long_axis(mesh, t).1).collect();
+    let mid = ext.len() / 2;
+    let median = match ext.is_empty() {
+        true => 0.0,
+        false => *ext.select_nth_unstable_by(mid, f64::total_cmp).1,
+    };
+    (ext, median)
+}
+
 impl WalkTree {
     /// `None`: no triangle needs splitting (the mesh's own BVH serves).
     fn new(mesh: &TriMesh) -> Option<Self> {
-        use parry3d_f64::bounding_volume::Aabb;
         let n = mesh.indices().len();
         if n >= PIECE_BIT as usize {
             return None;
         }
-        let long_axis = |tri: u32| {
-            let b = mesh.triangle(tri).local_aabb();
-            let e = b.extents();
-            let a = e.imax();
-            (a, e[a], b)
-        };
-        let mut ext: Vec<f64> = (0..n as u32).map(|t| long_axis(t).1).collect();
-        let mid = n / 2;
-        ext.select_nth_unstable_by(mid, f64::total_cmp);
+        let (ext, median) = longest_extents(mesh);
         let diag = mesh.local_aabb().extents().norm();
-        let mut len = (SPLIT_OVER_MEDIAN * ext[mid]).max(SPLIT_OVER_DIAGONAL * diag);
+        let mut len = (SPLIT_OVER_MEDIAN * median).max(SPLIT_OVER_DIAGONAL * diag);
         if !(len > 0.0 && len.is_finite()) {
             return None;
         }
@@ -246,7 +259,7 @@ impl WalkTree {
         let mut piece_tri: Vec<u32> = Vec::with_capacity(n);
         let mut any = false;
         for tri in 0..n as u32 {
-            let (a, e, b) = long_axis(tri);
+            let (a, e, b) = long_axis(mesh, tri);
             let k = pieces(len, e);
             if !(k > 1.0) {
                 let t = mesh.triangle(tri);
@@ -633,6 +646,7 @@ impl GraspObject {
             walk: std::sync::OnceLock::new(),
             coarse: std::sync::OnceLock::new(),
             plain_obb: std::sync::OnceLock::new(),
+            long_triangles: std::sync::OnceLock::new(),
         })
     }
 
@@ -752,6 +766,29 @@ impl GraspObject {
                 obb: None,
             },
         }
+    }
+
+    /// The tree the final contacts' triangle search descends, when it is not the BVH: the OBB
+    /// tree of [`GraspObject::exact_walk_tree`] for a mesh of at least
+    /// [`PLAIN_OBB_MIN_TRIANGLES`] whose triangles are long, the median one longer than
+    /// [`SPLIT_OVER_DIAGONAL`] of the object's box diagonal, and none split (they are all
+    /// about as long). A box around such a triangle tilted off the axes is as thick as the
+    /// triangle is long, and so is every BVH node above a patch of them: on an ellipsoid of
+    /// 16 bands by 600 sectors the search opened 955 nodes per part for 90 within the part's
+    /// box, the OBB tree 244. Over the small triangles of a fine mesh (a 78k mallet, an 82k
+    /// bumpy ball) the OBB tree opened about as many nodes as the BVH at twice the cost each.
+    pub(crate) fn near_obb(&self) -> Option<&ObbTree> {
+        let long = *self.long_triangles.get_or_init(|| {
+            let n = self.mesh.indices().len();
+            n >= PLAIN_OBB_MIN_TRIANGLES && !self.walk_tree().split() && {
+                let diag = self.mesh.local_aabb().extents().norm();
+                longest_extents(&self.mesh).1 > SPLIT_OVER_DIAGONAL * diag
+            }
+        });
+        if !long {
+            return None;
+        }
+        self.exact_walk_tree().obb
     }
 
     /// Repaired vertices (object frame, metres).

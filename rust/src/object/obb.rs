@@ -174,6 +174,28 @@ impl ObbTree {
         &self.nodes
     }
 
+    /// Calls `leaf` for every leaf whose path from the root `enter` accepts (each node's box,
+    /// the leaf's own included), depth first.
+    pub fn visit_leaves(&self, enter: impl Fn(&Obb) -> bool, mut leaf: impl FnMut(u32)) {
+        let mut stack = [0u32; MAX_DEPTH + 1];
+        let mut depth = 1usize;
+        while depth > 0 {
+            depth -= 1;
+            let node = &self.nodes[stack[depth] as usize];
+            if !enter(&node.obb) {
+                continue;
+            }
+            match node.leaf() {
+                Some(l) => leaf(l),
+                None => {
+                    stack[depth] = node.kid + 1;
+                    stack[depth + 1] = node.kid;
+                    depth += 2;
+                }
+            }
+        }
+    }
+
     /// The leaf minimising a cost, as parry's `Bvh::find_best`: `node_cost(node, best)` bounds
     /// the cost of every leaf below `node` from below (`f64::MAX`: skip it), `leaf_cost(leaf,
     /// best)` is the cost of a leaf (`None`: none). Depth first, the cheaper child first; a

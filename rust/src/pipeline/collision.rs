@@ -414,7 +414,7 @@ fn contacts_impl(
             None => None,
         };
         // (1) Link vertices (or capsule / ball sample centres) onto the mesh.
-        for lp in &link.points {
+        for (li, lp) in link.points.iter().enumerate() {
             let c = pose * lp;
             if near_box.is_some_and(|b| !b.contains_local_point(&c)) {
                 continue;
@@ -449,6 +449,7 @@ fn contacts_impl(
                     link_pt,
                     gap: g,
                     class: 0,
+                    key: li as u32,
                     tri,
                     loc,
                 });
@@ -472,9 +473,9 @@ fn contacts_impl(
             inv.rotation.to_rotation_matrix().into_inner(),
             inv.translation.vector,
         );
-        // Each mesh vertex projected once; for a separated one within the threshold (a class-1
-        // candidate), the unit direction from its link point to it.
-        let mut seen_vertex: std::collections::HashMap<u32, Option<Vector<Real>>> =
+        // Each mesh vertex projected once: its class-1 candidate, if within the threshold, and
+        // for a separated one the unit direction from its link point to it.
+        let mut seen_vertex: std::collections::HashMap<u32, SeenVertex> =
             std::collections::HashMap::new();
         // (balls take parry's dedicated contact query, not the GJK below)
         let support = shape
@@ -491,7 +492,18 @@ fn contacts_impl(
                 |vi: u32| Point::from(rot_inv * mesh.vertices()[vi as usize].coords + tr_inv);
             let vl = [to_local(idx[0]), to_local(idx[1]), to_local(idx[2])];
             for (k, &vi) in idx.iter().enumerate() {
-                if !local.contains_local_point(&vl[k]) || seen_vertex.contains_key(&vi) {
+                if !local.contains_local_point(&vl[k]) {
+                    continue;
+                }
+                if let Some(seen) = seen_vertex.get(&vi) {
+                    // (the vertex's candidate on its lowest-numbered triangle, whatever order
+                    // the triangles come in: every triangle at a vertex within the threshold
+                    // is within it too, so in the list)
+                    if let Some(c) = seen.cand.map(|i| &mut cands[i]) {
+                        if ti < c.tri {
+                            (c.tri, c.loc) = (ti, TrianglePointLocation::OnVertex(k as u32));
+                        }
+                    }
                     continue;
                 }
                 let q = mesh.vertices()[vi as usize];
@@ -501,7 +513,10 @@ fn contacts_impl(
                 let within = g <= threshold_m;
                 seen_vertex.insert(
                     vi,
-                    (within && g > SEPARATED_GAP_M).then(|| (q - proj.point) / dist),
+                    SeenVertex {
+                        dir: (within && g > SEPARATED_GAP_M).then(|| (q - proj.point) / dist),
+                        cand: within.then_some(cands.len()),
+                    },
                 );
                 if within {
                     let loc = TrianglePointLocation::OnVertex(k as u32);
@@ -510,6 +525,7 @@ fn contacts_impl(
                         link_pt: proj.point,
                         gap: g,
                         class: 1,
+                        key: vi,
                         tri: ti,
                         loc,
                     });
@@ -570,6 +586,7 @@ fn contacts_impl(
                     link_pt,
                     gap,
                     class: 2,
+                    key: ti,
                     tri: ti,
                     loc,
                 });
@@ -577,8 +594,9 @@ fn contacts_impl(
         }
 
         // Closest first; on (numerically) equal gaps prefer link vertices, then mesh vertices,
-        // so that a face-on contact keeps the corners of the overlap.
-        cands.sort_by_key(|c| ((c.gap / 1e-9).round() as i64, c.class));
+        // so that a face-on contact keeps the corners of the overlap; then by index, so that
+        // the contacts do not depend on the order the triangles came in (the search's tree).
+        cands.sort_by_key(|c| ((c.gap / 1e-9).round() as i64, c.class, c.key));
         let link_center = pose * Point::origin();
         let mut out: Vec<ContactPoint> = Vec::new();
         for c in &cands {
@@ -614,11 +632,11 @@ const VERTEX_MIN_SLOPE: f64 = 1e-3;
 fn closest_at_vertex(
     tri: &parry3d_f64::shape::Triangle,
     idx: &[u32; 3],
-    seen: &std::collections::HashMap<u32, Option<Vector<Real>>>,
+    seen: &std::collections::HashMap<u32, SeenVertex>,
 ) -> bool {
     let v = [tri.a, tri.b, tri.c];
     (0..3).any(|k| {
-        let Some(Some(n)) = seen.get(&idx[k]) else {
+        let Some(n) = seen.get(&idx[k]).and_then(|s| s.dir) else {
             return false;
         };
         [(k + 1) % 3, (k + 2) % 3].iter().all(|&j| {
@@ -826,11 +844,22 @@ impl SeparatingAxes {
     }
 }
 
+/// A mesh vertex the contact search has projected onto the link.
+struct SeenVertex {
+    /// Separated and within the threshold: the unit direction from its link point to it.
+    dir: Option<Vector<Real>>,
+    /// Within the threshold: its class-1 candidate (index).
+    cand: Option<usize>,
+}
+
 struct Candidate {
     obj_pt: Point<Real>,
     link_pt: Point<Real>, // object frame
     gap: f64,
+    /// 0: a link point onto the mesh, 1: a mesh vertex onto the link, 2: a triangle's pair.
     class: u8,
+    /// Ties broken by: the link point's, the vertex's or the triangle's index.
+    key: u32,
     tri: u32,
     loc: TrianglePointLocation,
 }
@@ -1173,6 +1202,54 @@ mod tests {
         assert!(skipped > 100 && near > 20, "skipped {skipped}, near {near}");
     }
 
+    /// The contacts do not depend on the order the triangles come in, nor on how loose the
+    /// superset is: `contacts_near_triangles` over every triangle within a few millimetres, in
+    /// the search's order, reversed, and interleaved from both ends, and over only the
+    /// triangles within the threshold (by parry's distance) gives what `contacts` gives.
+    #[test]
+    fn contacts_do_not_depend_on_the_triangles_order() {
+        let th = 2e-4;
+        let (objects, shapes) = fine_objects_and_links();
+        let id = Isometry::identity();
+        let mut n = 0;
+        for (oi, obj) in objects.iter().enumerate() {
+            for (si, shape) in shapes.iter().enumerate() {
+                for pose in near_poses(obj, shape, 24, (oi * 5 + si + 60) as u64) {
+                    let reference = contacts(obj, &id, shape, &pose, th).unwrap();
+                    let near: Vec<u32> = obj
+                        .mesh()
+                        .bvh()
+                        .intersect_aabb(&shape.compute_aabb(&pose).loosened(3e-3))
+                        .collect();
+                    let reversed: Vec<u32> = near.iter().rev().copied().collect();
+                    let interleaved: Vec<u32> = (0..near.len())
+                        .map(|i| match i % 2 {
+                            0 => near[i / 2],
+                            _ => near[near.len() - 1 - i / 2],
+                        })
+                        .collect();
+                    let within: Vec<u32> = near
+                        .iter()
+                        .copied()
+                        .filter(|&t| {
+                            let tri = obj.mesh().triangle(t);
+                            query::distance(&id, &tri, &pose, shape.as_ref()).unwrap() <= th
+                        })
+                        .collect();
+                    if within.is_empty() {
+                        continue;
+                    }
+                    for list in [&near, &reversed, &interleaved, &within] {
+                        let got = contacts_near_triangles(obj, &id, shape, &pose, th, list);
+                        assert_eq!(got.unwrap(), reference, "object {oi} link {si}");
+                    }
+                    n += reference.len();
+                }
+            }
+        }
+        assert!(n >= 50, "{n} contacts");
+    }
+
     #[test]
     fn a_triangle_skipped_for_its_vertex_has_its_closest_point_there() {
         // Finely meshed convex and concave objects, a prism and a box just off them: where
@@ -1189,7 +1266,8 @@ mod tests {
                         let proj = shape.project_point(&pose, q, false);
                         let dist = (proj.point - q).norm();
                         if !proj.is_inside && dist > SEPARATED_GAP_M && dist < 3e-3 {
-                            seen.insert(vi as u32, Some((q - proj.point) / dist));
+                            let dir = Some((q - proj.point) / dist);
+                            seen.insert(vi as u32, SeenVertex { dir, cand: None });
                         }
                     }
                     for (ti, idx) in obj.triangles().iter().enumerate() {

@@ -1372,7 +1372,8 @@ pub(crate) fn mesh_toi(
 }
 
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
-/// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest).
+/// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest), over
+/// [`GraspObject::near_obb`] where the object has one.
 pub(crate) fn triangles_near(
     obs: &GraspObject,
     shape: &dyn Shape,
@@ -1392,8 +1393,33 @@ pub(crate) fn triangles_near(
             cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
         })
     };
-    let tree = obs.walk_tree();
     let from = out.len();
+    if let Some(obb) = obs.near_obb() {
+        // The OBB's extent along each of the part's box axes (its separation there bounds
+        // the distance; the other axes of the box pair rejected 1-4 % more nodes for twice
+        // the cost), then the triangle's own: of the BVH's fat boxes, 4 in 5 triangles that
+        // passed were beyond the part's box (BENCHMARKS.md).
+        let (lc, lh, rt) = (local.center().coords, local.half_extents(), rot.transpose());
+        let overlaps = |o: &crate::object::Obb| {
+            let (d, b, h) = (rot * o.c + tr - lc, o.axes * rt, &o.h);
+            (0..3).all(|j| {
+                let e = b[(0, j)].abs() * h.x + b[(1, j)].abs() * h.y + b[(2, j)].abs() * h.z;
+                d[j].abs() <= lh[j] + e
+            })
+        };
+        let (v, idx) = (obs.mesh().vertices(), obs.mesh().indices());
+        obb.visit_leaves(overlaps, |t| {
+            let p = idx[t as usize].map(|i| rot * v[i as usize].coords + tr);
+            if (0..3).all(|a| {
+                p[0][a].min(p[1][a]).min(p[2][a]) <= local.maxs[a]
+                    && p[0][a].max(p[1][a]).max(p[2][a]) >= local.mins[a]
+            }) {
+                out.push(t);
+            }
+        });
+        return;
+    }
+    let tree = obs.walk_tree();
     for leaf in tree
         .bvh
         .leaves(|node: &parry3d_f64::partitioning::BvhNode| {

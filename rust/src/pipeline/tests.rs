@@ -854,6 +854,101 @@ fn bumpy_ball() -> GraspObject {
     o
 }
 
+/// An ellipsoid (30 x 50 x 80 mm) of 16 bands by 600 sectors: 18,000 long thin triangles
+/// tilted off the axes all around, none much longer than the others (so none is split).
+fn band_ellipsoid() -> GraspObject {
+    let (bands, sectors) = (16u32, 600u32);
+    let mut v = vec![[0.0, 0.0, 0.08]];
+    for i in 1..bands {
+        let th = PI * i as f64 / bands as f64;
+        for j in 0..sectors {
+            let ph = 2.0 * PI * j as f64 / sectors as f64;
+            v.push([
+                0.03 * th.sin() * ph.cos(),
+                0.05 * th.sin() * ph.sin(),
+                0.08 * th.cos(),
+            ]);
+        }
+    }
+    v.push([0.0, 0.0, -0.08]);
+    let ring = |i: u32, j: u32| 1 + (i - 1) * sectors + j % sectors;
+    let south = v.len() as u32 - 1;
+    let mut t = Vec::new();
+    for j in 0..sectors {
+        t.push([0, ring(1, j), ring(1, j + 1)]);
+        for i in 1..bands - 1 {
+            t.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+            t.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+        }
+        t.push([ring(bands - 1, j), south, ring(bands - 1, j + 1)]);
+    }
+    GraspObject::new(v, t).unwrap()
+}
+
+/// The final contacts' triangle search returns every triangle within its distance of the
+/// part (parry's distance), over each of its trees: the OBB tree on a mesh of long tilted
+/// bands, the BVH on a fine bumpy ball and the split tree on a cylinder of strips; every
+/// Barrett part, 8 placements each up to 1 mm off a random face, at the contact threshold
+/// and at 1 mm.
+#[test]
+fn triangle_search_holds_every_triangle_within_reach() {
+    use parry3d_f64::bounding_volume::BoundingVolume;
+    let hand = barrett_bh8_280();
+    let (cv, ct) = crate::shapes::strip_cylinder(0.015, 0.2, 160, 4);
+    let objects = [
+        band_ellipsoid(),
+        bumpy_ball(),
+        GraspObject::new(cv, ct).unwrap(),
+    ];
+    assert!(objects[0].near_obb().is_some());
+    assert!(objects[1].near_obb().is_none() && objects[2].near_obb().is_none());
+    assert!(objects[2].walk_tree().split());
+    let mut rnd = uniform(23);
+    let id = Isometry3::identity();
+    let mut within = [0usize; 3];
+    for (oi, o) in objects.iter().enumerate() {
+        let boxes: Vec<_> = (0..o.triangles().len() as u32)
+            .map(|t| o.mesh().triangle(t).local_aabb())
+            .collect();
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                for _ in 0..8 {
+                    let rot = UnitQuaternion::from_scaled_axis(
+                        Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                    );
+                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 1e-3 * rnd());
+                    for dist in [CONTACT_THRESHOLD_M, 1e-3] {
+                        let mut got = Vec::new();
+                        super::scene::triangles_near(o, shape, &pose, dist, &mut got);
+                        let set: std::collections::HashSet<u32> = got.iter().copied().collect();
+                        assert_eq!(set.len(), got.len(), "object {oi}: a triangle twice");
+                        let reach = shape.compute_aabb(&pose).loosened(dist);
+                        for (t, b) in boxes.iter().enumerate() {
+                            if !b.intersects(&reach) {
+                                continue;
+                            }
+                            let tri = o.mesh().triangle(t as u32);
+                            let d = parry3d_f64::query::distance(&id, &tri, &pose, shape).unwrap();
+                            if d <= dist {
+                                assert!(
+                                    set.contains(&(t as u32)),
+                                    "object {oi} link {l}: triangle {t} at {d} m not found within {dist} m"
+                                );
+                                within[oi] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        within.iter().all(|&n| n > 500),
+        "{within:?} triangles within reach"
+    );
+}
+
 /// The meshes the gap and time-of-impact walks are checked on: faces split into many coplanar
 /// triangles, a fine sphere, a tool handle, a non-convex pair of cubes, a cylinder of
 /// full-length strips (whose walk tree is split into pieces) and a fine bumpy ball.
