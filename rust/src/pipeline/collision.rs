@@ -507,6 +507,17 @@ fn contacts_impl(
                     continue;
                 }
                 let q = mesh.vertices()[vi as usize];
+                if beyond.separates_point(&q, threshold_m) {
+                    // (as projected and found beyond the threshold, without the projection)
+                    seen_vertex.insert(
+                        vi,
+                        SeenVertex {
+                            dir: None,
+                            cand: None,
+                        },
+                    );
+                    continue;
+                }
                 let proj = shape.project_point(&pose, &q, false);
                 let dist = (proj.point - q).norm();
                 let g = if proj.is_inside { -dist } else { dist };
@@ -825,6 +836,15 @@ impl SeparatingAxes {
                 u.dot(&tri.c.coords),
             );
             a.min(b).min(c) - hi > m || lo - a.max(b).max(c) > m
+        })
+    }
+
+    /// Is the point beyond the link along one of the axes by more than the threshold?
+    fn separates_point(&self, q: &Point<Real>, threshold_m: f64) -> bool {
+        let m = threshold_m + SEPARATION_MARGIN_M;
+        self.axes[..self.len].iter().any(|(u, lo, hi)| {
+            let a = u.dot(&q.coords);
+            a - hi > m || lo - a > m
         })
     }
 
@@ -1158,12 +1178,13 @@ mod tests {
     #[test]
     fn contact_search_skips_only_triangles_beyond_the_threshold() {
         // Concave and finely meshed objects; the cached separating axes may skip a triangle
-        // only when parry's exact distance to it exceeds the threshold, and every triangle
-        // within the threshold still yields a contact near its closest point.
+        // (or a vertex's projection) only when parry's exact distance to it exceeds the
+        // threshold, and every triangle within the threshold still yields a contact near its
+        // closest point.
         let th = 2e-4;
         let (objects, shapes) = fine_objects_and_links();
         let id = Isometry::identity();
-        let (mut skipped, mut near) = (0, 0);
+        let (mut skipped, mut near, mut vertices) = (0, 0, 0);
         for (oi, obj) in objects.iter().enumerate() {
             for (si, shape) in shapes.iter().enumerate() {
                 let sm = shape.as_support_map().unwrap();
@@ -1172,6 +1193,14 @@ mod tests {
                     for ti in 0..obj.triangles().len() as u32 {
                         let tri = obj.mesh().triangle(ti);
                         let d = query::distance(&id, &tri, &pose, shape.as_ref()).unwrap();
+                        for q in [tri.a, tri.b, tri.c] {
+                            if axes.separates_point(&q, th) {
+                                let p = shape.project_point(&pose, &q, true);
+                                let dq = (p.point - q).norm();
+                                assert!(dq > th, "skipped a vertex at {dq} m <= threshold");
+                                vertices += 1;
+                            }
+                        }
                         if axes.separates(&tri, th) {
                             assert!(d > th, "skipped a triangle at {d} m <= threshold");
                             skipped += 1;
@@ -1199,7 +1228,10 @@ mod tests {
                 }
             }
         }
-        assert!(skipped > 100 && near > 20, "skipped {skipped}, near {near}");
+        assert!(
+            skipped > 100 && near > 20 && vertices > 300,
+            "skipped {skipped} triangles and {vertices} vertices, near {near}"
+        );
     }
 
     /// The contacts do not depend on the order the triangles come in, nor on how loose the
