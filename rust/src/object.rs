@@ -777,6 +777,7 @@ impl GraspObject {
     /// 16 bands by 600 sectors the search opened 955 nodes per part for 90 within the part's
     /// box, the OBB tree 244. Over the small triangles of a fine mesh (a 78k mallet, an 82k
     /// bumpy ball) the OBB tree opened about as many nodes as the BVH at twice the cost each.
+    /// Its leaves are the mesh's triangles (the mesh has no pieces).
     pub(crate) fn near_obb(&self) -> Option<&ObbTree> {
         let long = *self.long_triangles.get_or_init(|| {
             let n = self.mesh.indices().len();

@@ -542,14 +542,7 @@ fn contacts_impl(
                     });
                 }
             }
-            let far = (0..3).any(|a| {
-                let (lo, hi) = (
-                    vl[0][a].min(vl[1][a]).min(vl[2][a]),
-                    vl[0][a].max(vl[1][a]).max(vl[2][a]),
-                );
-                lo > local.maxs[a] || hi < local.mins[a]
-            });
-            if far {
+            if beyond_box(&local, &vl) {
                 continue;
             }
             let tri = mesh.triangle(ti);
@@ -625,6 +618,15 @@ fn contacts_impl(
             });
         }
         Ok(out)
+    })
+}
+
+/// Is the triangle `v` beyond the box along one of the box's axes (both in the box's frame)?
+/// Then it is farther from anything in the box than the box is loosened by.
+pub(crate) fn beyond_box(b: &parry3d_f64::bounding_volume::Aabb, v: &[Point<Real>; 3]) -> bool {
+    (0..3).any(|a| {
+        v[0][a].min(v[1][a]).min(v[2][a]) > b.maxs[a]
+            || v[0][a].max(v[1][a]).max(v[2][a]) < b.mins[a]
     })
 }
 

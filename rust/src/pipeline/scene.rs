@@ -1409,11 +1409,8 @@ pub(crate) fn triangles_near(
         };
         let (v, idx) = (obs.mesh().vertices(), obs.mesh().indices());
         obb.visit_leaves(overlaps, |t| {
-            let p = idx[t as usize].map(|i| rot * v[i as usize].coords + tr);
-            if (0..3).all(|a| {
-                p[0][a].min(p[1][a]).min(p[2][a]) <= local.maxs[a]
-                    && p[0][a].max(p[1][a]).max(p[2][a]) >= local.mins[a]
-            }) {
+            let p = idx[t as usize].map(|i| Point3::from(rot * v[i as usize].coords + tr));
+            if !super::collision::beyond_box(&local, &p) {
                 out.push(t);
             }
         });
