@@ -14,7 +14,7 @@ use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 use crate::quality::TorqueScale;
 
 mod obb;
-pub(crate) use obb::{Obb, ObbTree};
+pub(crate) use obb::{Obb, ObbNode, ObbTree};
 
 /// Why an object mesh was rejected. Messages name the offending vertex or triangle.
 #[derive(Clone, Debug, PartialEq)]
@@ -135,18 +135,16 @@ pub struct GraspObject {
     walk: std::sync::OnceLock<Option<WalkTree>>,
     /// Built on first use, as the hull.
     coarse: std::sync::OnceLock<Vec<Aabb>>,
-    /// Built on first use, as the hull: an OBB tree over the triangles of a large mesh whose
-    /// split tree has none (see [`GraspObject::exact_walk_tree`]).
+    /// Built on first use, as the hull: an OBB tree over the triangles of a mesh whose split
+    /// tree has none (see [`GraspObject::exact_walk_tree`]).
     plain_obb: std::sync::OnceLock<Option<ObbTree>>,
     /// Decided on first use: is the mesh one of long triangles ([`GraspObject::near_obb`])?
     long_triangles: std::sync::OnceLock<bool>,
 }
 
-/// Triangles from which a mesh not mostly of strips gets an OBB tree for its exact walks
-/// (BENCHMARKS.md, instructions per simulation: -13 to -23 % on the 19k and 78k mallets and
-/// an 82k bumpy ball, -3 % on a 37k torus, +1.5 to +3 % on a 17k torus knot; from 1k, +1 to
-/// +5 % on the suite's 2k-9k meshes).
-pub const PLAIN_OBB_MIN_TRIANGLES: usize = 10_000;
+/// Triangles from which a mesh of long triangles has the final contacts' triangle search take
+/// its OBB tree ([`GraspObject::near_obb`]).
+pub const NEAR_OBB_MIN_TRIANGLES: usize = 10_000;
 
 /// Most boxes of [`GraspObject::coarse_boxes`].
 pub const COARSE_BOXES: usize = 16;
@@ -733,10 +731,13 @@ impl GraspObject {
     /// among small triangles (the mug's body) they cost more than their tight boxes save
     /// (+10 % instructions per simulation), on one mostly of strips (a 37k-triangle mallet,
     /// 2.3 leaves per triangle) they save 22 %, and the oriented boxes of its curved patches
-    /// 15-25 % more (BENCHMARKS.md). Any other mesh of at least [`PLAIN_OBB_MIN_TRIANGLES`]
-    /// gets an OBB tree over its own triangles (built on the first call): a finger over an
-    /// 82k-triangle bumpy ball opened hundreds of axis-aligned boxes per walk, as thick as they
-    /// are wide where the surface is off the axes.
+    /// 15-25 % more (BENCHMARKS.md). Any other mesh gets an OBB tree over its own triangles
+    /// (built on the first call): a finger over an 82k-triangle bumpy ball opened hundreds of
+    /// axis-aligned boxes per walk, as thick as they are wide where the surface is off the
+    /// axes. The walks resume from where the part's last walk stopped (`WalkFront` in the
+    /// pipeline's scene), so a node is seldom costed twice and its dearer test no longer costs
+    /// more than it saves on small meshes too (-5.6 % instructions over the suite's 72 cases,
+    /// -17 to +3 % each, against the BVH below 10k triangles).
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {
@@ -744,7 +745,7 @@ impl GraspObject {
                 obb: w.exact.as_ref(),
                 ..t
             },
-            _ if self.mesh.indices().len() >= PLAIN_OBB_MIN_TRIANGLES => WalkTreeRef {
+            _ => WalkTreeRef {
                 bvh: self.mesh.bvh(),
                 piece_tri: None,
                 obb: self
@@ -760,17 +761,12 @@ impl GraspObject {
                     })
                     .as_ref(),
             },
-            _ => WalkTreeRef {
-                bvh: self.mesh.bvh(),
-                piece_tri: None,
-                obb: None,
-            },
         }
     }
 
     /// The tree the final contacts' triangle search descends, when it is not the BVH: the OBB
     /// tree of [`GraspObject::exact_walk_tree`] for a mesh of at least
-    /// [`PLAIN_OBB_MIN_TRIANGLES`] whose triangles are long, the median one longer than
+    /// [`NEAR_OBB_MIN_TRIANGLES`] whose triangles are long, the median one longer than
     /// [`SPLIT_OVER_DIAGONAL`] of the object's box diagonal, and none split (they are all
     /// about as long). A box around such a triangle tilted off the axes is as thick as the
     /// triangle is long, and so is every BVH node above a patch of them: on an ellipsoid of
@@ -781,7 +777,7 @@ impl GraspObject {
     pub(crate) fn near_obb(&self) -> Option<&ObbTree> {
         let long = *self.long_triangles.get_or_init(|| {
             let n = self.mesh.indices().len();
-            n >= PLAIN_OBB_MIN_TRIANGLES && !self.walk_tree().split() && {
+            n >= NEAR_OBB_MIN_TRIANGLES && !self.walk_tree().split() && {
                 let diag = self.mesh.local_aabb().extents().norm();
                 longest_extents(&self.mesh).1 > SPLIT_OVER_DIAGONAL * diag
             }

@@ -168,6 +168,12 @@ impl ObbTree {
         Some(ObbTree { nodes })
     }
 
+    /// Node `i`.
+    #[inline]
+    pub fn node(&self, i: u32) -> &ObbNode {
+        &self.nodes[i as usize]
+    }
+
     /// Every node (tests).
     #[cfg(test)]
     pub(crate) fn nodes(&self) -> &[ObbNode] {
@@ -207,11 +213,28 @@ impl ObbTree {
         node_cost: impl Fn(&ObbNode, f64) -> f64,
         leaf_cost: impl Fn(u32, f64) -> Option<f64>,
     ) -> Option<(u32, f64)> {
+        self.find_best_cut(0, max_cost, node_cost, leaf_cost, |_, _| {})
+    }
+
+    /// [`ObbTree::find_best`] below node `from` (an internal node is not costed itself: the
+    /// caller has), reporting the cut where the walk stopped: `cut(node, cost)` for every node
+    /// costed but not opened (skipped, a leaf, or deferred until the best dropped to its
+    /// bound). The cut's nodes hold every leaf below `from`, each once.
+    pub fn find_best_cut(
+        &self,
+        from: u32,
+        max_cost: f64,
+        node_cost: impl Fn(&ObbNode, f64) -> f64,
+        leaf_cost: impl Fn(u32, f64) -> Option<f64>,
+        mut cut: impl FnMut(u32, f64),
+    ) -> Option<(u32, f64)> {
         let mut best = (u32::MAX, max_cost);
         let mut found = false;
-        let root = &self.nodes[0];
-        if let Some(leaf) = root.leaf() {
-            if node_cost(root, max_cost) < max_cost {
+        let top = &self.nodes[from as usize];
+        if let Some(leaf) = top.leaf() {
+            let s = node_cost(top, max_cost);
+            cut(from, s);
+            if s < max_cost {
                 return leaf_cost(leaf, max_cost)
                     .filter(|&c| c < max_cost)
                     .map(|c| (leaf, c));
@@ -220,7 +243,7 @@ impl ObbTree {
         }
         let mut stack = [(0u32, 0.0f64); MAX_DEPTH];
         let mut depth = 0usize;
-        let mut cur = 0usize;
+        let mut cur = from as usize;
         loop {
             let kid = self.nodes[cur].kid as usize;
             let (mut a, mut b) = (kid, kid + 1);
@@ -235,10 +258,12 @@ impl ObbTree {
             let mut next = None;
             for (c, s) in [(a, sa), (b, sb)] {
                 if !(s < best.1) || s == f64::MAX {
+                    cut(c as u32, s);
                     continue;
                 }
                 match self.nodes[c].leaf() {
                     Some(leaf) => {
+                        cut(c as u32, s);
                         if let Some(v) = leaf_cost(leaf, best.1) {
                             if v < best.1 {
                                 (best, found) = ((leaf, v), true);
@@ -263,6 +288,7 @@ impl ObbTree {
                     if s < best.1 {
                         break c as usize;
                     }
+                    cut(c, s);
                 },
             };
         }
@@ -510,5 +536,76 @@ mod tests {
             .unwrap();
         let brute = (0..n as u32).map(cost).fold(f64::MAX, f64::min);
         assert_eq!(best.1, brute);
+    }
+
+    /// A walk's cut holds every leaf below its start node exactly once, and the walk from the
+    /// root finds what `find_best` finds: the nearest of random points to a random query
+    /// point, by each node's box distance, from the root and from every internal node.
+    #[test]
+    fn a_walks_cut_holds_every_leaf_below_it_once() {
+        let mut s = 0x9e3779b97f4a7c15u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let points: Vec<Vector3<f64>> = (0..500)
+            .map(|_| Vector3::new(rnd(), 0.3 * rnd(), 0.1 * rnd()))
+            .collect();
+        let starts: Vec<u32> = (0..=points.len() as u32).collect();
+        let tree = ObbTree::new(&starts, &points).unwrap();
+        let nodes = tree.nodes();
+        fn below(t: &[ObbNode], i: usize, out: &mut Vec<u32>) {
+            match t[i].leaf() {
+                Some(l) => out.push(l),
+                None => {
+                    below(t, t[i].kid as usize, out);
+                    below(t, t[i].kid as usize + 1, out);
+                }
+            }
+        }
+        for _ in 0..20 {
+            let q = Vector3::new(rnd(), rnd(), rnd()) - Vector3::repeat(0.3);
+            // (the box's distance from q: its slabs' excess, a lower bound for its points)
+            let box_d = |n: &ObbNode| {
+                let d = n.obb.axes * (q - n.obb.c);
+                (d.abs() - n.obb.h).sup(&Vector3::zeros()).norm()
+            };
+            let leaf_d = |l: u32, _: f64| Some((points[l as usize] - q).norm());
+            let plain = tree.find_best(f64::MAX, |n, _| box_d(n), leaf_d);
+            let brute = (0..points.len() as u32)
+                .map(|l| (l, (points[l as usize] - q).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            assert_eq!(plain, brute);
+            for from in (0..nodes.len()).filter(|&i| nodes[i].leaf().is_none()) {
+                let mut cut = Vec::new();
+                let found = tree.find_best_cut(
+                    from as u32,
+                    f64::MAX,
+                    |n, _| box_d(n),
+                    leaf_d,
+                    |n, c| cut.push((n, c)),
+                );
+                let (mut want, mut got) = (Vec::new(), Vec::new());
+                below(nodes, from, &mut want);
+                for &(n, c) in &cut {
+                    assert_eq!(c, box_d(&nodes[n as usize]));
+                    below(nodes, n as usize, &mut got);
+                }
+                want.sort();
+                got.sort();
+                assert_eq!(got, want, "from node {from}");
+                if from == 0 {
+                    assert_eq!(found, plain);
+                    assert!(
+                        cut.len() < points.len() / 4,
+                        "{} of {}",
+                        cut.len(),
+                        points.len()
+                    );
+                }
+            }
+        }
     }
 }

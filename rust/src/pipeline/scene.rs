@@ -42,8 +42,18 @@ pub(crate) struct Scene<'a> {
     hints: Vec<std::cell::Cell<u32>>,
     /// Last hull query per (part, obstacle): warm starts for [`hull_gap`].
     hull_hints: Vec<std::cell::Cell<HullHint>>,
+    /// Where the last exact gap walk per (part, obstacle) stopped in the OBB tree.
+    fronts: Vec<std::cell::RefCell<WalkFront>>,
     /// Index of each link's first part in `hints` / 2.
     part_offset: Vec<usize>,
+}
+
+/// One part's warm starts against one obstacle, carried from query to query.
+struct PartSlots<'s> {
+    /// The closest triangle last found.
+    hint: &'s std::cell::Cell<u32>,
+    hull: &'s std::cell::Cell<HullHint>,
+    front: &'s std::cell::RefCell<WalkFront>,
 }
 
 /// A motion stopped by an obstacle: the motion parameter reached, the link and obstacle
@@ -85,6 +95,7 @@ impl<'a> Scene<'a> {
         let hull_hints = (0..2 * n)
             .map(|_| std::cell::Cell::new(HullHint::default()))
             .collect();
+        let fronts = (0..2 * n).map(|_| Default::default()).collect();
         let reach = reach_bounds(hand);
         Ok(Scene {
             hand,
@@ -95,23 +106,19 @@ impl<'a> Scene<'a> {
             aabbs: [obj_aabb, table_aabb],
             hints,
             hull_hints,
+            fronts,
             part_offset,
         })
     }
 
-    /// Warm-start slot of part `part` of link `link` against obstacle `obstacle`.
-    pub fn hint(&self, link: usize, part: usize, obstacle: usize) -> &std::cell::Cell<u32> {
-        &self.hints[2 * (self.part_offset[link] + part) + obstacle]
-    }
-
-    /// Hull warm-start slot of part `part` of link `link` against obstacle `obstacle`.
-    pub fn hull_hint(
-        &self,
-        link: usize,
-        part: usize,
-        obstacle: usize,
-    ) -> &std::cell::Cell<HullHint> {
-        &self.hull_hints[2 * (self.part_offset[link] + part) + obstacle]
+    /// Warm starts of part `part` of link `link` against obstacle `obstacle`.
+    fn slots(&self, link: usize, part: usize, obstacle: usize) -> PartSlots<'_> {
+        let k = 2 * (self.part_offset[link] + part) + obstacle;
+        PartSlots {
+            hint: &self.hints[k],
+            hull: &self.hull_hints[k],
+            front: &self.fronts[k],
+        }
     }
 
     /// The obstacles in order: (index, mesh, loosened AABB).
@@ -480,7 +487,142 @@ fn mesh_gap_of(
     hint: &mut u32,
     exact: bool,
 ) -> f64 {
-    mesh_gap_walk(obs, part, pose, hint, exact, None)
+    mesh_gap_walk(obs, part, pose, hint, exact, None, None)
+}
+
+/// The exact gap ([`mesh_gap`]), resuming the part's last walk from where it stopped.
+fn mesh_gap_from(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+    front: &mut WalkFront,
+) -> f64 {
+    mesh_gap_walk(
+        obs,
+        &part_geom(shape, pose),
+        pose,
+        hint,
+        true,
+        None,
+        Some(front),
+    )
+}
+
+/// Past this displacement bound (metres) a part's walk front is dropped and the walk starts
+/// over from the root (the front's bounds are then all too low to skip anything).
+const FRONT_REBASE_M: f64 = 3.0e-3;
+
+/// Where a part's last exact walk over an OBB tree stopped: the cut of the tree into the nodes
+/// it costed but did not open, each with its bound (metres, the walk's rank) less the
+/// displacement bound from `pose` to the pose it was costed at. Any part point moves by at most
+/// [`displacement_bound`], so at a later pose `p` a node whose bound minus the displacement
+/// from `pose` to `p` cannot beat the best stays closed, uncosted; the others are costed again
+/// (and opened where they now can beat it). The cut holds every leaf once, so the walk still
+/// sees every triangle it cannot rule out.
+#[derive(Default)]
+pub(crate) struct WalkFront {
+    pose: Option<Isometry3<f64>>,
+    cut: Vec<(u32, f64)>,
+    /// (the next cut's buffer)
+    next: Vec<(u32, f64)>,
+    /// Nodes costed by the walk from the root that made the cut, and by the last walk.
+    root_costs: usize,
+    last_costs: usize,
+    /// Walks resumed from the cut since the walk from the root that made it.
+    pub(crate) resumes: usize,
+}
+
+impl WalkFront {
+    /// The displacement bound from the cut's pose to `pose`, `None` when the next walk would
+    /// start from the root: no cut, moved past [`FRONT_REBASE_M`], or the last walk from the
+    /// cut costed more nodes than the walk from the root that made it.
+    fn moved(&self, local: &Aabb, pose: &Isometry3<f64>) -> Option<f64> {
+        let p0 = self
+            .pose
+            .filter(|_| !self.cut.is_empty() && self.last_costs <= self.root_costs)?;
+        Some(displacement_bound(local, &p0, pose)).filter(|&m| m <= FRONT_REBASE_M)
+    }
+
+    /// [`ObbTree::find_best`] at `pose` from the cut (from the root without one, or past
+    /// [`FRONT_REBASE_M`]); the new cut replaces the old.
+    fn find_best(
+        &mut self,
+        tree: &crate::object::ObbTree,
+        local: &Aabb,
+        pose: &Isometry3<f64>,
+        start: f64,
+        node_cost: impl Fn(&crate::object::ObbNode, f64) -> f64,
+        leaf_cost: impl Fn(u32, f64) -> Option<f64>,
+    ) -> Option<(u32, f64)> {
+        let moved = self.moved(local, pose).unwrap_or(f64::INFINITY);
+        let costs = std::cell::Cell::new(0usize);
+        let node_cost = |node: &crate::object::ObbNode, best: f64| {
+            costs.set(costs.get() + 1);
+            node_cost(node, best)
+        };
+        // (a node skipped for a piece already tested is costed again next time)
+        let kept = |s: f64, moved: f64| {
+            if s == f64::MAX {
+                f64::NEG_INFINITY
+            } else {
+                s - moved
+            }
+        };
+        if !moved.is_finite() {
+            self.pose = Some(*pose);
+            self.cut.clear();
+            let cut = &mut self.cut;
+            let found = tree.find_best_cut(0, start, node_cost, leaf_cost, |n, s| {
+                cut.push((n, kept(s, 0.0)))
+            });
+            (self.root_costs, self.last_costs, self.resumes) = (costs.get(), 0, 0);
+            return found;
+        }
+        let mut next = std::mem::take(&mut self.next);
+        next.clear();
+        let (mut best, mut found) = (start, None);
+        for &(n, bound) in &self.cut {
+            if bound - moved >= best {
+                next.push((n, bound));
+                continue;
+            }
+            let node = tree.node(n);
+            let s = node_cost(node, best);
+            if !(s < best) || s == f64::MAX {
+                next.push((n, kept(s, moved)));
+                continue;
+            }
+            let hit = match node.leaf() {
+                Some(leaf) => {
+                    next.push((n, kept(s, moved)));
+                    leaf_cost(leaf, best)
+                        .filter(|&v| v < best)
+                        .map(|v| (leaf, v))
+                }
+                None => tree.find_best_cut(n, best, node_cost, &leaf_cost, |c, s| {
+                    next.push((c, kept(s, moved)))
+                }),
+            };
+            if let Some(h) = hit {
+                (best, found) = (h.1, Some(h));
+            }
+        }
+        self.next = std::mem::replace(&mut self.cut, next);
+        self.last_costs = costs.get();
+        self.resumes += 1;
+        found
+    }
+}
+
+/// Bound (metres) on how far any point of a part in box `local` (its own frame) moves from pose
+/// `a` to pose `b`: its box centre's travel plus the turn's chord at the box's half diagonal
+/// (a little over, for rounding).
+fn displacement_bound(local: &Aabb, a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
+    let c = local.center();
+    let turn = (a.rotation.inverse() * b.rotation).angle();
+    let d = (a * c - b * c).norm() + 2.0 * (0.5 * turn).sin() * local.half_extents().norm();
+    d * (1.0 + 1e-9) + 1e-12
 }
 
 /// [`mesh_gap_of`]; with `below: Some(l)` (exact walks only) it answers only whether the gap
@@ -493,6 +635,7 @@ fn mesh_gap_walk(
     hint: &mut u32,
     exact: bool,
     below: Option<f64>,
+    front: Option<&mut WalkFront>,
 ) -> f64 {
     let mesh = obs.mesh();
     // (the bounds and decisions take the split tree: its pieces' boxes are tight)
@@ -815,11 +958,13 @@ fn mesh_gap_walk(
                 }
                 sep
             };
-            obb.find_best(
-                start,
-                |node, best| rank(node.leaf(), best, &|| obb_bound(&node.obb, best)),
-                leaf_test,
-            )
+            let node_cost = |node: &crate::object::ObbNode, best: f64| {
+                rank(node.leaf(), best, &|| obb_bound(&node.obb, best))
+            };
+            match front {
+                Some(f) => f.find_best(obb, &local, pose, start, node_cost, leaf_test),
+                None => obb.find_best(start, node_cost, leaf_test),
+            }
         }
         None => tree.bvh.find_best(
             start,
@@ -1461,7 +1606,7 @@ pub(crate) fn part_within(
         return false;
     }
     let limit = dist_m + GAP_EPS_M;
-    mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit)) < limit
+    mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit), None) < limit
 }
 
 /// The exact gap walk (`exact`) or the cheap lower-bound walk itself, warm-started from
@@ -1475,6 +1620,18 @@ pub(crate) fn gap_walk(
     exact: bool,
 ) -> f64 {
     mesh_gap(obs, shape, pose, hint, exact)
+}
+
+/// The exact gap walk resumed from `front` (tests compare it with parry's distance).
+#[cfg(test)]
+pub(crate) fn gap_walk_from(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    hint: &mut u32,
+    front: &mut WalkFront,
+) -> f64 {
+    mesh_gap_from(obs, shape, pose, hint, front)
 }
 
 /// The mesh's closest point to `p` (object frame), as parry's `project_point` on the mesh
@@ -1713,12 +1870,10 @@ fn tangent_step(
 /// until the gap is in `[target, target + tolerance]` (the semantics of `collision`'s casts:
 /// every configuration passed keeps the gap >= target, so nothing is tunnelled).
 /// Returns the hit and its `t`, or `None` when the range is free.
-#[allow(clippy::too_many_arguments)]
 fn cast_part(
     scene: &Scene,
     obs: &GraspObject,
-    hint_slot: &std::cell::Cell<u32>,
-    hull_slot: &std::cell::Cell<HullHint>,
+    slots: &PartSlots,
     shape: &SharedShape,
     pose0: &Isometry3<f64>,
     motion: Motion,
@@ -1732,7 +1887,9 @@ fn cast_part(
     let o = &scene.copts;
     let slack = 1e-3 * o.gap_tolerance_m;
     let shape = shape.as_ref();
-    let mut hint = hint_slot.get();
+    let mut hint = slots.hint.get();
+    let mut front = slots.front.borrow_mut();
+    let local_box = shape.compute_local_aabb();
     let mut t = 0.0;
     let mut first_exact = true;
     let mut near = false;
@@ -1754,7 +1911,7 @@ fn cast_part(
     // Exact walks so far, and the arc (in t) the last arc test spanned or suggests.
     let (mut exact_walks, mut arc, mut arc_after) = (0usize, 0.0f64, 0.0f64);
     let hit = |t: f64, g: f64, start: StartState, converged: bool, iterations: usize, hint: u32| {
-        hint_slot.set(hint);
+        slots.hint.set(hint);
         Ok(Some((
             CastHit {
                 travel: t,
@@ -1770,7 +1927,7 @@ fn cast_part(
         let pose = motion.pose(pose0, t);
         // The hull bound first: above the stop window it alone drives the step (the true gap
         // is at least as large, so this is no stop, no start in contact and no penetration).
-        let hg = hull_gap(obs, shape, &pose, hull_slot);
+        let hg = hull_gap(obs, shape, &pose, slots.hull);
         let h = hg.lower;
         let clear = h > o.target_gap_m + o.gap_tolerance_m;
         // Near the stop window, where the hull touches the mesh its closest pair gives the
@@ -1779,9 +1936,13 @@ fn cast_part(
         if let Some((_, tri)) = from_hull {
             hint = tri;
         }
+        // A walk resumed from the part's front costs less than the cheap bound's walk from the
+        // root: then the exact gap is the bound.
+        let resume =
+            !(clear || from_hull.is_some() || near) && front.moved(&local_box, &pose).is_some();
         let lb = if clear || from_hull.is_some() {
             h
-        } else if near {
+        } else if near || resume {
             0.0
         } else {
             mesh_gap(obs, shape, &pose, &mut hint, false).max(h)
@@ -1791,7 +1952,7 @@ fn cast_part(
         } else if let Some((u, _)) = from_hull {
             Some(u)
         } else {
-            (lb <= NEAR_M).then(|| mesh_gap(obs, shape, &pose, &mut hint, true))
+            (lb <= NEAR_M).then(|| mesh_gap_from(obs, shape, &pose, &mut hint, &mut front))
         };
         if let Some(t0) = toi_from.take() {
             if exact.is_some_and(|g_hi| g_hi < o.target_gap_m - slack) {
@@ -1854,7 +2015,7 @@ fn cast_part(
             lb
         };
         if !motion.moves() {
-            hint_slot.set(hint);
+            slots.hint.set(hint);
             return Ok(None);
         }
         if let (Motion::Translate { dir }, false, false, None) =
@@ -1872,7 +2033,7 @@ fn cast_part(
                 hint,
             ) {
                 Ok(None) => {
-                    hint_slot.set(hint);
+                    slots.hint.set(hint);
                     return Ok(None);
                 }
                 Ok(Some(s)) => {
@@ -1943,7 +2104,7 @@ fn cast_part(
                 ) {
                     arc = 2.0 * span;
                     if t + span >= t_max {
-                        hint_slot.set(hint);
+                        slots.hint.set(hint);
                         return Ok(None);
                     }
                     last = Some((t, g));
@@ -1955,7 +2116,7 @@ fn cast_part(
             }
         }
         if t + dt >= t_max {
-            hint_slot.set(hint);
+            slots.hint.set(hint);
             return Ok(None);
         }
         if tangent {
@@ -1983,7 +2144,7 @@ fn cast_part(
     if let Some((t0, _, dt0)) = trial {
         t = t0 + dt0; // the unconfirmed step is not taken
     }
-    let g = mesh_gap(obs, shape, &motion.pose(pose0, t), &mut hint, true);
+    let g = mesh_gap_from(obs, shape, &motion.pose(pose0, t), &mut hint, &mut front);
     hit(t, g, StartState::Clear, false, o.max_iterations, hint)
 }
 
@@ -2045,10 +2206,9 @@ fn hand_translation(
         if !swept.intersects(aabb) {
             continue;
         }
-        let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
         let motion = Motion::Translate { dir: *dir };
-        let Some((h, t)) = cast_part(scene, obs, slot, hull_slot, shape, &pose, motion, far)?
-        else {
+        let slots = scene.slots(l, pi, oi);
+        let Some((h, t)) = cast_part(scene, obs, &slots, shape, &pose, motion, far)? else {
             continue;
         };
         // The first stop; of equal stops the pair first in link order, as when cast in it.
@@ -2209,10 +2369,8 @@ fn chain_motion(
                     continue;
                 }
                 let limit = best.map_or(t_max, |b| b.t);
-                let (slot, hull_slot) = (scene.hint(l, pi, oi), scene.hull_hint(l, pi, oi));
-                if let Some((h, t)) =
-                    cast_part(scene, obs, slot, hull_slot, shape, &pose0, motion, limit)?
-                {
+                let slots = scene.slots(l, pi, oi);
+                if let Some((h, t)) = cast_part(scene, obs, &slots, shape, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }

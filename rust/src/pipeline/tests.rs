@@ -1042,6 +1042,68 @@ fn exact_gap_walk_matches_parry_distance() {
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
 }
 
+/// The exact gap walk resumed from the part's last walk front is within [GAP_EPS_M] above
+/// parry's mesh distance and never below it, along paths of Barrett parts over the
+/// near-surface objects: steps of up to 1.5 mm and 3 degrees that keep the part within 2 mm
+/// of the surface, with a jump to a new face now and then (past the front's displacement
+/// bound: a walk from the root again).
+#[test]
+fn resumed_gap_walk_matches_parry_distance() {
+    let hand = barrett_bh8_280();
+    let mut rnd = uniform(23);
+    let id = Isometry3::identity();
+    let (mut n, mut resumed, mut near) = (0, 0, 0);
+    for o in near_surface_objects() {
+        assert!(o.exact_walk_tree().obb.is_some());
+        for l in 0..hand.num_links() {
+            for part in hand.link(l).unwrap().parts() {
+                let shape = part.collider().as_ref();
+                if shape.as_cylinder().is_none() {
+                    let (mut hint, mut front) = (u32::MAX, super::scene::WalkFront::default());
+                    let mut pose = Isometry3::identity();
+                    let mut far = true;
+                    for k in 0..200 {
+                        if far || k % 50 == 0 {
+                            let rot = UnitQuaternion::from_scaled_axis(
+                                Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
+                            );
+                            pose = part_over_face(&o, shape, rnd(), rot, 1e-3 * rnd()).0;
+                        } else {
+                            let step = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+                            let turn = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+                            let c = pose * shape.compute_local_aabb().center();
+                            pose = Isometry3::rotation_wrt_point(
+                                UnitQuaternion::from_scaled_axis(turn * 0.06),
+                                c,
+                            ) * Translation3::from(step * 1.5e-3)
+                                * pose;
+                        }
+                        let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
+                        far = !(d > 0.0 && d < 2e-3);
+                        if far {
+                            continue;
+                        }
+                        let before = front.resumes;
+                        let g =
+                            super::scene::gap_walk_from(&o, shape, &pose, &mut hint, &mut front);
+                        assert!(
+                            g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
+                            "link {l} step {k}: walk {g}, parry {d}"
+                        );
+                        n += 1;
+                        resumed += (front.resumes > before) as usize;
+                        near += (d < 5e-4) as usize;
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        n > 300 && resumed > n / 3 && near > 50,
+        "{n} walks, {resumed} resumed, {near} near"
+    );
+}
+
 /// The cheap lower-bound walk never exceeds parry's mesh distance, for Barrett parts held
 /// up to 5 mm off the surface of the same meshes; and over the cylinder of full-length
 /// strips it stays useful: a strip's own box-axis separation from a link lying across it is
