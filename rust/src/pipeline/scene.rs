@@ -509,17 +509,19 @@ fn mesh_gap_from(
     )
 }
 
-/// Past this displacement bound (metres) a part's walk front is dropped and the walk starts
-/// over from the root (the front's bounds are then all too low to skip anything).
-const FRONT_REBASE_M: f64 = 3.0e-3;
+/// Past this displacement bound (metres) from its last walk a part's cast takes the cheap
+/// bound's walk again rather than the walk resumed from its front (which then costs most of
+/// the cut's nodes again).
+const FRONT_RESUME_M: f64 = 3.0e-3;
 
 /// Where a part's last exact walk over an OBB tree stopped: the cut of the tree into the nodes
-/// it costed but did not open, each with its bound (metres, the walk's rank) less the
-/// displacement bound from `pose` to the pose it was costed at. Any part point moves by at most
-/// [`displacement_bound`], so at a later pose `p` a node whose bound minus the displacement
-/// from `pose` to `p` cannot beat the best stays closed, uncosted; the others are costed again
-/// (and opened where they now can beat it). The cut holds every leaf once, so the walk still
-/// sees every triangle it cannot rule out.
+/// it costed but did not open, each with a lower bound (metres, the walk's rank) on the gap of
+/// every leaf below it for the part at `pose`, the last walk's pose. No part point moves
+/// farther than [`displacement_bound`], so at a later pose a node's bound less that
+/// displacement still bounds its leaves: a node for which that cannot beat the best stays
+/// closed, uncosted (its bound lowered by the displacement); the others are costed again (and
+/// opened where they now can beat it). The cut holds every leaf once, so the walk still sees
+/// every triangle it cannot rule out.
 #[derive(Default)]
 pub(crate) struct WalkFront {
     pose: Option<Isometry3<f64>>,
@@ -534,18 +536,18 @@ pub(crate) struct WalkFront {
 }
 
 impl WalkFront {
-    /// The displacement bound from the cut's pose to `pose`, `None` when the next walk would
-    /// start from the root: no cut, moved past [`FRONT_REBASE_M`], or the last walk from the
-    /// cut costed more nodes than the walk from the root that made it.
+    /// The displacement bound from the last walk's pose to `pose`, `None` when the next walk
+    /// starts from the root: no cut yet, or the last walk costed more nodes than the walk from
+    /// the root that made the cut (the cut has grown too fine).
     fn moved(&self, local: &Aabb, pose: &Isometry3<f64>) -> Option<f64> {
         let p0 = self
             .pose
             .filter(|_| !self.cut.is_empty() && self.last_costs <= self.root_costs)?;
-        Some(displacement_bound(local, &p0, pose)).filter(|&m| m <= FRONT_REBASE_M)
+        Some(displacement_bound(local, &p0, pose)).filter(|m| !m.is_nan())
     }
 
-    /// [`ObbTree::find_best`] at `pose` from the cut (from the root without one, or past
-    /// [`FRONT_REBASE_M`]); the new cut replaces the old.
+    /// [`ObbTree::find_best`] at `pose`, from the cut (from the root without one); the new cut
+    /// replaces the old.
     fn find_best(
         &mut self,
         tree: &crate::object::ObbTree,
@@ -555,53 +557,48 @@ impl WalkFront {
         node_cost: impl Fn(&crate::object::ObbNode, f64) -> f64,
         leaf_cost: impl Fn(u32, f64) -> Option<f64>,
     ) -> Option<(u32, f64)> {
-        let moved = self.moved(local, pose).unwrap_or(f64::INFINITY);
+        let moved = self.moved(local, pose);
+        self.pose = Some(*pose);
         let costs = std::cell::Cell::new(0usize);
         let node_cost = |node: &crate::object::ObbNode, best: f64| {
             costs.set(costs.get() + 1);
             node_cost(node, best)
         };
         // (a node skipped for a piece already tested is costed again next time)
-        let kept = |s: f64, moved: f64| {
-            if s == f64::MAX {
-                f64::NEG_INFINITY
-            } else {
-                s - moved
-            }
-        };
-        if !moved.is_finite() {
-            self.pose = Some(*pose);
+        let kept = |s: f64| if s == f64::MAX { f64::NEG_INFINITY } else { s };
+        let Some(moved) = moved else {
             self.cut.clear();
             let cut = &mut self.cut;
             let found = tree.find_best_cut(0, start, node_cost, leaf_cost, |n, s| {
-                cut.push((n, kept(s, 0.0)))
+                cut.push((n, kept(s)))
             });
             (self.root_costs, self.last_costs, self.resumes) = (costs.get(), 0, 0);
             return found;
-        }
+        };
         let mut next = std::mem::take(&mut self.next);
         next.clear();
         let (mut best, mut found) = (start, None);
         for &(n, bound) in &self.cut {
-            if bound - moved >= best {
+            let bound = bound - moved;
+            if bound >= best {
                 next.push((n, bound));
                 continue;
             }
             let node = tree.node(n);
             let s = node_cost(node, best);
             if !(s < best) || s == f64::MAX {
-                next.push((n, kept(s, moved)));
+                next.push((n, kept(s)));
                 continue;
             }
             let hit = match node.leaf() {
                 Some(leaf) => {
-                    next.push((n, kept(s, moved)));
+                    next.push((n, kept(s)));
                     leaf_cost(leaf, best)
                         .filter(|&v| v < best)
                         .map(|v| (leaf, v))
                 }
                 None => tree.find_best_cut(n, best, node_cost, &leaf_cost, |c, s| {
-                    next.push((c, kept(s, moved)))
+                    next.push((c, kept(s)))
                 }),
             };
             if let Some(h) = hit {
@@ -1938,8 +1935,10 @@ fn cast_part(
         }
         // A walk resumed from the part's front costs less than the cheap bound's walk from the
         // root: then the exact gap is the bound.
-        let resume =
-            !(clear || from_hull.is_some() || near) && front.moved(&local_box, &pose).is_some();
+        let resume = !(clear || from_hull.is_some() || near)
+            && front
+                .moved(&local_box, &pose)
+                .is_some_and(|m| m <= FRONT_RESUME_M);
         let lb = if clear || from_hull.is_some() {
             h
         } else if near || resume {

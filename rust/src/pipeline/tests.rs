@@ -1045,8 +1045,7 @@ fn exact_gap_walk_matches_parry_distance() {
 /// The exact gap walk resumed from the part's last walk front is within [GAP_EPS_M] above
 /// parry's mesh distance and never below it, along paths of Barrett parts over the
 /// near-surface objects: steps of up to 1.5 mm and 3 degrees that keep the part within 2 mm
-/// of the surface, with a jump to a new face now and then (past the front's displacement
-/// bound: a walk from the root again).
+/// of the surface, with a jump to a new face now and then (most of the cut costed again).
 #[test]
 fn resumed_gap_walk_matches_parry_distance() {
     let hand = barrett_bh8_280();
