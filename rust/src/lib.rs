@@ -19,3 +19,20 @@ pub mod pipeline;
 pub mod planner;
 pub mod quality;
 pub mod shapes;
+
+/// Fixed-seed random numbers for the tests.
+#[cfg(test)]
+pub(crate) mod testing {
+    /// The next uniform number in [0, 1) of a 64-bit LCG with state `s`.
+    pub(crate) fn lcg(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform numbers in [0, 1) from a fixed seed ([`lcg`]): the same draws on every run.
+    pub(crate) fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || lcg(&mut seed)
+    }
+}

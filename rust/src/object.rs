@@ -1254,13 +1254,7 @@ mod tests {
             leaves > n + 320 * 4 && leaves < n + 320 * 16,
             "{leaves} leaves"
         );
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(12345);
         for tri in 0..n as u32 {
             let tr = o.mesh().triangle(tri);
             for _ in 0..6 {

@@ -543,13 +543,7 @@ mod tests {
     /// point, by each node's box distance, from the root and from every internal node.
     #[test]
     fn a_walks_cut_holds_every_leaf_below_it_once() {
-        let mut s = 0x9e3779b97f4a7c15u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(0x9e3779b97f4a7c15);
         let points: Vec<Vector3<f64>> = (0..500)
             .map(|_| Vector3::new(rnd(), 0.3 * rnd(), 0.1 * rnd()))
             .collect();

@@ -1130,13 +1130,7 @@ mod tests {
         n: usize,
         seed: u64,
     ) -> Vec<Isometry<Real>> {
-        let mut s = seed;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(seed);
         let mut out = Vec::new();
         while out.len() < n {
             let ti = (rnd() * obj.triangles().len() as f64) as u32;

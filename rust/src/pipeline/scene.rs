@@ -490,8 +490,9 @@ fn mesh_gap_of(
     mesh_gap_walk(obs, part, pose, hint, exact, None, None)
 }
 
-/// The exact gap ([`mesh_gap`]), resuming the part's last walk from where it stopped.
-fn mesh_gap_from(
+/// The exact gap ([`mesh_gap`]), resuming the part's last walk from where it stopped (tests
+/// compare it with parry's distance).
+pub(crate) fn mesh_gap_from(
     obs: &GraspObject,
     shape: &dyn Shape,
     pose: &Isometry3<f64>,
@@ -1619,18 +1620,6 @@ pub(crate) fn gap_walk(
     mesh_gap(obs, shape, pose, hint, exact)
 }
 
-/// The exact gap walk resumed from `front` (tests compare it with parry's distance).
-#[cfg(test)]
-pub(crate) fn gap_walk_from(
-    obs: &GraspObject,
-    shape: &dyn Shape,
-    pose: &Isometry3<f64>,
-    hint: &mut u32,
-    front: &mut WalkFront,
-) -> f64 {
-    mesh_gap_from(obs, shape, pose, hint, front)
-}
-
 /// The mesh's closest point to `p` (object frame), as parry's `project_point` on the mesh
 /// (not solid) but by a walk of [`GraspObject::walk_tree`]: on a mesh of long strips parry's
 /// walk of its own tree opens every strip near the point. `None` for an empty mesh.
@@ -2381,14 +2370,8 @@ fn chain_motion(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::lcg as rnd;
     use parry3d_f64::shape::Triangle;
-
-    fn rnd(s: &mut u64) -> f64 {
-        *s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*s >> 11) as f64 / (1u64 << 53) as f64
-    }
 
     fn v(s: &mut u64) -> Vector3<f64> {
         Vector3::new(rnd(s) - 0.5, rnd(s) - 0.5, rnd(s) - 0.5)

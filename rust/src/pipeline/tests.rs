@@ -7,6 +7,7 @@ use super::*;
 use crate::hand::barrett_bh8_280;
 use crate::object::test_meshes::{cube, cuboid, gridded_box, icosphere};
 use crate::object::GraspObject;
+use crate::testing::uniform;
 
 fn obj((v, t): (Vec<[f64; 3]>, Vec<[u32; 3]>)) -> GraspObject {
     GraspObject::new(v, t).unwrap()
@@ -805,16 +806,6 @@ fn hull_gap_bounds_the_mesh_gap() {
     );
 }
 
-/// Uniform numbers in [0, 1) from a fixed seed (a 64-bit LCG): the same draws on every run.
-fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
-    move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// A convex part turned by `rot` with its lowest point along the normal of the face that `r`
 /// (in [0, 1)) picks put `lift` metres above that face's centroid: the pose and the unit
 /// normal.
@@ -1084,7 +1075,7 @@ fn resumed_gap_walk_matches_parry_distance() {
                         }
                         let before = front.resumes;
                         let g =
-                            super::scene::gap_walk_from(&o, shape, &pose, &mut hint, &mut front);
+                            super::scene::mesh_gap_from(&o, shape, &pose, &mut hint, &mut front);
                         assert!(
                             g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
                             "link {l} step {k}: walk {g}, parry {d}"
