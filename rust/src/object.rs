@@ -736,8 +736,9 @@ impl GraspObject {
     /// axis-aligned boxes per walk, as thick as they are wide where the surface is off the
     /// axes. The walks resume from where the part's last walk stopped (`WalkFront` in the
     /// pipeline's scene), so a node is seldom costed twice and its dearer test no longer costs
-    /// more than it saves on small meshes too (-5.6 % instructions over the suite's 72 cases,
-    /// -17 to +3 % each, against the BVH below 10k triangles).
+    /// more than it saves on small meshes too (BENCHMARKS.md: with the resumed walks, -7.5 %
+    /// instructions over the suite's 72 cases, -18 to +12 % each; without the tree below 10k
+    /// they gave -0.4 %).
     pub fn exact_walk_tree(&self) -> WalkTreeRef<'_> {
         let t = self.walk_tree();
         match self.walk.get() {

@@ -416,6 +416,17 @@ fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
 mod tests {
     use super::*;
 
+    /// Appends the leaves below node `i`, by walking the tree.
+    fn collect(t: &[ObbNode], i: usize, out: &mut Vec<u32>) {
+        match t[i].leaf() {
+            Some(l) => out.push(l),
+            None => {
+                collect(t, t[i].kid as usize, out);
+                collect(t, t[i].kid as usize + 1, out);
+            }
+        }
+    }
+
     /// Every node's box holds every point of the items below it (the walk's bounds rest on
     /// it), the leaves are the items once each, and a curved patch's boxes are thin: pieces of
     /// a cylinder's strips, as the walk tree cuts them.
@@ -444,15 +455,6 @@ mod tests {
         assert_eq!(nodes.len(), 2 * n - 1);
         // items below each node, by walking the tree
         let mut below = vec![Vec::new(); nodes.len()];
-        fn collect(t: &[ObbNode], i: usize, out: &mut Vec<u32>) {
-            match t[i].leaf() {
-                Some(l) => out.push(l),
-                None => {
-                    collect(t, t[i].kid as usize, out);
-                    collect(t, t[i].kid as usize + 1, out);
-                }
-            }
-        }
         for (i, b) in below.iter_mut().enumerate() {
             collect(nodes, i, b);
         }
@@ -550,15 +552,6 @@ mod tests {
         let starts: Vec<u32> = (0..=points.len() as u32).collect();
         let tree = ObbTree::new(&starts, &points).unwrap();
         let nodes = tree.nodes();
-        fn below(t: &[ObbNode], i: usize, out: &mut Vec<u32>) {
-            match t[i].leaf() {
-                Some(l) => out.push(l),
-                None => {
-                    below(t, t[i].kid as usize, out);
-                    below(t, t[i].kid as usize + 1, out);
-                }
-            }
-        }
         for _ in 0..20 {
             let q = Vector3::new(rnd(), rnd(), rnd()) - Vector3::repeat(0.3);
             // (the box's distance from q: its slabs' excess, a lower bound for its points)
@@ -582,10 +575,10 @@ mod tests {
                     |n, c| cut.push((n, c)),
                 );
                 let (mut want, mut got) = (Vec::new(), Vec::new());
-                below(nodes, from, &mut want);
+                collect(nodes, from, &mut want);
                 for &(n, c) in &cut {
                     assert_eq!(c, box_d(&nodes[n as usize]));
-                    below(nodes, n as usize, &mut got);
+                    collect(nodes, n as usize, &mut got);
                 }
                 want.sort();
                 got.sort();

@@ -907,68 +907,58 @@ fn mesh_gap_walk(
             .then(|| tri_cost(tri, best))
             .flatten()
     };
-    // A node's rank from its box's bound (either tree's), a leaf's from its triangle's.
-    let rank = |leaf: Option<u32>, best: f64, box_bound: &dyn Fn() -> f64| -> f64 {
-        match leaf {
+    // Every mesh has the OBB tree (`exact_walk_tree`); without one it has no triangle either.
+    let Some(obb) = tree.obb else {
+        return start;
+    };
+    // An oriented box against the part: the world boxes' distance, the separations
+    // along the part's box axes and along the node's axes (the two boxes' face axes),
+    // and the closest pair's plane.
+    let (pc, ph) = (pose * local.center(), local.half_extents());
+    let obb_bound = |o: &crate::object::Obb, best: f64| -> f64 {
+        let e = o.aabb_half_extents();
+        let g = (o.c + shift).abs() - e - margin;
+        let box_d = g.sup(&Vector3::zeros()).norm();
+        if box_d >= best {
+            return box_d;
+        }
+        // m[(k, j)]: the part's axis k along the node's axis j
+        let m = rot * o.axes.transpose();
+        let cl = rot * o.c + tr;
+        let mut sep = box_d;
+        for k in 0..3 {
+            let e = m[(k, 0)].abs() * o.h.x + m[(k, 1)].abs() * o.h.y + m[(k, 2)].abs() * o.h.z;
+            sep = sep
+                .max(cl[k] - e - local.maxs[k])
+                .max(local.mins[k] - cl[k] - e);
+        }
+        let d = o.axes * (o.c - pc.coords);
+        for j in 0..3 {
+            let e = m[(0, j)].abs() * ph.x + m[(1, j)].abs() * ph.y + m[(2, j)].abs() * ph.z;
+            sep = sep.max(d[j].abs() - o.h[j] - e);
+        }
+        if let Some((u, hu)) = axis.get() {
+            sep = sep.max(o.min_along(&u) - hu);
+        }
+        sep
+    };
+    // A node's rank from its box's bound, a leaf's from its triangle's.
+    let node_cost = |node: &crate::object::ObbNode, best: f64| -> f64 {
+        match node.leaf() {
             Some(leaf) if tree.is_piece(leaf) => {
                 let tri = tree.triangle(leaf);
                 if tested.seen(tri) {
                     return f64::MAX;
                 }
-                tri_bound(tri).max(box_bound()) + gap_eps(best)
+                tri_bound(tri).max(obb_bound(&node.obb, best)) + gap_eps(best)
             }
             Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
-            None => box_bound() + gap_eps(best),
+            None => obb_bound(&node.obb, best) + gap_eps(best),
         }
     };
-    let best = match tree.obb {
-        Some(obb) => {
-            // An oriented box against the part: the world boxes' distance, the separations
-            // along the part's box axes and along the node's axes (the two boxes' face axes),
-            // and the closest pair's plane.
-            let (pc, ph) = (pose * local.center(), local.half_extents());
-            let obb_bound = |o: &crate::object::Obb, best: f64| -> f64 {
-                let e = o.aabb_half_extents();
-                let g = (o.c + shift).abs() - e - margin;
-                let box_d = g.sup(&Vector3::zeros()).norm();
-                if box_d >= best {
-                    return box_d;
-                }
-                // m[(k, j)]: the part's axis k along the node's axis j
-                let m = rot * o.axes.transpose();
-                let cl = rot * o.c + tr;
-                let mut sep = box_d;
-                for k in 0..3 {
-                    let e =
-                        m[(k, 0)].abs() * o.h.x + m[(k, 1)].abs() * o.h.y + m[(k, 2)].abs() * o.h.z;
-                    sep = sep
-                        .max(cl[k] - e - local.maxs[k])
-                        .max(local.mins[k] - cl[k] - e);
-                }
-                let d = o.axes * (o.c - pc.coords);
-                for j in 0..3 {
-                    let e =
-                        m[(0, j)].abs() * ph.x + m[(1, j)].abs() * ph.y + m[(2, j)].abs() * ph.z;
-                    sep = sep.max(d[j].abs() - o.h[j] - e);
-                }
-                if let Some((u, hu)) = axis.get() {
-                    sep = sep.max(o.min_along(&u) - hu);
-                }
-                sep
-            };
-            let node_cost = |node: &crate::object::ObbNode, best: f64| {
-                rank(node.leaf(), best, &|| obb_bound(&node.obb, best))
-            };
-            match front {
-                Some(f) => f.find_best(obb, &local, pose, start, node_cost, leaf_test),
-                None => obb.find_best(start, node_cost, leaf_test),
-            }
-        }
-        None => tree.bvh.find_best(
-            start,
-            |node, best| rank(node.leaf_data(), best, &|| node_bound(node, best).0),
-            leaf_test,
-        ),
+    let best = match front {
+        Some(f) => f.find_best(obb, &local, pose, start, node_cost, leaf_test),
+        None => obb.find_best(start, node_cost, leaf_test),
     };
     match best {
         Some((leaf, d)) => {
