@@ -121,6 +121,12 @@ impl<'a> Scene<'a> {
         }
     }
 
+    /// The closest triangle of the object last found for part `part` of link `link`
+    /// (`u32::MAX`: none yet).
+    pub fn closest_triangle(&self, link: usize, part: usize) -> u32 {
+        self.slots(link, part, 0).hint.get()
+    }
+
     /// The obstacles in order: (index, mesh, loosened AABB).
     pub fn obstacles(&self) -> impl Iterator<Item = (usize, &GraspObject, &Aabb)> {
         std::iter::once((0, self.object, &self.aabbs[0]))
@@ -1504,14 +1510,62 @@ pub(crate) fn mesh_toi(
     Ok(best)
 }
 
+/// A plane the convex part at `pose` lies below, `u . x <= h` (unit `u`, object frame): the
+/// direction of its closest pair with triangle `tri` (a triangle it touches: the plane is then
+/// tangent there, and a surface curving away from it lies beyond it by more than a contact
+/// threshold a few millimetres off), `h` its exact support along it. `None`: no triangle, no
+/// support map, or touching it (no direction).
+pub(crate) fn supporting_plane(
+    obs: &GraspObject,
+    shape: &dyn Shape,
+    pose: &Isometry3<f64>,
+    tri: u32,
+) -> Option<(Vector3<f64>, f64)> {
+    use parry3d_f64::query::gjk;
+    let sm = shape.as_support_map()?;
+    if tri as usize >= obs.mesh().indices().len() {
+        return None;
+    }
+    let t = obs.mesh().triangle(tri);
+    let toward = pose.translation.vector - t.a.coords;
+    let area = (t.b - t.a).cross(&(t.c - t.a));
+    let n = if area.dot(&toward) > 0.0 { -area } else { area };
+    let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
+    let mut simplex = gjk::VoronoiSimplex::new();
+    simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
+    match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
+        gjk::GJKResult::ClosestPoints(p1, p2, _) => {
+            let u = nalgebra::Unit::try_new(p1 - p2, 1e-9)?.into_inner();
+            let s = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
+            Some((u, u.dot(&s.coords)))
+        }
+        _ => None,
+    }
+}
+
+/// Slack (metres) on [`triangles_near`]'s plane test: far beyond the rounding of its dot
+/// products, so that no triangle within the distance is dropped.
+const PLANE_SLACK_M: f64 = 1e-9;
+
+/// Triangles [`triangles_near`] lists before it takes the part's supporting plane (one GJK
+/// run, ~6k instructions): on a flat or coarse mesh the list stays short and the plane would
+/// cost more than it prunes (+2 to +6 % instructions per simulation on the suite's boxes and
+/// spheres when taken for every part).
+const PLANE_AFTER_TRIANGLES: usize = 16;
+
 /// Appends to `out` every triangle of the obstacle that may be within `dist_m` of the part at
 /// `pose` (a superset: the box-axis separation bounds of [`mesh_gap`] prune the rest), over
-/// [`GraspObject::near_obb`] where the object has one.
+/// [`GraspObject::near_obb`] where the object has one. Once the list is long, also what lies
+/// beyond the part's [`supporting_plane`] at triangle `closest` by more than `dist_m`: on a
+/// curved surface all but the triangles around the contact (the part's box over a fine mesh
+/// holds hundreds). The list is the same superset of the triangles within reach, minus
+/// triangles all of whose points are farther.
 pub(crate) fn triangles_near(
     obs: &GraspObject,
     shape: &dyn Shape,
     pose: &Isometry3<f64>,
     dist_m: f64,
+    closest: u32,
     out: &mut Vec<u32>,
 ) {
     let aabb = shape.compute_aabb(pose).loosened(dist_m);
@@ -1526,7 +1580,37 @@ pub(crate) fn triangles_near(
             cl[a] - e <= local.maxs[a] && cl[a] + e >= local.mins[a]
         })
     };
+    let mesh = obs.mesh();
     let from = out.len();
+    // The plane once taken: what reaches below `u . x <= limit` (before: no limit).
+    let (pu, plim) = (
+        std::cell::Cell::new(Vector3::zeros()),
+        std::cell::Cell::new(f64::INFINITY),
+    );
+    let mut plane_due = closest != u32::MAX;
+    let mut push = |out: &mut Vec<u32>, t: u32| {
+        let lim = plim.get();
+        if lim < f64::INFINITY && beyond(&mesh.triangle(t), &pu.get(), lim) > 0.0 {
+            return;
+        }
+        out.push(t);
+        if plane_due && out.len() - from >= PLANE_AFTER_TRIANGLES {
+            plane_due = false;
+            if let Some((u, h)) = supporting_plane(obs, shape, pose, closest) {
+                let lim = h + dist_m + PLANE_SLACK_M;
+                pu.set(u);
+                plim.set(lim);
+                let mut k = from;
+                for i in from..out.len() {
+                    if beyond(&mesh.triangle(out[i]), &u, lim) <= 0.0 {
+                        out[k] = out[i];
+                        k += 1;
+                    }
+                }
+                out.truncate(k);
+            }
+        }
+    };
     if let Some(obb) = obs.near_obb() {
         // The OBB's extent along each of the part's box axes (its separation there bounds
         // the distance; the other axes of the box pair rejected 1-4 % more nodes for twice
@@ -1535,16 +1619,17 @@ pub(crate) fn triangles_near(
         let (lc, lh, rt) = (local.center().coords, local.half_extents(), rot.transpose());
         let overlaps = |o: &crate::object::Obb| {
             let (d, b, h) = (rot * o.c + tr - lc, o.axes * rt, &o.h);
+            let lim = plim.get();
             (0..3).all(|j| {
                 let e = b[(0, j)].abs() * h.x + b[(1, j)].abs() * h.y + b[(2, j)].abs() * h.z;
                 d[j].abs() <= lh[j] + e
-            })
+            }) && (lim == f64::INFINITY || o.min_along(&pu.get()) <= lim)
         };
-        let (v, idx) = (obs.mesh().vertices(), obs.mesh().indices());
+        let (v, idx) = (mesh.vertices(), mesh.indices());
         obb.visit_leaves(overlaps, |t| {
             let p = idx[t as usize].map(|i| Point3::from(rot * v[i as usize].coords + tr));
             if !super::collision::beyond_box(&local, &p) {
-                out.push(t);
+                push(out, t);
             }
         });
         return;
@@ -1557,10 +1642,16 @@ pub(crate) fn triangles_near(
                 mins: node.mins(),
                 maxs: node.maxs(),
             };
-            nb.intersects(&aabb) && sep_ok(nb.center(), nb.half_extents())
+            let lim = plim.get();
+            nb.intersects(&aabb)
+                && sep_ok(nb.center(), nb.half_extents())
+                && (lim == f64::INFINITY || {
+                    let (c, h, u) = (nb.center(), nb.half_extents(), pu.get());
+                    u.dot(&c.coords) - u.abs().dot(&h) <= lim
+                })
         })
     {
-        out.push(tree.triangle(leaf));
+        push(out, tree.triangle(leaf));
     }
     if tree.split() {
         // (each triangle once, by index: its pieces may come in any order)
@@ -1779,7 +1870,7 @@ fn tangent_step(
             return None;
         }
         tris.clear();
-        triangles_near(obs, shape, pose, floor + look, tris);
+        triangles_near(obs, shape, pose, floor + look, u32::MAX, tris);
         if tris.len() <= TANGENT_MAX_TRIANGLES {
             break;
         }

@@ -675,7 +675,7 @@ fn final_contacts(
     for l in 0..scene.hand.num_links() {
         let lp = state.link_pose(l);
         let first = out.len();
-        for part in scene.hand.link(l).expect("link").parts() {
+        for (pi, part) in scene.hand.link(l).expect("link").parts().iter().enumerate() {
             let pose = lp * part.collider_pose();
             let shape = part.collider();
             // No exact gap test first: a part with no triangle that can be within the threshold
@@ -685,8 +685,9 @@ fn final_contacts(
             }
             // (a cylinder's proxy below is at most 0.13% of its radius larger: look that much farther)
             let extra = shape.as_cylinder().map_or(0.0, |c| 1.3e-3 * c.radius);
+            let closest = scene.closest_triangle(l, pi);
             tris.clear();
-            triangles_near(obj, shape.as_ref(), &pose, th + extra, &mut tris);
+            triangles_near(obj, shape.as_ref(), &pose, th + extra, closest, &mut tris);
             // (the exact gap still guards the proxy's construction)
             if tris.is_empty() || (extra > 0.0 && !part_within(obj, shape.as_ref(), &pose, th)) {
                 continue;
@@ -695,7 +696,7 @@ fn final_contacts(
             let shape = queryable(shape, &mut proxy);
             if extra > 0.0 {
                 tris.clear();
-                triangles_near(obj, shape.as_ref(), &pose, th, &mut tris);
+                triangles_near(obj, shape.as_ref(), &pose, th, closest, &mut tris);
             }
             for c in collision::contacts_near_triangles(obj, &id, shape, &pose, th, &tris)? {
                 let new = SimContact {

@@ -589,6 +589,7 @@ fn pipeline_fast_contacts_match_reference() {
                     part.collider().as_ref(),
                     &pose,
                     CONTACT_THRESHOLD_M,
+                    u32::MAX,
                     &mut tris,
                 );
                 let within = super::scene::part_within(
@@ -880,7 +881,9 @@ fn band_ellipsoid() -> GraspObject {
 /// part (parry's distance), over each of its trees: the OBB tree on a mesh of long tilted
 /// bands, the BVH on a fine bumpy ball and the split tree on a cylinder of strips; every
 /// Barrett part, 8 placements each up to 1 mm off a random face, at the contact threshold
-/// and at 1 mm.
+/// and at 1 mm; without the supporting plane, with it at the face below the part (the
+/// pipeline's closest triangle) and at a random triangle (a stale hint). The plane at the
+/// face keeps at most half the triangles on the bands and 5 in 6 on the bumpy ball.
 #[test]
 fn triangle_search_holds_every_triangle_within_reach() {
     use parry3d_f64::bounding_volume::BoundingVolume;
@@ -897,6 +900,8 @@ fn triangle_search_holds_every_triangle_within_reach() {
     let mut rnd = uniform(23);
     let id = Isometry3::identity();
     let mut within = [0usize; 3];
+    // (triangles listed without a plane, with the face's)
+    let mut listed = [[0usize; 2]; 3];
     for (oi, o) in objects.iter().enumerate() {
         let boxes: Vec<_> = (0..o.triangles().len() as u32)
             .map(|t| o.mesh().triangle(t).local_aabb())
@@ -908,10 +913,21 @@ fn triangle_search_holds_every_triangle_within_reach() {
                     let rot = UnitQuaternion::from_scaled_axis(
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
-                    let (pose, _) = part_over_face(o, shape, rnd(), rot, 1e-3 * rnd());
-                    for dist in [CONTACT_THRESHOLD_M, 1e-3] {
+                    let r = rnd();
+                    let (pose, _) = part_over_face(o, shape, r, rot, 1e-3 * rnd());
+                    let n = o.triangles().len();
+                    let below = (r * n as f64) as usize % n;
+                    let stale = (rnd() * n as f64) as usize % n;
+                    for (k, dist) in [u32::MAX, below as u32, stale as u32]
+                        .into_iter()
+                        .enumerate()
+                        .flat_map(|p| [CONTACT_THRESHOLD_M, 1e-3].map(|d| (p, d)))
+                    {
                         let mut got = Vec::new();
-                        super::scene::triangles_near(o, shape, &pose, dist, &mut got);
+                        super::scene::triangles_near(o, shape, &pose, dist, k.1, &mut got);
+                        if k.0 < 2 {
+                            listed[oi][k.0] += got.len();
+                        }
                         let set: std::collections::HashSet<u32> = got.iter().copied().collect();
                         assert_eq!(set.len(), got.len(), "object {oi}: a triangle twice");
                         let reach = shape.compute_aabb(&pose).loosened(dist);
@@ -937,6 +953,10 @@ fn triangle_search_holds_every_triangle_within_reach() {
     assert!(
         within.iter().all(|&n| n > 500),
         "{within:?} triangles within reach"
+    );
+    assert!(
+        2 * listed[0][1] <= listed[0][0] && 6 * listed[1][1] <= 5 * listed[1][0],
+        "{listed:?} triangles listed"
     );
 }
 
