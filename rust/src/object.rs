@@ -138,12 +138,10 @@ pub struct GraspObject {
     /// Built on first use, as the hull: an OBB tree over the triangles of a mesh whose split
     /// tree has none (see [`GraspObject::exact_walk_tree`]).
     plain_obb: std::sync::OnceLock<Option<ObbTree>>,
-    /// Decided on first use: is the mesh one of long triangles ([`GraspObject::near_obb`])?
-    long_triangles: std::sync::OnceLock<bool>,
 }
 
-/// Triangles from which a mesh of long triangles has the final contacts' triangle search take
-/// its OBB tree ([`GraspObject::near_obb`]).
+/// Triangles from which a mesh has the final contacts' triangle search take its OBB tree
+/// ([`GraspObject::near_obb`]).
 pub const NEAR_OBB_MIN_TRIANGLES: usize = 10_000;
 
 /// Most boxes of [`GraspObject::coarse_boxes`].
@@ -644,7 +642,6 @@ impl GraspObject {
             walk: std::sync::OnceLock::new(),
             coarse: std::sync::OnceLock::new(),
             plain_obb: std::sync::OnceLock::new(),
-            long_triangles: std::sync::OnceLock::new(),
         })
     }
 
@@ -767,23 +764,19 @@ impl GraspObject {
 
     /// The tree the final contacts' triangle search descends, when it is not the BVH: the OBB
     /// tree of [`GraspObject::exact_walk_tree`] for a mesh of at least
-    /// [`NEAR_OBB_MIN_TRIANGLES`] whose triangles are long, the median one longer than
-    /// [`SPLIT_OVER_DIAGONAL`] of the object's box diagonal, and none split (they are all
-    /// about as long). A box around such a triangle tilted off the axes is as thick as the
-    /// triangle is long, and so is every BVH node above a patch of them: on an ellipsoid of
-    /// 16 bands by 600 sectors the search opened 955 nodes per part for 90 within the part's
-    /// box, the OBB tree 244. Over the small triangles of a fine mesh (a 78k mallet, an 82k
-    /// bumpy ball) the OBB tree opened about as many nodes as the BVH at twice the cost each.
-    /// Its leaves are the mesh's triangles (the mesh has no pieces).
+    /// [`NEAR_OBB_MIN_TRIANGLES`] with no split triangles (its leaves are the mesh's own
+    /// triangles). A box around a long triangle tilted off the axes is as thick as the
+    /// triangle is long, and so is every BVH node above a patch of them: on an ellipsoid of 16
+    /// bands by 600 sectors the search opened 955 nodes per part for 90 within the part's box,
+    /// the OBB tree 244. Over the small triangles of a fine mesh the OBB tree opened about as
+    /// many nodes as the BVH at twice the cost each, until the search took the part's
+    /// supporting plane (`triangles_near` in the pipeline's scene): an oriented box over a
+    /// curved patch is thin along its normal, so the plane cuts it where an axis-aligned box
+    /// still reaches the part (BENCHMARKS.md: -7 % instructions per simulation on an 82k bumpy
+    /// ball, -5 to -9 % on a 37k torus). Over split pieces the tree gained nothing (+1 to +5 %
+    /// on the mallets), and below 10k triangles it was as often a loss as a gain.
     pub(crate) fn near_obb(&self) -> Option<&ObbTree> {
-        let long = *self.long_triangles.get_or_init(|| {
-            let n = self.mesh.indices().len();
-            n >= NEAR_OBB_MIN_TRIANGLES && !self.walk_tree().split() && {
-                let diag = self.mesh.local_aabb().extents().norm();
-                longest_extents(&self.mesh).1 > SPLIT_OVER_DIAGONAL * diag
-            }
-        });
-        if !long {
+        if self.mesh.indices().len() < NEAR_OBB_MIN_TRIANGLES || self.walk_tree().split() {
             return None;
         }
         self.exact_walk_tree().obb

@@ -833,7 +833,12 @@ pub(super) fn part_over_face(
 /// A bumpy ball of 20k small triangles (no long strips): its exact walks take the OBB tree
 /// over its own triangles.
 fn bumpy_ball() -> GraspObject {
-    let (v, t) = icosphere([0.0; 3], 1.0, 5);
+    bumpy_ball_of(5)
+}
+
+/// The bumpy ball on an icosphere of `level` subdivisions (20 * 4^level triangles).
+fn bumpy_ball_of(level: u32) -> GraspObject {
+    let (v, t) = icosphere([0.0; 3], 1.0, level);
     let v = v
         .into_iter()
         .map(|p| {
@@ -879,11 +884,12 @@ fn band_ellipsoid() -> GraspObject {
 
 /// The final contacts' triangle search returns every triangle within its distance of the
 /// part (parry's distance), over each of its trees: the OBB tree on a mesh of long tilted
-/// bands, the BVH on a fine bumpy ball and the split tree on a cylinder of strips; every
-/// Barrett part, 8 placements each up to 1 mm off a random face, at the contact threshold
-/// and at 1 mm; without the supporting plane, with it at the face below the part (the
-/// pipeline's closest triangle) and at a random triangle (a stale hint). The plane at the
-/// face keeps at most half the triangles on the bands and 5 in 6 on the bumpy ball.
+/// bands and on a fine bumpy ball, the BVH on a coarser one and the split tree on a cylinder
+/// of strips; every Barrett part, 8 placements each up to 1 mm off a random face, at the
+/// contact threshold and at 1 mm; without the supporting plane, with it at the face below
+/// the part (the pipeline's closest triangle) and at a random triangle (a stale hint). The
+/// plane at the face keeps at most half the triangles on the bands and 6 in 7 on the bumpy
+/// balls.
 #[test]
 fn triangle_search_holds_every_triangle_within_reach() {
     use parry3d_f64::bounding_volume::BoundingVolume;
@@ -892,16 +898,17 @@ fn triangle_search_holds_every_triangle_within_reach() {
     let objects = [
         band_ellipsoid(),
         bumpy_ball(),
+        bumpy_ball_of(4),
         GraspObject::new(cv, ct).unwrap(),
     ];
-    assert!(objects[0].near_obb().is_some());
-    assert!(objects[1].near_obb().is_none() && objects[2].near_obb().is_none());
-    assert!(objects[2].walk_tree().split());
+    assert!(objects[0].near_obb().is_some() && objects[1].near_obb().is_some());
+    assert!(objects[2].near_obb().is_none() && objects[3].near_obb().is_none());
+    assert!(objects[3].walk_tree().split());
     let mut rnd = uniform(23);
     let id = Isometry3::identity();
-    let mut within = [0usize; 3];
+    let mut within = [0usize; 4];
     // (triangles listed without a plane, with the face's)
-    let mut listed = [[0usize; 2]; 3];
+    let mut listed = [[0usize; 2]; 4];
     for (oi, o) in objects.iter().enumerate() {
         let boxes: Vec<_> = (0..o.triangles().len() as u32)
             .map(|t| o.mesh().triangle(t).local_aabb())
@@ -955,7 +962,7 @@ fn triangle_search_holds_every_triangle_within_reach() {
         "{within:?} triangles within reach"
     );
     assert!(
-        2 * listed[0][1] <= listed[0][0] && 6 * listed[1][1] <= 5 * listed[1][0],
+        2 * listed[0][1] <= listed[0][0] && (1..3).all(|k| 7 * listed[k][1] <= 6 * listed[k][0]),
         "{listed:?} triangles listed"
     );
 }
