@@ -885,11 +885,12 @@ fn band_ellipsoid() -> GraspObject {
 /// The final contacts' triangle search returns every triangle within its distance of the
 /// part (parry's distance), over each of its trees: the OBB tree on a mesh of long tilted
 /// bands and on a fine bumpy ball, the BVH on a coarser one and the split tree on a cylinder
-/// of strips; every Barrett part, 8 placements each up to 1 mm off a random face, at the
-/// contact threshold and at 1 mm; without the supporting plane, with it at the face below
-/// the part (the pipeline's closest triangle) and at a random triangle (a stale hint). The
-/// plane at the face keeps at most half the triangles on the bands and 6 in 7 on the bumpy
-/// balls.
+/// of strips; every Barrett part, 8 placements each from 0.2 mm into a random face (no plane:
+/// GJK finds the shapes overlapping) to 1 mm off it, at the contact threshold and at 1 mm;
+/// without the supporting plane, with it at the face below the part (the pipeline's closest
+/// triangle) and at a random triangle (a stale hint). The plane at the face keeps at most 3 in
+/// 5 of the triangles on the bands, 9 in 10 on the bumpy balls and fewer on the strips; the
+/// stale one fewer on each object (any plane the part lies below is sound).
 #[test]
 fn triangle_search_holds_every_triangle_within_reach() {
     use parry3d_f64::bounding_volume::BoundingVolume;
@@ -907,8 +908,8 @@ fn triangle_search_holds_every_triangle_within_reach() {
     let mut rnd = uniform(23);
     let id = Isometry3::identity();
     let mut within = [0usize; 4];
-    // (triangles listed without a plane, with the face's)
-    let mut listed = [[0usize; 2]; 4];
+    // (triangles listed without a plane, with the face's, with the stale one's)
+    let mut listed = [[0usize; 3]; 4];
     for (oi, o) in objects.iter().enumerate() {
         let boxes: Vec<_> = (0..o.triangles().len() as u32)
             .map(|t| o.mesh().triangle(t).local_aabb())
@@ -921,7 +922,8 @@ fn triangle_search_holds_every_triangle_within_reach() {
                         Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 6.0,
                     );
                     let r = rnd();
-                    let (pose, _) = part_over_face(o, shape, r, rot, 1e-3 * rnd());
+                    // (up to 0.2 mm into the face too: GJK then finds no direction, no plane)
+                    let (pose, _) = part_over_face(o, shape, r, rot, 1.2e-3 * rnd() - 0.2e-3);
                     let n = o.triangles().len();
                     let below = (r * n as f64) as usize % n;
                     let stale = (rnd() * n as f64) as usize % n;
@@ -932,9 +934,7 @@ fn triangle_search_holds_every_triangle_within_reach() {
                     {
                         let mut got = Vec::new();
                         super::scene::triangles_near(o, shape, &pose, dist, k.1, &mut got);
-                        if k.0 < 2 {
-                            listed[oi][k.0] += got.len();
-                        }
+                        listed[oi][k.0] += got.len();
                         let set: std::collections::HashSet<u32> = got.iter().copied().collect();
                         assert_eq!(set.len(), got.len(), "object {oi}: a triangle twice");
                         let reach = shape.compute_aabb(&pose).loosened(dist);
@@ -962,7 +962,10 @@ fn triangle_search_holds_every_triangle_within_reach() {
         "{within:?} triangles within reach"
     );
     assert!(
-        2 * listed[0][1] <= listed[0][0] && (1..3).all(|k| 7 * listed[k][1] <= 6 * listed[k][0]),
+        5 * listed[0][1] <= 3 * listed[0][0]
+            && (1..3).all(|k| 10 * listed[k][1] <= 9 * listed[k][0])
+            && listed[3][1] < listed[3][0]
+            && listed.iter().all(|l| l[2] < l[0]),
         "{listed:?} triangles listed"
     );
 }
