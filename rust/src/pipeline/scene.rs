@@ -727,14 +727,7 @@ fn mesh_gap_walk(
             // GJK started along the triangle's normal toward the part (the closest direction
             // of a part lying over a surface), not parry's default centre-to-centre axis.
             Some(sm) => {
-                use parry3d_f64::query::gjk;
-                let area = (t.b - t.a).cross(&(t.c - t.a));
-                let n = if area.dot(&(pose.translation.vector - t.a.coords)) > 0.0 {
-                    -area
-                } else {
-                    area
-                };
-                let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
+                let (area, dir) = normal_toward(&t, pose);
                 // The triangle's plane first: with the part wholly on one side, its support
                 // toward the plane bounds the distance from below (over the three vertices:
                 // sound whatever the normal's rounding), and is the distance when it projects
@@ -765,21 +758,14 @@ fn mesh_gap_walk(
                         }
                     }
                 }
-                let mut simplex = gjk::VoronoiSimplex::new();
-                simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
-                match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
-                    gjk::GJKResult::ClosestPoints(p1, p2, _) => {
-                        let d = (p1 - p2).norm();
-                        if d > 1e-9 {
-                            // The part lies in u . x <= h (its support along u, exact).
-                            let u = (p1 - p2) / d;
-                            let s =
-                                pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
-                            keep(u, u.dot(&s.coords), d < best);
+                match closest_pair_plane(&t, sm, pose, &dir) {
+                    Some((d, plane)) => {
+                        if let Some((u, h)) = plane {
+                            keep(u, h, d < best);
                         }
                         Some(d)
                     }
-                    _ => Some(0.0),
+                    None => Some(0.0),
                 }
             }
             None => parry3d_f64::query::distance(&id, &t, pose, part.shape?).ok(),
@@ -1510,6 +1496,9 @@ pub(crate) fn mesh_toi(
     Ok(best)
 }
 
+/// A plane `u . x <= h` (unit `u`, object frame; `h` metres) a convex part lies below.
+pub(crate) type Plane = (Vector3<f64>, f64);
+
 /// A plane the convex part at `pose` lies below, `u . x <= h` (unit `u`, object frame): the
 /// direction of its closest pair with triangle `tri` (a triangle it touches: the plane is then
 /// tangent there, and a surface curving away from it lies beyond it by more than a contact
@@ -1520,24 +1509,55 @@ pub(crate) fn supporting_plane(
     shape: &dyn Shape,
     pose: &Isometry3<f64>,
     tri: u32,
-) -> Option<(Vector3<f64>, f64)> {
-    use parry3d_f64::query::gjk;
+) -> Option<Plane> {
     let sm = shape.as_support_map()?;
     if tri as usize >= obs.mesh().indices().len() {
         return None;
     }
     let t = obs.mesh().triangle(tri);
-    let toward = pose.translation.vector - t.a.coords;
+    closest_pair_plane(&t, sm, pose, &normal_toward(&t, pose).1)?.1
+}
+
+/// A triangle's (unnormalised) normal and its unit normal turned toward the part at `pose`
+/// (any axis for a degenerate triangle): the closest direction of a part lying over a face.
+fn normal_toward(
+    t: &parry3d_f64::shape::Triangle,
+    pose: &Isometry3<f64>,
+) -> (Vector3<f64>, nalgebra::Unit<Vector3<f64>>) {
     let area = (t.b - t.a).cross(&(t.c - t.a));
-    let n = if area.dot(&toward) > 0.0 { -area } else { area };
-    let dir = nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis());
+    let n = if area.dot(&(pose.translation.vector - t.a.coords)) > 0.0 {
+        -area
+    } else {
+        area
+    };
+    (
+        area,
+        nalgebra::Unit::try_new(n, 1e-30).unwrap_or(Vector3::x_axis()),
+    )
+}
+
+/// GJK's distance between the triangle and the convex part at `pose`, started along `dir`,
+/// with the plane `u . x <= h` the part lies below (unit `u` toward the triangle, `h` its exact
+/// support along it; `None` when they are within 1e-9 m). `None`: GJK found them touching or
+/// overlapping.
+fn closest_pair_plane(
+    t: &parry3d_f64::shape::Triangle,
+    sm: &dyn parry3d_f64::shape::SupportMap,
+    pose: &Isometry3<f64>,
+    dir: &nalgebra::Unit<Vector3<f64>>,
+) -> Option<(f64, Option<Plane>)> {
+    use parry3d_f64::query::gjk;
     let mut simplex = gjk::VoronoiSimplex::new();
-    simplex.reset(gjk::CSOPoint::from_shapes(pose, &t, sm, &dir));
-    match gjk::closest_points(pose, &t, sm, f64::MAX, true, &mut simplex) {
+    simplex.reset(gjk::CSOPoint::from_shapes(pose, t, sm, dir));
+    match gjk::closest_points(pose, t, sm, f64::MAX, true, &mut simplex) {
         gjk::GJKResult::ClosestPoints(p1, p2, _) => {
-            let u = nalgebra::Unit::try_new(p1 - p2, 1e-9)?.into_inner();
-            let s = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
-            Some((u, u.dot(&s.coords)))
+            let d = (p1 - p2).norm();
+            let plane = (d > 1e-9).then(|| {
+                let u = (p1 - p2) / d;
+                let s = pose * sm.local_support_point(&pose.inverse_transform_vector(&u));
+                (u, u.dot(&s.coords))
+            });
+            Some((d, plane))
         }
         _ => None,
     }
