@@ -2,14 +2,16 @@
 the Rust driver ``rust/examples/profile_suite.rs`` replays, so the suite can be profiled by
 instruction counts (callgrind) without Python:
 
-    .venv/bin/python benches/export_suite.py [--poses 200] [--out /tmp/suite_cases.txt]
+    .venv/bin/python benches/export_suite.py [--poses 200] [--out /tmp/suite_cases.txt] [--grasps FILE]
 
-Same objects, grasp types and seeded poses as ``bench_suite.py``.
+Same objects, grasp types and seeded poses as ``bench_suite.py``; with ``--grasps``, the grasps
+of the JSON file ``bench_suite.py --grasps`` wrote (the planners' grasps move with their code).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -18,6 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_suite as bs  # noqa: E402
 from pfc_rs import _core, datasets  # noqa: E402
+from pfc_rs.graspdb import Grasp  # noqa: E402
 from pfc_rs.pipeline import GraspObject, Hand  # noqa: E402
 
 
@@ -25,7 +28,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=200)
     ap.add_argument("--out", default="/tmp/suite_cases.txt")
+    ap.add_argument("--grasps", default=None, help="JSON file of the suite's grasps (bench_suite.py --grasps)")
+    ap.add_argument("--objects", nargs="*", default=None, help="only these objects")
     args = ap.parse_args()
+    stored = None
+    if args.grasps:
+        with open(args.grasps) as fh:
+            stored = {n: {k: Grasp.from_dict(d) for k, d in gs.items()} for n, gs in json.load(fh).items()}
     hand = Hand.barrett()
     objs = {n: GraspObject.from_mesh(b.mesh, n, up=b.up) for n, b in ((n, datasets.get(n)) for n in datasets.names())}
     for n, m in bs.hard_cases().items():
@@ -46,7 +55,10 @@ def main() -> None:
             out.write(f(p) + "\n")
         planned: dict = {}
         for name, obj in objs.items():
-            grasps = bs.suite_grasps(hand, name, obj, planned)
+            grasps = stored[name] if stored and name in stored else bs.suite_grasps(hand, name, obj, planned)
+            planned[name] = grasps
+            if args.objects and name not in args.objects:
+                continue
             v = np.asarray(obj.loaded.vertices, dtype=np.float64)
             t = np.asarray(obj.loaded.faces, dtype=np.int64)
             out.write(f"object {name} {len(v)} {len(t)}\n{f(obj.up)}\n")

@@ -88,6 +88,15 @@ fn main() {
                     .as_ref()
                     .map_or(true, |o| w[1].contains(o.split(':').next().unwrap_or("")));
                 let obj = keep.then(|| GraspObject::new(v, t).expect("valid mesh"));
+                // Its lazily built structures now, so that no case's count holds them (a case
+                // whose first poses need no mesh walk would leave the trees to the next one).
+                if let Some(o) = &obj {
+                    o.convex_hull();
+                    o.convex_pieces();
+                    o.walk_tree();
+                    o.exact_walk_tree();
+                    o.coarse_boxes();
+                }
                 objects.push((w[1].to_string(), obj, Vector3::new(up[0], up[1], up[2])));
             }
             "grasp" => {

@@ -14,7 +14,9 @@ use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 use crate::quality::TorqueScale;
 
 mod obb;
+mod pieces;
 pub(crate) use obb::{Obb, ObbNode, ObbTree};
+pub use pieces::{PIECES_MAX, PIECES_MAX_VOLUME_FRACTION};
 
 /// Why an object mesh was rejected. Messages name the offending vertex or triangle.
 #[derive(Clone, Debug, PartialEq)]
@@ -138,6 +140,8 @@ pub struct GraspObject {
     /// Built on first use, as the hull: an OBB tree over the triangles of a mesh whose split
     /// tree has none (see [`GraspObject::exact_walk_tree`]).
     plain_obb: std::sync::OnceLock<Option<ObbTree>>,
+    /// Built on first use, as the hull: [`GraspObject::convex_pieces`].
+    pieces: std::sync::OnceLock<Vec<ConvexHull>>,
 }
 
 /// Triangles from which a mesh has the final contacts' triangle search take its OBB tree
@@ -349,6 +353,10 @@ pub struct ConvexHull {
     /// Cube map of start vertices: cell (face, i, j) of [`HULL_MAP_N`]^2 per cube face holds
     /// the support vertex of the cell's central direction, so a climb takes a step or two.
     start: Vec<u32>,
+    /// Volume (cubic metres).
+    volume_m3: f64,
+    /// The vertices' box (object frame).
+    aabb: Aabb,
 }
 
 /// Cells per cube-face side of [`ConvexHull`]'s start map (~3 degrees per cell).
@@ -374,6 +382,22 @@ fn hull_map_cell(dir: &nalgebra::Vector3<f64>) -> usize {
     (face * HULL_MAP_N + idx(u)) * HULL_MAP_N + idx(v)
 }
 
+/// The central direction of cube-map cell `cell` of `n`^2 per face (the layout of
+/// [`hull_map_cell`] at `n = HULL_MAP_N`).
+fn hull_map_dir(cell: usize, n: usize) -> nalgebra::Vector3<f64> {
+    let (face, i, j) = (cell / (n * n), (cell / n) % n, cell % n);
+    let (u, v) = (
+        (2.0 * i as f64 + 1.0) / n as f64 - 1.0,
+        (2.0 * j as f64 + 1.0) / n as f64 - 1.0,
+    );
+    let sgn = if face % 2 == 0 { 1.0 } else { -1.0 };
+    match face / 2 {
+        0 => nalgebra::Vector3::new(sgn, u, v),
+        1 => nalgebra::Vector3::new(u, sgn, v),
+        _ => nalgebra::Vector3::new(u, v, sgn),
+    }
+}
+
 impl ConvexHull {
     /// `None` when parry cannot build a hull (degenerate input) or the one it builds fails
     /// the containment check.
@@ -386,10 +410,68 @@ impl ConvexHull {
         if is_nearly_flat(points) {
             return None;
         }
-        let (hp, tris) =
-            std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points))
-                .ok()?
-                .ok()?;
+        let (hp, tris) = parry_hull(points)?;
+        Self::from_parts(points, hp, tris)
+    }
+
+    /// The hull of a convex piece's points, checked against every point: parry's hull of a
+    /// cloud with many coplanar and collinear points (a subdivided cylinder with its flat
+    /// cap) can be wrong by centimetres, and 64 directions need not see it. It is built from
+    /// the points extreme along 384 directions, then, in rounds, from those and every point
+    /// found beyond the last hull, until every point lies within [`HULL_SLACK_M`] of it
+    /// ([`HullFacets::locate`]); each round's facets must make a closed, locally convex
+    /// surface around their centroid. The points go to parry jittered by 1e-11 of the cloud's
+    /// size (its quickhull took tens of milliseconds on a few thousand coplanar points), far
+    /// below the slack. `None` when a round fails or 16 do not settle (flat clouds too).
+    fn verified(points: &[Point<Real>]) -> Option<Self> {
+        if is_nearly_flat(points) {
+            return None;
+        }
+        let mut pick = extreme_points(points);
+        let mut settled = vec![false; points.len()];
+        let jit = jitter_scale(points);
+        for _round in 0..16 {
+            pick.sort_unstable();
+            pick.dedup();
+            // (jittered by a hash of the index, 1e-11 of the cloud's size: parry's quickhull
+            // slows to tens of milliseconds on a few thousand coplanar points)
+            let sub: Vec<Point<Real>> = pick
+                .iter()
+                .map(|&i| points[i as usize] + jitter(i) * jit)
+                .collect();
+            let (hp, tris) = parry_hull(&sub)?;
+            let facets = HullFacets::new(&hp, &tris)?;
+            // (every point beyond by more than the slack joins; a point once within it stays
+            // so, the hulls only grow)
+            let mut outside: Vec<u32> = Vec::new();
+            for &i in &pick {
+                settled[i as usize] = true;
+            }
+            for (i, p) in points.iter().enumerate() {
+                if settled[i] {
+                    continue;
+                }
+                if facets.locate(&p.coords)? > HULL_SLACK_M {
+                    outside.push(i as u32);
+                } else {
+                    settled[i] = true;
+                }
+            }
+            if outside.is_empty() {
+                return Self::from_parts(points, hp, tris);
+            }
+            pick.extend(outside);
+        }
+        None
+    }
+
+    /// The hull from parry's vertices and facets: the vertex graph, the start map and the
+    /// containment check of [`ConvexHull::new`].
+    fn from_parts(
+        points: &[Point<Real>],
+        hp: Vec<Point<Real>>,
+        tris: Vec<[u32; 3]>,
+    ) -> Option<Self> {
         if hp.is_empty() || tris.is_empty() || hp.len() > u32::MAX as usize {
             return None;
         }
@@ -412,27 +494,30 @@ impl ConvexHull {
             adj.extend(n);
         }
         adj_start.push(adj.len() as u32);
+        // (the facets' orientation is parry's: the absolute sum)
+        let volume_m3 = tris
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| hp[i as usize].coords);
+                a.dot(&b.cross(&c))
+            })
+            .sum::<f64>()
+            .abs()
+            / 6.0;
+        let aabb = Aabb::from_points(hp.iter().copied());
         let mut hull = ConvexHull {
             points: hp,
             adj_start,
             adj,
             start: Vec::new(),
+            volume_m3,
+            aabb,
         };
         let n = HULL_MAP_N;
         let mut start = vec![0u32; 6 * n * n];
         let mut at = 0u32;
         for (cell, slot) in start.iter_mut().enumerate() {
-            let (face, i, j) = (cell / (n * n), (cell / n) % n, cell % n);
-            let (u, v) = (
-                (2.0 * i as f64 + 1.0) / n as f64 - 1.0,
-                (2.0 * j as f64 + 1.0) / n as f64 - 1.0,
-            );
-            let sgn = if face % 2 == 0 { 1.0 } else { -1.0 };
-            let dir = match face / 2 {
-                0 => nalgebra::Vector3::new(sgn, u, v),
-                1 => nalgebra::Vector3::new(u, sgn, v),
-                _ => nalgebra::Vector3::new(u, v, sgn),
-            };
+            let dir = hull_map_dir(cell, n);
             *slot = hull.climb(&dir, at);
             at = *slot;
         }
@@ -492,6 +577,230 @@ impl ConvexHull {
 
     pub fn points(&self) -> &[Point<Real>] {
         &self.points
+    }
+
+    /// Volume (cubic metres).
+    pub fn volume_m3(&self) -> f64 {
+        self.volume_m3
+    }
+
+    /// The box of its vertices (object frame).
+    pub fn aabb(&self) -> &Aabb {
+        &self.aabb
+    }
+}
+
+/// The points extreme along the 384 central directions of an 8 x 8 cube map (of equals, the
+/// first).
+fn extreme_points(points: &[Point<Real>]) -> Vec<u32> {
+    let n = 8;
+    (0..6 * n * n)
+        .map(|cell| {
+            let dir = hull_map_dir(cell, n);
+            (0..points.len() as u32)
+                .max_by(|&a, &b| {
+                    points[a as usize]
+                        .coords
+                        .dot(&dir)
+                        .total_cmp(&points[b as usize].coords.dot(&dir))
+                        .then(b.cmp(&a))
+                })
+                .unwrap_or(0)
+        })
+        .collect()
+}
+
+/// The jitter of the points given to parry: 1e-11 of the cloud's size (metres).
+fn jitter_scale(points: &[Point<Real>]) -> f64 {
+    1e-11 * points.iter().fold(0.0f64, |m, p| m.max(p.coords.amax()))
+}
+
+/// Volume (cubic metres) of the hull of [`extreme_points`]: at most the whole hull's (up to
+/// the jitter), for a decision that need not build it. 0 where parry fails.
+fn extreme_hull_volume(points: &[Point<Real>]) -> f64 {
+    let jit = jitter_scale(points);
+    let sub: Vec<Point<Real>> = extreme_points(points)
+        .into_iter()
+        .map(|i| points[i as usize] + jitter(i) * jit)
+        .collect();
+    parry_hull(&sub).map_or(0.0, |(hp, tris)| {
+        tris.iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| hp[i as usize].coords);
+                a.dot(&b.cross(&c))
+            })
+            .sum::<f64>()
+            .abs()
+            / 6.0
+    })
+}
+
+/// A pseudo-random vector in the unit cube, from `i` (a splitmix64 hash): deterministic.
+fn jitter(i: u32) -> nalgebra::Vector3<f64> {
+    let mut z = (i as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut next = || {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut x = z;
+        x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        x ^= x >> 31;
+        (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    nalgebra::Vector3::new(next(), next(), next())
+}
+
+/// parry's convex hull (vertices, facets), `None` where it fails or panics.
+fn parry_hull(points: &[Point<Real>]) -> Option<(Vec<Point<Real>>, Vec<[u32; 3]>)> {
+    std::panic::catch_unwind(|| parry3d_f64::transformation::try_convex_hull(points))
+        .ok()?
+        .ok()
+}
+
+/// A hull's facets for point location: planes (unit outward normal, offset), the neighbour
+/// across each edge, a centre strictly inside, and a start facet per direction cell.
+struct HullFacets<'h> {
+    hp: &'h [Point<Real>],
+    tris: &'h [[u32; 3]],
+    planes: Vec<(nalgebra::Vector3<f64>, f64)>,
+    /// `nbr[f][k]`: the facet across edge `(tris[f][k], tris[f][k + 1])`.
+    nbr: Vec<[u32; 3]>,
+    centre: nalgebra::Vector3<f64>,
+    /// Per cube-map cell ([`hull_map_cell`]): the facet its central ray leaves by.
+    cells: Vec<u32>,
+}
+
+impl<'h> HullFacets<'h> {
+    /// `None` unless the facets make a closed surface (every edge in two facets, opposite
+    /// ways), locally convex (across every edge the neighbour's far vertex lies within
+    /// [`HULL_SLACK_M`] below the plane) around the vertices' centroid (strictly below every
+    /// plane): a closed, connected, locally convex surface bounds a convex body.
+    fn new(hp: &'h [Point<Real>], tris: &'h [[u32; 3]]) -> Option<Self> {
+        if hp.is_empty() || tris.is_empty() || tris.len() >= u32::MAX as usize {
+            return None;
+        }
+        let mut edges: Vec<(u32, u32, u32, u32)> = tris
+            .iter()
+            .enumerate()
+            .flat_map(|(f, t)| (0..3).map(move |k| (t[k], t[(k + 1) % 3], f as u32, k as u32)))
+            .collect();
+        edges.sort_unstable();
+        if edges
+            .windows(2)
+            .any(|w| (w[0].0, w[0].1) == (w[1].0, w[1].1))
+        {
+            return None;
+        }
+        let mut nbr = vec![[u32::MAX; 3]; tris.len()];
+        for &(a, b, f, k) in &edges {
+            let i = edges.binary_search_by(|e| (e.0, e.1).cmp(&(b, a))).ok()?;
+            nbr[f as usize][k as usize] = edges[i].2;
+        }
+        let centre = hp.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / hp.len() as f64;
+        let mut planes = Vec::with_capacity(tris.len());
+        for t in tris {
+            let [a, b, c] = t.map(|i| hp.get(i as usize).map(|p| p.coords));
+            let (a, b, c) = (a?, b?, c?);
+            let nrm = (b - a).cross(&(c - a)).try_normalize(0.0)?;
+            let off = nrm.dot(&a);
+            if !(off - nrm.dot(&centre) > HULL_SLACK_M) {
+                return None;
+            }
+            planes.push((nrm, off));
+        }
+        for (f, t) in tris.iter().enumerate() {
+            let (nrm, off) = planes[f];
+            for k in 0..3 {
+                let g = &tris[nbr[f][k] as usize];
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                let far = g.iter().find(|&&v| v != a && v != b)?;
+                if nrm.dot(&hp[*far as usize].coords) - off > HULL_SLACK_M {
+                    return None;
+                }
+            }
+        }
+        let mut h = HullFacets {
+            hp,
+            tris,
+            planes,
+            nbr,
+            centre,
+            cells: Vec::new(),
+        };
+        let mut at = 0usize;
+        h.cells = (0..6 * HULL_MAP_N * HULL_MAP_N)
+            .map(|cell| {
+                at = h.walk(&hull_map_dir(cell, HULL_MAP_N), at).unwrap_or(at);
+                at as u32
+            })
+            .collect();
+        Some(h)
+    }
+
+    /// The facet whose cone from the centre holds the direction `u`: a walk from facet
+    /// `from` over the neighbours, not straight back, and where it does not end within 64
+    /// steps (a walk over a triangulation that is not Delaunay can cycle) a scan of every
+    /// facet. Within rounding of a cone's side counts as inside (a hull vertex lies on the
+    /// sides of every facet around it). `None`: no facet holds it (degenerate).
+    fn walk(&self, u: &nalgebra::Vector3<f64>, from: usize) -> Option<usize> {
+        let un = u.norm();
+        let side = |w: &[nalgebra::Vector3<f64>; 3], k: usize| {
+            let c = w[k].cross(&w[(k + 1) % 3]);
+            let s = c.dot(u);
+            if s < -1e-12 * c.norm() * un {
+                s
+            } else {
+                0.0
+            }
+        };
+        let corners = |f: usize| self.tris[f].map(|i| self.hp[i as usize].coords - self.centre);
+        // (the side it lies most beyond, 3 for none)
+        let beyond = |f: usize| {
+            let w = corners(f);
+            (0..3)
+                .fold((0.0f64, 3), |(m, kk), k| {
+                    let s = side(&w, k);
+                    if s < m {
+                        (s, k)
+                    } else {
+                        (m, kk)
+                    }
+                })
+                .1
+        };
+        let (mut f, mut prev) = (from.min(self.tris.len() - 1), usize::MAX);
+        for _ in 0..64 {
+            let k = beyond(f);
+            if k == 3 {
+                return Some(f);
+            }
+            let mut next = self.nbr[f][k] as usize;
+            if next == prev {
+                let w = corners(f);
+                if let Some(j) =
+                    (0..3).find(|&j| j != k && side(&w, j) < 0.0 && self.nbr[f][j] as usize != prev)
+                {
+                    next = self.nbr[f][j] as usize;
+                }
+            }
+            (prev, f) = (f, next);
+        }
+        (0..self.tris.len()).find(|&f| beyond(f) == 3)
+    }
+
+    /// A bound on `p`'s distance from the hull (0 inside): a point outside a convex body lies
+    /// beyond the facet its ray from an inner point leaves by, and no farther from the body
+    /// than its height above that plane times the ray's length over the centre's depth below
+    /// it. `None`: no facet found (degenerate).
+    fn locate(&self, p: &nalgebra::Vector3<f64>) -> Option<f64> {
+        let u = p - self.centre;
+        let f = self.walk(&u, self.cells[hull_map_cell(&u)] as usize)?;
+        let (nrm, off) = self.planes[f];
+        let d = nrm.dot(p) - off;
+        Some(if d > 0.0 {
+            d * u.norm() / (off - nrm.dot(&self.centre))
+        } else {
+            0.0
+        })
     }
 }
 
@@ -642,6 +951,7 @@ impl GraspObject {
             walk: std::sync::OnceLock::new(),
             coarse: std::sync::OnceLock::new(),
             plain_obb: std::sync::OnceLock::new(),
+            pieces: std::sync::OnceLock::new(),
         })
     }
 
@@ -657,6 +967,75 @@ impl GraspObject {
         self.hull
             .get_or_init(|| ConvexHull::new(self.mesh.vertices()))
             .as_ref()
+    }
+
+    /// The hulls of the mesh's convex pieces (see the `pieces` module), built on the first
+    /// call: the triangles split across concave edges into at most [`PIECES_MAX`] pieces, each
+    /// bounded by its own hull. Empty, and the casts bound the gap by the whole hull, when the
+    /// mesh is not watertight (no outward orientation to tell concave edges by), is one
+    /// region, a piece has no hull (a flat one), or the pieces' hulls fill more than
+    /// [`PIECES_MAX_VOLUME_FRACTION`] of the whole hull's volume.
+    pub fn convex_pieces(&self) -> &[ConvexHull] {
+        self.pieces.get_or_init(|| {
+            let Some(whole) = self.convex_hull().filter(|_| self.watertight) else {
+                return Vec::new();
+            };
+            let v: Vec<[f64; 3]> = self
+                .mesh
+                .vertices()
+                .iter()
+                .map(|p| p.coords.into())
+                .collect();
+            let idx = self.mesh.indices();
+            let regions = pieces::regions(&v, idx);
+            if regions.len() < 2 {
+                return Vec::new();
+            }
+            // (the distinct vertices of some triangles)
+            let points_of = |tris: &[u32]| {
+                let mut ids: Vec<u32> = tris.iter().flat_map(|&t| idx[t as usize]).collect();
+                ids.sort_unstable();
+                ids.dedup();
+                ids.iter()
+                    .map(|&i| self.mesh.vertices()[i as usize])
+                    .collect::<Vec<Point<Real>>>()
+            };
+            let hull_of = |tris: &[u32]| ConvexHull::verified(&points_of(tris));
+            // (a region with no hull, a flat one, joins the rest)
+            let (mut hulls, mut rest) = (Vec::new(), Vec::new());
+            for r in regions {
+                match (hulls.len() + 1 < PIECES_MAX)
+                    .then(|| hull_of(&r))
+                    .flatten()
+                {
+                    Some(h) => hulls.push(h),
+                    None => rest.extend(r),
+                }
+            }
+            let limit = PIECES_MAX_VOLUME_FRACTION * whole.volume_m3;
+            let sum: f64 = hulls.iter().map(|h| h.volume_m3).sum();
+            if !rest.is_empty() {
+                rest.sort_unstable();
+                // (the rest of many small regions, a bumpy ball's, spans about the whole hull:
+                // known from 384 of its points before its hull is built and checked)
+                if sum + extreme_hull_volume(&points_of(&rest)) > limit {
+                    return Vec::new();
+                }
+                match hull_of(&rest) {
+                    Some(h) => hulls.push(h),
+                    None => return Vec::new(),
+                }
+            }
+            if hulls.len() < 2 {
+                return Vec::new();
+            }
+            let sum: f64 = hulls.iter().map(|h| h.volume_m3).sum();
+            if sum <= limit {
+                hulls
+            } else {
+                Vec::new()
+            }
+        })
     }
 
     /// The BVH the collision walks descend: the mesh's own, or, when the mesh has triangles
@@ -1153,6 +1532,46 @@ pub(crate) mod test_meshes {
     }
 
     /// Cube of side `side` centred at `center`.
+    /// A hammer of two boxes in one watertight mesh: a head `2 hx x 2 hy x hz` on `z in [0,
+    /// hz]` and a square handle of half side `a` and length `len` below it, through a hole in
+    /// the head's bottom face (the edges around the hole are concave).
+    pub fn box_hammer(
+        hx: f64,
+        hy: f64,
+        hz: f64,
+        a: f64,
+        len: f64,
+    ) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let ring = |x: f64, y: f64, z: f64| [[-x, -y, z], [x, -y, z], [x, y, z], [-x, y, z]];
+        // top T 0-3, bottom B 4-7, hole H 8-11, handle end E 12-15 (counter-clockwise from +z)
+        let v: Vec<[f64; 3]> = [
+            ring(hx, hy, hz),
+            ring(hx, hy, 0.0),
+            ring(a, a, 0.0),
+            ring(a, a, -len),
+        ]
+        .concat();
+        let (t, b, h, e) = (0u32, 4u32, 8u32, 12u32);
+        let mut f = vec![
+            [t, t + 1, t + 2],
+            [t, t + 2, t + 3],
+            [e, e + 2, e + 1],
+            [e, e + 3, e + 2],
+        ];
+        for k in 0..4u32 {
+            let j = (k + 1) % 4;
+            f.extend([
+                [b + k, b + j, t + j],
+                [b + k, t + j, t + k],
+                [b + k, h + k, h + j],
+                [b + k, h + j, b + j],
+                [e + k, e + j, h + j],
+                [e + k, h + j, h + k],
+            ]);
+        }
+        (v, f)
+    }
+
     pub fn cube(center: [f64; 3], side: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         cuboid(center, [side / 2.0; 3])
     }
@@ -1231,6 +1650,97 @@ mod tests {
     use super::*;
 
     fn assert_send_sync<T: Send + Sync>() {}
+
+    /// A mesh splits into convex pieces across its concave edges, and each piece's hull holds
+    /// its triangles; objects that are one region (a box, a torus-like bumpy ball: locally
+    /// convex edges all round) or whose pieces would not bound it tighter get none.
+    #[test]
+    fn convex_pieces_split_a_hammer_at_its_concave_edges() {
+        let (v, t) = box_hammer(0.04, 0.015, 0.03, 0.01, 0.15);
+        let o = GraspObject::new(v.clone(), t.clone()).unwrap();
+        assert!(o.is_watertight());
+        let p = o.convex_pieces();
+        assert_eq!(p.len(), 2, "head and handle");
+        let whole = o.convex_hull().unwrap().volume_m3();
+        let (head, handle) = (0.08 * 0.03 * 0.03, 0.02 * 0.02 * 0.15);
+        let mut vols: Vec<f64> = p.iter().map(|h| h.volume_m3()).collect();
+        vols.sort_by(f64::total_cmp);
+        assert!(
+            (vols[0] - handle).abs() < 1e-12 && (vols[1] - head).abs() < 1e-12,
+            "{vols:?}"
+        );
+        assert!(vols.iter().sum::<f64>() <= PIECES_MAX_VOLUME_FRACTION * whole);
+        // every vertex lies in some piece's hull, along every probe direction of that hull
+        let in_hull = |h: &ConvexHull, q: &nalgebra::Vector3<f64>| {
+            (0..200).all(|i| {
+                let z = 1.0 - (2.0 * i as f64 + 1.0) / 200.0;
+                let r = (1.0 - z * z).sqrt();
+                let d = nalgebra::Vector3::new(
+                    r * (2.4 * i as f64).cos(),
+                    r * (2.4 * i as f64).sin(),
+                    z,
+                );
+                h.points()[h.support(&d) as usize].coords.dot(&d) >= q.dot(&d) - HULL_SLACK_M
+            })
+        };
+        for q in &v {
+            let q = nalgebra::Vector3::from(*q);
+            assert!(p.iter().any(|h| in_hull(h, &q)), "vertex {q:?} in no piece");
+        }
+        for (v, t) in [
+            cuboid([0.0; 3], [0.03, 0.02, 0.01]),
+            icosphere([0.0; 3], 0.05, 3),
+        ] {
+            assert!(GraspObject::new(v, t).unwrap().convex_pieces().is_empty());
+        }
+        // an open mesh (no outward orientation) gets none
+        let (v, mut t) = box_hammer(0.04, 0.015, 0.03, 0.01, 0.15);
+        t.pop();
+        assert!(GraspObject::new(v, t).unwrap().convex_pieces().is_empty());
+    }
+
+    /// The checked hull of a cloud full of coplanar and collinear points (a cylinder sampled
+    /// along its lines and over its caps, as a subdivided mesh is) holds every point.
+    #[test]
+    fn the_checked_hull_holds_every_point_of_a_degenerate_cloud() {
+        let mut pts = Vec::new();
+        let (n, r, len) = (96usize, 0.015, 0.2);
+        for i in 0..n {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            for k in 0..=16 {
+                pts.push(Point::new(r * a.cos(), r * a.sin(), len * k as f64 / 16.0));
+            }
+            for k in 1..4 {
+                let rr = r * k as f64 / 4.0;
+                pts.push(Point::new(rr * a.cos(), rr * a.sin(), 0.0));
+                pts.push(Point::new(rr * a.cos(), rr * a.sin(), len));
+            }
+        }
+        let h = ConvexHull::verified(&pts).expect("a hull");
+        for i in 0..2000 {
+            let z = 1.0 - (2.0 * i as f64 + 1.0) / 2000.0;
+            let s = (1.0 - z * z).sqrt();
+            let d = nalgebra::Vector3::new(
+                s * (2.39996 * i as f64).cos(),
+                s * (2.39996 * i as f64).sin(),
+                z,
+            );
+            let top = pts
+                .iter()
+                .map(|p| p.coords.dot(&d))
+                .fold(f64::MIN, f64::max);
+            assert!(
+                h.points()[h.support(&d) as usize].coords.dot(&d) >= top - HULL_SLACK_M,
+                "direction {d:?}"
+            );
+        }
+        let vol = std::f64::consts::PI * r * r * len;
+        assert!(
+            h.volume_m3() <= vol && h.volume_m3() > 0.99 * vol,
+            "{}",
+            h.volume_m3()
+        );
+    }
 
     /// The split tree covers every triangle: any point of a triangle lies in the box of a leaf
     /// of that triangle (found by the tree's own box walk), and the leaves map to triangles.

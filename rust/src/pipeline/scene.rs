@@ -40,8 +40,10 @@ pub(crate) struct Scene<'a> {
     aabbs: [Aabb; 2],
     /// Closest triangle last found per (part, obstacle): warm starts for later gap queries.
     hints: Vec<std::cell::Cell<u32>>,
-    /// Last hull query per (part, obstacle): warm starts for [`hull_gap`].
+    /// Last hull query per (part, obstacle, hull): warm starts for [`hull_gap`], one per
+    /// convex piece of the object (`pieces` per (part, obstacle)).
     hull_hints: Vec<std::cell::Cell<HullHint>>,
+    pieces: usize,
     /// Where the last exact gap walk per (part, obstacle) stopped in the OBB tree.
     fronts: Vec<std::cell::RefCell<WalkFront>>,
     /// Index of each link's first part in `hints` / 2.
@@ -52,7 +54,8 @@ pub(crate) struct Scene<'a> {
 struct PartSlots<'s> {
     /// The closest triangle last found.
     hint: &'s std::cell::Cell<u32>,
-    hull: &'s std::cell::Cell<HullHint>,
+    /// One per hull [`hull_gap`] takes (the obstacle's convex pieces, else its hull).
+    hull: &'s [std::cell::Cell<HullHint>],
     front: &'s std::cell::RefCell<WalkFront>,
 }
 
@@ -92,7 +95,8 @@ impl<'a> Scene<'a> {
             n += hand.link(l).expect("link").parts().len();
         }
         let hints = (0..2 * n).map(|_| std::cell::Cell::new(u32::MAX)).collect();
-        let hull_hints = (0..2 * n)
+        let pieces = object.convex_pieces().len().max(1);
+        let hull_hints = (0..2 * n * pieces)
             .map(|_| std::cell::Cell::new(HullHint::default()))
             .collect();
         let fronts = (0..2 * n).map(|_| Default::default()).collect();
@@ -106,6 +110,7 @@ impl<'a> Scene<'a> {
             aabbs: [obj_aabb, table_aabb],
             hints,
             hull_hints,
+            pieces,
             fronts,
             part_offset,
         })
@@ -116,7 +121,7 @@ impl<'a> Scene<'a> {
         let k = 2 * (self.part_offset[link] + part) + obstacle;
         PartSlots {
             hint: &self.hints[k],
-            hull: &self.hull_hints[k],
+            hull: &self.hull_hints[k * self.pieces..(k + 1) * self.pieces],
             front: &self.fronts[k],
         }
     }
@@ -978,19 +983,69 @@ impl parry3d_f64::shape::SupportMap for HullSupport<'_> {
 /// separation bounds the gap from below). One GJK on two small graphs against a BVH walk of
 /// ~100 nodes; equal to the gap up to rounding for convex obstacles, 0 where the part is in
 /// a concavity of the hull (callers then fall back to the mesh).
+///
+/// Over an object of convex pieces ([`GraspObject::convex_pieces`]) the bound is the least
+/// over the pieces' hulls (the mesh lies in their union), with that piece's closest pair:
+/// where that piece is convex it is the gap, deep inside the whole hull too. `slots`: one
+/// warm start per piece (else one for the hull).
 pub(crate) fn hull_gap(
     obs: &GraspObject,
     shape: &dyn Shape,
     pose: &Isometry3<f64>,
+    slots: &[std::cell::Cell<HullHint>],
+) -> HullGap {
+    let none = HullGap {
+        lower: f64::NEG_INFINITY,
+        closest: None,
+    };
+    let Some(sm) = shape.as_support_map() else {
+        return none;
+    };
+    let pieces = obs.convex_pieces();
+    if pieces.is_empty() || slots.len() < pieces.len() {
+        return match (obs.convex_hull(), slots.first()) {
+            (Some(hull), Some(slot)) => hull_gap_of(obs, hull, shape, sm, pose, slot),
+            _ => none,
+        };
+    }
+    // The pieces in the order of a cheap bound, the part's bounding sphere against each
+    // piece's box; a piece whose cheap bound is not below the least so far cannot lower it
+    // (its gap is at least that bound), so it and the rest are skipped.
+    let local = shape.compute_local_aabb();
+    let (centre, radius) = (pose * local.center(), local.half_extents().norm());
+    let mut order = [(0.0f64, 0usize); crate::object::PIECES_MAX];
+    for (k, hull) in pieces.iter().enumerate() {
+        order[k] = (
+            hull.aabb().distance_to_local_point(&centre, true) - radius,
+            k,
+        );
+    }
+    let order = &mut order[..pieces.len()];
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut best: Option<HullGap> = None;
+    for &(cheap, k) in order.iter() {
+        if best.is_some_and(|b| cheap - HULL_SLACK_M >= b.lower) {
+            break;
+        }
+        let g = hull_gap_of(obs, &pieces[k], shape, sm, pose, &slots[k]);
+        // (the first of equal bounds)
+        if best.map_or(true, |b| g.lower < b.lower) {
+            best = Some(g);
+        }
+    }
+    best.unwrap_or(none)
+}
+
+/// [`hull_gap`] against one convex hull.
+fn hull_gap_of(
+    obs: &GraspObject,
+    hull: &ConvexHull,
+    shape: &dyn Shape,
+    sm: &dyn parry3d_f64::shape::SupportMap,
+    pose: &Isometry3<f64>,
     slot: &std::cell::Cell<HullHint>,
 ) -> HullGap {
     use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
-    let (Some(hull), Some(sm)) = (obs.convex_hull(), shape.as_support_map()) else {
-        return HullGap {
-            lower: f64::NEG_INFINITY,
-            closest: None,
-        };
-    };
     let hint = slot.get();
     let hs = HullSupport { hull };
     // Start along the last separating direction of this part, else from the object's centre.
@@ -2107,9 +2162,16 @@ fn cast_part(
             slots.hint.set(hint);
             return Ok(None);
         }
-        if let (Motion::Translate { dir }, false, false, None) =
-            (motion, toi_tried, clear, from_hull)
-        {
+        // (where the hull bounds the gap, clear of the stop window or giving the gap, its
+        // steps stop a part that meets the surface within a few; one still going after
+        // TANGENT_AFTER_STEPS slides along it, a finger along a handle's convex piece a little
+        // above the window, and takes the query too (a strip mallet pose spent 20 ms in such
+        // steps)
+        if let (Motion::Translate { dir }, false, true) = (
+            motion,
+            toi_tried,
+            !clear && from_hull.is_none() || it > TANGENT_AFTER_STEPS,
+        ) {
             toi_tried = true;
             // Gaps [1.1, 1.9] x the target there: in the stop window [1, 2] x the target (defaults).
             match mesh_toi(

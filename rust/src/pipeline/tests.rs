@@ -736,16 +736,25 @@ fn hull_gap_bounds_the_mesh_gap() {
         (obj(cuboid([0.0; 3], [0.001, 0.06, 0.04])), true),
         (GraspObject::new(hv, ht).unwrap(), true),
         (two_cubes(), false),
+        // convex pieces: the least bound over their hulls is the gap
+        (
+            obj(crate::object::test_meshes::box_hammer(
+                0.04, 0.015, 0.03, 0.01, 0.15,
+            )),
+            true,
+        ),
     ];
     let mut rnd = uniform(99u64);
     let id = Isometry3::identity();
-    let (mut n, mut near, mut uppers) = (0, 0, 0);
+    let (mut n, mut near, mut uppers, mut hammer_uppers) = (0, 0, 0, 0);
     for (oi, (o, convex)) in objects.iter().enumerate() {
         assert!(o.convex_hull().is_some(), "object {oi}");
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
                 let shape = part.collider().as_ref();
-                let slot = std::cell::Cell::new(super::scene::HullHint::default());
+                let slot: Vec<_> = (0..o.convex_pieces().len().max(1))
+                    .map(|_| std::cell::Cell::new(super::scene::HullHint::default()))
+                    .collect();
                 let mut pose = Isometry3::from_parts(
                     Translation3::new(0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05, 0.1 * rnd() - 0.05),
                     UnitQuaternion::from_scaled_axis(
@@ -775,12 +784,13 @@ fn hull_gap_bounds_the_mesh_gap() {
                             "object {oi} link {l}: upper {u}, gap {d}"
                         );
                         uppers += 1;
+                        hammer_uppers += (oi + 1 == objects.len()) as usize;
                     }
                     let cold = super::scene::hull_gap(
                         o,
                         shape,
                         &pose,
-                        &std::cell::Cell::new(Default::default()),
+                        &vec![std::cell::Cell::new(Default::default()); slot.len()],
                     )
                     .lower;
                     for b in [h, cold] {
@@ -802,8 +812,8 @@ fn hull_gap_bounds_the_mesh_gap() {
         }
     }
     assert!(
-        n > 1000 && near > 50 && uppers > 20,
-        "{n} poses, {near} near, {uppers} upper bounds"
+        n > 1000 && near > 50 && uppers > 20 && hammer_uppers > 0,
+        "{n} poses, {near} near, {uppers} upper bounds ({hammer_uppers} on the box hammer)"
     );
 }
 
@@ -1300,8 +1310,8 @@ fn flat_mesh_hull_bound() {
     for z in [0.02, 0.005, -0.01] {
         let part = &hand.link(0).unwrap().parts()[0];
         let pose = Isometry3::translation(0.01, 0.0, z);
-        let h =
-            super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &Default::default()).lower;
+        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &[Default::default()])
+            .lower;
         let d = parry3d_f64::query::distance(
             &Isometry3::identity(),
             o.mesh(),
