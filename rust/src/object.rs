@@ -458,6 +458,13 @@ impl ConvexHull {
                 }
             }
             if outside.is_empty() {
+                // (the last hull against every point, its own picks and those settled by
+                // earlier rounds too: parry's hull need not hold its input)
+                for p in points {
+                    if facets.locate(&p.coords)? > HULL_SLACK_M {
+                        return None;
+                    }
+                }
                 return Self::from_parts(points, hp, tris);
             }
             pick.extend(outside);
@@ -610,9 +617,16 @@ fn extreme_points(points: &[Point<Real>]) -> Vec<u32> {
         .collect()
 }
 
-/// The jitter of the points given to parry: 1e-11 of the cloud's size (metres).
+/// The jitter of the points given to parry: 1e-11 of the cloud's widest extent (metres).
 fn jitter_scale(points: &[Point<Real>]) -> f64 {
-    1e-11 * points.iter().fold(0.0f64, |m, p| m.max(p.coords.amax()))
+    let (lo, hi) = points.iter().fold(
+        (
+            nalgebra::Vector3::repeat(f64::MAX),
+            nalgebra::Vector3::repeat(f64::MIN),
+        ),
+        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+    );
+    1e-11 * (hi - lo).amax().max(0.0)
 }
 
 /// Volume (cubic metres) of the hull of [`extreme_points`]: at most the whole hull's (up to
@@ -670,10 +684,11 @@ struct HullFacets<'h> {
 }
 
 impl<'h> HullFacets<'h> {
-    /// `None` unless the facets make a closed surface (every edge in two facets, opposite
-    /// ways), locally convex (across every edge the neighbour's far vertex lies within
-    /// [`HULL_SLACK_M`] below the plane) around the vertices' centroid (strictly below every
-    /// plane): a closed, connected, locally convex surface bounds a convex body.
+    /// `None` unless the facets make one closed surface (every edge in two facets, opposite
+    /// ways; every facet reached from the first), locally convex (across every edge the
+    /// neighbour's far vertex lies below the plane, to 1e-10 of the hull's size) around the
+    /// vertices' centroid (strictly below every plane): a closed, connected, locally convex
+    /// surface bounds a convex body.
     fn new(hp: &'h [Point<Real>], tris: &'h [[u32; 3]]) -> Option<Self> {
         if hp.is_empty() || tris.is_empty() || tris.len() >= u32::MAX as usize {
             return None;
@@ -707,16 +722,41 @@ impl<'h> HullFacets<'h> {
             }
             planes.push((nrm, off));
         }
+        // (convex to rounding, 1e-10 of the hull's size: a slack per edge could add up
+        // across many facets to a dent that hill climbing stops in)
+        let (lo, hi) = hp.iter().fold(
+            (
+                nalgebra::Vector3::repeat(f64::MAX),
+                nalgebra::Vector3::repeat(f64::MIN),
+            ),
+            |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+        );
+        let tol = 1e-10 * (hi - lo).amax();
         for (f, t) in tris.iter().enumerate() {
             let (nrm, off) = planes[f];
             for k in 0..3 {
                 let g = &tris[nbr[f][k] as usize];
                 let (a, b) = (t[k], t[(k + 1) % 3]);
                 let far = g.iter().find(|&&v| v != a && v != b)?;
-                if nrm.dot(&hp[*far as usize].coords) - off > HULL_SLACK_M {
+                if nrm.dot(&hp[*far as usize].coords) - off > tol {
                     return None;
                 }
             }
+        }
+        // (one surface: every facet reached from the first across edges)
+        let mut seen = vec![false; tris.len()];
+        let mut todo = vec![0usize];
+        seen[0] = true;
+        while let Some(f) = todo.pop() {
+            for &g in &nbr[f] {
+                if !seen[g as usize] {
+                    seen[g as usize] = true;
+                    todo.push(g as usize);
+                }
+            }
+        }
+        if seen.contains(&false) {
+            return None;
         }
         let mut h = HullFacets {
             hp,

@@ -1027,8 +1027,10 @@ pub(crate) fn hull_gap(
         if best.is_some_and(|b| cheap - HULL_SLACK_M >= b.lower) {
             break;
         }
-        let g = hull_gap_of(obs, &pieces[k], shape, sm, pose, &slots[k]);
-        // (the first of equal bounds)
+        // (a NaN bound is no bound; of equal bounds, the first)
+        let g = Some(hull_gap_of(obs, &pieces[k], shape, sm, pose, &slots[k]))
+            .filter(|g| !g.lower.is_nan())
+            .unwrap_or(none);
         if best.map_or(true, |b| g.lower < b.lower) {
             best = Some(g);
         }
