@@ -435,10 +435,7 @@ impl ConvexHull {
             pick.dedup();
             // (jittered by a hash of the index, 1e-11 of the cloud's size: parry's quickhull
             // slows to tens of milliseconds on a few thousand coplanar points)
-            let sub: Vec<Point<Real>> = pick
-                .iter()
-                .map(|&i| points[i as usize] + jitter(i) * jit)
-                .collect();
+            let sub = jittered(points, &pick, jit);
             let (hp, tris) = parry_hull(&sub)?;
             let facets = HullFacets::new(&hp, &tris)?;
             // (every point beyond by more than the slack joins; a point once within it stays
@@ -501,16 +498,7 @@ impl ConvexHull {
             adj.extend(n);
         }
         adj_start.push(adj.len() as u32);
-        // (the facets' orientation is parry's: the absolute sum)
-        let volume_m3 = tris
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| hp[i as usize].coords);
-                a.dot(&b.cross(&c))
-            })
-            .sum::<f64>()
-            .abs()
-            / 6.0;
+        let volume_m3 = hull_volume(&hp, &tris);
         let aabb = Aabb::from_points(hp.iter().copied());
         let mut hull = ConvexHull {
             points: hp,
@@ -619,34 +607,33 @@ fn extreme_points(points: &[Point<Real>]) -> Vec<u32> {
 
 /// The jitter of the points given to parry: 1e-11 of the cloud's widest extent (metres).
 fn jitter_scale(points: &[Point<Real>]) -> f64 {
-    let (lo, hi) = points.iter().fold(
-        (
-            nalgebra::Vector3::repeat(f64::MAX),
-            nalgebra::Vector3::repeat(f64::MIN),
-        ),
-        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
-    );
-    1e-11 * (hi - lo).amax().max(0.0)
+    1e-11 * Aabb::from_points(points.iter().copied()).extents().amax()
 }
 
 /// Volume (cubic metres) of the hull of [`extreme_points`]: at most the whole hull's (up to
 /// the jitter), for a decision that need not build it. 0 where parry fails.
 fn extreme_hull_volume(points: &[Point<Real>]) -> f64 {
-    let jit = jitter_scale(points);
-    let sub: Vec<Point<Real>> = extreme_points(points)
-        .into_iter()
-        .map(|i| points[i as usize] + jitter(i) * jit)
-        .collect();
-    parry_hull(&sub).map_or(0.0, |(hp, tris)| {
-        tris.iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| hp[i as usize].coords);
-                a.dot(&b.cross(&c))
-            })
-            .sum::<f64>()
-            .abs()
-            / 6.0
-    })
+    let sub = jittered(points, &extreme_points(points), jitter_scale(points));
+    parry_hull(&sub).map_or(0.0, |(hp, tris)| hull_volume(&hp, &tris))
+}
+
+/// Volume (cubic metres) enclosed by closed facets (parry's orientation: the absolute sum).
+fn hull_volume(hp: &[Point<Real>], tris: &[[u32; 3]]) -> f64 {
+    tris.iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| hp[i as usize].coords);
+            a.dot(&b.cross(&c))
+        })
+        .sum::<f64>()
+        .abs()
+        / 6.0
+}
+
+/// Points `ids` of `points`, each moved by its [`jitter`] times `jit` (metres).
+fn jittered(points: &[Point<Real>], ids: &[u32], jit: f64) -> Vec<Point<Real>> {
+    ids.iter()
+        .map(|&i| points[i as usize] + jitter(i) * jit)
+        .collect()
 }
 
 /// A pseudo-random vector in the unit cube, from `i` (a splitmix64 hash): deterministic.
@@ -724,14 +711,7 @@ impl<'h> HullFacets<'h> {
         }
         // (convex to rounding, 1e-10 of the hull's size: a slack per edge could add up
         // across many facets to a dent that hill climbing stops in)
-        let (lo, hi) = hp.iter().fold(
-            (
-                nalgebra::Vector3::repeat(f64::MAX),
-                nalgebra::Vector3::repeat(f64::MIN),
-            ),
-            |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
-        );
-        let tol = 1e-10 * (hi - lo).amax();
+        let tol = 1e-10 * Aabb::from_points(hp.iter().copied()).extents().amax();
         for (f, t) in tris.iter().enumerate() {
             let (nrm, off) = planes[f];
             for k in 0..3 {
@@ -1571,7 +1551,6 @@ pub(crate) mod test_meshes {
         (v, t)
     }
 
-    /// Cube of side `side` centred at `center`.
     /// A hammer of two boxes in one watertight mesh: a head `2 hx x 2 hy x hz` on `z in [0,
     /// hz]` and a square handle of half side `a` and length `len` below it, through a hole in
     /// the head's bottom face (the edges around the hole are concave).
@@ -1612,6 +1591,7 @@ pub(crate) mod test_meshes {
         (v, f)
     }
 
+    /// Cube of side `side` centred at `center`.
     pub fn cube(center: [f64; 3], side: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         cuboid(center, [side / 2.0; 3])
     }

@@ -991,6 +991,7 @@ impl parry3d_f64::shape::SupportMap for HullSupport<'_> {
 pub(crate) fn hull_gap(
     obs: &GraspObject,
     shape: &dyn Shape,
+    local: &Aabb,
     pose: &Isometry3<f64>,
     slots: &[std::cell::Cell<HullHint>],
 ) -> HullGap {
@@ -1010,8 +1011,8 @@ pub(crate) fn hull_gap(
     }
     // The pieces in the order of a cheap bound, the part's bounding sphere against each
     // piece's box; a piece whose cheap bound is not below the least so far cannot lower it
-    // (its gap is at least that bound), so it and the rest are skipped.
-    let local = shape.compute_local_aabb();
+    // (its gap is at least that bound), so it and the rest are skipped. (`local`: the part's
+    // own box)
     let (centre, radius) = (pose * local.center(), local.half_extents().norm());
     let mut order = [(0.0f64, 0usize); crate::object::PIECES_MAX];
     for (k, hull) in pieces.iter().enumerate() {
@@ -2071,7 +2072,7 @@ fn cast_part(
         let pose = motion.pose(pose0, t);
         // The hull bound first: above the stop window it alone drives the step (the true gap
         // is at least as large, so this is no stop, no start in contact and no penetration).
-        let hg = hull_gap(obs, shape, &pose, slots.hull);
+        let hg = hull_gap(obs, shape, &local_box, &pose, slots.hull);
         let h = hg.lower;
         let clear = h > o.target_gap_m + o.gap_tolerance_m;
         // Near the stop window, where the hull touches the mesh its closest pair gives the
@@ -2167,7 +2168,7 @@ fn cast_part(
         // (where the hull bounds the gap, clear of the stop window or giving the gap, its
         // steps stop a part that meets the surface within a few; one still going after
         // TANGENT_AFTER_STEPS slides along it, a finger along a handle's convex piece a little
-        // above the window, and takes the query too (a strip mallet pose spent 20 ms in such
+        // above the window, and takes the query too: a strip mallet pose spent 20 ms in such
         // steps)
         if let (Motion::Translate { dir }, false, true) = (
             motion,

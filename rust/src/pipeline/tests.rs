@@ -752,6 +752,7 @@ fn hull_gap_bounds_the_mesh_gap() {
         for l in 0..hand.num_links() {
             for part in hand.link(l).unwrap().parts() {
                 let shape = part.collider().as_ref();
+                let local = shape.compute_local_aabb();
                 let slot: Vec<_> = (0..o.convex_pieces().len().max(1))
                     .map(|_| std::cell::Cell::new(super::scene::HullHint::default()))
                     .collect();
@@ -775,7 +776,7 @@ fn hull_gap_bounds_the_mesh_gap() {
                     );
                     pose = step * pose;
                     let d = parry3d_f64::query::distance(&id, o.mesh(), &pose, shape).unwrap();
-                    let hg = super::scene::hull_gap(o, shape, &pose, &slot);
+                    let hg = super::scene::hull_gap(o, shape, &local, &pose, &slot);
                     let h = hg.lower;
                     // Where it is offered, the hull's upper bound is the gap to the walk's accuracy.
                     if let Some((u, _)) = super::scene::hull_upper(o, &hg) {
@@ -789,6 +790,7 @@ fn hull_gap_bounds_the_mesh_gap() {
                     let cold = super::scene::hull_gap(
                         o,
                         shape,
+                        &local,
                         &pose,
                         &vec![std::cell::Cell::new(Default::default()); slot.len()],
                     )
@@ -1310,8 +1312,9 @@ fn flat_mesh_hull_bound() {
     for z in [0.02, 0.005, -0.01] {
         let part = &hand.link(0).unwrap().parts()[0];
         let pose = Isometry3::translation(0.01, 0.0, z);
-        let h = super::scene::hull_gap(&o, part.collider().as_ref(), &pose, &[Default::default()])
-            .lower;
+        let shape = part.collider().as_ref();
+        let local = shape.compute_local_aabb();
+        let h = super::scene::hull_gap(&o, shape, &local, &pose, &[Default::default()]).lower;
         let d = parry3d_f64::query::distance(
             &Isometry3::identity(),
             o.mesh(),
