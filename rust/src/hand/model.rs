@@ -52,6 +52,7 @@ pub struct LinkPart {
     collider_pose: Isometry3<f64>,
     mesh_vertices: Vec<Point3<f64>>,
     mesh_triangles: Vec<[u32; 3]>,
+    face_planes: Vec<(Vector3<f64>, f64)>,
 }
 
 impl std::fmt::Debug for LinkPart {
@@ -86,6 +87,14 @@ impl LinkPart {
     pub fn mesh(&self) -> (&[Point3<f64>], &[[u32; 3]]) {
         (&self.mesh_vertices, &self.mesh_triangles)
     }
+    /// A convex hull part's face planes whose normals are off its collider's axes, in the
+    /// collider's frame: (unit n, h) with the part in `n . x <= h` (h its support along n,
+    /// over every hull point: a valid plane whatever the normal's rounding). Where a link
+    /// tapers or is chamfered its box's corners stand millimetres off it; the gap walks take
+    /// these planes as separating axes there. Empty for the other shapes.
+    pub fn face_planes(&self) -> &[(Vector3<f64>, f64)] {
+        &self.face_planes
+    }
 
     fn new(
         link: &str,
@@ -119,6 +128,7 @@ impl LinkPart {
                 )))
             }
         };
+        let mut face_planes = Vec::new();
         // Sample points whose hull is the shape (exactly, or to 24 segments for round ones).
         let (collider, collider_pose, hull_points) = match &shape {
             LinkShape::Box { half_extents: h } => {
@@ -207,6 +217,13 @@ impl LinkPart {
                     ))
                 })?;
                 let pts = poly.points().to_vec();
+                face_planes = poly
+                    .faces()
+                    .iter()
+                    .map(|f| f.normal.into_inner())
+                    .filter(|n| n.amax() <= 1.0 - 1e-9)
+                    .map(|n| (n, pts.iter().fold(f64::MIN, |m, p| m.max(n.dot(&p.coords)))))
+                    .collect();
                 (SharedShape::new(poly), pose, pts)
             }
         };
@@ -220,6 +237,7 @@ impl LinkPart {
             collider_pose,
             mesh_vertices,
             mesh_triangles,
+            face_planes,
         })
     }
 }
@@ -788,6 +806,75 @@ mod tests {
     use super::*;
     use parry3d_f64::query::intersection_test;
     use parry3d_f64::shape::Ball;
+
+    /// A chamfered, tapering prism's face planes: each holds every vertex of the part and
+    /// touches it, none lies along an axis, and every slanted face is there; a box has none.
+    #[test]
+    fn face_planes_hold_the_part_and_touch_it() {
+        let mut points = Vec::new();
+        for (x, y, w) in [
+            (-0.06, 0.0, 0.01),
+            (-0.05, 0.01, 0.01),
+            (0.0, 0.01, 0.008),
+            (0.01, 0.0, 0.006),
+            (0.0, -0.01, 0.008),
+            (-0.05, -0.01, 0.01),
+        ] {
+            points.push(Point3::new(x, y, -w));
+            points.push(Point3::new(x, y, w));
+        }
+        let link = Link::new(
+            "tip",
+            vec![(
+                Isometry3::identity(),
+                LinkShape::ConvexHull {
+                    points: points.clone(),
+                },
+            )],
+        )
+        .unwrap();
+        let part = &link.parts()[0];
+        let planes = part.face_planes();
+        // (4 slanted sides of the profile; the taper's top and bottom, split or not)
+        assert!(planes.len() >= 6, "{} planes", planes.len());
+        for (n, h) in planes {
+            assert!(
+                (n.norm() - 1.0).abs() < 1e-12 && n.amax() < 1.0 - 1e-9,
+                "{n:?}"
+            );
+            let most = points
+                .iter()
+                .map(|p| n.dot(&p.coords))
+                .fold(f64::MIN, f64::max);
+            assert!(
+                most <= h + 1e-15 && most >= h - 1e-15,
+                "plane {n:?} {h}: vertices up to {most}"
+            );
+        }
+        let slanted = [
+            Vector3::new(-1.0, 1.0, 0.0),
+            Vector3::new(1.0, 1.0, 0.0),
+            Vector3::new(1.0, -1.0, 0.0),
+        ];
+        for d in slanted {
+            let d = d.normalize();
+            assert!(
+                planes.iter().any(|(n, _)| n.dot(&d) > 0.9),
+                "no face along {d:?}"
+            );
+        }
+        let cube = Link::new(
+            "box",
+            vec![(
+                Isometry3::identity(),
+                LinkShape::Box {
+                    half_extents: Vector3::new(0.01, 0.02, 0.03),
+                },
+            )],
+        )
+        .unwrap();
+        assert!(cube.parts()[0].face_planes().is_empty());
+    }
 
     fn one_joint_hand(dof: usize, limits: (f64, f64)) -> Result<HandModel, HandError> {
         let link = Link::new(

@@ -475,8 +475,7 @@ fn contacts_impl(
         );
         // Each mesh vertex projected once: its class-1 candidate, if within the threshold, and
         // for a separated one the unit direction from its link point to it.
-        let mut seen_vertex: std::collections::HashMap<u32, SeenVertex> =
-            std::collections::HashMap::new();
+        let mut seen_vertex = VertexMap::default();
         // (balls take parry's dedicated contact query, not the GJK below)
         let support = shape
             .as_ball()
@@ -642,11 +641,7 @@ const VERTEX_MIN_SLOPE: f64 = 1e-3;
 /// would then be that vertex's pair again, at the same gap, and sort after it (class 1 before
 /// 2), so it is never kept: its search (a GJK run) is skipped. On a finely meshed curved
 /// surface under a link this is a third to a half of the triangles within the threshold.
-fn closest_at_vertex(
-    tri: &parry3d_f64::shape::Triangle,
-    idx: &[u32; 3],
-    seen: &std::collections::HashMap<u32, SeenVertex>,
-) -> bool {
+fn closest_at_vertex(tri: &parry3d_f64::shape::Triangle, idx: &[u32; 3], seen: &VertexMap) -> bool {
     let v = [tri.a, tri.b, tri.c];
     (0..3).any(|k| {
         let Some(n) = seen.get(&idx[k]).and_then(|s| s.dir) else {
@@ -863,6 +858,27 @@ impl SeparatingAxes {
         self.axes[self.next] = (u, -ext(-u), ext(u));
         self.next = (self.next + 1) % SEPARATING_AXES;
         self.len = (self.len + 1).min(SEPARATING_AXES);
+    }
+}
+
+/// The contact search's vertices by id, hashed by a multiplication (std's SipHash was about
+/// 3 % of a simulation on an 82k-triangle ball). Deterministic; only looked up, never iterated.
+type VertexMap = std::collections::HashMap<u32, SeenVertex, std::hash::BuildHasherDefault<IdHash>>;
+
+#[derive(Default)]
+struct IdHash(u64);
+
+impl std::hash::Hasher for IdHash {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ u64::from(b)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.0 = (self.0 ^ u64::from(i)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     }
 }
 
@@ -1289,7 +1305,7 @@ mod tests {
         for (oi, obj) in objects.iter().enumerate() {
             for (si, shape) in shapes.iter().enumerate() {
                 for pose in near_poses(obj, shape, 6, (oi * 5 + si + 40) as u64) {
-                    let mut seen = std::collections::HashMap::new();
+                    let mut seen = VertexMap::default();
                     for (vi, q) in obj.vertices().iter().enumerate() {
                         let proj = shape.project_point(&pose, q, false);
                         let dist = (proj.point - q).norm();

@@ -8,10 +8,10 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{Shape, SharedShape};
+use parry3d_f64::shape::Shape;
 
 use super::collision::{CastHit, CollisionError, CollisionOptions, StartState};
-use crate::hand::{HandError, HandModel, JointKind};
+use crate::hand::{HandError, HandModel, JointKind, LinkPart};
 use crate::object::{ConvexHull, GraspObject, HULL_SLACK_M};
 
 /// Half extent (metres) of the support-plane box in the plane, and its thickness.
@@ -276,6 +276,25 @@ pub(crate) const GAP_EPS_M: f64 = 2.0e-6;
 fn gap_eps(_b: f64) -> f64 {
     GAP_EPS_M
 }
+/// Above the stop window an exact walk's answer only sets the next step: it may then lie
+/// above the true gap by this fraction of its height above the window (on top of
+/// GAP_EPS_M), which spares the nodes a part far over a finely meshed surface would open.
+const FAR_SLACK_FRACTION: f64 = 0.25;
+/// ... for a part whose last walk from the root costed at least this many nodes: where walks
+/// are cheap (coarse meshes) the longer run of shorter steps costs more than the slack spares
+/// (+3 to +5 % instructions on the suite's tools with the slack on every walk).
+const FAR_SLACK_MIN_NODES: usize = 256;
+/// How far (metres) above the true gap an exact walk's result `b` may be, for a stop window
+/// topping out at `window_m` (`f64::INFINITY`: GAP_EPS_M alone).
+#[inline]
+pub(crate) fn walk_slack(b: f64, window_m: f64) -> f64 {
+    gap_eps(b) + far_extra(b, window_m)
+}
+/// [`walk_slack`] beyond GAP_EPS_M (0 at or below the window).
+#[inline]
+fn far_extra(b: f64, window_m: f64) -> f64 {
+    (FAR_SLACK_FRACTION * (b - window_m) - GAP_EPS_M).max(0.0)
+}
 /// In the cheap lower bound, a BVH node whose radius is at most this fraction of its own
 /// distance bound is not opened (the bound then errs by at most a factor 2).
 const LB_NODE_RATIO: f64 = 0.5;
@@ -388,6 +407,7 @@ fn part_geom<'a>(shape: &'a dyn Shape, pose: &Isometry3<f64>) -> PartGeom<'a> {
         support: shape.as_support_map(),
         local: shape.compute_local_aabb(),
         world: shape.compute_aabb(pose),
+        faces: &[],
     }
 }
 
@@ -398,6 +418,8 @@ struct PartGeom<'a> {
     support: Option<&'a dyn parry3d_f64::shape::SupportMap>,
     local: Aabb,
     world: Aabb,
+    /// The part's face planes off its box's axes ([`LinkPart::face_planes`], its own frame).
+    faces: &'a [(Vector3<f64>, f64)],
 }
 
 /// A convex part at a few poses along its path (given relative to the first), as one GJK
@@ -485,6 +507,7 @@ fn arc_clear(
         support: Some(&chord),
         local,
         world,
+        faces: &[],
     };
     let mut h = hint;
     let g = mesh_gap_of(obs, &part, &pose, &mut h, true);
@@ -498,26 +521,34 @@ fn mesh_gap_of(
     hint: &mut u32,
     exact: bool,
 ) -> f64 {
-    mesh_gap_walk(obs, part, pose, hint, exact, None, None)
+    mesh_gap_walk(obs, part, pose, hint, exact, None, None, f64::INFINITY)
 }
 
 /// The exact gap ([`mesh_gap`]), resuming the part's last walk from where it stopped (tests
-/// compare it with parry's distance).
+/// compare it with parry's distance): at most [`walk_slack`]`(result, window_m)` above the
+/// true gap. `faces`: the part's [`LinkPart::face_planes`] (or none).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn mesh_gap_from(
     obs: &GraspObject,
     shape: &dyn Shape,
+    faces: &[(Vector3<f64>, f64)],
     pose: &Isometry3<f64>,
     hint: &mut u32,
     front: &mut WalkFront,
+    window_m: f64,
 ) -> f64 {
     mesh_gap_walk(
         obs,
-        &part_geom(shape, pose),
+        &PartGeom {
+            faces,
+            ..part_geom(shape, pose)
+        },
         pose,
         hint,
         true,
         None,
         Some(front),
+        window_m,
     )
 }
 
@@ -637,6 +668,8 @@ fn displacement_bound(local: &Aabb, a: &Isometry3<f64>, b: &Isometry3<f64>) -> f
 /// [`mesh_gap_of`]; with `below: Some(l)` (exact walks only) it answers only whether the gap
 /// walk's result lies below `l`: the walk starts with `l` as its best (nothing that cannot
 /// beat it is opened) and stops at the first triangle that does, returning its gap (else `l`).
+/// An exact walk's result is at most [`walk_slack`]`(result, window_m)` above the true gap.
+#[allow(clippy::too_many_arguments)]
 fn mesh_gap_walk(
     obs: &GraspObject,
     part: &PartGeom,
@@ -645,6 +678,7 @@ fn mesh_gap_walk(
     exact: bool,
     below: Option<f64>,
     front: Option<&mut WalkFront>,
+    window_m: f64,
 ) -> f64 {
     let mesh = obs.mesh();
     // (the bounds and decisions take the split tree: its pieces' boxes are tight)
@@ -691,9 +725,30 @@ fn mesh_gap_walk(
         }
         sep
     };
+    // The part's face planes off its box's axes (object frame) that face the closest pair's
+    // direction (the warm start's, when the walk first needs them; none without one): where
+    // a link tapers, as a fingertip does, its box's
+    // corners stand millimetres off it, and every node within that of the box would be
+    // opened. (Turned away from the object, a face rarely separates anything near it.)
+    let faces = std::cell::OnceCell::new();
+    let faces = || {
+        faces.get_or_init(|| {
+            let mut out = PartFaces::default();
+            if let Some((u, _)) = axis.get().filter(|_| exact && below.is_none()) {
+                for &(n, h) in part.faces {
+                    let w = pose.rotation * n;
+                    if out.len < PART_FACES && w.dot(&u) >= PART_FACE_MIN_COS {
+                        out.planes[out.len] = (w, h + w.dot(&pose.translation.vector));
+                        out.len += 1;
+                    }
+                }
+            }
+            out
+        })
+    };
     // A triangle's cheap bound (no support query): that separation and the kept closest-pair
     // directions.
-    let tri_bound = |tri: u32| -> f64 {
+    let tri_bound = |tri: u32, best: f64| -> f64 {
         let t = mesh.triangle(tri);
         let mut sep = box_sep(&t);
         if let Some((u, h)) = axis.get() {
@@ -701,6 +756,13 @@ fn mesh_gap_walk(
         }
         let r = ring.get();
         for &(u, h) in &r.0[..r.1.min(EXACT_AXES)] {
+            sep = sep.max(beyond(&t, &u, h));
+        }
+        // (the faces only until one rules the triangle out)
+        for &(u, h) in faces().planes() {
+            if sep >= best {
+                break;
+            }
             sep = sep.max(beyond(&t, &u, h));
         }
         sep
@@ -891,18 +953,29 @@ fn mesh_gap_walk(
     }
     // Nodes and triangles that cannot beat the best by gap_eps(best) are skipped: the result b
     // is at most gap_eps(b) above the true gap (callers subtract it for a safe lower bound).
+    // Above the window the walk ranks a triangle at gap d by d - far_extra(d) (increasing in
+    // d), so what cannot beat the best by walk_slack(best) is skipped: the cut keeps its
+    // nodes' bounds plus GAP_EPS_M alone, valid for any later walk's window.
     // Leaves rank by their triangle's cheap bound, sibling against sibling (see mesh_toi).
     // (A piece's box bounds its part of the triangle: the larger of the two counts. A
     // triangle already tested through another piece cannot beat the best again.)
+    let rank = |d: f64| d - far_extra(d, window_m);
     let tested = Tested::default();
     if tree.split() && (*hint as usize) < mesh.indices().len() {
         tested.first(*hint);
     }
+    // (the best's gap itself, for the answer)
+    let best_gap = std::cell::Cell::new(start);
     let leaf_test = |leaf: u32, best: f64| {
         let tri = tree.triangle(leaf);
-        (!tree.is_piece(leaf) || tested.first(tri))
+        let d = (!tree.is_piece(leaf) || tested.first(tri))
             .then(|| tri_cost(tri, best))
-            .flatten()
+            .flatten()?;
+        let r = rank(d);
+        if r < best {
+            best_gap.set(d);
+        }
+        Some(r)
     };
     // Every mesh has the OBB tree (`exact_walk_tree`); without one it has no triangle either.
     let Some(obb) = tree.obb else {
@@ -937,6 +1010,12 @@ fn mesh_gap_walk(
         if let Some((u, hu)) = axis.get() {
             sep = sep.max(o.min_along(&u) - hu);
         }
+        for &(u, hu) in faces().planes() {
+            if sep >= best {
+                break;
+            }
+            sep = sep.max(o.min_along(&u) - hu);
+        }
         sep
     };
     // A node's rank from its box's bound, a leaf's from its triangle's.
@@ -947,22 +1026,43 @@ fn mesh_gap_walk(
                 if tested.seen(tri) {
                     return f64::MAX;
                 }
-                tri_bound(tri).max(obb_bound(&node.obb, best)) + gap_eps(best)
+                // (the bounds may stop once they reach best - gap_eps: that skips the node)
+                let b = best - gap_eps(best);
+                tri_bound(tri, b).max(obb_bound(&node.obb, b)) + gap_eps(best)
             }
-            Some(leaf) => tri_bound(tree.triangle(leaf)) + gap_eps(best),
-            None => obb_bound(&node.obb, best) + gap_eps(best),
+            Some(leaf) => tri_bound(tree.triangle(leaf), best - gap_eps(best)) + gap_eps(best),
+            None => obb_bound(&node.obb, best - gap_eps(best)) + gap_eps(best),
         }
     };
     let best = match front {
-        Some(f) => f.find_best(obb, &local, pose, start, node_cost, leaf_test),
-        None => obb.find_best(start, node_cost, leaf_test),
+        Some(f) => f.find_best(obb, &local, pose, rank(start), node_cost, leaf_test),
+        None => obb.find_best(rank(start), node_cost, leaf_test),
     };
     match best {
-        Some((leaf, d)) => {
+        Some((leaf, _)) => {
             *hint = tree.triangle(leaf);
-            d
+            best_gap.get()
         }
         None => start,
+    }
+}
+
+/// Face planes [`mesh_gap_walk`] takes of a part: at most this many, ...
+const PART_FACES: usize = 16;
+/// ... facing within 60 degrees of the walk's closest pair's direction.
+const PART_FACE_MIN_COS: f64 = 0.5;
+
+/// A walk's face planes of the part, in the object frame: (unit n, h), the part in
+/// `n . x <= h`.
+#[derive(Default)]
+struct PartFaces {
+    planes: [(Vector3<f64>, f64); PART_FACES],
+    len: usize,
+}
+
+impl PartFaces {
+    fn planes(&self) -> &[(Vector3<f64>, f64)] {
+        &self.planes[..self.len]
     }
 }
 
@@ -1763,7 +1863,16 @@ pub(crate) fn part_within(
         return false;
     }
     let limit = dist_m + GAP_EPS_M;
-    mesh_gap_walk(obs, &part, pose, &mut hint, true, Some(limit), None) < limit
+    mesh_gap_walk(
+        obs,
+        &part,
+        pose,
+        &mut hint,
+        true,
+        Some(limit),
+        None,
+        f64::INFINITY,
+    ) < limit
 }
 
 /// The exact gap walk (`exact`) or the cheap lower-bound walk itself, warm-started from
@@ -2019,7 +2128,7 @@ fn cast_part(
     scene: &Scene,
     obs: &GraspObject,
     slots: &PartSlots,
-    shape: &SharedShape,
+    part: &LinkPart,
     pose0: &Isometry3<f64>,
     motion: Motion,
     t_max: f64,
@@ -2031,7 +2140,9 @@ fn cast_part(
     }
     let o = &scene.copts;
     let slack = 1e-3 * o.gap_tolerance_m;
-    let shape = shape.as_ref();
+    // The stop window's top: exact walks above it may err by a share of the excess.
+    let window = o.target_gap_m + o.gap_tolerance_m;
+    let (shape, faces) = (part.collider().as_ref(), part.face_planes());
     let mut hint = slots.hint.get();
     let mut front = slots.front.borrow_mut();
     let local_box = shape.compute_local_aabb();
@@ -2094,12 +2205,19 @@ fn cast_part(
         } else {
             mesh_gap(obs, shape, &pose, &mut hint, false).max(h)
         };
+        // (the window the exact walk took: its answer's slack)
+        let mut walked = f64::INFINITY;
         let exact = if clear {
             None
         } else if let Some((u, _)) = from_hull {
             Some(u)
         } else {
-            (lb <= NEAR_M).then(|| mesh_gap_from(obs, shape, &pose, &mut hint, &mut front))
+            (lb <= NEAR_M).then(|| {
+                if front.root_costs >= FAR_SLACK_MIN_NODES {
+                    walked = window;
+                }
+                mesh_gap_from(obs, shape, faces, &pose, &mut hint, &mut front, walked)
+            })
         };
         if let Some(t0) = toi_from.take() {
             if exact.is_some_and(|g_hi| g_hi < o.target_gap_m - slack) {
@@ -2108,7 +2226,7 @@ fn cast_part(
             }
         }
         if let Some((t0, g0, dt0)) = trial.take() {
-            let g1 = exact.map_or(lb, |g_hi| g_hi - gap_eps(g_hi));
+            let g1 = exact.map_or(lb, |g_hi| g_hi - walk_slack(g_hi, walked));
             let tgt = o.target_gap_m;
             if !(g1 >= tgt
                 && exact.map_or(true, |g_hi| g_hi > 0.0)
@@ -2157,7 +2275,7 @@ fn cast_part(
             // Exact queries cost more the farther the part is: back to the cheap bound when
             // the part is not actually near (the bound was loose, or it moves along the surface).
             near = g_hi <= NEAR_M;
-            g_hi - gap_eps(g_hi)
+            g_hi - walk_slack(g_hi, walked)
         } else {
             lb
         };
@@ -2298,7 +2416,15 @@ fn cast_part(
     if let Some((t0, _, dt0)) = trial {
         t = t0 + dt0; // the unconfirmed step is not taken
     }
-    let g = mesh_gap_from(obs, shape, &motion.pose(pose0, t), &mut hint, &mut front);
+    let g = mesh_gap_from(
+        obs,
+        shape,
+        faces,
+        &motion.pose(pose0, t),
+        &mut hint,
+        &mut front,
+        f64::INFINITY,
+    );
     hit(t, g, StartState::Clear, false, o.max_iterations, hint)
 }
 
@@ -2351,7 +2477,7 @@ fn hand_translation(
     for &(_, l, pi, oi, pose, a0) in &order {
         let far = best.map_or(max_m, |b| b.0.t);
         let (_, obs, aabb) = scene.obstacles().nth(oi).expect("obstacle");
-        let shape = hand.link(l).expect("link").parts()[pi].collider();
+        let part = &hand.link(l).expect("link").parts()[pi];
         let swept = a0.merged(&a0.transform_by(&Isometry3::translation(
             dir.x * far,
             dir.y * far,
@@ -2362,7 +2488,7 @@ fn hand_translation(
         }
         let motion = Motion::Translate { dir: *dir };
         let slots = scene.slots(l, pi, oi);
-        let Some((h, t)) = cast_part(scene, obs, &slots, shape, &pose, motion, far)? else {
+        let Some((h, t)) = cast_part(scene, obs, &slots, part, &pose, motion, far)? else {
             continue;
         };
         // The first stop; of equal stops the pair first in link order, as when cast in it.
@@ -2479,7 +2605,6 @@ fn chain_motion(
         let lp = state.link_pose(l);
         let palm = state.palm;
         for (pi, part) in parts.iter().enumerate() {
-            let shape = part.collider();
             let cp = *part.collider_pose();
             let pose0 = lp * cp;
             let pose_at = |t: f64| palm * chain_link_pose_at(hand, c, k, start, rates, t) * cp;
@@ -2524,7 +2649,7 @@ fn chain_motion(
                 }
                 let limit = best.map_or(t_max, |b| b.t);
                 let slots = scene.slots(l, pi, oi);
-                if let Some((h, t)) = cast_part(scene, obs, &slots, shape, &pose0, motion, limit)? {
+                if let Some((h, t)) = cast_part(scene, obs, &slots, part, &pose0, motion, limit)? {
                     take_min(&mut best, h, t.max(0.0), l, oi);
                 }
             }
@@ -2548,7 +2673,7 @@ mod tests {
         // Random triangles near a finger-sized box swept along a random direction: a
         // triangle the cached axes call separated over [s0, s1] stays farther than the
         // dilation c from the part at every travel sampled in between (parry's exact distance).
-        let part = SharedShape::cuboid(0.03, 0.01, 0.012);
+        let part = parry3d_f64::shape::SharedShape::cuboid(0.03, 0.01, 0.012);
         let sm = part.as_support_map().unwrap();
         let c = 4e-5;
         let id = Isometry3::identity();

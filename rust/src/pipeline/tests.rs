@@ -1079,12 +1079,14 @@ fn exact_gap_walk_matches_parry_distance() {
 /// parry's mesh distance and never below it, along paths of Barrett parts over the
 /// near-surface objects: steps of up to 1.5 mm and 3 degrees that keep the part within 2 mm
 /// of the surface, with a jump to a new face now and then (most of the cut costed again).
+/// Walks for a stop window (a cast's, or 0) are within their `walk_slack` above it, with the
+/// windows mixed along a path: a cut made for one window serves the next walk's.
 #[test]
 fn resumed_gap_walk_matches_parry_distance() {
     let hand = barrett_bh8_280();
     let mut rnd = uniform(23);
     let id = Isometry3::identity();
-    let (mut n, mut resumed, mut near) = (0, 0, 0);
+    let (mut n, mut resumed, mut near, mut slack) = (0, 0, 0, 0);
     for o in near_surface_objects() {
         assert!(o.exact_walk_tree().obb.is_some());
         for l in 0..hand.num_links() {
@@ -1116,12 +1118,22 @@ fn resumed_gap_walk_matches_parry_distance() {
                             continue;
                         }
                         let before = front.resumes;
-                        let g =
-                            super::scene::mesh_gap_from(&o, shape, &pose, &mut hint, &mut front);
-                        assert!(
-                            g >= d - 1e-12 && g <= d + super::scene::GAP_EPS_M + 1e-12,
-                            "link {l} step {k}: walk {g}, parry {d}"
+                        let window = [f64::INFINITY, 5e-5, 0.0][k % 3];
+                        let g = super::scene::mesh_gap_from(
+                            &o,
+                            shape,
+                            part.face_planes(),
+                            &pose,
+                            &mut hint,
+                            &mut front,
+                            window,
                         );
+                        let within = super::scene::walk_slack(g, window);
+                        assert!(
+                            g >= d - 1e-12 && g <= d + within + 1e-12,
+                            "link {l} step {k} window {window}: walk {g}, parry {d}"
+                        );
+                        slack += (g > d + super::scene::GAP_EPS_M + 1e-12) as usize;
                         n += 1;
                         resumed += (front.resumes > before) as usize;
                         near += (d < 5e-4) as usize;
@@ -1131,8 +1143,8 @@ fn resumed_gap_walk_matches_parry_distance() {
         }
     }
     assert!(
-        n > 300 && resumed > n / 3 && near > 50,
-        "{n} walks, {resumed} resumed, {near} near"
+        n > 300 && resumed > n / 3 && near > 50 && slack > 0,
+        "{n} walks, {resumed} resumed, {near} near, {slack} used the far slack"
     );
 }
 
