@@ -852,6 +852,7 @@ mod tests {
             );
         }
         let slanted = [
+            Vector3::new(-1.0, -1.0, 0.0),
             Vector3::new(-1.0, 1.0, 0.0),
             Vector3::new(1.0, 1.0, 0.0),
             Vector3::new(1.0, -1.0, 0.0),

@@ -277,8 +277,10 @@ fn gap_eps(_b: f64) -> f64 {
     GAP_EPS_M
 }
 /// Above the stop window an exact walk's answer only sets the next step: it may then lie
-/// above the true gap by this fraction of its height above the window (on top of
-/// GAP_EPS_M), which spares the nodes a part far over a finely meshed surface would open.
+/// above the true gap by this fraction of its height above the window (or GAP_EPS_M, the
+/// larger), which spares the nodes a part far over a finely meshed surface would open. (A
+/// true gap within the window still gets GAP_EPS_M alone: an answer above it by more than
+/// that puts the true gap above the window.)
 const FAR_SLACK_FRACTION: f64 = 0.25;
 /// ... for a part whose last walk from the root costed at least this many nodes: where walks
 /// are cheap (coarse meshes) the longer run of shorter steps costs more than the slack spares
@@ -290,7 +292,7 @@ const FAR_SLACK_MIN_NODES: usize = 256;
 pub(crate) fn walk_slack(b: f64, window_m: f64) -> f64 {
     gap_eps(b) + far_extra(b, window_m)
 }
-/// [`walk_slack`] beyond GAP_EPS_M (0 at or below the window).
+/// [`walk_slack`] beyond GAP_EPS_M (0 up to GAP_EPS_M / FAR_SLACK_FRACTION above the window).
 #[inline]
 fn far_extra(b: f64, window_m: f64) -> f64 {
     (FAR_SLACK_FRACTION * (b - window_m) - GAP_EPS_M).max(0.0)
@@ -558,7 +560,7 @@ pub(crate) fn mesh_gap_from(
 const FRONT_RESUME_M: f64 = 3.0e-3;
 
 /// Where a part's last exact walk over an OBB tree stopped: the cut of the tree into the nodes
-/// it costed but did not open, each with a lower bound (metres, the walk's rank) on the gap of
+/// it costed but did not open, each with a lower bound (metres, plus GAP_EPS_M) on the gap of
 /// every leaf below it for the part at `pose`, the last walk's pose. No part point moves
 /// farther than [`displacement_bound`], so at a later pose a node's bound less that
 /// displacement still bounds its leaves: a node for which that cannot beat the best stays
@@ -2238,7 +2240,8 @@ fn cast_part(
         }
         exact_walks += exact.is_some() as usize;
         let g = if let Some(g_hi) = exact {
-            // At most gap_eps above the true gap: steps use the lower end, the stop the upper.
+            // At most walk_slack(g_hi, walked) above the true gap (gap_eps in the window):
+            // steps use the lower end, the stop the upper.
             if first_exact {
                 first_exact = false;
                 // (a part clear of the hull, h > 0, cannot be inside the object)

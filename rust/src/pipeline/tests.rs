@@ -1075,8 +1075,8 @@ fn exact_gap_walk_matches_parry_distance() {
     assert!(n > 500 && near > 200, "{n} poses, {near} within 1 mm");
 }
 
-/// The exact gap walk resumed from the part's last walk front is within [GAP_EPS_M] above
-/// parry's mesh distance and never below it, along paths of Barrett parts over the
+/// The exact gap walk resumed from the part's last walk front is within [GAP_EPS_M] (without
+/// a window) above parry's mesh distance and never below it, along paths of Barrett parts over the
 /// near-surface objects: steps of up to 1.5 mm and 3 degrees that keep the part within 2 mm
 /// of the surface, with a jump to a new face now and then (most of the cut costed again).
 /// Walks for a stop window (a cast's, or 0) are within their `walk_slack` above it, with the
