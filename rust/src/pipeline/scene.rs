@@ -736,7 +736,8 @@ fn mesh_gap_walk(
     let faces = || {
         faces.get_or_init(|| {
             let mut out = PartFaces::default();
-            if let Some((u, _)) = axis.get().filter(|_| exact && below.is_none()) {
+            // (only `mesh_gap_from`, an exact walk with no limit, passes faces)
+            if let Some((u, _)) = axis.get() {
                 for &(n, h) in part.faces {
                     let w = pose.rotation * n;
                     if out.len < PART_FACES && w.dot(&u) >= PART_FACE_MIN_COS {
